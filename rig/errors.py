@@ -1,0 +1,63 @@
+"""Exception hierarchy of the rig.
+
+Every error the rig raises on purpose derives from :class:`RigError`, so a
+caller (the CLI above all) can tell a user mistake or a numerical failure from
+a programming bug.
+"""
+
+from __future__ import annotations
+
+
+class RigError(Exception):
+    """Base class of every error raised on purpose by the rig."""
+
+
+class ParameterError(RigError, ValueError):
+    """A parameter is out of its allowed range.
+
+    The message names the parameter, the value given, its unit and the allowed
+    range, e.g. ``ki = -3 N/m is out of range: must be finite and > 0``.
+    """
+
+
+class DivergenceError(RigError, RuntimeError):
+    """The engine produced non-finite or exploding values (numerical divergence)."""
+
+
+def check_range(name: str, value: float, unit: str, *, low: float = 0.0,
+                low_inclusive: bool = False, allow_inf: bool = False) -> float:
+    """Validate a scalar physical parameter and return it as float.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name as the user knows it (``"ki"``, ``"dt"``).
+    value : float
+        The value, in ``unit``.
+    unit : str
+        Unit of ``value`` as printed in the message (``"N/m"``).
+    low : float
+        Lower bound of the allowed range.
+    low_inclusive : bool
+        Whether ``value == low`` is allowed.
+    allow_inf : bool
+        Whether ``+inf`` is allowed (the isometric external spring).
+
+    Raises
+    ------
+    ParameterError
+        With the parameter, value, unit and allowed range in the message.
+    """
+    op = ">=" if low_inclusive else ">"
+    rng = f"{op} {low:g}" + (" (inf allowed)" if allow_inf else " and finite")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"{name} = {value!r} is not a number; allowed range: {rng} {unit}") from None
+    bad = v != v or (v == float("inf") and not allow_inf) or v == float("-inf")
+    bad = bad or (v < low) or (v == low and not low_inclusive)
+    if bad:
+        raise ParameterError(
+            f"{name} = {v:g} {unit} is out of range; allowed: {rng} {unit}")
+    return v
