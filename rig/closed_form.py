@@ -392,7 +392,7 @@ def _zigzag(y: np.ndarray, start: int, threshold: float) -> list[int]:
     return found
 
 
-def twitch_features(t, y, threshold: float = 0.01) -> dict:
+def twitch_features(t, y, threshold: float = 0.01, min_period_s: float = 1e-3) -> dict:
     """Peak, time to peak and oscillation period of a sampled twitch.
 
     Parameters
@@ -404,6 +404,12 @@ def twitch_features(t, y, threshold: float = 0.01) -> dict:
     threshold : float
         Smallest swing between successive extrema of dy/dt that counts, as a
         fraction of max |dy/dt| (rejects round-off and integration ripple).
+    min_period_s : float
+        Oscillations faster than this are ignored, s: dy/dt is smoothed by a
+        moving average of a quarter of it first. A simulated elastic load
+        rings faintly at its node's own frequency, 1/dt rad/s (period 0.13 ms
+        at dt = 2e-5 s, rig.model.node_masses), which is not the muscle's
+        oscillation.
 
     Returns
     -------
@@ -434,6 +440,9 @@ def twitch_features(t, y, threshold: float = 0.01) -> dict:
     z = sign * y                        # the main peak becomes a maximum
     tp, zp = _parabolic(t, z, ip)
     dz = np.gradient(z, t)
+    w = int(round(0.25 * min_period_s / (t[1] - t[0])))
+    if w > 1:
+        dz = np.convolve(dz, np.ones(w) / w, mode="same")
     ext = _zigzag(dz, ip, threshold * float(np.max(np.abs(dz))))
     maxima = [_parabolic(t, dz, k)[0] for k in ext[1::2]]
     minima = [_parabolic(t, dz, k)[0] for k in ext[0::2]]

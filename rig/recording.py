@@ -121,7 +121,7 @@ class Recording:
             buf.write("# meta: " + meta + "\n")
             table = np.column_stack([self.columns()[c] for c in COLUMNS])
             np.savetxt(buf, table, delimiter=",", header=",".join(COLUMNS), comments="",
-                       fmt=["%.9g"] + ["%.17g"] * (len(COLUMNS) - 2) + ["%d"])
+                       fmt=["%.17g"] * (len(COLUMNS) - 1) + ["%d"])
             data = buf.getvalue().encode()
         atomic_write(path, data)
         return path
@@ -161,7 +161,11 @@ def atomic_write(path: Path, data: bytes) -> None:
     if not path.parent.exists():
         raise ParameterError(f"output file = {str(path)!r}: folder {str(path.parent)!r} "
                              "does not exist")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")
+    except OSError as exc:
+        raise ParameterError(f"output file = {str(path)!r} cannot be written: "
+                             f"{exc.strerror}") from None
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
