@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Set up (scripts/setup.sh) and run a first experiment; outputs go to rig-output/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+export MUJOCO_GL="${MUJOCO_GL:-osmesa}"
+RIG=.venv/bin/rig
+OUT=${1:-rig-output}
+mkdir -p "$OUT"
+echo "== rig verify: the engine against the closed form"
+$RIG verify --out "$OUT/verify"
+echo "== rig twitch: plantaris against 300 g on a 66 g/mm spring (Figs. 4-5)"
+$RIG twitch --ke 66 --M 300 --out "$OUT/twitch"
+echo "== rig response: Poisson train, elastic load 66 g/mm"
+$RIG response --ke 66 --out "$OUT/response"
+if $RIG reproduce --help >/dev/null 2>&1; then
+  echo "== rig reproduce: the paper's experiments, figure by figure"
+  $RIG reproduce --out "$OUT/reproduce"
+fi
+if $RIG render --help >/dev/null 2>&1; then
+  echo "== rig render: a twitch video"
+  $RIG render --ke 66 --M 300 --out "$OUT/twitch.mp4"
+fi
+echo "outputs are in $OUT/"
