@@ -151,10 +151,7 @@ def _simulate_group(conds, rigs, counts, nthread, chunk_steps, progress) -> list
     chunk = max(avg, (chunk_steps // avg) * avg)
     datas = [mujoco.MjData(models[0]) for _ in range(max(1, nthread))]
     state0 = np.stack([_initial_state(r, float(n[0])) for r, n in zip(rigs, counts)])
-    # ctrl of step n adds the stimuli of step n+1 (so that act(t_{n+1}) holds them).
-    ctrl = np.zeros((nb, nstep, 1))
-    for b, (r, n) in enumerate(zip(rigs, counts)):
-        ctrl[b, :-1, 0] = n[1:] * r.impulse_control
+    impulse = np.array([r.impulse_control for r in rigs])
     sl = [(r.sensor_slice("length_x1"), r.sensor_slice("length_x"), r.sensor_slice("active_force"))
           for r in rigs]
     nout = nstep // avg
@@ -166,10 +163,14 @@ def _simulate_group(conds, rigs, counts, nthread, chunk_steps, progress) -> list
         start = 0
         while start < nstep:
             n = min(chunk, nstep - start)
+            # ctrl of step k adds the stimuli of step k+1 (so that act(t_{k+1}) holds them)
+            ctrl = np.zeros((nb, n, 1))
+            for b in range(nb):
+                nxt = counts[b][start + 1:start + n + 1]
+                ctrl[b, :nxt.size, 0] = nxt * impulse[b]
             state = np.empty((nb, n, nstate))
             sens = np.empty((nb, n, nsens))
-            pool.rollout(models, datas, state0, np.ascontiguousarray(ctrl[:, start:start + n]),
-                         state=state, sensordata=sens)
+            pool.rollout(models, datas, state0, ctrl, state=state, sensordata=sens)
             for b in range(nb):
                 s1, sx, sa = sl[b]
                 x1 = sens[b, :, s1.start]
