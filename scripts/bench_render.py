@@ -1,6 +1,6 @@
 """Benchmark of rig render: ms per frame at 640x480, and a 0.5 s twitch video.
 
-Usage: python scripts/bench_render.py [--out bench_render.json] [--backend osmesa]
+Usage: python scripts/bench_render.py [--out bench-results/render.json] [--backend osmesa]
 
 Prints and writes (JSON) the milliseconds per frame (scene + trace + text,
 no encoding) and the wall time of ``render_video`` for a 0.5 s twitch at x10
@@ -24,7 +24,7 @@ from rig.params import Load, preset
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="bench_render.json")
+    ap.add_argument("--out", default="bench-results/render.json")
     ap.add_argument("--backend", choices=R.BACKENDS, default=None)
     ap.add_argument("--frames", type=int, default=60, help="frames for the ms/frame figure")
     a = ap.parse_args()
@@ -50,6 +50,7 @@ def main() -> None:
            "wall_s_parallel_2": round(walls[2], 3),
            "parallel_speedup": round(walls[1] / walls[2], 3)}
     print(json.dumps(res, indent=1))
+    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text(json.dumps(res, indent=1) + "\n")
 
 
