@@ -84,8 +84,11 @@ def add_sim_options(p: argparse.ArgumentParser, *, duration: float | None) -> No
 
 def add_train_options(p: argparse.ArgumentParser) -> None:
     """Add --rate and --seed (Poisson trains)."""
-    from .experiments import RESPONSE_RATE_HZ
+    from .experiments import RESPONSE_RATE_HZ, RESPONSE_TAIL_S
     g = p.add_argument_group("stimulus train")
+    g.add_argument("--tail", default=str(RESPONSE_TAIL_S), metavar="SECONDS",
+                   help=f"silence after the train so that every response ends, s "
+                        f"(default {RESPONSE_TAIL_S:g}; record = duration + tail)")
     g.add_argument("--rate", default=str(RESPONSE_RATE_HZ), metavar="PER_S",
                    help=f"mean rate of the Poisson train, impulses/s (default {RESPONSE_RATE_HZ:g})")
     g.add_argument("--seed", default="0", metavar="N", help="seed of the train (default 0)")
@@ -234,7 +237,8 @@ def cmd_response(args) -> int:
     rate = float_option(args, "rate", "rate")
     seed = int_option(args, "seed")
     d = out_dir(args)
-    res = run_response(muscle, load, duration_s=duration, rate_hz=rate, seed=seed,
+    tail = float_option(args, "tail")
+    res = run_response(muscle, load, duration_s=duration, rate_hz=rate, seed=seed, tail_s=tail,
                        nthread=args.threads, progress=progress_for(args, "response"), **kw)
     out = res.to_dict()
     if d is not None:
@@ -265,7 +269,9 @@ def cmd_verify(args) -> int:
     rate = float_option(args, "rate", "rate")
     seed = int_option(args, "seed")
     d = out_dir(args)
-    rep = run_verify(muscle, duration_s=duration, rate_hz=rate, seed=seed, nthread=args.threads,
+    tail = float_option(args, "tail")
+    rep = run_verify(muscle, duration_s=duration, rate_hz=rate, seed=seed, tail_s=tail,
+                     nthread=args.threads,
                      progress=progress_for(args, "verify"), **kw)
     out = rep.to_dict()
     if d is not None:

@@ -268,7 +268,8 @@ def response_result(rec: Recording,
         raise ParameterError(
             f"tail = {rec.time_s[-1] - (rec.stimulus_times_s.max() if rec.stimulus_times_s.size else 0):g}"
             f" s of silence is too short: the force is still {100 * tail:.2g} % of its peak at "
-            "the end of the record; allowed: a tail long enough for the response to die out")
+            "the end of the record; allowed: a tail long enough for the response to die out "
+            "(tail_s; the CLI option --tail)")
     est = estimate_frequency_response_full_record(
         rec.stimulus_times_s, y, rec.sample_rate_hz, average_steps=rec.meta["average_steps"],
         step_s=rec.meta["dt_s"], bins_per_band=bins_per_band)

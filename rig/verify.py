@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .experiments import (BAND_HZ, RESPONSE_DURATION_S, RESPONSE_RATE_HZ, ResponseResult,
+from .experiments import (BAND_HZ, RESPONSE_DURATION_S, RESPONSE_RATE_HZ, RESPONSE_TAIL_S,
+                          ResponseResult,
                           TwitchResult, load_label, response_condition, response_result,
                           twitch_condition, twitch_result)
 from .model import DEFAULT_DT
@@ -118,7 +119,8 @@ class VerifyReport:
 
 def run_verify(muscle: Muscle | None = None, *, dt: float = DEFAULT_DT,
                duration_s: float = RESPONSE_DURATION_S, rate_hz: float = RESPONSE_RATE_HZ,
-               seed: int = 0, integrator: str = "implicitfast", nthread: int | None = None,
+               seed: int = 0, tail_s: float = RESPONSE_TAIL_S, integrator: str = "implicitfast",
+               nthread: int | None = None,
                progress: ProgressFn | None = None,
                loads: list[tuple[str, Load]] | None = None) -> VerifyReport:
     """Run the verification matrix (default muscle: plantaris).
@@ -130,14 +132,15 @@ def run_verify(muscle: Muscle | None = None, *, dt: float = DEFAULT_DT,
     conds = [twitch_condition(muscle, ld, dt=dt, integrator=integrator, name=f"{n} twitch")
              for n, ld in loads]
     conds += [response_condition(muscle, ld, dt=dt, duration_s=duration_s, rate_hz=rate_hz,
-                                 seed=seed, integrator=integrator, name=f"{n} response")
+                                 seed=seed, tail_s=tail_s, integrator=integrator,
+                                 name=f"{n} response")
               for n, ld in loads]
     recs = simulate(conds, nthread=nthread, progress=progress)
     k = len(loads)
     cases = [CaseResult(name=n, twitch=twitch_result(recs[i]), response=response_result(recs[k + i]))
              for i, (n, _) in enumerate(loads)]
     settings = {"muscle_paper_units": muscle.to_paper_units(), "dt_s": dt,
-                "duration_s": duration_s, "rate_hz": rate_hz, "seed": seed,
+                "duration_s": duration_s, "tail_s": tail_s, "rate_hz": rate_hz, "seed": seed,
                 "integrator": integrator}
     return VerifyReport(cases=cases, settings=settings)
 

@@ -81,6 +81,8 @@ def test_verify_json_contract(capsys):
     (["response", "--rate", "-1"], "rate = -1 impulses/s"),
     (["response", "--seed", "x"], "--seed = 'x' is not an integer"),
     (["twitch", "--muscle", "frog"], "invalid choice: 'frog'"),
+    (["response", "--beta", "0.5", "--duration", "4"], "the CLI option --tail"),
+    (["response", "--tail", "-1"], "tail = -1 s"),
 ])
 def test_bad_input_one_line_exit_2(argv, match):
     proc = subprocess.run([sys.executable, "-m", "rig.cli", *argv, "--quiet"],
