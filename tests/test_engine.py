@@ -170,3 +170,11 @@ def test_verify_fails_when_the_engine_is_wrong(monkeypatch):
     rep = run_verify(duration_s=8.0, loads=[("elastic ke=220", L(ke=220.0))])
     assert not rep.passed
     assert rep.cases[0].to_dict()["max_gain_rel_error"] > GAIN_TOLERANCE
+
+
+@pytest.mark.parametrize("integrator", ["implicitfast", "implicit"])
+def test_both_supported_integrators_meet_the_twitch_tolerance(integrator):
+    res = run_twitches(MUSCLE, [L(ke=220.0), L(ke=66.0, M=40.0)], integrator=integrator,
+                       duration_s=0.4)
+    # first-order integration at dt = 2e-5 s (same tolerance as rig verify)
+    assert all(r.max_rel_error <= TWITCH_TOLERANCE for r in res)
