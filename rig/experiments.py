@@ -102,6 +102,12 @@ class TwitchResult:
     max_rel_error_network: float
     extra: dict = field(default_factory=dict)
 
+    @property
+    def idealisation_rel_error(self) -> float:
+        """max |g_network - g_closed| / max |g_closed|: what the node masses alone cost."""
+        closed = self.force_closed_form_N
+        return float(np.max(np.abs(self.force_network_N - closed)) / np.max(np.abs(closed)))
+
     def to_dict(self, every: int = 1) -> dict:
         """JSON-ready dict; arrays thinned to every ``every``-th sample."""
         r = self.recording
@@ -113,6 +119,7 @@ class TwitchResult:
             "oscillation_period_closed_form_s": self.oscillation_period_closed_form_s,
             "max_rel_error": self.max_rel_error,
             "max_rel_error_network": self.max_rel_error_network,
+            "idealisation_rel_error": self.idealisation_rel_error,
             "peak_force_closed_form_N": float(np.max(np.abs(self.force_closed_form_N))),
             "load": load_label(r.load),
             **parameters_dict(r.muscle, r.load),
