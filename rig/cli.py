@@ -154,6 +154,13 @@ def sim_kwargs(args) -> dict:
     return {"dt": dt, "integrator": args.integrator}
 
 
+def train_kwargs(args) -> dict:
+    """duration_s, rate_hz, seed and tail_s of a Poisson-train command (validated later)."""
+    return {"duration_s": float_option(args, "duration"),
+            "rate_hz": float_option(args, "rate", "rate"),
+            "seed": int_option(args, "seed"), "tail_s": float_option(args, "tail")}
+
+
 def progress_for(args, label: str) -> Progress:
     return Progress(label, enabled=not args.quiet)
 
@@ -232,14 +239,10 @@ def cmd_response(args) -> int:
     from .experiments import run_response
     from .plots import plot_response
     muscle, load = muscle_from_args(args), load_from_args(args)
-    kw = sim_kwargs(args)
-    duration = float_option(args, "duration")
-    rate = float_option(args, "rate", "rate")
-    seed = int_option(args, "seed")
+    kw = {**sim_kwargs(args), **train_kwargs(args)}
     d = out_dir(args)
-    tail = float_option(args, "tail")
-    res = run_response(muscle, load, duration_s=duration, rate_hz=rate, seed=seed, tail_s=tail,
-                       nthread=args.threads, progress=progress_for(args, "response"), **kw)
+    res = run_response(muscle, load, nthread=args.threads,
+                       progress=progress_for(args, "response"), **kw)
     out = res.to_dict()
     if d is not None:
         out["files"] = [str(write_json(d / "response.json", out)),
@@ -264,15 +267,9 @@ def cmd_response(args) -> int:
 def cmd_verify(args) -> int:
     from .verify import run_verify
     muscle = muscle_from_args(args)
-    kw = sim_kwargs(args)
-    duration = float_option(args, "duration")
-    rate = float_option(args, "rate", "rate")
-    seed = int_option(args, "seed")
+    kw = {**sim_kwargs(args), **train_kwargs(args)}
     d = out_dir(args)
-    tail = float_option(args, "tail")
-    rep = run_verify(muscle, duration_s=duration, rate_hz=rate, seed=seed, tail_s=tail,
-                     nthread=args.threads,
-                     progress=progress_for(args, "verify"), **kw)
+    rep = run_verify(muscle, nthread=args.threads, progress=progress_for(args, "verify"), **kw)
     out = rep.to_dict()
     if d is not None:
         out["files"] = [str(write_json(d / "verify.json", out))]

@@ -30,7 +30,6 @@ __all__ = [
     "assign_rates_by_constancy",
     "coherence_weights",
     "fit_line",
-    "fit_rates_assign_by_constancy",
     "fit_second_order",
     "second_order_response",
 ]
@@ -474,10 +473,6 @@ def assign_rates_by_constancy(rate_pairs: Sequence) -> RateAssignment:
         beta_reference_per_s=float(np.exp(np.log(beta).mean())),
         beta_log_spread=float(np.log(beta).std()),
         alpha_log_spread=float(np.log(alpha).std()))
-
-
-#: Alias of :func:`assign_rates_by_constancy` (the name used in the design notes).
-fit_rates_assign_by_constancy = assign_rates_by_constancy
 
 
 @dataclass(frozen=True)
