@@ -21,7 +21,15 @@ class ParameterError(RigError, ValueError):
 
 
 class DivergenceError(RigError, RuntimeError):
-    """The engine produced non-finite or exploding values (numerical divergence)."""
+    """The engine produced non-finite or exploding values, or warned of instability."""
+
+
+class OutputError(RigError, OSError):
+    """An output could not be written while writing (disk full, ...): exit status 1."""
+
+
+class CheckFailed(RigError):
+    """A verification, regression or identification did not pass: exit status 1."""
 
 
 def check_range(name: str, value: float, unit: str, *, low: float = 0.0,

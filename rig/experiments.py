@@ -28,9 +28,15 @@ TWITCH_DURATION_S = 1.0
 #: Default random train: mean rate (impulses/s) and length (s).
 RESPONSE_RATE_HZ = 20.0
 RESPONSE_DURATION_S = 64.0
-#: Silent tail after the train, s: every response is complete at the end of
-#: the record (the slowest plantaris mode, 1500 g, decays as exp(-5.0 t)).
+#: Shortest silent tail after the train, s (the slowest plantaris mode, 1500 g,
+#: decays as exp(-5.0 t)); the default tail is the longer of this and
+#: TAIL_TIME_CONSTANTS of the model's slowest mode (:func:`default_tail_s`).
 RESPONSE_TAIL_S = 2.0
+#: Time constants of the slowest mode in the default tail: exp(-10) = 4.5e-5 of
+#: the force is left, below TAIL_TOLERANCE.
+TAIL_TIME_CONSTANTS = 10.0
+#: The tail check looks at this final fraction of the silent tail.
+TAIL_CHECK_FRACTION = 0.1
 #: Adjacent DFT bins averaged per estimate: 8/66 s = 0.12 Hz resolution.
 RESPONSE_BINS_PER_BAND = 8
 #: A response still above this fraction of its peak at the end of the record
@@ -241,17 +247,34 @@ class ResponseResult:
         }
 
 
+def default_tail_s(muscle: Muscle, load: Load) -> float:
+    """Silent tail after a train, s: ``TAIL_TIME_CONSTANTS`` of the slowest mode, >= 2 s.
+
+    The slowest mode is the pole of Eq. (7) (or of the isometric limit) nearest
+    to the imaginary axis, -beta included.
+    """
+    slowest = float(np.min(np.abs(np.real(cf.poles(muscle, load)))))
+    return max(RESPONSE_TAIL_S, TAIL_TIME_CONSTANTS / slowest) if slowest > 0 else math.inf
+
+
+def analysis_average_steps(dt: float) -> int:
+    """Steps per logged block so that samples are ANALYSIS_INTERVAL_S apart (>= 1)."""
+    return max(1, int(round(ANALYSIS_INTERVAL_S / dt)))
+
+
 def response_condition(muscle: Muscle, load: Load, *, dt: float = DEFAULT_DT,
                        duration_s: float = RESPONSE_DURATION_S,
                        rate_hz: float = RESPONSE_RATE_HZ, seed: int = 0,
-                       tail_s: float = RESPONSE_TAIL_S,
+                       tail_s: float | None = None,
                        integrator: str = "implicitfast", name: str = "response") -> Condition:
     """The Condition of a random-train experiment, logged at ANALYSIS_INTERVAL_S.
 
     The Poisson train lasts ``duration_s``; the record goes on for ``tail_s``
-    of silence so that every response is complete.
+    of silence (default :func:`default_tail_s`) so that every response is complete.
     """
-    avg = max(1, int(round(ANALYSIS_INTERVAL_S / dt)))
+    if tail_s is None:
+        tail_s = default_tail_s(muscle, load)
+    avg = analysis_average_steps(dt)
     return Condition(muscle, load, poisson_train(rate_hz, duration_s, seed, tail_s), dt=dt,
                      integrator=integrator, name=name, average_steps=avg)
 
@@ -270,13 +293,16 @@ def response_result(rec: Recording,
         If the force has not died out by the end of the record.
     """
     y = rec.g_N
-    tail = np.max(np.abs(y[-max(1, y.size // 100):])) / max(np.max(np.abs(y)), 1e-300)
+    last = rec.stimulus_times_s.max() if rec.stimulus_times_s.size else 0.0
+    silence = rec.time_s[-1] + rec.sample_interval_s - last
+    n_check = max(1, int(TAIL_CHECK_FRACTION * silence / rec.sample_interval_s))
+    tail = np.max(np.abs(y[-n_check:])) / max(np.max(np.abs(y)), 1e-300)
     if tail > TAIL_TOLERANCE:
+        need = default_tail_s(rec.muscle, rec.load)
         raise ParameterError(
-            f"tail = {rec.time_s[-1] - (rec.stimulus_times_s.max() if rec.stimulus_times_s.size else 0):g}"
-            f" s of silence is too short: the force is still {100 * tail:.2g} % of its peak at "
-            "the end of the record; allowed: a tail long enough for the response to die out "
-            "(tail_s; the CLI option --tail)")
+            f"--tail = {silence:.4g} s of silence after the last stimulus is too short: the "
+            f"force is still {100 * tail:.2g} % of its peak at the end of the record; allowed: "
+            f"--tail >= {need:.3g} s (10 time constants of the slowest mode; the default)")
     est = estimate_frequency_response_full_record(
         rec.stimulus_times_s, y, rec.sample_rate_hz, average_steps=rec.meta["average_steps"],
         step_s=rec.meta["dt_s"], bins_per_band=bins_per_band)

@@ -17,14 +17,24 @@ class Progress:
         self.label = label
         self.enabled = enabled
         self.stream = sys.stderr if stream is None else stream
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        try:
+            self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        except (OSError, ValueError):
+            self.tty = False
         self.t0 = time.perf_counter()
         self.last_decile = -1
         self.finished = False
 
     def __call__(self, done: int, total: int) -> None:
-        if not self.enabled or total <= 0:
+        if not self.enabled or total <= 0 or self.stream is None:
             return
+        try:
+            self._draw(done, total)
+        except (OSError, ValueError):
+            # stderr closed or a broken pipe: progress is dropped, the run goes on.
+            self.enabled = False
+
+    def _draw(self, done: int, total: int) -> None:
         frac = min(1.0, done / total)
         elapsed = time.perf_counter() - self.t0
         if self.tty:

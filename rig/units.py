@@ -18,7 +18,9 @@ Examples
 
 from __future__ import annotations
 
+import math
 import re
+import sys
 
 from .errors import ParameterError
 
@@ -84,26 +86,39 @@ def length_from_si(x_m: float) -> float:
     return x_m * 1e3
 
 
-#: Quantity kinds: (paper unit, SI unit, paper->SI factor, accepted SI suffixes).
+#: Quantity kinds: (paper unit, SI unit, paper->SI factor, accepted SI suffixes,
+#: accepted paper-unit suffixes). Suffixes are compared lower case, without spaces.
 QUANTITIES = {
-    "stiffness": ("g/mm", "N/m", G_PER_MM_N_PER_M, ("n/m",)),
-    "viscosity": ("g*s/mm", "N*s/m", G_S_PER_MM_N_S_PER_M, ("ns/m", "n*s/m", "n.s/m")),
-    "force": ("g", "N", GRAM_FORCE_N, ("n",)),
-    "mass": ("g", "kg", GRAM_MASS_KG, ("kg",)),
-    "rate": ("1/s", "1/s", 1.0, ("1/s", "/s", "hz")),
-    "time": ("s", "s", 1.0, ("s",)),
+    "stiffness": ("g/mm", "N/m", G_PER_MM_N_PER_M, ("n/m",), ("g/mm",)),
+    "viscosity": ("g*s/mm", "N*s/m", G_S_PER_MM_N_S_PER_M, ("ns/m", "n*s/m", "n.s/m", "n\u00b7s/m"),
+                  ("g*s/mm", "gs/mm", "g.s/mm", "g\u00b7s/mm")),
+    "force": ("g", "N", GRAM_FORCE_N, ("n",), ("g",)),
+    "mass": ("g", "kg", GRAM_MASS_KG, ("kg",), ("g",)),
+    "rate": ("1/s", "1/s", 1.0, ("1/s", "/s", "hz"), ()),
+    "time": ("s", "s", 1.0, ("s",), ()),
 }
 
-_NUM = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?inf(?:inity)?)\s*(.*?)\s*$",
-                  re.IGNORECASE)
+_NUM = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?inf(?:inity)?|[+-]?nan)"
+                  r"\s*(.*?)\s*$", re.IGNORECASE)
+
+
+def units_hint(kind: str) -> str:
+    """How a value of ``kind`` may be written, for messages (``'66' or '66g/mm' (g/mm), ...``)."""
+    paper_unit, si_unit, _, si, paper = QUANTITIES[kind]
+    if paper_unit == si_unit:
+        return f"a number in {si_unit}"
+    return f"a bare number or a '{paper[0]}' suffix in {paper_unit}, or an SI suffix '{si_unit}'"
 
 
 def parse_quantity(text: str, kind: str, *, name: str) -> float:
     """Parse a command-line value into SI.
 
-    A bare number is in the paper's unit for ``kind``; a number followed by an
-    SI suffix (``647N/m``, ``40Ns/m``, ``2.94N``, ``0.3kg``) is taken as SI.
-    ``inf`` is returned as ``math.inf`` (range checks happen later).
+    A bare number, or a number with the paper's unit (``66g/mm``, ``4.1g*s/mm``,
+    ``300g``), is in the paper's unit for ``kind``; a number followed by an SI
+    suffix (``647N/m``, ``40Ns/m``, ``2.94N``, ``0.3kg``) is taken as SI.
+    ``inf`` (typed as such) is returned as ``math.inf``; range checks happen
+    later. A number too large for a float (``1e400``) and ``nan`` are refused
+    here: they are never isometric.
 
     Parameters
     ----------
@@ -122,7 +137,7 @@ def parse_quantity(text: str, kind: str, *, name: str) -> float:
     Raises
     ------
     ParameterError
-        If the text is not a number or carries a suffix that does not fit.
+        If the text is not a number, overflows, or carries a suffix that does not fit.
 
     Examples
     --------
@@ -130,20 +145,27 @@ def parse_quantity(text: str, kind: str, *, name: str) -> float:
     647.2389
     >>> parse_quantity("647N/m", "stiffness", name="--ke")
     647.0
+    >>> parse_quantity("300g", "mass", name="--M")
+    0.3
     """
-    paper_unit, si_unit, factor, suffixes = QUANTITIES[kind]
+    paper_unit, si_unit, factor, suffixes, paper_suffixes = QUANTITIES[kind]
     m = _NUM.match(str(text))
-    if not m:
+    if not m or not str(text).strip():
         raise ParameterError(
-            f"{name} = {text!r} is not a number; give a bare number in {paper_unit} "
-            f"or a number with the SI suffix {si_unit}")
-    value = float(m.group(1))
+            f"{name} = {str(text)!r} is not a number; give {units_hint(kind)}")
+    number = m.group(1)
+    value = float(number)
+    if value != value:
+        raise ParameterError(f"{name} = {str(text)!r} is not a number (nan); give "
+                             f"{units_hint(kind)}")
+    if math.isinf(value) and "inf" not in number.lower():
+        raise ParameterError(
+            f"{name} = {str(text)!r} is too large for a float (max {sys.float_info.max:.3g}); "
+            f"give a finite value in {paper_unit}" + (" or 'inf'" if kind == "stiffness" else ""))
     suffix = m.group(2).replace(" ", "").lower()
-    if suffix == "":
+    if suffix == "" or suffix in paper_suffixes:
         return value * factor
     if suffix in suffixes or suffix == si_unit.lower():
         return value
     raise ParameterError(
-        f"{name} = {text!r}: unknown unit {m.group(2)!r}; give a bare number in "
-        f"{paper_unit} or a number with the SI suffix {si_unit}")
-
+        f"{name} = {str(text)!r}: unknown unit {m.group(2)!r}; give {units_hint(kind)}")

@@ -119,7 +119,7 @@ class VerifyReport:
 
 def run_verify(muscle: Muscle | None = None, *, dt: float = DEFAULT_DT,
                duration_s: float = RESPONSE_DURATION_S, rate_hz: float = RESPONSE_RATE_HZ,
-               seed: int = 0, tail_s: float = RESPONSE_TAIL_S, integrator: str = "implicitfast",
+               seed: int = 0, tail_s: float | None = None, integrator: str = "implicitfast",
                nthread: int | None = None,
                progress: ProgressFn | None = None,
                loads: list[tuple[str, Load]] | None = None) -> VerifyReport:

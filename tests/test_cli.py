@@ -73,16 +73,17 @@ def test_verify_json_contract(capsys):
 
 
 @pytest.mark.parametrize("argv,match", [
-    (["twitch", "--ki", "-3"], "--ki: ki = -29.42 N/m is out of range"),
+    (["twitch", "--ki", "-3"], "--ki = '-3' is out of range; allowed: > 0 g/mm"),
     (["twitch", "--ke", "fast"], "--ke = 'fast' is not a number"),
     (["twitch", "--M", "3lb"], "--M = '3lb': unknown unit"),
-    (["twitch", "--dt", "0.5"], "--dt: dt = 0.5 s is out of range"),
-    (["twitch", "--ke", "inf", "--M", "300"], "must be 0 when ke = inf"),
-    (["response", "--rate", "-1"], "rate = -1 impulses/s"),
+    (["twitch", "--dt", "0.5"], "--dt = '0.5' is out of range; allowed: > 0 and <= 0.001 s"),
+    (["twitch", "--ke", "inf", "--M", "300"], "--M = '300' is not allowed with --ke inf"),
+    (["twitch", "--ke", "inf", "--D", "1"], "--D = '1' is not allowed with --ke inf"),
+    (["response", "--rate", "-1"], "--rate = '-1' is out of range"),
     (["response", "--seed", "x"], "--seed = 'x' is not an integer"),
     (["twitch", "--muscle", "frog"], "invalid choice: 'frog'"),
-    (["response", "--beta", "0.5", "--duration", "4"], "the CLI option --tail"),
-    (["response", "--tail", "-1"], "tail = -1 s"),
+    (["response", "--beta", "0.5", "--duration", "4", "--tail", "2"], "--tail = 2"),
+    (["response", "--tail", "-1"], "--tail = '-1' is out of range"),
 ])
 def test_bad_input_one_line_exit_2(argv, match):
     proc = subprocess.run([sys.executable, "-m", "rig.cli", *argv, "--quiet"],

@@ -130,7 +130,7 @@ def test_same_seed_same_recording_and_threads_do_not_matter():
 def test_divergence_is_reported_not_returned(monkeypatch):
     # omega*dt = 10 > 2: the explicit spring of a too-light node is unstable.
     monkeypatch.setattr(rm, "NODE_OMEGA_DT", 10.0)
-    with pytest.raises(DivergenceError, match="diverged at t = .* reduce dt"):
+    with pytest.raises(DivergenceError, match="MuJoCo flagged a bad (acceleration|velocity|position)|diverged at t ="):
         simulate_one(Condition(MUSCLE, L(ke=66.0), single_stimulus(0.2), name="unstable"))
 
 

@@ -1,0 +1,143 @@
+"""The ``rig`` entry point: parser, signals and the exit-code contract.
+
+Exit status (README, "Failure modes"):
+
+====  ==============================================================
+0     success: every promised output exists and is complete
+1     a verification, regression or identification failed, or an
+      output could not be written while writing (disk full, closed stdout)
+2     bad input (options, files, sizes, an unusable or locked --out),
+      refused before any work
+3     numerical divergence or engine instability
+130   interrupted by SIGINT (Ctrl-C); nothing new is left
+143   terminated by SIGTERM; nothing new is left
+141   stdout is a broken pipe (``| head``): quiet, as POSIX tools
+====  ==============================================================
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 1, 2, 3
+EXIT_SIGINT, EXIT_SIGTERM, EXIT_PIPE = 130, 143, 141
+
+#: Sub-command modules of rig.cli, each with ``register(subparsers)``.
+COMMANDS = ("twitch", "response", "verify", "reproduce", "render", "regress", "identify")
+
+
+class Terminated(BaseException):
+    """Raised in the main thread by SIGTERM so that cleanup runs (exit 143)."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise Terminated()
+
+
+def build_parser():
+    """The ``rig`` parser with every sub-command registered."""
+    import importlib
+
+    from .. import __version__
+    from .options import Parser
+    p = Parser(prog="rig", description="The virtual muscle rig: Bawa, Mannard & Stein (1976) "
+               "in MuJoCo, checked against the closed form.")
+    p.add_argument("--version", action="version", version=f"rig {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
+    for name in COMMANDS:
+        try:
+            mod = importlib.import_module(f"rig.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"rig.cli.{name}":
+                raise
+            continue
+        mod.register(sub)
+    return p
+
+
+def _check_environment() -> None:
+    """Refuse a bad MUJOCO_GL or RIG_MODELS_DIR before mujoco is imported."""
+    from ..errors import ParameterError
+    gl = os.environ.get("MUJOCO_GL")
+    if gl is not None and gl.lower() not in ("", "egl", "osmesa", "glfw", "cgl", "wgl",
+                                              "disable", "disabled", "off", "false", "0"):
+        raise ParameterError(f"environment variable MUJOCO_GL = {gl!r} is not valid; allowed: "
+                             "osmesa, egl, glfw (or unset)")
+    models = os.environ.get("RIG_MODELS_DIR")
+    if models is not None and not os.path.isfile(os.path.join(models, "muscle.xml")):
+        raise ParameterError(f"environment variable RIG_MODELS_DIR = {models!r} has no "
+                             "muscle.xml; allowed: a folder holding the rig's models "
+                             "(or unset, for the installed ones)")
+
+
+def _quiet_stdout() -> None:
+    """After a broken pipe: send what is still buffered to /dev/null."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, AttributeError, ValueError):
+        pass
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``rig`` console script; returns the exit status."""
+    from .output import say
+    prog = "rig"
+    previous = signal.getsignal(signal.SIGTERM)
+    try:
+        signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:          # not the main thread (an embedding application)
+        previous = None
+    try:
+        from ..errors import CheckFailed, DivergenceError, OutputError, RigError
+        try:
+            _check_environment()
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            prog = f"rig {args.command}"
+            return int(args.func(args) or 0)
+        except DivergenceError as exc:
+            say(f"{prog}: engine instability: {exc}")
+            return EXIT_DIVERGED
+        except (OutputError, CheckFailed) as exc:
+            say(f"{prog}: error: {exc}")
+            return EXIT_FAILED
+        except RigError as exc:
+            say(f"{prog}: error: {exc}")
+            return EXIT_BAD_INPUT
+        except MemoryError:
+            say(f"{prog}: error: out of memory; shorten --duration or use fewer conditions")
+            return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        say(f"{prog}: interrupted")
+        return EXIT_SIGINT
+    except Terminated:
+        say(f"{prog}: terminated")
+        return EXIT_SIGTERM
+    except BrokenPipeError:
+        _quiet_stdout()
+        return EXIT_PIPE
+    except RuntimeError as exc:
+        if "MUJOCO_GL" in str(exc):
+            say(f"{prog}: error: {exc}; allowed: osmesa, egl, glfw (or unset)")
+            return EXIT_BAD_INPUT
+        raise
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def console() -> None:
+    """The console script: ``sys.exit(main())``, flushing stdout safely."""
+    code = main()
+    try:
+        if sys.stdout is not None:
+            sys.stdout.flush()
+    except BrokenPipeError:
+        _quiet_stdout()
+        code = EXIT_PIPE
+    except (OSError, ValueError):
+        code = code or EXIT_FAILED
+    sys.exit(code)

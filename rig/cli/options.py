@@ -1,0 +1,244 @@
+"""Options shared by every ``rig`` command, parsed and validated before any work.
+
+Every message names the option as typed (``--duration``), the value given, the
+unit and the allowed range. A bare number is in the paper's units (g/mm,
+g*s/mm, g weight for C, 1/s, grams of mass for M); the paper's unit may also be
+written out (``66g/mm``, ``4.1g*s/mm``, ``300g``) and SI is given with its
+suffix (``647N/m``, ``40Ns/m``, ``2.94N``, ``0.3kg``). ``--ke inf`` is the
+isometric condition; ``-inf``, ``nan`` and overflowing numbers (``1e400``) are
+bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass
+
+from ..errors import ParameterError
+from ..model import DEFAULT_DT
+from ..params import PRESETS, Load, Muscle, preset
+from ..units import QUANTITIES, parse_quantity
+
+#: Largest timestep, s (the dashpot node needs steps well below its time constants).
+DT_MAX_S = 1e-3
+#: Upper bound of rates a Poisson train may have, impulses/s.
+RATE_MAX_HZ = 1000.0
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """A numeric option: its kind (units), range and help text.
+
+    ``low``/``high`` are in SI; ``low_inclusive`` says whether ``low`` itself is
+    allowed; ``allow_inf`` admits ``inf`` (the isometric spring).
+    """
+
+    option: str
+    kind: str
+    text: str
+    low: float = 0.0
+    low_inclusive: bool = False
+    high: float = math.inf
+    allow_inf: bool = False
+
+    def allowed(self) -> str:
+        paper_unit, si_unit, factor, _, _ = QUANTITIES[self.kind]
+        op = ">=" if self.low_inclusive else ">"
+        rng = f"{op} {self.low / factor:g}"
+        if math.isfinite(self.high):
+            rng += f" and <= {self.high / factor:g}"
+        unit = paper_unit if paper_unit == si_unit else f"{paper_unit} (SI: {si_unit})"
+        rng += f" {unit}"
+        if self.allow_inf:
+            rng += ", or inf"
+        return rng
+
+    def parse(self, text) -> float:
+        """The value in SI; ParameterError naming the option, value, unit and range."""
+        v = parse_quantity(text, self.kind, name=self.option)
+        bad = (v < self.low or (v == self.low and not self.low_inclusive) or v > self.high
+               or (math.isinf(v) and not (self.allow_inf and v > 0)))
+        if bad:
+            raise ParameterError(f"{self.option} = {str(text)!r} is out of range; "
+                                 f"allowed: {self.allowed()}")
+        return v
+
+
+MUSCLE = {
+    "ki": Quantity("--ki", "stiffness", "series stiffness ki"),
+    "kp": Quantity("--kp", "stiffness", "parallel stiffness kp", low_inclusive=True),
+    "B": Quantity("--B", "viscosity", "viscosity B"),
+    "C": Quantity("--C", "force", "active-state force per stimulus C"),
+    "beta": Quantity("--beta", "rate", "active-state decay rate beta"),
+}
+LOAD = {
+    "ke": Quantity("--ke", "stiffness", "external spring ke ('inf' = isometric)", allow_inf=True),
+    "M": Quantity("--M", "mass", "load mass M (0 = elastic load)", low_inclusive=True),
+    "D": Quantity("--D", "viscosity", "external damping D", low_inclusive=True),
+}
+DT = Quantity("--dt", "time", "timestep", high=DT_MAX_S)
+UNIT_HELP = {"stiffness": "g/mm, or N/m", "viscosity": "g*s/mm, or Ns/m",
+             "force": "g weight, or N", "rate": "1/s", "mass": "grams, or kg", "time": "s"}
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (no usage dump), exit status 2, no abbreviations."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str) -> None:  # noqa: D401
+        raise ParameterError(message)
+
+
+# --------------------------------------------------------------------------- adding options
+
+def add_muscle_options(p: argparse.ArgumentParser) -> None:
+    """--muscle and --ki ... --beta."""
+    g = p.add_argument_group("muscle (bare numbers in the paper's units)")
+    g.add_argument("--muscle", default="plantaris", choices=sorted(PRESETS),
+                   help="preset muscle (default: plantaris, the paper's Figs. 2-3)")
+    for name, q in MUSCLE.items():
+        g.add_argument(q.option, dest=name, metavar="VALUE",
+                       help=f"{q.text} ({UNIT_HELP[q.kind]}); overrides the preset")
+
+
+def add_load_options(p: argparse.ArgumentParser, ke_default: str = "66") -> None:
+    """--ke --M --D."""
+    g = p.add_argument_group("load (bare numbers in the paper's units)")
+    g.add_argument("--ke", default=ke_default, metavar="VALUE",
+                   help=f"external spring ({UNIT_HELP['stiffness']}; 'inf' = isometric; "
+                        f"default {ke_default} g/mm)")
+    g.add_argument("--M", default="0", metavar="VALUE",
+                   help="load mass (grams, or kg; default 0 = elastic load)")
+    g.add_argument("--D", default="0", metavar="VALUE",
+                   help=f"external damping ({UNIT_HELP['viscosity']}; default 0)")
+
+
+def add_muscle_load_options(p: argparse.ArgumentParser, *, load: bool = True,
+                            ke_default: str = "66") -> None:
+    """Add --muscle, --ki ... --beta and (optionally) --ke --M --D to a parser."""
+    add_muscle_options(p)
+    if load:
+        add_load_options(p, ke_default)
+
+
+def add_dt_option(g) -> None:
+    g.add_argument("--dt", default=repr(DEFAULT_DT), metavar="SECONDS",
+                   help=f"timestep, s (default {DEFAULT_DT:g}; allowed > 0 and <= {DT_MAX_S:g})")
+
+
+def add_output_options(g, *, out_help: str = "write figures (PNG), JSON and recordings here",
+                       out_required: bool = False) -> None:
+    g.add_argument("--threads", default=None, metavar="N",
+                   help="rollout threads (default: number of cores)")
+    g.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    g.add_argument("--out", metavar="DIR", required=out_required, help=out_help)
+    g.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def add_sim_options(p: argparse.ArgumentParser, *, duration: float | None,
+                    integrators=("implicitfast", "implicit")) -> None:
+    """Add --dt, --duration, --integrator, --threads, --json, --out, --quiet."""
+    g = p.add_argument_group("simulation and output")
+    add_dt_option(g)
+    if duration is not None:
+        g.add_argument("--duration", default=repr(duration), metavar="SECONDS",
+                       help=f"record length, s (default {duration:g})")
+    g.add_argument("--integrator", default="implicitfast", choices=list(integrators),
+                   help="MuJoCo integrator (default implicitfast)")
+    add_output_options(g)
+
+
+def add_train_options(p: argparse.ArgumentParser, *, tail: bool = True) -> None:
+    """Add --rate, --seed and (optionally) --tail (Poisson trains)."""
+    from ..experiments import RESPONSE_RATE_HZ
+    g = p.add_argument_group("stimulus train")
+    if tail:
+        g.add_argument("--tail", default=None, metavar="SECONDS",
+                       help="silence after the train so that every response ends, s (default: "
+                            "10 time constants of the slowest mode, at least 2 s; "
+                            "record = duration + tail)")
+    g.add_argument("--rate", default=repr(RESPONSE_RATE_HZ), metavar="PER_S",
+                   help=f"mean rate of the Poisson train, impulses/s (default {RESPONSE_RATE_HZ:g};"
+                        f" allowed > 0 and <= {RATE_MAX_HZ:g})")
+    g.add_argument("--seed", default="0", metavar="N", help="seed of the train (default 0)")
+
+
+# --------------------------------------------------------------------------- reading options
+
+def muscle_from_args(args) -> Muscle:
+    """The preset with any --ki ... --beta overrides (SI)."""
+    changes = {name: q.parse(getattr(args, name)) for name, q in MUSCLE.items()
+               if getattr(args, name, None) is not None}
+    m = preset(args.muscle)
+    return m.replace(**changes) if changes else m
+
+
+def load_from_args(args) -> Load:
+    """Load from --ke --M --D (SI); ke = 0 (no transducer force) is refused."""
+    ke, M, D = (LOAD[k].parse(getattr(args, k)) for k in ("ke", "M", "D"))
+    if ke == 0.0:
+        raise ParameterError(f"--ke = {args.ke!r} is out of range: with no external spring the "
+                             f"transducer reads no force; allowed: {LOAD['ke'].allowed()}")
+    if math.isinf(ke):
+        for k, v in (("M", M), ("D", D)):
+            if v > 0:
+                raise ParameterError(
+                    f"--{k} = {getattr(args, k)!r} is not allowed with --ke {args.ke}: the "
+                    f"isometric load is clamped and cannot move; allowed: --{k} 0")
+    return Load(ke=ke, M=M, D=D)
+
+
+def quantity_option(args, option: str, kind: str, *, low: float = 0.0,
+                    low_inclusive: bool = False, high: float = math.inf, text: str = "") -> float:
+    """Parse a plain option such as --duration (SI) with its range."""
+    q = Quantity(option, kind, text, low=low, low_inclusive=low_inclusive, high=high)
+    return q.parse(getattr(args, option.lstrip("-").replace("-", "_")))
+
+
+def time_option(args, option: str, *, low: float = 0.0, low_inclusive: bool = False,
+                high: float = math.inf) -> float:
+    """A time option in s (--duration, --tail)."""
+    return quantity_option(args, option, "time", low=low, low_inclusive=low_inclusive, high=high)
+
+
+def int_option(args, option: str, low: int = 0, high: int | None = None) -> int:
+    """An integer option (--seed, --threads, --every) with its range."""
+    text = getattr(args, option.lstrip("-").replace("-", "_"))
+    rng = f">= {low}" + ("" if high is None else f" and <= {high}")
+    try:
+        v = int(str(text).strip())
+    except (TypeError, ValueError):
+        raise ParameterError(f"{option} = {text!r} is not an integer; allowed: an integer "
+                             f"{rng}") from None
+    if v < low or (high is not None and v > high):
+        raise ParameterError(f"{option} = {text!r} is out of range; allowed: an integer {rng}")
+    return v
+
+
+def threads_option(args) -> int | None:
+    """--threads: None (all cores) or an integer >= 1."""
+    if getattr(args, "threads", None) is None:
+        return None
+    return int_option(args, "--threads", low=1, high=1024)
+
+
+def dt_option(args) -> float:
+    """--dt in s."""
+    return DT.parse(args.dt)
+
+
+def sim_kwargs(args) -> dict:
+    """dt and integrator from the options (validated)."""
+    return {"dt": dt_option(args), "integrator": args.integrator}
+
+
+def train_kwargs(args) -> dict:
+    """duration_s, rate_hz, seed and tail_s of a Poisson-train command (tail None = default)."""
+    tail = None if getattr(args, "tail", None) is None else time_option(args, "--tail")
+    return {"duration_s": time_option(args, "--duration"),
+            "rate_hz": quantity_option(args, "--rate", "rate", high=RATE_MAX_HZ),
+            "seed": int_option(args, "--seed", low=0, high=2 ** 63 - 1), "tail_s": tail}

@@ -1,0 +1,345 @@
+"""All-or-nothing outputs, one lock per output folder, and safe streams.
+
+Every command that writes files goes through :class:`OutputSet`:
+
+1. Before any work, the target is checked (``--out ''``, a file where a folder
+   is wanted, a folder that cannot be created or written: bad input, exit 2)
+   and locked: ``.rig.lock`` in the folder is held with ``flock`` for the whole
+   run, so a second run into the same folder is refused at once naming the run
+   that holds it; the lock of a dead process is free again by construction.
+2. Files are written into a staging folder ``.rig-staging.<pid>.<random>``
+   inside the target (same file system, normal file modes).
+3. Only when all of them are complete, and the result has reached stdout, are
+   they moved into place, with SIGINT and SIGTERM blocked during the moves.
+   On any failure or signal the staging folder is removed: nothing new is left.
+
+A SIGKILL cannot be caught: it can leave a staging folder (never a half file
+in place of a result); the next run into the same folder removes staging
+folders of processes that are no longer alive.
+"""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import json
+import math
+import os
+import secrets
+import shutil
+import signal
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import OutputError, ParameterError
+
+LOCK_NAME = ".rig.lock"
+STAGING_PREFIX = ".rig-staging."
+#: Version of every JSON document and recording the rig writes.
+FORMAT_VERSION = 1
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class OutputSet:
+    """A set of output files that appears all at once, or not at all.
+
+    Parameters
+    ----------
+    target : str
+        The ``--out`` value as typed: a folder (``kind="dir"``) or a file path
+        whose folder is locked and staged (``kind="file"``).
+    option : str
+        The option name for messages (``"--out"``).
+    kind : {"dir", "file"}
+    command : str
+        Shown to a second run that finds the folder locked.
+    """
+
+    def __init__(self, target: str, *, option: str = "--out", kind: str = "dir",
+                 command: str = "rig") -> None:
+        if target is None or str(target).strip() == "":
+            raise ParameterError(f"{option} = {target!r} is empty; allowed: a "
+                                 f"{'folder' if kind == 'dir' else 'file'} path")
+        self.option, self.kind, self.command = option, kind, command
+        self.typed = str(target)
+        path = Path(target)
+        if kind == "file":
+            if path.exists() and path.is_dir():
+                raise ParameterError(f"{option} = {self.typed!r} is a folder; allowed: a file path")
+            if path.name in ("", ".", ".."):
+                raise ParameterError(f"{option} = {self.typed!r} has no file name")
+            self.folder, self.file_name = path.parent, path.name
+        else:
+            if path.exists() and not path.is_dir():
+                raise ParameterError(f"{option} = {self.typed!r} exists and is not a folder; "
+                                     "allowed: a folder (created if needed)")
+            self.folder, self.file_name = path, None
+        self.staging: Path | None = None
+        self._lock_fd: int | None = None
+        self._lock_path: Path | None = None
+        self._names: list[str] = []
+        self._created_folder = False
+
+    # ------------------------------------------------------------------ life cycle
+    def open(self) -> "OutputSet":
+        """Create the folder if needed, take the lock, clean stale staging, make staging."""
+        folder = self.folder
+        try:
+            if not folder.exists():
+                folder.mkdir(parents=True)
+                self._created_folder = True
+        except OSError as exc:
+            raise ParameterError(f"{self.option} = {self.typed!r}: folder {str(folder)!r} cannot "
+                                 f"be created ({exc.strerror})") from None
+        if not folder.is_dir():
+            raise ParameterError(f"{self.option} = {self.typed!r}: {str(folder)!r} is not a folder")
+        lock_name = LOCK_NAME if self.file_name is None else f".{self.file_name}{LOCK_NAME}"
+        self._lock_path = folder / lock_name
+        self._take_lock()
+        self._clean_stale()
+        name = f"{STAGING_PREFIX}{os.getpid()}.{secrets.token_hex(4)}"
+        try:
+            (folder / name).mkdir()
+        except OSError as exc:
+            self.close()
+            raise ParameterError(f"{self.option} = {self.typed!r}: cannot write into "
+                                 f"{str(folder)!r} ({exc.strerror})") from None
+        self.staging = folder / name
+        return self
+
+    def _take_lock(self) -> None:
+        path = self._lock_path
+        for _ in range(20):
+            try:
+                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+            except OSError as exc:
+                raise ParameterError(f"{self.option} = {self.typed!r}: cannot write into "
+                                     f"{str(path.parent)!r} ({exc.strerror})") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                try:
+                    holder = os.pread(fd, 4096, 0).decode(errors="replace").strip()
+                finally:
+                    os.close(fd)
+                if exc.errno in (errno.EAGAIN, errno.EACCES):
+                    raise ParameterError(
+                        f"{self.option} = {self.typed!r} is in use by another run "
+                        f"({holder or 'unknown'}); wait for it or choose another folder") from None
+                raise
+            # The file may have been removed by the run that held it: retry on the new one.
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                os.ftruncate(fd, 0)
+                info = (f"pid {os.getpid()}, {self.command}, started "
+                        f"{time.strftime('%Y-%m-%d %H:%M:%S')}")
+                os.pwrite(fd, info.encode(), 0)
+                self._lock_fd = fd
+                return
+            os.close(fd)
+        raise ParameterError(f"{self.option} = {self.typed!r}: could not take the lock "
+                             f"{str(path)!r}")
+
+    def _clean_stale(self) -> None:
+        for p in self.folder.glob(STAGING_PREFIX + "*"):
+            try:
+                pid = int(p.name[len(STAGING_PREFIX):].split(".")[0])
+            except ValueError:
+                continue
+            if pid != os.getpid() and not _pid_alive(pid):
+                shutil.rmtree(p, ignore_errors=True)
+
+    def path(self, name: str | None = None) -> Path:
+        """Where to write ``name`` now (inside staging); the file's name in a file set."""
+        if self.staging is None:
+            raise RuntimeError("OutputSet.open() first")
+        name = self.file_name if name is None else name
+        if name not in self._names:
+            self._names.append(name)
+        return self.staging / name
+
+    def final(self, name: str | None = None) -> Path:
+        """Where ``name`` will be once committed."""
+        return self.folder / (self.file_name if name is None else name)
+
+    def finals(self) -> list[str]:
+        return [str(self.final(n)) for n in self._names]
+
+    def write_bytes(self, name: str, data: bytes) -> Path:
+        p = self.path(name)
+        try:
+            with open(p, "wb") as fh:
+                fh.write(data)
+        except OSError as exc:
+            raise OutputError(f"cannot write {str(self.final(name))!r}: {exc.strerror}") from None
+        return self.final(name)
+
+    def write_json(self, name: str, obj) -> Path:
+        return self.write_bytes(name, (json.dumps(jsonable(obj), indent=1, allow_nan=False)
+                                       + "\n").encode())
+
+    def write_with(self, name: str, writer: Callable[[Path], object]) -> Path:
+        """Call ``writer(staging_path)`` (a plot, a recording, a video)."""
+        p = self.path(name)
+        try:
+            writer(p)
+        except OSError as exc:
+            raise OutputError(f"cannot write {str(self.final(name))!r}: "
+                              f"{exc.strerror or exc}") from None
+        if not p.is_file():
+            raise OutputError(f"{str(self.final(name))!r} was not written")
+        return self.final(name)
+
+    def adopt(self, paths) -> list[Path]:
+        """Register files a writer has already put into staging (returns final paths)."""
+        finals = []
+        for p in paths:
+            p = Path(p)
+            if p.parent.resolve() != self.staging.resolve() or not p.is_file():
+                raise OutputError(f"{str(p)!r} was not written into the output folder")
+            self.path(p.name)
+            finals.append(self.final(p.name))
+        return finals
+
+    def commit(self) -> list[str]:
+        """Move every staged file into place (signals blocked), then release the lock."""
+        missing = [n for n in self._names if not (self.staging / n).is_file()]
+        if missing:
+            raise OutputError(f"outputs not written: {', '.join(missing)}")
+        block = {signal.SIGINT, signal.SIGTERM}
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, block)
+        try:
+            for n in self._names:
+                try:
+                    os.replace(self.staging / n, self.folder / n)
+                except OSError as exc:
+                    raise OutputError(f"cannot move {n!r} into {str(self.folder)!r}: "
+                                      f"{exc.strerror}") from None
+            shutil.rmtree(self.staging, ignore_errors=True)
+            self.staging = None
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        self.close()
+        return [str(self.folder / n) for n in self._names]
+
+    def discard(self) -> None:
+        """Remove the staging folder (and a folder this run created, if empty)."""
+        if self.staging is not None:
+            shutil.rmtree(self.staging, ignore_errors=True)
+            self.staging = None
+        self.close()
+        if self._created_folder:
+            try:
+                self.folder.rmdir()
+            except OSError:
+                pass
+
+    def close(self) -> None:
+        """Release and remove the lock."""
+        if self._lock_fd is not None:
+            try:
+                os.unlink(self._lock_path)
+            except OSError:
+                pass
+            os.close(self._lock_fd)
+            self._lock_fd = None
+
+    def __enter__(self) -> "OutputSet":
+        return self.open()
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None or self.staging is not None:
+            self.discard()
+
+
+class NullOutput:
+    """Stands in for an OutputSet when no --out was given."""
+
+    staging = None
+
+    def __enter__(self) -> "NullOutput":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+
+def output_set(target, **kwargs):
+    """An OutputSet for ``--out``, or a NullOutput when the option was not given."""
+    return NullOutput() if target is None else OutputSet(target, **kwargs)
+
+
+# --------------------------------------------------------------------------- JSON and stdout
+
+def jsonable(obj):
+    """Replace non-finite floats by None and numpy scalars/arrays by Python ones."""
+    if isinstance(obj, dict):
+        return {k: jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def dumps(obj) -> str:
+    """One-line JSON (non-finite values as null)."""
+    return json.dumps(jsonable(obj), allow_nan=False)
+
+
+class StdoutClosed(OutputError):
+    """stdout is closed: the result cannot be delivered (exit 1)."""
+
+
+def emit(text: str) -> None:
+    """Write the result to stdout and flush; a closed stdout raises StdoutClosed.
+
+    A broken pipe propagates as BrokenPipeError (the CLI exits 141).
+    """
+    out = sys.stdout
+    if out is None:
+        raise StdoutClosed("stdout is closed: the result could not be written")
+    try:
+        out.write(text if text.endswith("\n") else text + "\n")
+        out.flush()
+    except BrokenPipeError:
+        raise
+    except (OSError, ValueError) as exc:
+        raise StdoutClosed(f"the result could not be written to stdout ({exc})") from None
+
+
+def say(text: str) -> None:
+    """A line on stderr; dropped silently when stderr is closed or broken."""
+    err = sys.stderr
+    if err is None:
+        return
+    try:
+        err.write(text + "\n")
+        err.flush()
+    except (OSError, ValueError):
+        pass

@@ -1,0 +1,138 @@
+"""``rig render``: a video of a twitch, a short stimulus train or a saved Recording.
+
+Importing :mod:`rig.render` sets ``MUJOCO_GL`` (osmesa, or egl with a GPU) when
+unset; the GL context itself is made by rig.render, so the backend does not
+depend on import order. The video is written into the output layer's staging
+folder and moved into place only when complete.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import ParameterError
+from ..model import DEFAULT_DT
+from . import options as o
+from .output import emit, output_set, say
+from .run import check_condition, progress_for
+
+#: Simulated time of a twitch or train video, s (0.5 s at x10 slow motion, 30 fps = 150 frames).
+RENDER_DURATION_S = 0.5
+VIDEO_FORMATS = (".mp4", ".gif")
+
+
+def register(sub) -> None:
+    """Add the ``render`` sub-command to the ``rig`` parser."""
+    p = sub.add_parser(
+        "render", help="render a video (mp4/gif) of the rig moving, with the force trace",
+        description="Render the rig as a lab drawing, moving with a twitch (default), a short "
+                    "stimulus train (--train) or a saved recording (--recording), above a live "
+                    "trace of the transducer force. Magnification and slow motion change the "
+                    "picture only. Headless: OSMesa on CPU (apt-get install -y libosmesa6), "
+                    "EGL on a GPU.")
+    p.add_argument("--out", required=True, metavar="FILE",
+                   help="output video, .mp4 or .gif (appears only when complete)")
+    o.add_muscle_load_options(p)
+    g = p.add_argument_group("what to show")
+    g.add_argument("--recording", metavar="FILE",
+                   help="a saved Recording (.npz or .csv, e.g. from rig twitch --out); "
+                        "muscle and load options are then ignored")
+    g.add_argument("--train", choices=("regular", "poisson"),
+                   help="a stimulus train instead of one twitch")
+    g.add_argument("--rate", default="20", metavar="PER_S",
+                   help="rate of the train, impulses/s (default 20)")
+    g.add_argument("--seed", default="0", metavar="N", help="seed of a Poisson train (default 0)")
+    g.add_argument("--duration", default=None, metavar="SECONDS",
+                   help=f"simulated time shown, s (default {RENDER_DURATION_S:g}; a recording: "
+                        "all of it)")
+    o.add_dt_option(g)
+    g.add_argument("--integrator", default="implicitfast", choices=("implicitfast", "implicit"))
+    v = p.add_argument_group("video (picture only; the simulation is unchanged)")
+    v.add_argument("--width", default="640", metavar="PX", help="frame width, px (default 640)")
+    v.add_argument("--height", default="480", metavar="PX", help="frame height, px (default 480)")
+    v.add_argument("--fps", default="30", metavar="N", help="frames per second (default 30)")
+    v.add_argument("--magnify", default="10", metavar="X",
+                   help="motion magnification of the drawing (default 10; displacements are ~1 mm)")
+    v.add_argument("--slowmo", default="10", metavar="X",
+                   help="slow-motion factor: 1 s simulated lasts X s of video (default 10)")
+    v.add_argument("--backend", choices=("osmesa", "egl"), default=None,
+                   help="OpenGL backend (default: $MUJOCO_GL, else egl with an NVIDIA GPU, "
+                        "else osmesa)")
+    v.add_argument("--workers", default=None, metavar="N",
+                   help="rendering processes (default 1; see scripts/bench_render.py)")
+    v.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run, threads=None)
+
+
+def _positive(args, option: str, high: float) -> float:
+    return o.quantity_option(args, option, "time", high=high)
+
+
+def options_from_args(args):
+    """RenderOptions from the command line (validated)."""
+    from ..render import RenderOptions, check_options
+    duration = None if args.duration is None else o.time_option(args, "--duration")
+    opts = RenderOptions(width=o.int_option(args, "--width", low=32, high=1 << 16),
+                         height=o.int_option(args, "--height", low=32, high=1 << 16),
+                         fps=_positive(args, "--fps", 240.0),
+                         magnify=_positive(args, "--magnify", 1e4),
+                         slowmo=_positive(args, "--slowmo", 1e4), duration_s=duration,
+                         backend=args.backend)
+    check_options(opts)
+    if Path(args.out).suffix.lower() not in VIDEO_FORMATS:
+        raise ParameterError(f"--out = {args.out!r}: unknown format "
+                             f"{Path(args.out).suffix or '(none)'!r}; allowed: "
+                             f"{', '.join(VIDEO_FORMATS)}")
+    return opts
+
+
+def condition_from_args(args, duration_s: float):
+    """The Condition to simulate (twitch or train), validated before any work."""
+    from ..simulate import Condition
+    from ..stimulus import poisson_train, regular_train, single_stimulus
+    muscle, load = o.muscle_from_args(args), o.load_from_args(args)
+    kw = o.sim_kwargs(args)
+    if args.train is None:
+        train = single_stimulus(duration_s)
+    else:
+        rate = o.quantity_option(args, "--rate", "rate", high=o.RATE_MAX_HZ)
+        seed = o.int_option(args, "--seed", low=0, high=2 ** 63 - 1)
+        train = (regular_train(rate, duration_s) if args.train == "regular"
+                 else poisson_train(rate, duration_s, seed=seed))
+    cond = Condition(muscle, load, train, name=args.train or "twitch", **kw)
+    check_condition(cond, args)
+    return cond
+
+
+def run(args) -> int:
+    import warnings
+
+    from ..recording import Recording
+    from ..render import render_video
+    from ..simulate import simulate_one
+    opts = options_from_args(args)
+    workers = None if args.workers is None else o.int_option(args, "--workers", low=1, high=64)
+    duration = RENDER_DURATION_S if opts.duration_s is None else opts.duration_s
+    if args.recording:
+        if args.train:
+            raise ParameterError("--recording and --train exclude each other; give one")
+        try:
+            rec, cond = Recording.load(args.recording), None
+        except ParameterError as exc:
+            raise ParameterError(f"--recording: {exc}") from None
+    else:
+        o.time_option(args, "--duration") if args.duration is not None else None
+        cond = condition_from_args(args, duration)
+    with output_set(args.out, kind="file", command="rig render") as out:
+        if cond is not None:
+            rec = simulate_one(cond, progress=progress_for(args, "simulate"))
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            out.write_with(None, lambda p: render_video(rec, p, opts, workers=workers,
+                                                        progress=progress_for(args, "render")))
+        for w in caught:
+            say(f"rig render: warning: {w.message}")
+        if not args.quiet:
+            emit(f"wrote {out.final()} ({opts.width}x{opts.height} px, {opts.fps:g} fps)")
+        out.commit()
+    return 0

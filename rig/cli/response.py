@@ -1,0 +1,57 @@
+"""``rig response``: frequency response to a Poisson train, fitted with Eq. (8)."""
+
+from __future__ import annotations
+
+from . import options as o
+from .output import dumps, emit, output_set
+from .run import add_format_option, check_condition, check_size, progress_for, recording_format
+
+
+def register(sub) -> None:
+    from ..experiments import RESPONSE_DURATION_S
+    r = sub.add_parser("response", help="frequency response to a Poisson train vs Eq. (7)",
+                       description="Drive the muscle with a Poisson train, estimate the frequency "
+                                   "response (H1) of the transducer force, fit Eq. (8).")
+    o.add_muscle_load_options(r)
+    o.add_sim_options(r, duration=RESPONSE_DURATION_S)
+    o.add_train_options(r)
+    add_format_option(r)
+    r.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..experiments import analysis_average_steps, response_condition, run_response
+    from ..plots import plot_response
+    muscle, load = o.muscle_from_args(args), o.load_from_args(args)
+    kw = {**o.sim_kwargs(args), **o.train_kwargs(args)}
+    nthread = o.threads_option(args)
+    fmt = recording_format(args)
+    check_size(kw["duration_s"] + (kw["tail_s"] or 0.0), kw["dt"],
+               average_steps=analysis_average_steps(kw["dt"]), rate_hz=kw["rate_hz"])
+    check_condition(response_condition(muscle, load, **kw), args)
+    with output_set(args.out, command="rig response") as out:
+        res = run_response(muscle, load, nthread=nthread,
+                           progress=progress_for(args, "response"), **kw)
+        d = res.to_dict()
+        if out.staging is not None:
+            d["files"] = [str(out.final(n)) for n in ("response.json", "response.png",
+                                                      f"response.{fmt}")]
+            out.write_json("response.json", d)
+            out.write_with("response.png", lambda p: plot_response(res, p))
+            out.write_with(f"response.{fmt}", lambda p: res.recording.save(p, format=fmt))
+        if args.json:
+            emit(dumps(d))
+        else:
+            fit = ("no second-order fit (load has mass or damping)" if d["alpha_fit_per_s"] is None
+                   else f"fit: alpha {d['alpha_fit_per_s']:.3f} 1/s, beta "
+                        f"{d['beta_fit_per_s']:.3f} 1/s, G0 {d['G0_fit']:.5g} N*s/impulse")
+            gain, phase = d["max_gain_rel_error"], d["max_phase_error_deg"]
+            gain = "-" if gain is None else f"{100 * gain:.3f} %"
+            phase = "-" if phase is None else f"{phase:.3f} deg"
+            lines = [f"response, {d['load']}: {fit}; vs closed form 0.5-50 Hz: gain error "
+                     f"{gain}, phase error {phase}"]
+            lines += [f"wrote {f}" for f in d.get("files", [])]
+            emit("\n".join(lines))
+        if out.staging is not None:
+            out.commit()
+    return 0

@@ -1,0 +1,50 @@
+"""``rig verify``: the engine against the closed form over a matrix of loads."""
+
+from __future__ import annotations
+
+from . import options as o
+from .output import dumps, emit, output_set
+from .run import check_size, progress_for
+
+
+def register(sub) -> None:
+    from ..experiments import RESPONSE_DURATION_S
+    v = sub.add_parser("verify", help="engine vs closed form over a matrix of loads",
+                       description="Twitches and random-train responses for isometric, elastic, "
+                                   "inertial and damped loads against the closed form; exits 1 "
+                                   "when a case is out of tolerance.")
+    o.add_muscle_options(v)
+    o.add_sim_options(v, duration=RESPONSE_DURATION_S)
+    o.add_train_options(v)
+    v.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..errors import CheckFailed
+    from ..experiments import analysis_average_steps, default_tail_s
+    from ..limits import check_engine_limits
+    from ..verify import run_verify, verify_loads
+    from .run import OPTION_NAMES
+    muscle = o.muscle_from_args(args)
+    kw = {**o.sim_kwargs(args), **o.train_kwargs(args)}
+    nthread = o.threads_option(args)
+    loads = verify_loads()
+    tail = max(kw["tail_s"] or default_tail_s(muscle, ld) for _, ld in loads)
+    check_size(kw["duration_s"] + tail, kw["dt"], average_steps=analysis_average_steps(kw["dt"]),
+               rate_hz=kw["rate_hz"], n_conditions=len(loads))
+    for _, ld in loads:
+        # a Poisson train at <= 1000/s puts at most a few stimuli on one step
+        check_engine_limits(muscle, ld, kw["dt"], max_stimuli_per_step=1, names=OPTION_NAMES)
+    with output_set(args.out, command="rig verify") as out:
+        rep = run_verify(muscle, nthread=nthread, progress=progress_for(args, "verify"), **kw)
+        d = rep.to_dict()
+        if out.staging is not None:
+            d["files"] = [str(out.final("verify.json"))]
+            out.write_json("verify.json", d)
+        emit(dumps(d) if args.json else "\n".join([rep.table()]
+                                                  + [f"wrote {f}" for f in d.get("files", [])]))
+        if out.staging is not None:
+            out.commit()
+    if not rep.passed:
+        raise CheckFailed("a case is out of tolerance (see the table)")
+    return 0
