@@ -1,32 +1,40 @@
 """The virtual muscle rig: Bawa, Mannard & Stein (1976) as a MuJoCo model.
 
-Public names are re-exported here, one per line; the modules hold the rest.
+Public names are re-exported here, one per line, and loaded on first use, so
+that ``import rig`` (and the ``rig`` command's start-up, where Ctrl-C must be
+handled) stays cheap.
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
-from . import closed_form  # noqa: E402
-from .errors import DivergenceError  # noqa: E402
-from .errors import ParameterError  # noqa: E402
-from .errors import RigError  # noqa: E402
-from .params import Load  # noqa: E402
-from .params import Muscle  # noqa: E402
-from .params import preset  # noqa: E402
-from .recording import Recording  # noqa: E402
-from .stimulus import poisson_train  # noqa: E402
-from .stimulus import regular_train  # noqa: E402
-from .stimulus import single_stimulus  # noqa: E402
+_EXPORTS = {
+    "DivergenceError": ("rig.errors", "DivergenceError"),
+    "Load": ("rig.params", "Load"),
+    "Muscle": ("rig.params", "Muscle"),
+    "ParameterError": ("rig.errors", "ParameterError"),
+    "Recording": ("rig.recording", "Recording"),
+    "RigError": ("rig.errors", "RigError"),
+    "closed_form": ("rig.closed_form", None),
+    "poisson_train": ("rig.stimulus", "poisson_train"),
+    "preset": ("rig.params", "preset"),
+    "regular_train": ("rig.stimulus", "regular_train"),
+    "single_stimulus": ("rig.stimulus", "single_stimulus"),
+}
 
-__all__ = [
-    "DivergenceError",
-    "Load",
-    "Muscle",
-    "ParameterError",
-    "Recording",
-    "RigError",
-    "closed_form",
-    "poisson_train",
-    "preset",
-    "regular_train",
-    "single_stimulus",
-]
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    import importlib
+    try:
+        module, attr = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module 'rig' has no attribute {name!r}") from None
+    mod = importlib.import_module(module)
+    value = mod if attr is None else getattr(mod, attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(list(globals()) + __all__)

@@ -8,6 +8,26 @@ exit-code contract lives in :mod:`rig.cli.app`. Importing this package is
 cheap: the heavy modules load inside :func:`main`, where Ctrl-C is handled.
 """
 
-from .app import build_parser  # noqa: F401
-from .app import console  # noqa: F401
-from .app import main  # noqa: F401
+import os as _os
+import signal as _signal
+import sys as _sys
+
+
+def _exit_quietly(signum, frame):  # pragma: no cover - exits the process
+    """Before main() runs nothing has been written: leave at once, no traceback."""
+    _os._exit(128 + signum)
+
+
+# Started as the ``rig`` script or ``python -m rig.cli``: a signal during start-up
+# (the imports of numpy and mujoco take ~1 s) exits 130/143 quietly; main()
+# then installs the handlers that clean up.
+if _os.path.basename(_sys.argv[0] if _sys.argv else "") in ("rig", "-m"):
+    for _s in (_signal.SIGINT, _signal.SIGTERM):
+        try:
+            _signal.signal(_s, _exit_quietly)
+        except ValueError:
+            pass
+
+from .app import build_parser  # noqa: E402,F401
+from .app import console  # noqa: E402,F401
+from .app import main  # noqa: E402,F401

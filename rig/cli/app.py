@@ -72,6 +72,17 @@ def _check_environment() -> None:
                              "(or unset, for the installed ones)")
 
 
+def _signal_in_chain(exc: BaseException):
+    """KeyboardInterrupt or Terminated if one is in the exception's context chain."""
+    seen = 0
+    while exc is not None and seen < 20:
+        for kind in (KeyboardInterrupt, Terminated):
+            if isinstance(exc, kind):
+                return kind
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    return None
+
+
 def _quiet_stdout() -> None:
     """After a broken pipe: send what is still buffered to /dev/null."""
     try:
@@ -83,14 +94,17 @@ def _quiet_stdout() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``rig`` console script; returns the exit status."""
-    from .output import say
     prog = "rig"
-    previous = signal.getsignal(signal.SIGTERM)
+    previous = None
     try:
-        signal.signal(signal.SIGTERM, _on_sigterm)
-    except ValueError:          # not the main thread (an embedding application)
-        previous = None
-    try:
+        try:
+            previous = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
+            if previous[0] in (signal.SIG_DFL, signal.SIG_IGN) or \
+                    getattr(previous[0], "__name__", "") == "_exit_quietly":
+                signal.signal(signal.SIGINT, signal.default_int_handler)
+            signal.signal(signal.SIGTERM, _on_sigterm)
+        except ValueError:          # not the main thread (an embedding application)
+            previous = None
         from ..errors import CheckFailed, DivergenceError, OutputError, RigError
         try:
             _check_environment()
@@ -119,6 +133,13 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         _quiet_stdout()
         return EXIT_PIPE
+    except ImportError as exc:
+        # a signal inside an extension module's initialisation surfaces as ImportError
+        cause = _signal_in_chain(exc)
+        if cause is not None:
+            say(f"{prog}: {'interrupted' if cause is KeyboardInterrupt else 'terminated'}")
+            return EXIT_SIGINT if cause is KeyboardInterrupt else EXIT_SIGTERM
+        raise
     except RuntimeError as exc:
         if "MUJOCO_GL" in str(exc):
             say(f"{prog}: error: {exc}; allowed: osmesa, egl, glfw (or unset)")
@@ -126,12 +147,29 @@ def main(argv: list[str] | None = None) -> int:
         raise
     finally:
         if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+            signal.signal(signal.SIGINT, previous[0])
+            signal.signal(signal.SIGTERM, previous[1])
+
+
+def say(text: str) -> None:
+    """A line on stderr, dropped when stderr is unusable (see rig.cli.output.say)."""
+    err = sys.stderr
+    if err is not None:
+        try:
+            err.write(text + "\n")
+            err.flush()
+        except (OSError, ValueError):
+            pass
 
 
 def console() -> None:
     """The console script: ``sys.exit(main())``, flushing stdout safely."""
-    code = main()
+    try:
+        code = main()
+    except KeyboardInterrupt:
+        code = EXIT_SIGINT
+    except Terminated:
+        code = EXIT_SIGTERM
     try:
         if sys.stdout is not None:
             sys.stdout.flush()

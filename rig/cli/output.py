@@ -21,6 +21,7 @@ folders of processes that are no longer alive.
 from __future__ import annotations
 
 import errno
+import io
 import fcntl
 import json
 import math
@@ -324,22 +325,26 @@ def emit(text: str) -> None:
     out = sys.stdout
     if out is None:
         raise StdoutClosed("stdout is closed: the result could not be written")
+    text = text if text.endswith("\n") else text + "\n"
     try:
-        out.write(text if text.endswith("\n") else text + "\n")
         out.flush()
+        try:
+            fd = out.fileno()
+        except (AttributeError, io.UnsupportedOperation):
+            fd = None                    # an in-memory stream (tests, embedding)
+        if fd is None:
+            out.write(text)
+            out.flush()
+        else:
+            # os.write in a loop: a reader that leaves mid-way is an EPIPE here, where
+            # one big buffered write may report a partial write as success.
+            view = memoryview(text.encode(out.encoding or "utf-8"))
+            while view:
+                view = view[os.write(fd, view):]
     except BrokenPipeError:
         raise
     except (OSError, ValueError) as exc:
         raise StdoutClosed(f"the result could not be written to stdout ({exc})") from None
 
 
-def say(text: str) -> None:
-    """A line on stderr; dropped silently when stderr is closed or broken."""
-    err = sys.stderr
-    if err is None:
-        return
-    try:
-        err.write(text + "\n")
-        err.flush()
-    except (OSError, ValueError):
-        pass
+from .app import say  # noqa: E402,F401  (one definition, shared)

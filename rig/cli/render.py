@@ -92,11 +92,11 @@ def condition_from_args(args, duration_s: float):
     from ..stimulus import poisson_train, regular_train, single_stimulus
     muscle, load = o.muscle_from_args(args), o.load_from_args(args)
     kw = o.sim_kwargs(args)
+    rate = o.quantity_option(args, "--rate", "rate", high=o.RATE_MAX_HZ)
+    seed = o.int_option(args, "--seed", low=0, high=2 ** 63 - 1)
     if args.train is None:
         train = single_stimulus(duration_s)
     else:
-        rate = o.quantity_option(args, "--rate", "rate", high=o.RATE_MAX_HZ)
-        seed = o.int_option(args, "--seed", low=0, high=2 ** 63 - 1)
         train = (regular_train(rate, duration_s) if args.train == "regular"
                  else poisson_train(rate, duration_s, seed=seed))
     cond = Condition(muscle, load, train, name=args.train or "twitch", **kw)
@@ -111,6 +111,8 @@ def run(args) -> int:
     from ..render import render_video
     from ..simulate import simulate_one
     opts = options_from_args(args)
+    o.quantity_option(args, "--rate", "rate", high=o.RATE_MAX_HZ)
+    o.int_option(args, "--seed", low=0, high=2 ** 63 - 1)
     workers = None if args.workers is None else o.int_option(args, "--workers", low=1, high=64)
     duration = RENDER_DURATION_S if opts.duration_s is None else opts.duration_s
     if args.recording:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from . import options as o
 from .output import dumps, emit, output_set
-from .run import add_format_option, check_condition, check_size, progress_for, recording_format
+from .run import (add_format_option, check_condition, check_limits, check_size, progress_for,
+                  recording_format)
 
 
 def register(sub) -> None:
@@ -26,6 +27,7 @@ def run(args) -> int:
     kw = {**o.sim_kwargs(args), **o.train_kwargs(args)}
     nthread = o.threads_option(args)
     fmt = recording_format(args)
+    check_limits(muscle, load, kw["dt"])
     check_size(kw["duration_s"] + (kw["tail_s"] or 0.0), kw["dt"],
                average_steps=analysis_average_steps(kw["dt"]), rate_hz=kw["rate_hz"])
     check_condition(response_condition(muscle, load, **kw), args)

@@ -24,13 +24,19 @@ def check_size(duration_s: float, dt: float, *, average_steps: int = 1, rate_hz:
 
 
 def check_condition(cond, args=None) -> None:
-    """Preflight of one Condition: its size and the engine's limits (exit 2)."""
+    """Preflight of one Condition: the engine's limits, then its size (exit 2)."""
+    check_limits(cond.muscle, cond.load, cond.dt)
     check_size(cond.stimulus.duration_s, cond.dt, average_steps=cond.average_steps,
                rate_hz=(cond.stimulus.times_s.size / cond.stimulus.duration_s))
     idx = cond.stimulus.step_indices(cond.dt)
     most = int(np.max(np.unique(idx, return_counts=True)[1])) if idx.size else 1
     check_engine_limits(cond.muscle, cond.load, cond.dt, max_stimuli_per_step=most,
                         names=OPTION_NAMES)
+
+
+def check_limits(muscle, load, dt: float) -> None:
+    """The engine's limits for one stimulus per step (before a train is even drawn)."""
+    check_engine_limits(muscle, load, dt, names=OPTION_NAMES)
 
 
 def add_format_option(p) -> None:
