@@ -133,18 +133,18 @@ def test_unknown_format(tmp_path, capsys):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_unwritable_path(tmp_path, capsys):
-    assert main(["render", "--out", str(tmp_path / "no" / "v.mp4"), "--quiet"]) == 2
-    assert "does not exist" in capsys.readouterr().err
+def test_unwritable_folder(tmp_path):
+    # (a missing folder is the CLI output layer's to create; see test_render_failures)
+    import os
+    from rig.errors import ParameterError
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(0o500)
     try:
-        import os
         if os.access(ro, os.W_OK):  # root ignores the mode
             pytest.skip("running as root: a read-only folder is writable")
-        assert main(["render", "--out", str(ro / "v.mp4"), "--quiet"]) == 2
-        assert "not writable" in capsys.readouterr().err
+        with pytest.raises(ParameterError, match="not writable"):
+            R.check_output(ro / "v.mp4")
         assert list(ro.iterdir()) == []
     finally:
         ro.chmod(0o700)
