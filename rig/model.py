@@ -16,11 +16,13 @@ from pathlib import Path
 
 import mujoco
 
+from .compat import set_tendon_damping, set_tendon_stiffness
 from .errors import ParameterError, check_range
 from .params import Load, Muscle
 
-#: Folder of the MJCF files (override with the environment variable RIG_MODELS_DIR).
-MODELS_DIR = Path(os.environ.get("RIG_MODELS_DIR", Path(__file__).resolve().parent.parent / "models"))
+#: Folder of the MJCF files: rig/models, a link to the top-level models/ that wheels
+#: ship as package data (override with the environment variable RIG_MODELS_DIR).
+MODELS_DIR = Path(os.environ.get("RIG_MODELS_DIR", Path(__file__).resolve().parent / "models"))
 #: The physics file.
 MUSCLE_XML = MODELS_DIR / "muscle.xml"
 #: The rendering scene (includes the physics file).
@@ -30,15 +32,45 @@ SCENE_XML = MODELS_DIR / "scene.xml"
 #: ~0.4 deg at 50 Hz (README, "Accuracy"); both fall linearly with dt.
 DEFAULT_DT = 2e-5
 
-#: Integrators that handle the stiff dashpot node: tendon damping must be
-#: implicit (m1/B ~ 3e-8 s), which rules out Euler (joint damping only) and RK4.
+#: Integrators the ordinary commands (twitch, response, verify, reproduce,
+#: render) accept: tendon damping is implicit, so the light dashpot node
+#: (m1/B ~ 3e-8 s at the default dt) is stable.
 INTEGRATORS = {
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
     "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
 }
+#: Integrators that treat tendon damping explicitly (Euler: only joint damping
+#: is implicit, and the rig has none; RK4: everything explicit). They need
+#: heavier nodes (see node_masses); ``rig regress`` runs them against the exact
+#: discrete map (rig.discrete_map), the ordinary commands do not offer them.
+EXPLICIT_DAMPING_INTEGRATORS = {
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+}
+#: Every integrator the model builder accepts (the ones rig.discrete_map covers).
+ALL_INTEGRATORS = {**INTEGRATORS, **EXPLICIT_DAMPING_INTEGRATORS}
 
 #: Omega*dt of each massless node's own mode (see node_masses).
 NODE_OMEGA_DT = 1.0
+#: For the explicit-damping integrators, each node also gets this many times
+#: c*dt of mass (c: the damping attached to it), so that c*dt/m <= 1 (see node_masses).
+NODE_DAMPING_FACTOR = 1.0
+
+
+def check_integrator(integrator: str, allowed=None) -> str:
+    """Validate an integrator name (lower case) against ``allowed`` (default ALL_INTEGRATORS).
+
+    Raises
+    ------
+    ParameterError
+        Naming the value and the allowed names.
+    """
+    allowed = ALL_INTEGRATORS if allowed is None else allowed
+    if not isinstance(integrator, str) or integrator not in allowed:
+        raise ParameterError(
+            f"integrator = {integrator!r} is not supported; allowed: {', '.join(allowed)} "
+            "(lower case; euler and rk4 need heavier node masses, see rig.model.node_masses)")
+    return integrator
 
 
 @dataclass(frozen=True)
@@ -58,16 +90,29 @@ class NodeMasses:
     m2: float
 
 
-def node_masses(muscle: Muscle, load: Load, dt: float) -> NodeMasses:
-    """Masses of the two nodes for a timestep.
+def node_masses(muscle: Muscle, load: Load, dt: float,
+                integrator: str = "implicitfast") -> NodeMasses:
+    """Masses of the two nodes for a timestep and integrator.
 
-    Each node gets ``m = k_node * (dt / NODE_OMEGA_DT)**2`` with ``k_node`` the
-    sum of the stiffnesses attached to it (ki + kp for node 1, ki + ke for node
-    2), so its own mode sqrt(k_node/m) is at 1/dt: the lightest mass that
+    Implicit tendon damping (``implicitfast``, ``implicit``): each node gets
+    ``m = k_node * (dt / NODE_OMEGA_DT)**2`` with ``k_node`` the sum of the
+    stiffnesses attached to it (ki + kp for node 1, ki + ke for node 2), so
+    its own mode sqrt(k_node/m) is at 1/dt: the lightest mass that
     semi-implicit Euler (stable for omega*dt < 2) carries with a margin of 2.
     The error of this idealisation is a ringing of amplitude ~ (velocity jump)
-    * dt, so it falls with dt at first order like the integration error. The
-    load node carries max(M, m_node).
+    * dt, so it falls with dt at first order like the integration error.
+
+    Explicit tendon damping (``euler``, ``rk4``): the node's damping c (B for
+    node 1, D for node 2) is integrated explicitly, and semi-implicit Euler on
+    one node, v+ = v - (dt/m)(k q + c v), q+ = q + dt v+, is stable exactly
+    when w + 2a < 4 with w = k dt^2/m and a = c dt/m (Jury test on its 2x2
+    step matrix; rig.discrete_stability.min_stable_node_mass), i.e.
+    m > k dt^2/4 + c dt/2. The node gets ``m = k_node*(dt/NODE_OMEGA_DT)**2 +
+    NODE_DAMPING_FACTOR*c*dt``, so w + a = 1: even with the coupling through
+    ki doubling w, 2w + 2a = 2 stays a factor 2 inside the bound (and RK4's
+    region is wider; the full maps' spectral radii are checked in
+    tests/test_discrete_map.py). The load node carries max(M, m_node) in
+    every case.
 
     Parameters
     ----------
@@ -75,12 +120,21 @@ def node_masses(muscle: Muscle, load: Load, dt: float) -> NodeMasses:
         Parameters (SI).
     dt : float
         Timestep, s.
+    integrator : str
+        A key of ``ALL_INTEGRATORS`` (default ``"implicitfast"``).
     """
+    check_integrator(integrator)
     scale = (dt / NODE_OMEGA_DT) ** 2
+    explicit = integrator in EXPLICIT_DAMPING_INTEGRATORS
     m1 = (muscle.ki + muscle.kp) * scale
+    if explicit:
+        m1 += NODE_DAMPING_FACTOR * muscle.B * dt
     if load.is_isometric:
         return NodeMasses(m1=m1, m2=math.nan)
-    return NodeMasses(m1=m1, m2=max(load.M, (muscle.ki + load.ke) * scale))
+    m2 = (muscle.ki + load.ke) * scale
+    if explicit:
+        m2 += NODE_DAMPING_FACTOR * load.D * dt
+    return NodeMasses(m1=m1, m2=max(load.M, m2))
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,7 +150,7 @@ class RigModel:
     dt : float
         Timestep, s.
     integrator : str
-        Integrator name (a key of ``INTEGRATORS``).
+        Integrator name (a key of ``ALL_INTEGRATORS``).
     masses : NodeMasses
         The node masses used.
     """
@@ -153,7 +207,9 @@ def build_spec(muscle: Muscle, load: Load, dt: float = DEFAULT_DT,
     dt : float
         Timestep, s.
     integrator : str
-        ``"implicitfast"`` (default) or ``"implicit"``.
+        ``"implicitfast"`` (default), ``"implicit"``, or ``"euler"``/``"rk4"``
+        (``ALL_INTEGRATORS``; the last two with heavier nodes, see
+        :func:`node_masses`).
 
     Returns
     -------
@@ -161,20 +217,17 @@ def build_spec(muscle: Muscle, load: Load, dt: float = DEFAULT_DT,
         The edited spec (not compiled).
     """
     dt = check_dt(dt)
-    if integrator not in INTEGRATORS:
-        raise ParameterError(
-            f"integrator = {integrator!r} is not supported; allowed: "
-            f"{', '.join(INTEGRATORS)} (the dashpot node needs implicit tendon damping)")
+    check_integrator(integrator)
     if not MUSCLE_XML.exists():
         raise FileNotFoundError(f"model file {MUSCLE_XML} not found; set RIG_MODELS_DIR "
                                 "to the repository's models/ folder")
     spec = mujoco.MjSpec.from_file(str(MUSCLE_XML))
     spec.option.timestep = dt
-    spec.option.integrator = INTEGRATORS[integrator]
-    masses = node_masses(muscle, load, dt)
+    spec.option.integrator = ALL_INTEGRATORS[integrator]
+    masses = node_masses(muscle, load, dt, integrator)
 
-    spec.tendon("kp_parallel").stiffness[0] = muscle.kp
-    spec.tendon("B_dashpot").damping[0] = muscle.B
+    set_tendon_stiffness(spec.tendon("kp_parallel"), muscle.kp)
+    set_tendon_damping(spec.tendon("B_dashpot"), muscle.B)
     act = spec.actuator("active_state")
     act.dynprm[0] = 1.0 / muscle.beta  # filterexact time constant, s
     act.gainprm[0] = muscle.C           # force per unit of active state, N
@@ -187,13 +240,13 @@ def build_spec(muscle: Muscle, load: Load, dt: float = DEFAULT_DT,
             spec.delete(spec.tendon(tendon))
         spec.delete(spec.sensor("length_x"))
         spec.delete(spec.joint("x"))
-        ki = spec.add_tendon(name="ki_series", stiffness=[muscle.ki, 0.0, 0.0],
-                             springlength=[0.0, 0.0])
+        ki = spec.add_tendon(name="ki_series", springlength=[0.0, 0.0])
+        set_tendon_stiffness(ki, muscle.ki)
         ki.wrap_joint("x1", -1.0)
     else:
-        spec.tendon("ki_series").stiffness[0] = muscle.ki
-        spec.tendon("ke_external").stiffness[0] = load.ke
-        spec.tendon("D_external").damping[0] = load.D
+        set_tendon_stiffness(spec.tendon("ki_series"), muscle.ki)
+        set_tendon_stiffness(spec.tendon("ke_external"), load.ke)
+        set_tendon_damping(spec.tendon("D_external"), load.D)
         spec.body("load").mass = masses.m2
     return spec
 
@@ -204,4 +257,4 @@ def build(muscle: Muscle, load: Load, dt: float = DEFAULT_DT,
     spec = build_spec(muscle, load, dt, integrator)
     model = spec.compile()
     return RigModel(model=model, muscle=muscle, load=load, dt=dt, integrator=integrator,
-                    masses=node_masses(muscle, load, dt))
+                    masses=node_masses(muscle, load, dt, integrator))
