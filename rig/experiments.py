@@ -129,9 +129,10 @@ class TwitchResult:
             "peak_force_closed_form_N": float(np.max(np.abs(self.force_closed_form_N))),
             "load": load_label(r.load),
             **parameters_dict(r.muscle, r.load),
-            "provenance": {k: r.meta[k] for k in ("dt_s", "integrator", "mujoco_version",
-                                                  "rig_version", "node_mass_m1_kg",
-                                                  "node_mass_m2_kg")},
+            "provenance": {**{k: r.meta[k] for k in ("dt_s", "integrator", "mujoco_version",
+                                                     "rig_version", "node_mass_m1_kg",
+                                                     "node_mass_m2_kg")},
+                           "engine": r.meta.get("engine", "mujoco")},
             "time_s": r.time_s[sl].tolist(),
             "force_sim_N": r.g_N[sl].tolist(),
             "force_closed_form_N": self.force_closed_form_N[sl].tolist(),
@@ -169,8 +170,10 @@ def run_twitches(muscle: Muscle, loads: list[Load], **kwargs) -> list[TwitchResu
     """Twitches under several loads, simulated in parallel (see :func:`twitch_condition`)."""
     progress = kwargs.pop("progress", None)
     nthread = kwargs.pop("nthread", None)
+    engine = kwargs.pop("engine", "mujoco")
     conds = [twitch_condition(muscle, ld, name=load_label(ld), **kwargs) for ld in loads]
-    return [twitch_result(r) for r in simulate(conds, nthread=nthread, progress=progress)]
+    return [twitch_result(r) for r in simulate(conds, nthread=nthread, progress=progress,
+                                               engine=engine)]
 
 
 def run_twitch(muscle: Muscle, load: Load, **kwargs) -> TwitchResult:
@@ -240,10 +243,12 @@ class ResponseResult:
             **self.errors(),
             "load": load_label(r.load),
             **parameters_dict(r.muscle, r.load),
-            "provenance": {k: r.meta[k] for k in ("dt_s", "integrator", "mujoco_version",
-                                                  "rig_version", "seed", "stimulus",
-                                                  "node_mass_m1_kg", "node_mass_m2_kg",
-                                                  "sample_interval_s")},
+            "provenance": {**{k: r.meta[k] for k in ("dt_s", "integrator", "mujoco_version",
+                                                     "rig_version", "seed", "stimulus",
+                                                     "node_mass_m1_kg", "node_mass_m2_kg",
+                                                     "sample_interval_s")},
+                           "engine": r.meta.get("engine", "mujoco"),
+                           "noise_fraction": r.meta.get("noise_fraction", 0.0)},
         }
 
 
@@ -318,10 +323,10 @@ def response_result(rec: Recording,
 def run_responses(muscle: Muscle, loads: list[Load], *,
                   bins_per_band: int = RESPONSE_BINS_PER_BAND,
                   progress: ProgressFn | None = None, nthread: int | None = None,
-                  **kwargs) -> list[ResponseResult]:
+                  engine: str = "mujoco", **kwargs) -> list[ResponseResult]:
     """Random-train responses under several loads, simulated in parallel."""
     conds = [response_condition(muscle, ld, name=load_label(ld), **kwargs) for ld in loads]
-    recs = simulate(conds, nthread=nthread, progress=progress)
+    recs = simulate(conds, nthread=nthread, progress=progress, engine=engine)
     return [response_result(r, bins_per_band) for r in recs]
 
 

@@ -60,7 +60,7 @@ def _fmt_g(v: float) -> str:
 
 def check_engine_limits(muscle: Muscle, load: Load, dt: float, *, max_stimuli_per_step: int = 1,
                         node_mass_m1: float | None = None, node_mass_m2: float | None = None,
-                        names: dict | None = None) -> None:
+                        names: dict | None = None, integrator: str = "implicitfast") -> None:
     """Refuse settings the engine cannot integrate meaningfully (ParameterError).
 
     Parameters
@@ -79,7 +79,7 @@ def check_engine_limits(muscle: Muscle, load: Load, dt: float, *, max_stimuli_pe
     from . import units
     from .model import node_masses
     n = {**DEFAULT_NAMES, **(names or {})}
-    masses = node_masses(muscle, load, dt)
+    masses = node_masses(muscle, load, dt, integrator)
     m1 = masses.m1 if node_mass_m1 is None else node_mass_m1
     k1 = muscle.ki + muscle.kp
     if m1 < MJ_MINVAL * 10:
@@ -99,7 +99,7 @@ def check_engine_limits(muscle: Muscle, load: Load, dt: float, *, max_stimuli_pe
             f"at {qacc:.3g} m/s^2, beyond what MuJoCo integrates (1e10, with a margin of 2); "
             f"allowed: {n['dt']} >= {_fmt_g(dt_min)} s, or {n['C']} <= {_fmt_g(c_max)} g")
     if not load.is_isometric and load.M > 0:
-        m2_node = (muscle.ki + load.ke) * dt * dt if node_mass_m2 is None else node_mass_m2
+        m2_node = masses.m2 if node_mass_m2 is None else node_mass_m2
         if m2_node > (1 + MAX_LOAD_MASS_CHANGE) * load.M:
             dt_max = math.sqrt((1 + MAX_LOAD_MASS_CHANGE) * load.M / (muscle.ki + load.ke))
             m_min = units.mass_from_si(m2_node / (1 + MAX_LOAD_MASS_CHANGE))

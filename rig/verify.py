@@ -121,7 +121,7 @@ def run_verify(muscle: Muscle | None = None, *, dt: float = DEFAULT_DT,
                duration_s: float = RESPONSE_DURATION_S, rate_hz: float = RESPONSE_RATE_HZ,
                seed: int = 0, tail_s: float | None = None, integrator: str = "implicitfast",
                nthread: int | None = None,
-               progress: ProgressFn | None = None,
+               progress: ProgressFn | None = None, engine: str = "mujoco",
                loads: list[tuple[str, Load]] | None = None) -> VerifyReport:
     """Run the verification matrix (default muscle: plantaris).
 
@@ -135,13 +135,13 @@ def run_verify(muscle: Muscle | None = None, *, dt: float = DEFAULT_DT,
                                  seed=seed, tail_s=tail_s, integrator=integrator,
                                  name=f"{n} response")
               for n, ld in loads]
-    recs = simulate(conds, nthread=nthread, progress=progress)
+    recs = simulate(conds, nthread=nthread, progress=progress, engine=engine)
     k = len(loads)
     cases = [CaseResult(name=n, twitch=twitch_result(recs[i]), response=response_result(recs[k + i]))
              for i, (n, _) in enumerate(loads)]
     settings = {"muscle_paper_units": muscle.to_paper_units(), "dt_s": dt,
                 "duration_s": duration_s, "tail_s": tail_s, "rate_hz": rate_hz, "seed": seed,
-                "integrator": integrator}
+                "integrator": integrator, "engine": engine}
     return VerifyReport(cases=cases, settings=settings)
 
 

@@ -61,15 +61,36 @@ def _check_environment() -> None:
     """Refuse a bad MUJOCO_GL or RIG_MODELS_DIR before mujoco is imported."""
     from ..errors import ParameterError
     gl = os.environ.get("MUJOCO_GL")
-    if gl is not None and gl.lower() not in ("", "egl", "osmesa", "glfw", "cgl", "wgl",
-                                              "disable", "disabled", "off", "false", "0"):
+    value = None if gl is None else gl.strip().lower()
+    if value is not None and value not in ("", "egl", "osmesa", "glfw", "glx", "disable",
+                                           "disabled", "off", "false", "0"):
         raise ParameterError(f"environment variable MUJOCO_GL = {gl!r} is not valid; allowed: "
                              "osmesa, egl, glfw (or unset)")
+    if value == "osmesa":
+        import ctypes.util
+        if ctypes.util.find_library("OSMesa") is None:
+            raise ParameterError("environment variable MUJOCO_GL = 'osmesa' but libOSMesa is not "
+                                 "installed; install it (apt-get install -y libosmesa6) or unset "
+                                 "MUJOCO_GL")
     models = os.environ.get("RIG_MODELS_DIR")
     if models is not None and not os.path.isfile(os.path.join(models, "muscle.xml")):
         raise ParameterError(f"environment variable RIG_MODELS_DIR = {models!r} has no "
                              "muscle.xml; allowed: a folder holding the rig's models "
                              "(or unset, for the installed ones)")
+
+
+def _import_mujoco() -> None:
+    """Import mujoco once; a broken GL setup is bad input (exit 2), not a traceback."""
+    from ..errors import ParameterError
+    try:
+        import mujoco  # noqa: F401
+    except (KeyboardInterrupt, ImportError):
+        raise
+    except Exception as exc:   # noqa: BLE001 - mujoco's GL probing raises several kinds
+        raise ParameterError(f"mujoco cannot be imported with MUJOCO_GL = "
+                             f"{os.environ.get('MUJOCO_GL')!r} ({type(exc).__name__}: {exc}); "
+                             "allowed: osmesa (apt-get install -y libosmesa6), egl, glfw, "
+                             "or unset") from None
 
 
 def _signal_in_chain(exc: BaseException):
@@ -108,6 +129,7 @@ def main(argv: list[str] | None = None) -> int:
         from ..errors import CheckFailed, DivergenceError, OutputError, RigError
         try:
             _check_environment()
+            _import_mujoco()
             parser = build_parser()
             args = parser.parse_args(argv)
             prog = f"rig {args.command}"

@@ -128,9 +128,20 @@ def add_muscle_load_options(p: argparse.ArgumentParser, *, load: bool = True,
         add_load_options(p, ke_default)
 
 
-def add_dt_option(g) -> None:
+def add_dt_option(g, *, auto: bool = True) -> None:
     g.add_argument("--dt", default=repr(DEFAULT_DT), metavar="SECONDS",
-                   help=f"timestep, s (default {DEFAULT_DT:g}; allowed > 0 and <= {DT_MAX_S:g})")
+                   help=f"timestep, s (default {DEFAULT_DT:g}; allowed > 0 and <= {DT_MAX_S:g}"
+                        + ("; 'auto': per condition, the largest step on the grid 1e-3/n s "
+                           "whose predicted twitch error is within --max-error)" if auto else ")"))
+    if auto:
+        g.add_argument("--max-error", default="0.5%", metavar="PERCENT",
+                       help="bound on the predicted twitch error vs Eq. 7, a percent of the "
+                            "peak (default 0.5%%; a bare number is refused; '100%%' accepts "
+                            "any error knowingly)")
+    g.add_argument("--engine", default="mujoco", choices=("mujoco", "lti", "mjx"),
+                   help="mujoco (MuJoCo's C rollout, default), lti (the exact discrete map of "
+                        "the same update: a verified shortcut for this linear model) or mjx "
+                        "(MuJoCo XLA, extra [mjx])")
 
 
 def add_output_options(g, *, out_help: str = "write figures (PNG), JSON and recordings here",
@@ -143,10 +154,12 @@ def add_output_options(g, *, out_help: str = "write figures (PNG), JSON and reco
 
 
 def add_sim_options(p: argparse.ArgumentParser, *, duration: float | None,
-                    integrators=("implicitfast", "implicit")) -> None:
-    """Add --dt, --duration, --integrator, --threads, --json, --out, --quiet."""
+                    integrators=None, auto_dt: bool = True) -> None:
+    """Add --dt (--max-error), --engine, --duration, --integrator, --threads, --json, --out, --quiet."""
+    from ..model import INTEGRATORS
+    integrators = tuple(INTEGRATORS) if integrators is None else integrators
     g = p.add_argument_group("simulation and output")
-    add_dt_option(g)
+    add_dt_option(g, auto=auto_dt)
     if duration is not None:
         g.add_argument("--duration", default=repr(duration), metavar="SECONDS",
                        help=f"record length, s (default {duration:g})")
@@ -229,14 +242,41 @@ def threads_option(args) -> int | None:
     return int_option(args, "--threads", low=1, high=1024)
 
 
-def dt_option(args) -> float:
-    """--dt in s."""
+def dt_option(args) -> float | str:
+    """--dt in s, or "auto"."""
+    if str(args.dt).strip().lower() == "auto":
+        if not hasattr(args, "max_error"):
+            raise ParameterError(f"--dt = {args.dt!r} is not allowed here (this command keeps "
+                                 f"fixed steps); allowed: > 0 and <= {DT_MAX_S:g} s")
+        return "auto"
     return DT.parse(args.dt)
 
 
+def percent_option(args, option: str) -> float:
+    """A percent option (``0.5%``) as a fraction; a bare number is refused (0.5 vs 50 %)."""
+    text = str(getattr(args, option.lstrip("-").replace("-", "_")))
+    t = text.strip()
+    if not t.endswith("%"):
+        raise ParameterError(f"{option} = {text!r} needs a percent sign (e.g. '0.5%'); a bare "
+                             "number is refused so that 0.5 cannot mean 50 %; allowed: > 0% "
+                             "and <= 100%")
+    try:
+        v = float(t[:-1])
+    except ValueError:
+        raise ParameterError(f"{option} = {text!r} is not a percent; allowed: > 0% and "
+                             "<= 100%") from None
+    if not (0.0 < v <= 100.0):
+        raise ParameterError(f"{option} = {text!r} is out of range; allowed: > 0% and <= 100%")
+    return v / 100.0
+
+
 def sim_kwargs(args) -> dict:
-    """dt and integrator from the options (validated)."""
-    return {"dt": dt_option(args), "integrator": args.integrator}
+    """dt ("auto" or s), integrator and engine from the options (validated)."""
+    kw = {"dt": dt_option(args), "integrator": args.integrator,
+          "engine": getattr(args, "engine", "mujoco")}
+    if hasattr(args, "max_error"):
+        percent_option(args, "--max-error")
+    return kw
 
 
 def train_kwargs(args) -> dict:

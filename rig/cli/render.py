@@ -11,10 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import ParameterError
-from ..model import DEFAULT_DT
+from ..model import INTEGRATORS
 from . import options as o
 from .output import emit, output_set, say
-from .run import check_condition, progress_for
+from .run import check_condition, progress_for, resolve_dt
 
 #: Simulated time of a twitch or train video, s (0.5 s at x10 slow motion, 30 fps = 150 frames).
 RENDER_DURATION_S = 0.5
@@ -46,7 +46,7 @@ def register(sub) -> None:
                    help=f"simulated time shown, s (default {RENDER_DURATION_S:g}; a recording: "
                         "all of it)")
     o.add_dt_option(g)
-    g.add_argument("--integrator", default="implicitfast", choices=("implicitfast", "implicit"))
+    g.add_argument("--integrator", default="implicitfast", choices=tuple(INTEGRATORS))
     v = p.add_argument_group("video (picture only; the simulation is unchanged)")
     v.add_argument("--width", default="640", metavar="PX", help="frame width, px (default 640)")
     v.add_argument("--height", default="480", metavar="PX", help="frame height, px (default 480)")
@@ -92,6 +92,9 @@ def condition_from_args(args, duration_s: float):
     from ..stimulus import poisson_train, regular_train, single_stimulus
     muscle, load = o.muscle_from_args(args), o.load_from_args(args)
     kw = o.sim_kwargs(args)
+    kw["dt"], _ = resolve_dt(args, muscle, load, kw["dt"], kw["integrator"],
+                             duration_s=duration_s)
+    engine = kw.pop("engine")
     rate = o.quantity_option(args, "--rate", "rate", high=o.RATE_MAX_HZ)
     seed = o.int_option(args, "--seed", low=0, high=2 ** 63 - 1)
     if args.train is None:
@@ -101,7 +104,7 @@ def condition_from_args(args, duration_s: float):
                  else poisson_train(rate, duration_s, seed=seed))
     cond = Condition(muscle, load, train, name=args.train or "twitch", **kw)
     check_condition(cond, args)
-    return cond
+    return cond, engine
 
 
 def run(args) -> int:
@@ -119,19 +122,24 @@ def run(args) -> int:
         if args.train:
             raise ParameterError("--recording and --train exclude each other; give one")
         try:
-            rec, cond = Recording.load(args.recording), None
+            rec, cond, engine = Recording.load(args.recording), None, None
         except ParameterError as exc:
             raise ParameterError(f"--recording: {exc}") from None
     else:
         o.time_option(args, "--duration") if args.duration is not None else None
-        cond = condition_from_args(args, duration)
+        cond, engine = condition_from_args(args, duration)
     with output_set(args.out, kind="file", command="rig render") as out:
         if cond is not None:
-            rec = simulate_one(cond, progress=progress_for(args, "simulate"))
+            rec = simulate_one(cond, progress=progress_for(args, "simulate"), engine=engine)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            out.write_with(None, lambda p: render_video(rec, p, opts, workers=workers,
-                                                        progress=progress_for(args, "render")))
+            try:
+                out.write_with(None, lambda p: render_video(rec, p, opts, workers=workers,
+                                                            progress=progress_for(args, "render")))
+            except ParameterError as exc:
+                if args.recording:
+                    raise ParameterError(f"--recording {args.recording!r}: {exc}") from None
+                raise
         for w in caught:
             say(f"rig render: warning: {w.message}")
         if not args.quiet:

@@ -24,7 +24,7 @@ def register(sub) -> None:
     g.add_argument("--seed", default="0", metavar="N", help="seed of the trains (default 0)")
     g.add_argument("--quick", action="store_true",
                    help="shorter protocol (8 s trains, fewer springs and masses) for tests")
-    o.add_dt_option(g)
+    o.add_dt_option(g, auto=False)
     g.add_argument("--integrator", default="implicitfast", help=argparse.SUPPRESS)
     o.add_output_options(g, out_required=True,
                          out_help="folder for results.json, report.md and the PNGs (created "
@@ -39,6 +39,9 @@ def run(args) -> int:
     from ..reproduce_report import write_figures, write_report
     muscle = o.muscle_from_args(args)
     kw = o.sim_kwargs(args)
+    engine = kw.pop("engine")
+    if engine != "mujoco":
+        kw["engine"] = engine
     if kw["integrator"] not in ("implicitfast", "implicit"):
         raise o.ParameterError(f"--integrator = {kw['integrator']!r} is not allowed; allowed: "
                                "implicitfast, implicit")

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from . import options as o
-from .output import dumps, emit, output_set
+from .output import FORMAT_VERSION, dumps, emit, output_set
 from .run import (add_format_option, check_condition, check_limits, check_size, progress_for,
-                  recording_format)
+                  recording_format, resolve_dt)
 
 
 def register(sub) -> None:
@@ -27,14 +27,18 @@ def run(args) -> int:
     kw = {**o.sim_kwargs(args), **o.train_kwargs(args)}
     nthread = o.threads_option(args)
     fmt = recording_format(args)
-    check_limits(muscle, load, kw["dt"])
+    kw["dt"], predicted = resolve_dt(args, muscle, load, kw["dt"], kw["integrator"])
+    engine = kw.pop("engine")
+    check_limits(muscle, load, kw["dt"], kw["integrator"])
     check_size(kw["duration_s"] + (kw["tail_s"] or 0.0), kw["dt"],
                average_steps=analysis_average_steps(kw["dt"]), rate_hz=kw["rate_hz"])
     check_condition(response_condition(muscle, load, **kw), args)
     with output_set(args.out, command="rig response") as out:
-        res = run_response(muscle, load, nthread=nthread,
+        res = run_response(muscle, load, nthread=nthread, engine=engine,
                            progress=progress_for(args, "response"), **kw)
-        d = res.to_dict()
+        d = {"format_version": FORMAT_VERSION, **res.to_dict(),
+             "predicted_max_rel_error": predicted,
+             "max_error": o.percent_option(args, "--max-error")}
         if out.staging is not None:
             d["files"] = [str(out.final(n)) for n in ("response.json", "response.png",
                                                       f"response.{fmt}")]

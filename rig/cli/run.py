@@ -25,18 +25,60 @@ def check_size(duration_s: float, dt: float, *, average_steps: int = 1, rate_hz:
 
 def check_condition(cond, args=None) -> None:
     """Preflight of one Condition: the engine's limits, then its size (exit 2)."""
-    check_limits(cond.muscle, cond.load, cond.dt)
+    check_limits(cond.muscle, cond.load, cond.dt, cond.integrator)
     check_size(cond.stimulus.duration_s, cond.dt, average_steps=cond.average_steps,
                rate_hz=(cond.stimulus.times_s.size / cond.stimulus.duration_s))
     idx = cond.stimulus.step_indices(cond.dt)
     most = int(np.max(np.unique(idx, return_counts=True)[1])) if idx.size else 1
     check_engine_limits(cond.muscle, cond.load, cond.dt, max_stimuli_per_step=most,
-                        names=OPTION_NAMES)
+                        names=OPTION_NAMES, integrator=cond.integrator)
 
 
-def check_limits(muscle, load, dt: float) -> None:
+def check_limits(muscle, load, dt: float, integrator: str = "implicitfast") -> None:
     """The engine's limits for one stimulus per step (before a train is even drawn)."""
-    check_engine_limits(muscle, load, dt, names=OPTION_NAMES)
+    check_engine_limits(muscle, load, dt, names=OPTION_NAMES, integrator=integrator)
+
+
+def resolve_dt(args, muscle, load, dt, integrator: str, *, duration_s: float = 1.0):
+    """The timestep of one condition and its predicted twitch error (rig.predict).
+
+    ``dt = "auto"``: the largest step on the grid 1e-3/n s whose predicted error
+    (the exact map against the paper's massless Eq. 7) is within --max-error. A
+    given dt whose predicted error exceeds --max-error is refused (exit 2),
+    naming the largest step that would do.
+
+    Returns
+    -------
+    (dt_s, predicted_max_rel_error)
+    """
+    from ..errors import ParameterError
+    from ..predict import auto_dt, node_mass_alters_load, predicted_max_rel_error
+    from .options import percent_option
+    max_err = percent_option(args, "--max-error")
+    duration_s = min(duration_s, 1.0) if duration_s > 0 else 1.0
+
+    def largest():
+        try:
+            return auto_dt(muscle, load, integrator, max_err, duration_s=duration_s)
+        except ParameterError as exc:
+            raise ParameterError(f"--max-error = {args.max_error!r} cannot be met: "
+                                 + str(exc).split(": ", 1)[-1]) from None
+
+    if dt == "auto":
+        choice = largest()
+        return choice.dt_s, choice.predicted_max_rel_error
+    check_limits(muscle, load, dt, integrator)
+    if node_mass_alters_load(muscle, load, dt, integrator):
+        check_engine_limits(muscle, load, dt, names=OPTION_NAMES, integrator=integrator)
+    err = predicted_max_rel_error(muscle, load, dt, integrator, duration_s)
+    if err > max_err:
+        best = largest()
+        raise ParameterError(
+            f"--dt = {args.dt!r}: the predicted twitch error is {100 * err:.3g} % of the peak, "
+            f"more than --max-error {args.max_error}; allowed: --dt <= {best.dt_s:g} s "
+            f"(predicted {100 * best.predicted_max_rel_error:.3g} %), --dt auto, or a larger "
+            "--max-error ('100%' accepts any error)")
+    return dt, err
 
 
 def add_format_option(p) -> None:

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from . import options as o
-from .output import dumps, emit, output_set
-from .run import check_condition, progress_for, recording_format, add_format_option
+from .output import FORMAT_VERSION, dumps, emit, output_set
+from .run import add_format_option, check_condition, progress_for, recording_format, resolve_dt
 
 
 def register(sub) -> None:
@@ -26,14 +26,19 @@ def run(args) -> int:
     muscle, load = o.muscle_from_args(args), o.load_from_args(args)
     kw = o.sim_kwargs(args)
     duration = o.time_option(args, "--duration")
+    kw["dt"], predicted = resolve_dt(args, muscle, load, kw["dt"], kw["integrator"],
+                                     duration_s=duration)
+    engine = kw.pop("engine")
     every = o.int_option(args, "--every", low=1)
     nthread = o.threads_option(args)
     fmt = recording_format(args)
     check_condition(twitch_condition(muscle, load, duration_s=duration, **kw), args)
     with output_set(args.out, command="rig twitch") as out:
-        res = run_twitch(muscle, load, duration_s=duration, nthread=nthread,
+        res = run_twitch(muscle, load, duration_s=duration, nthread=nthread, engine=engine,
                          progress=progress_for(args, "twitch"), **kw)
-        d = res.to_dict(every=every)
+        d = {"format_version": FORMAT_VERSION, **res.to_dict(every=every),
+             "predicted_max_rel_error": predicted,
+             "max_error": o.percent_option(args, "--max-error")}
         if out.staging is not None:
             d["files"] = [str(out.final(n)) for n in ("twitch.json", "twitch.png", f"twitch.{fmt}")]
             out.write_json("twitch.json", d)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from . import options as o
-from .output import dumps, emit, output_set
+from .output import FORMAT_VERSION, dumps, emit, output_set
 from .run import check_size, progress_for
 
 
@@ -14,7 +14,7 @@ def register(sub) -> None:
                                    "inertial and damped loads against the closed form; exits 1 "
                                    "when a case is out of tolerance.")
     o.add_muscle_options(v)
-    o.add_sim_options(v, duration=RESPONSE_DURATION_S)
+    o.add_sim_options(v, duration=RESPONSE_DURATION_S, auto_dt=False)
     o.add_train_options(v)
     v.set_defaults(func=run)
 
@@ -37,7 +37,7 @@ def run(args) -> int:
         check_engine_limits(muscle, ld, kw["dt"], max_stimuli_per_step=1, names=OPTION_NAMES)
     with output_set(args.out, command="rig verify") as out:
         rep = run_verify(muscle, nthread=nthread, progress=progress_for(args, "verify"), **kw)
-        d = rep.to_dict()
+        d = {"format_version": FORMAT_VERSION, **rep.to_dict()}
         if out.staging is not None:
             d["files"] = [str(out.final("verify.json"))]
             out.write_json("verify.json", d)
