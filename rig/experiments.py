@@ -9,7 +9,7 @@ every key).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -284,18 +284,11 @@ def response_condition(muscle: Muscle, load: Load, *, dt: float = DEFAULT_DT,
                      integrator=integrator, name=name, average_steps=avg)
 
 
-def response_result(rec: Recording,
-                    bins_per_band: int = RESPONSE_BINS_PER_BAND) -> ResponseResult:
-    """Estimate G from a random-train recording and fit Eq. (8) to it.
+def check_tail(rec: Recording) -> None:
+    """Raise ParameterError if the (noise-free) force has not died out by the record's end.
 
-    The H1 estimate is taken over the full record, averaged over bands of
-    adjacent frequencies (rig.spectra.estimate_frequency_response_full_record),
-    which is exact for a record that ends at rest.
-
-    Raises
-    ------
-    ParameterError
-        If the force has not died out by the end of the record.
+    The check judges the last ``TAIL_CHECK_FRACTION`` of the silence after the
+    last stimulus, so a long train does not move it into the train itself.
     """
     y = rec.g_N
     last = rec.stimulus_times_s.max() if rec.stimulus_times_s.size else 0.0
@@ -308,6 +301,44 @@ def response_result(rec: Recording,
             f"--tail = {silence:.4g} s of silence after the last stimulus is too short: the "
             f"force is still {100 * tail:.2g} % of its peak at the end of the record; allowed: "
             f"--tail >= {need:.3g} s (10 time constants of the slowest mode; the default)")
+
+
+def add_noise(rec: Recording, noise_fraction: float, seed: int) -> Recording:
+    """The recording with seeded white Gaussian noise on the transducer force.
+
+    The noise's standard deviation is ``noise_fraction`` times that of the
+    noise-free force over the train (the silent tail excluded). The generator
+    is ``default_rng([seed, 1])``: the train's seed, its own stream. The meta
+    records ``noise_fraction`` and ``noise_sd_N``.
+    """
+    if noise_fraction <= 0:
+        return rec
+    last = rec.stimulus_times_s.max() if rec.stimulus_times_s.size else rec.time_s[-1]
+    train = rec.g_N[rec.time_s <= last]
+    sd = noise_fraction * float(np.std(train if train.size > 1 else rec.g_N))
+    rng = np.random.default_rng([int(seed), 1])
+    g = rec.g_N + sd * rng.standard_normal(rec.g_N.size)
+    meta = {**rec.meta, "noise_fraction": float(noise_fraction), "noise_sd_N": sd}
+    return replace(rec, g_N=g, meta=meta)
+
+
+def response_result(rec: Recording, bins_per_band: int = RESPONSE_BINS_PER_BAND, *,
+                    tail_checked: bool = False) -> ResponseResult:
+    """Estimate G from a random-train recording and fit Eq. (8) to it.
+
+    The H1 estimate is taken over the full record, averaged over bands of
+    adjacent frequencies (rig.spectra.estimate_frequency_response_full_record),
+    which is exact for a record that ends at rest.
+
+    Raises
+    ------
+    ParameterError
+        If the force has not died out by the end of the record (skipped with
+        ``tail_checked``: a noisy record's noise-free force was checked).
+    """
+    if not tail_checked:
+        check_tail(rec)
+    y = rec.g_N
     est = estimate_frequency_response_full_record(
         rec.stimulus_times_s, y, rec.sample_rate_hz, average_steps=rec.meta["average_steps"],
         step_s=rec.meta["dt_s"], bins_per_band=bins_per_band)
@@ -323,10 +354,21 @@ def response_result(rec: Recording,
 def run_responses(muscle: Muscle, loads: list[Load], *,
                   bins_per_band: int = RESPONSE_BINS_PER_BAND,
                   progress: ProgressFn | None = None, nthread: int | None = None,
-                  engine: str = "mujoco", **kwargs) -> list[ResponseResult]:
-    """Random-train responses under several loads, simulated in parallel."""
+                  engine: str = "mujoco", noise_fraction: float = 0.0,
+                  **kwargs) -> list[ResponseResult]:
+    """Random-train responses under several loads, simulated in parallel.
+
+    ``noise_fraction`` adds seeded white noise to the transducer force
+    (:func:`add_noise`); the tail check judges the noise-free force.
+    """
     conds = [response_condition(muscle, ld, name=load_label(ld), **kwargs) for ld in loads]
     recs = simulate(conds, nthread=nthread, progress=progress, engine=engine)
+    if noise_fraction > 0:
+        seed = kwargs.get("seed", 0)
+        for r in recs:
+            check_tail(r)
+        return [response_result(add_noise(r, noise_fraction, seed), bins_per_band,
+                                tail_checked=True) for r in recs]
     return [response_result(r, bins_per_band) for r in recs]
 
 

@@ -16,6 +16,9 @@ def register(sub) -> None:
     o.add_muscle_load_options(r)
     o.add_sim_options(r, duration=RESPONSE_DURATION_S)
     o.add_train_options(r)
+    r.add_argument("--noise", default="0%", metavar="PERCENT",
+                   help="white Gaussian noise on the transducer force, a percent of the std of "
+                        "the noise-free force over the train (default 0%%; seeded by --seed)")
     add_format_option(r)
     r.set_defaults(func=run)
 
@@ -26,6 +29,7 @@ def run(args) -> int:
     muscle, load = o.muscle_from_args(args), o.load_from_args(args)
     kw = {**o.sim_kwargs(args), **o.train_kwargs(args)}
     nthread = o.threads_option(args)
+    noise = 0.0 if str(args.noise).strip() in ("0", "0%") else o.percent_option(args, "--noise")
     fmt = recording_format(args)
     kw["dt"], predicted = resolve_dt(args, muscle, load, kw["dt"], kw["integrator"])
     engine = kw.pop("engine")
@@ -34,7 +38,7 @@ def run(args) -> int:
                average_steps=analysis_average_steps(kw["dt"]), rate_hz=kw["rate_hz"])
     check_condition(response_condition(muscle, load, **kw), args)
     with output_set(args.out, command="rig response") as out:
-        res = run_response(muscle, load, nthread=nthread, engine=engine,
+        res = run_response(muscle, load, nthread=nthread, engine=engine, noise_fraction=noise,
                            progress=progress_for(args, "response"), **kw)
         d = {"format_version": FORMAT_VERSION, **res.to_dict(),
              "predicted_max_rel_error": predicted,
