@@ -246,3 +246,19 @@ def test_long_response_runs_with_bounded_memory(tmp_path):
     maxrss_kib = int(r.stderr.strip().splitlines()[-1])
     # 6e5 samples of ~400 B plus the interpreter (~250 MB): far from the 2 GB of a per-step log
     assert maxrss_kib < 1_000_000
+
+
+def test_a_folder_in_the_way_is_exit_1_and_nothing_is_replaced(tmp_path, capsys):
+    out = tmp_path / "out"
+    (out / "twitch.png").mkdir(parents=True)
+    (out / "twitch.json").write_text("earlier")
+    assert main(["twitch", "--duration", "0.02", "--out", str(out), "--quiet"]) == 1
+    cap = capsys.readouterr()
+    assert cap.out == "" and "in the way" in cap.err          # no "wrote ..." for files not written
+    assert (out / "twitch.json").read_text() == "earlier" and _leftovers(out) == ["twitch.json",
+                                                                                  "twitch.png"]
+
+
+def test_out_under_proc_is_exit_2(capsys):
+    assert main(["twitch", "--duration", "0.02", "--out", "/proc/rig-test/x", "--quiet"]) == 2
+    assert "--out = '/proc/rig-test/x'" in capsys.readouterr().err

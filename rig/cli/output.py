@@ -218,11 +218,21 @@ class OutputSet:
             finals.append(self.final(p.name))
         return finals
 
-    def commit(self) -> list[str]:
-        """Move every staged file into place (signals blocked), then release the lock."""
+    def ready(self) -> None:
+        """Check, before the result is printed, that every staged file can be moved into place."""
         missing = [n for n in self._names if not (self.staging / n).is_file()]
         if missing:
             raise OutputError(f"outputs not written: {', '.join(missing)}")
+        # Check every target before moving any, so a set is never half replaced.
+        for n in self._names:
+            target = self.folder / n
+            if target.is_dir() or (target.exists() and not target.is_file()):
+                raise OutputError(f"cannot write {str(target)!r}: a folder or special file "
+                                  "of that name is in the way")
+
+    def commit(self) -> list[str]:
+        """Move every staged file into place (signals blocked), then release the lock."""
+        self.ready()
         block = {signal.SIGINT, signal.SIGTERM}
         old = signal.pthread_sigmask(signal.SIG_BLOCK, block)
         try:
@@ -273,6 +283,12 @@ class NullOutput:
     """Stands in for an OutputSet when no --out was given."""
 
     staging = None
+
+    def ready(self) -> None:
+        return None
+
+    def commit(self) -> list[str]:
+        return []
 
     def __enter__(self) -> "NullOutput":
         return self

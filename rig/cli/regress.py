@@ -88,6 +88,9 @@ def run(args) -> int:
             if saver is not None and rep.passed:
                 from ..regress_output import save_baseline
                 saver.write_with(None, lambda p: save_baseline(rep, p))
+            out.ready()
+            if saver is not None and rep.passed:
+                saver.ready()
             if args.json:
                 emit(dumps(d))
             elif not args.quiet or not rep.passed or problems:

@@ -142,6 +142,7 @@ def run(args) -> int:
                 raise
         for w in caught:
             say(f"rig render: warning: {w.message}")
+        out.ready()
         if not args.quiet:
             emit(f"wrote {out.final()} ({opts.width}x{opts.height} px, {opts.fps:g} fps)")
         out.commit()

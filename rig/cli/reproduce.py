@@ -61,6 +61,7 @@ def run(args) -> int:
         files = [out.write_json("results.json", res)]
         files += out.adopt([write_report(res, out.staging)])
         files += out.adopt(write_figures(res, out.staging))
+        out.ready()
         if args.json:
             emit(dumps(res))
         else:

@@ -49,6 +49,7 @@ def run(args) -> int:
             out.write_json("response.json", d)
             out.write_with("response.png", lambda p: plot_response(res, p))
             out.write_with(f"response.{fmt}", lambda p: res.recording.save(p, format=fmt))
+        out.ready()       # every target checked before the result is printed
         if args.json:
             emit(dumps(d))
         else:

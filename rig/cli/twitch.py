@@ -44,6 +44,7 @@ def run(args) -> int:
             out.write_json("twitch.json", d)
             out.write_with("twitch.png", lambda p: plot_twitch(res, p))
             out.write_with(f"twitch.{fmt}", lambda p: res.recording.save(p, format=fmt))
+        out.ready()       # every target checked before the result is printed
         if args.json:
             emit(dumps(d))
         else:

@@ -41,6 +41,7 @@ def run(args) -> int:
         if out.staging is not None:
             d["files"] = [str(out.final("verify.json"))]
             out.write_json("verify.json", d)
+        out.ready()
         emit(dumps(d) if args.json else "\n".join([rep.table()]
                                                   + [f"wrote {f}" for f in d.get("files", [])]))
         if out.staging is not None:
