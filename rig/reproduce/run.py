@@ -1,0 +1,67 @@
+"""Simulate a whole protocol in one parallel call and analyse the recordings."""
+
+from __future__ import annotations
+
+from ..experiments import (response_condition, response_result, twitch_condition,
+                            twitch_result)
+from ..model import DEFAULT_DT
+from ..params import Muscle
+from ..simulate import ProgressFn, simulate
+from .analysis import analyse
+from .protocol import DEFAULT, Protocol, check_protocol, protocol_loads
+
+
+def run_reproduction(muscle: Muscle, protocol: Protocol = DEFAULT, *, seed: int = 0,
+                     dt: float = DEFAULT_DT, integrator: str = "implicitfast",
+                     nthread: int | None = None, progress: ProgressFn | None = None,
+                     engine: str = "mujoco") -> dict:
+    """Simulate the whole protocol in one parallel call and analyse it.
+
+    Parameters
+    ----------
+    muscle : Muscle
+        The muscle simulated (SI); its parameters are the "truth".
+    protocol : Protocol
+        :data:`DEFAULT` or :data:`QUICK`.
+    seed : int
+        Seed of the Poisson trains (condition i uses ``seed + i``).
+    dt : float
+        Timestep, s.
+    integrator : str
+        MuJoCo integrator (``"implicitfast"`` or ``"implicit"``).
+    nthread : int, optional
+        Rollout threads (default: all cores).
+    progress : callable, optional
+        ``progress(done, total)``.
+    engine : {"mujoco", "lti", "mjx"}
+        What steps the model (:func:`rig.simulate.simulate`); recorded in the
+        results' ``protocol``.
+
+    Returns
+    -------
+    dict
+        JSON-ready results (see :func:`rig.reproduce.analysis.analyse`).
+    """
+    check_protocol(protocol)
+    loads = protocol_loads(protocol)
+    conds, tags = [], []
+    i = 0
+    for group in ("sweep", "fig4", "partridge"):
+        for ld in loads[group]:
+            conds.append(response_condition(muscle, ld, dt=dt, duration_s=protocol.duration_s,
+                                            rate_hz=protocol.rate_hz, seed=seed + i,
+                                            integrator=integrator, name=f"{group} {i}"))
+            tags.append(group)
+            i += 1
+    for ld in loads["fig4"]:
+        conds.append(twitch_condition(muscle, ld, dt=dt, duration_s=protocol.twitch_duration_s,
+                                      integrator=integrator, name="twitch"))
+        tags.append("twitch")
+    recs = simulate(conds, nthread=nthread, progress=progress, engine=engine)
+    by = {g: [r for r, t in zip(recs, tags) if t == g]
+          for g in ("sweep", "fig4", "partridge", "twitch")}
+    sweep = [response_result(r, protocol.bins_per_band) for r in by["sweep"]]
+    fig4 = [response_result(r, protocol.bins_per_band) for r in by["fig4"]]
+    twitches = [twitch_result(r) for r in by["twitch"]]
+    return analyse(muscle, protocol, sweep, fig4, by["partridge"], twitches,
+                   seed=seed, dt=dt, integrator=integrator, engine=engine)
