@@ -216,7 +216,9 @@ def test_tiny_dt_in_the_api_is_an_instability_not_a_zero_trace():
 def test_engine_instability_is_exit_3(monkeypatch, capsys, tmp_path):
     # omega*dt = 10 > 2: too light nodes that pass the preflight but make the engine unstable
     monkeypatch.setattr(rm, "NODE_OMEGA_DT", 10.0)
-    assert main(["twitch", "--duration", "0.05", "--out", str(tmp_path / "o"), "--quiet"]) == 3
+    # --max-error 100%: the predicted error of such nodes is huge, accepted knowingly here
+    assert main(["twitch", "--duration", "0.05", "--out", str(tmp_path / "o"), "--max-error",
+                 "100%", "--quiet"]) == 3
     assert "engine instability" in capsys.readouterr().err
     assert _leftovers(tmp_path / "o") == []
 
@@ -232,9 +234,11 @@ def test_no_mujoco_log_in_the_working_folder(tmp_path, monkeypatch):
 # --------------------------------------------------------------------------- long records
 
 def test_long_response_runs_with_bounded_memory(tmp_path):
-    # 600 s at dt 1e-4 (6e6 steps): the tail check judges the silent tail, memory stays small
+    # 600 s at dt 1e-4 (6e6 steps; predicted twitch error 0.64 %, so --max-error 1%): the
+    # tail check judges the silent tail, memory stays small
     code = ("import resource, sys; from rig.cli import main; "
-            "rc = main(['response', '--duration', '600', '--dt', '1e-4', '--json', '--quiet']); "
+            "rc = main(['response', '--duration', '600', '--dt', '1e-4', '--max-error', '1%', "
+            "'--json', '--quiet']); "
             "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr); "
             "sys.exit(rc)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

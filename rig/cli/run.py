@@ -71,7 +71,7 @@ def resolve_dt(args, muscle, load, dt, integrator: str, *, duration_s: float = 1
     if node_mass_alters_load(muscle, load, dt, integrator):
         check_engine_limits(muscle, load, dt, names=OPTION_NAMES, integrator=integrator)
     err = predicted_max_rel_error(muscle, load, dt, integrator, duration_s)
-    if err > max_err:
+    if err > max_err and max_err < 1.0:       # --max-error 100% accepts any error knowingly
         best = largest()
         raise ParameterError(
             f"--dt = {args.dt!r}: the predicted twitch error is {100 * err:.3g} % of the peak, "
