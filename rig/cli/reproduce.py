@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 
 from . import options as o
-from .output import dumps, emit, output_set
+from .output import FORMAT_VERSION, dumps, emit, output_set
 from .run import OPTION_NAMES, check_size, progress_for
 
 
@@ -24,7 +24,7 @@ def register(sub) -> None:
     g.add_argument("--seed", default="0", metavar="N", help="seed of the trains (default 0)")
     g.add_argument("--quick", action="store_true",
                    help="shorter protocol (8 s trains, fewer springs and masses) for tests")
-    o.add_dt_option(g, auto=False)
+    o.add_dt_option(g)
     g.add_argument("--integrator", default="implicitfast", help=argparse.SUPPRESS)
     o.add_output_options(g, out_required=True,
                          out_help="folder for results.json, report.md and the PNGs (created "
@@ -34,14 +34,11 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from .. import reproduce as rp
-    from ..experiments import analysis_average_steps
+    from ..experiments import load_label
     from ..limits import check_engine_limits
     from ..reproduce_report import write_figures, write_report
     muscle = o.muscle_from_args(args)
     kw = o.sim_kwargs(args)
-    engine = kw.pop("engine")
-    if engine != "mujoco":
-        kw["engine"] = engine
     if kw["integrator"] not in ("implicitfast", "implicit"):
         raise o.ParameterError(f"--integrator = {kw['integrator']!r} is not allowed; allowed: "
                                "implicitfast, implicit")
@@ -49,15 +46,25 @@ def run(args) -> int:
     nthread = o.threads_option(args)
     protocol = rp.QUICK if args.quick else rp.DEFAULT
     loads = [ld for group in rp.protocol_loads(protocol).values() for ld in group]
-    check_size(protocol.duration_s + 10.0, kw["dt"],
-               average_steps=analysis_average_steps(kw["dt"]), rate_hz=protocol.rate_hz,
-               n_conditions=len(loads))
+    check_size(protocol.duration_s + 10.0, 1e-3, rate_hz=protocol.rate_hz,
+               n_conditions=len(loads))   # responses are logged at 1 ms whatever the step
+    chosen = _chosen_dt(args, muscle, kw["dt"], kw["integrator"])
+    predicted = []
     for ld in loads:
-        check_engine_limits(muscle, ld, kw["dt"], names=OPTION_NAMES)
+        dt, err = chosen(ld)
+        check_engine_limits(muscle, ld, dt, names=OPTION_NAMES, integrator=kw["integrator"])
+        predicted.append({"load": load_label(ld), "dt_s": dt, "predicted_max_rel_error": err})
+    if kw["dt"] == "auto":
+        kw["dt"] = lambda ld: chosen(ld)[0]
     with output_set(args.out, command="rig reproduce") as out:
         res = rp.run_reproduction(muscle, protocol, seed=seed, nthread=nthread,
                                   progress=progress_for(args, f"reproduce ({protocol.name})"),
                                   **kw)
+        res = {"format_version": FORMAT_VERSION, **res,
+               "predicted_max_rel_error": {
+                   "worst": max(p["predicted_max_rel_error"] for p in predicted),
+                   "per_condition": predicted},
+               "max_error": o.percent_option(args, "--max-error")}
         files = [out.write_json("results.json", res)]
         files += out.adopt([write_report(res, out.staging)])
         files += out.adopt(write_figures(res, out.staging))
@@ -77,3 +84,17 @@ def run(args) -> int:
             emit("\n".join(lines))
         out.commit()
     return 0
+
+
+def _chosen_dt(args, muscle, dt, integrator: str):
+    """``load -> (dt_s, predicted error)``: --dt auto per load, or the fixed --dt checked
+    against --max-error (rig.cli.run.resolve_dt), cached per load."""
+    from .run import resolve_dt
+    cache: dict = {}
+
+    def chosen(load):
+        key = (load.ke, load.M, load.D)
+        if key not in cache:
+            cache[key] = resolve_dt(args, muscle, load, dt, integrator)
+        return cache[key]
+    return chosen

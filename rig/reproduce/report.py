@@ -65,7 +65,7 @@ def report_markdown(res: dict) -> str:
     A(f"Protocol `{pr['name']}`: {len(pr['springs_g_per_mm'])} external springs "
       f"({_f(pr['springs_g_per_mm'][0])}-{_f(pr['springs_g_per_mm'][-1])} g/mm) plus isometric, "
       f"Poisson trains of {pr['duration_s']:g} s at {pr['rate_hz']:g} impulses/s (seed "
-      f"{pr['seed']}) with a {pr['train_tail_s']:.3g} s silent tail, dt = {pr['dt_s']:g} s "
+      f"{pr['seed']}) with a {pr['train_tail_s']:.3g} s silent tail, dt = {_dt_text(pr)} "
       f"({pr['integrator']}, engine {pr.get('engine', 'mujoco')}). Muscle simulated (the truth): ki = {tr['ki']:.4g} g/mm, "
       f"kp = {tr['kp']:.4g} g/mm, B = {tr['B']:.4g} g*s/mm, "
       f"C = {tr['C']:.4g} g, beta = {tr['beta']:.4g} 1/s. Every rig number is "
@@ -199,3 +199,11 @@ def write_report(res: dict, out_dir) -> Path:
     path = Path(out_dir) / "report.md"
     atomic_write(path, report_markdown(res).encode())
     return path
+
+
+def _dt_text(pr: dict) -> str:
+    """The timestep line: fixed, or chosen per condition by --dt auto."""
+    if pr.get("dt_mode") == "auto":
+        dts = [c["dt_s"] for c in pr.get("dt_s_per_condition", [])] or [pr["dt_s"]]
+        return f"auto ({min(dts):g}-{max(dts):g} s per condition)"
+    return f"{pr['dt_s']:g} s"

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..experiments import (response_condition, response_result, twitch_condition,
+from ..experiments import (load_label, response_condition, response_result, twitch_condition,
                             twitch_result)
 from ..model import DEFAULT_DT
 from ..params import Muscle
@@ -25,8 +25,9 @@ def run_reproduction(muscle: Muscle, protocol: Protocol = DEFAULT, *, seed: int 
         :data:`DEFAULT` or :data:`QUICK`.
     seed : int
         Seed of the Poisson trains (condition i uses ``seed + i``).
-    dt : float
-        Timestep, s.
+    dt : float or callable
+        Timestep, s, or a function ``dt(load) -> s`` choosing it per condition
+        (``rig reproduce --dt auto``: rig.predict.auto_dt).
     integrator : str
         MuJoCo integrator (``"implicitfast"`` or ``"implicit"``).
     nthread : int, optional
@@ -44,17 +45,18 @@ def run_reproduction(muscle: Muscle, protocol: Protocol = DEFAULT, *, seed: int 
     """
     check_protocol(protocol)
     loads = protocol_loads(protocol)
+    step = dt if callable(dt) else (lambda ld: dt)
     conds, tags = [], []
     i = 0
     for group in ("sweep", "fig4", "partridge"):
         for ld in loads[group]:
-            conds.append(response_condition(muscle, ld, dt=dt, duration_s=protocol.duration_s,
+            conds.append(response_condition(muscle, ld, dt=step(ld), duration_s=protocol.duration_s,
                                             rate_hz=protocol.rate_hz, seed=seed + i,
                                             integrator=integrator, name=f"{group} {i}"))
             tags.append(group)
             i += 1
     for ld in loads["fig4"]:
-        conds.append(twitch_condition(muscle, ld, dt=dt, duration_s=protocol.twitch_duration_s,
+        conds.append(twitch_condition(muscle, ld, dt=step(ld), duration_s=protocol.twitch_duration_s,
                                       integrator=integrator, name="twitch"))
         tags.append("twitch")
     recs = simulate(conds, nthread=nthread, progress=progress, engine=engine)
@@ -63,5 +65,10 @@ def run_reproduction(muscle: Muscle, protocol: Protocol = DEFAULT, *, seed: int 
     sweep = [response_result(r, protocol.bins_per_band) for r in by["sweep"]]
     fig4 = [response_result(r, protocol.bins_per_band) for r in by["fig4"]]
     twitches = [twitch_result(r) for r in by["twitch"]]
-    return analyse(muscle, protocol, sweep, fig4, by["partridge"], twitches,
-                   seed=seed, dt=dt, integrator=integrator, engine=engine)
+    dts = [c.dt for c in conds]
+    res = analyse(muscle, protocol, sweep, fig4, by["partridge"], twitches,
+                  seed=seed, dt=min(dts), integrator=integrator, engine=engine)
+    res["protocol"]["dt_mode"] = "auto" if callable(dt) else "fixed"
+    res["protocol"]["dt_s_per_condition"] = [{"condition": c.name, "load": load_label(c.load),
+                                              "dt_s": c.dt} for c in conds]
+    return res
