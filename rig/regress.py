@@ -148,6 +148,7 @@ class CellResult:
     passed: bool | None = None
     skipped: str | None = None
     note: str = ""
+    max_rel_error_vs_mujoco: float | None = None
 
     def to_dict(self) -> dict:
         """The cell's JSON object (SI; ke null when isometric)."""
@@ -159,7 +160,8 @@ class CellResult:
                 "max_rel_error_continuous": _num(self.max_rel_error_continuous),
                 "max_rel_error_integrator": _num(self.max_rel_error_integrator),
                 "steps_per_s": _num(self.steps_per_s), "passed": self.passed,
-                "skipped": self.skipped}
+                "skipped": self.skipped,
+                "max_rel_error_vs_mujoco": _num(self.max_rel_error_vs_mujoco)}
 
 
 @dataclass(frozen=True)
@@ -278,7 +280,7 @@ def _engine_masses(case: RegressCase, dt: float, integrator: str, rec) -> tuple:
 
 
 def _analyse(case: RegressCase, cond: Condition, rec, integrator: str, steps_per_s,
-             masses: tuple, dmap, g_map: np.ndarray, cache: dict) -> CellResult:
+             masses: tuple, dmap, g_map: np.ndarray, cache: dict, ref=None) -> CellResult:
     """Compare one engine recording (or the DivergenceError it raised) with the map."""
     dt, n = cond.dt, g_map.size
     m1, m2 = masses
@@ -305,7 +307,19 @@ def _analyse(case: RegressCase, cond: Condition, rec, integrator: str, steps_per
     ok = math.isfinite(e_disc) and e_disc <= DISCRETE_TOLERANCE
     note = "" if ok else (f"engine vs exact map {e_disc:.3g} of the peak > {DISCRETE_TOLERANCE:g}"
                           if math.isfinite(e_disc) else "non-finite engine or map output")
-    return CellResult(**common, max_rel_error_discrete=e_disc, passed=ok, note=note)
+    e_ref = None
+    if ref is not None:
+        # another engine is also held to MuJoCo's own trace, cell by cell
+        if not isinstance(ref, Recording) or ref.g_N.shape != rec.g_N.shape:
+            e_ref = math.inf
+        else:
+            with np.errstate(over="ignore", invalid="ignore"):
+                e_ref = float(np.max(np.abs(rec.g_N - ref.g_N)) / scale)
+        if not (math.isfinite(e_ref) and e_ref <= DISCRETE_TOLERANCE):
+            ok = False
+            note = (note + "; " if note else "") + f"engine vs MuJoCo {e_ref:.3g} of the peak"
+    return CellResult(**common, max_rel_error_discrete=e_disc, passed=ok, note=note,
+                      max_rel_error_vs_mujoco=e_ref)
 
 
 def _map_outputs(runs: list) -> list:
@@ -387,6 +401,9 @@ def run_regress(*, quick: bool = False, cases: Sequence[RegressCase] | None = No
         raise ParameterError("the regression matrix is empty; allowed: at least one case, "
                              "integrator and dt")
     name, fn = engine_function(engine)
+    _, ref_fn = engine_function("mujoco")
+    with_reference = name != "mujoco"
+    refs: list = []
     total = len(cases) * len(integrators) * len(dts)
     cells: list[CellResult] = []
     runs: list[tuple] = []          # (case, integrator, condition, recording or error, steps/s)
@@ -408,6 +425,8 @@ def run_regress(*, quick: bool = False, cases: Sequence[RegressCase] | None = No
                                               name=f"{case.name} {integ} dt={dt:g}"))
                 owners.append(case)
         recs, wall = _run_batch(fn, conds, nthread) if conds else ([], 0.0)
+        if with_reference:
+            refs += (_run_batch(ref_fn, conds, nthread)[0] if conds else [])
         if len(recs) != len(conds):
             recs = [RuntimeError(f"the engine returned {len(recs)} recordings for "
                                  f"{len(conds)} conditions")] * len(conds)
@@ -420,8 +439,10 @@ def run_regress(*, quick: bool = False, cases: Sequence[RegressCase] | None = No
         if progress is not None:
             progress(len(cells) + len(runs), total)
     cache: dict = {}
-    for (case, integ, cond, rec, rate), (masses, dmap, g_map) in zip(runs, _map_outputs(runs)):
-        cells.append(_analyse(case, cond, rec, integ, rate, masses, dmap, g_map, cache))
+    refs = refs if with_reference else [None] * len(runs)
+    for (case, integ, cond, rec, rate), (masses, dmap, g_map), ref in zip(runs, _map_outputs(runs),
+                                                                          refs):
+        cells.append(_analyse(case, cond, rec, integ, rate, masses, dmap, g_map, cache, ref))
     order = {(c.name, i, d): k for k, (c, i, d) in
              enumerate((c, i, d) for c in cases for i in integrators for d in dts)}
     cells.sort(key=lambda c: order[(c.case, c.integrator, c.dt_s)])
