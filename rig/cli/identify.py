@@ -1,0 +1,150 @@
+"""``rig identify``: a muscle's parameters from recordings, with 95 % intervals (issue 9).
+
+A thin layer over :mod:`rig.identify`: inputs are read and validated before any
+work (exit 2 naming the file and the problem), the fit's answer is printed and
+written through the shared output layer, and a fit that cannot give an answer
+exits 1 with its diagnostics in the JSON.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+from ..errors import CheckFailed, ParameterError
+from . import options as o
+from .output import dumps, emit, output_set
+from .run import progress_for
+
+FIXABLE = ("ki", "kp", "B", "C", "beta")
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "identify", help="identify ki, kp, B, C, beta from recordings, with 95 % intervals",
+        description="Estimate the muscle's parameters from one or more recordings (rig NPZ/CSV, "
+                    "lab CSV with time_s,force_N|force_g,stimulus, NWB, or a TOML manifest): a "
+                    "coherence-weighted fit of Eq. (8) per recording and a joint fit of the exact "
+                    "model across loads, with the paper's straight lines beside it.")
+    p.add_argument("inputs", nargs="+", metavar="INPUT",
+                   help="recordings or a TOML manifest ([[recording]] tables: file, ke, M, D)")
+    g = p.add_argument_group("load of inputs that do not carry their own (lab CSV, foreign NWB)")
+    g.add_argument("--ke", default=None, metavar="VALUE",
+                   help="external spring (g/mm, or N/m; 'inf' = isometric)")
+    g.add_argument("--M", default=None, metavar="VALUE", help="load mass (grams, or kg; default 0)")
+    g.add_argument("--D", default=None, metavar="VALUE",
+                   help="external damping (g*s/mm, or Ns/m; default 0)")
+    g.add_argument("--force-series", default=None, metavar="NAME",
+                   help="NWB: the force TimeSeries, where a file holds several")
+    g.add_argument("--stimulus-events", default=None, metavar="NAME",
+                   help="NWB: the stimulus events, where a file holds several")
+    f = p.add_argument_group("fit")
+    f.add_argument("--method", default="freq", choices=("freq", "time", "both"),
+                   help="freq (default): per-recording spectra and Eq. (8); time: the force "
+                        "traces through the exact model; both: side by side")
+    f.add_argument("--delay", default="auto", metavar="auto|SECONDS",
+                   help="pure delay (conduction, transducer): 'auto' fits it, or give it "
+                        "('0', '2ms', '0.002s')")
+    f.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help="hold a known parameter (ki, kp, B, C or beta; paper units or an SI "
+                        "suffix), e.g. --fix beta=13.05; repeatable")
+    f.add_argument("--seed", default="0", metavar="N",
+                   help="seed of the resampling behind the intervals (default 0)")
+    o.add_output_options(p.add_argument_group("output"),
+                         out_help="write identify.json, report.md and the figures here")
+    p.set_defaults(func=run)
+
+
+def load_options(args) -> dict:
+    """--ke --M --D in SI (None where not given)."""
+    out = {}
+    for k in ("ke", "M", "D"):
+        text = getattr(args, k)
+        out[k] = None if text is None else o.LOAD[k].parse(text)
+    if out["ke"] == 0.0:
+        raise ParameterError(f"--ke = {args.ke!r} is out of range: with no external spring the "
+                             f"transducer reads no force; allowed: {o.LOAD['ke'].allowed()}")
+    if out["ke"] is not None and math.isinf(out["ke"]):
+        for k in ("M", "D"):
+            if out[k]:
+                raise ParameterError(f"--{k} = {getattr(args, k)!r} is not allowed with --ke inf: "
+                                     f"the isometric load is clamped; allowed: --{k} 0")
+    return out
+
+
+def delay_option(args):
+    """--delay: "auto" or seconds (>= 0 and < 1 s; 's' or 'ms' suffix, bare = s)."""
+    text = str(args.delay).strip()
+    if text.lower() == "auto":
+        return "auto"
+    m = re.fullmatch(r"([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(ms|s)?", text)
+    if not m:
+        raise ParameterError(f"--delay = {args.delay!r} is not 'auto' or a time; allowed: auto, "
+                             "or >= 0 and < 1 s ('2ms', '0.002s', '0')")
+    v = float(m.group(1)) * (1e-3 if m.group(2) == "ms" else 1.0)
+    if not (math.isfinite(v) and 0.0 <= v < 1.0):
+        raise ParameterError(f"--delay = {args.delay!r} is out of range; allowed: auto, or "
+                             ">= 0 and < 1 s")
+    return v
+
+
+def fix_options(args) -> dict:
+    """--fix NAME=VALUE ... -> {name: SI value}."""
+    fixed = {}
+    for item in args.fix:
+        name, sep, value = str(item).partition("=")
+        name = name.strip()
+        if not sep or name not in FIXABLE:
+            raise ParameterError(f"--fix = {item!r} is not NAME=VALUE with NAME one of "
+                                 f"{', '.join(FIXABLE)}; e.g. --fix beta=13.05")
+        if name in fixed:
+            raise ParameterError(f"--fix = {item!r}: {name} is fixed twice")
+        q = o.MUSCLE[name]
+        fixed[name] = o.Quantity(f"--fix {name}", q.kind, q.text, low=q.low,
+                                 low_inclusive=q.low_inclusive).parse(value.strip())
+    return fixed
+
+
+def run(args) -> int:
+    from ..identify import identify, load_inputs, write_outputs
+    loads = load_options(args)
+    delay = delay_option(args)
+    fixed = fix_options(args)
+    seed = o.int_option(args, "--seed", low=0, high=2 ** 63 - 1)
+    nthread = o.threads_option(args)
+    inputs = load_inputs(args.inputs, **loads, force_series=args.force_series,
+                         stimulus_events=args.stimulus_events)
+    with output_set(args.out, command="rig identify") as out:
+        res = identify(inputs, method=args.method, delay=delay, fix=fixed, seed=seed,
+                       nthread=nthread, progress=progress_for(args, "identify"))
+        d = res.to_dict()
+        files = out.adopt(write_outputs(res, out.staging)) if out.staging is not None else []
+        out.ready()
+        emit(dumps(d) if args.json else _summary(d, files))
+        out.commit()
+    if not res.ok:
+        raise CheckFailed("the fit could not give an answer; see diagnostics in the JSON")
+    return 0
+
+
+def _fmt(e) -> str:
+    if not isinstance(e, dict) or e.get("value") is None:
+        return "-" if not isinstance(e, dict) else f"- ({e.get('reason', 'not identifiable')})"
+    ci = e.get("ci95")
+    return f"{e['value']:.4g}" + ("" if not ci else f" [{ci[0]:.4g}, {ci[1]:.4g}]")
+
+
+def _summary(d: dict, files) -> str:
+    p = d["parameters"]
+    lines = [f"identify ({d['method']}, {len(d['per_recording'])} recording(s)): "
+             + ("answer" if d["diagnostics"].get("ok") else "NO ANSWER (see diagnostics)")]
+    for key, label in (("ki_g_per_mm", "ki g/mm"), ("kp_g_per_mm", "kp g/mm"),
+                       ("B_g_s_per_mm", "B g*s/mm"), ("C_g", "C g"), ("beta_per_s", "beta 1/s"),
+                       ("k_g_per_mm", "k g/mm")):
+        lines.append(f"  {label:<9} {_fmt(p.get(key))}")
+    for r in d["per_recording"]:
+        rates = ", ".join(_fmt(x) for x in r.get("rates_per_s") or [])
+        lines.append(f"  {r['file']}: rates {rates} 1/s; G0 {_fmt(r.get('G0_g_s_per_impulse'))}"
+                     f" g*s/impulse; sign {r.get('sign')}")
+    lines += [f"wrote {f}" for f in files]
+    return "\n".join(lines)
