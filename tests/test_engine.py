@@ -11,6 +11,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from rig import compat
+
 from rig import closed_form as cf
 from rig import model as rm
 from rig.errors import DivergenceError
@@ -163,7 +165,8 @@ def test_verify_fails_when_the_engine_is_wrong(monkeypatch):
 
     def skewed(muscle, load, dt=rm.DEFAULT_DT, integrator="implicitfast"):
         spec = original(muscle, load, dt, integrator)
-        spec.tendon("ki_series").stiffness[0] *= 1.03
+        t = spec.tendon("ki_series")
+        compat.set_tendon_stiffness(t, compat.tendon_stiffness(t) * 1.03)
         return spec
 
     monkeypatch.setattr(rm, "build_spec", skewed)

@@ -39,6 +39,11 @@ def register(sub) -> None:
 
 def integrators_option(args) -> list[str] | None:
     from ..regress import REGRESS_INTEGRATORS
+    if args.engine == "mjx":
+        from ..mjx_engine import MJX_INTEGRATORS
+        REGRESS_INTEGRATORS = tuple(i for i in REGRESS_INTEGRATORS if i in MJX_INTEGRATORS)
+        if args.integrators is None:
+            return list(REGRESS_INTEGRATORS)
     if args.integrators is None:
         return None
     names = [n.strip() for n in str(args.integrators).split(",")]
@@ -49,8 +54,9 @@ def integrators_option(args) -> list[str] | None:
     for n in names:
         if n not in REGRESS_INTEGRATORS:
             raise ParameterError(f"--integrators = {args.integrators!r}: {n!r} is not an "
-                                 f"integrator the exact map covers; allowed: {allowed} "
-                                 "(lower case)")
+                                 f"integrator the exact map covers"
+                                 + (" and MJX implements" if args.engine == "mjx" else "")
+                                 + f"; allowed: {allowed} (lower case)")
     return list(dict.fromkeys(names))
 
 
