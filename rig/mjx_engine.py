@@ -74,10 +74,15 @@ def _import_mjx():
     """Import JAX and MJX (float64 on), or raise ParameterError with the install hint."""
     global _JAX
     if _JAX is None:
+        import contextlib
+        import io
         try:
-            import jax
-            import jax.numpy as jnp
-            from mujoco import mjx
+            # mujoco.mjx prints "Failed to import warp" on stdout when the optional
+            # MuJoCo Warp is absent; stdout carries the rig's JSON, so keep it clean.
+            with contextlib.redirect_stdout(io.StringIO()):
+                import jax
+                import jax.numpy as jnp
+                from mujoco import mjx
         except ImportError as exc:
             raise ParameterError(
                 f"engine = 'mjx' needs mujoco-mjx and JAX, which are not installed ({exc}); "

@@ -155,3 +155,15 @@ def test_bad_average_steps_is_refused():
     cond = Condition(PLANTARIS, L(ke=66.0), single_stimulus(0.01), average_steps=0)
     with pytest.raises(ParameterError, match="average_steps = 0 is out of range"):
         mjx_engine.simulate_mjx([cond])
+
+
+def test_json_on_stdout_stays_clean_with_the_mjx_engine(tmp_path):
+    # mujoco.mjx prints import warnings on stdout; the rig's JSON must stay parseable
+    import json
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-m", "rig.cli", "twitch", "--engine", "mjx",
+                        "--duration", "0.01", "--json", "--quiet"], capture_output=True,
+                       text=True, cwd=tmp_path, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["provenance"]["engine"] == "mjx"
