@@ -30,7 +30,7 @@ COLUMNS = ("time_s", "g_N", "f_N", "x_m", "x1_m", "active_N", "stimulus_counts")
 #: ``format_version`` in their meta) have the same layout and load as version 1.
 RECORDING_FORMAT_VERSION = 1
 #: Formats :meth:`Recording.save` writes (by suffix or ``format=``).
-FORMATS = ("npz", "csv")
+FORMATS = ("npz", "csv", "nwb")
 #: Meta keys every rig recording carries.
 REQUIRED_META = ("dt_s", "sample_interval_s", "average_steps", "muscle_si", "load_si",
                  "stimulus_times_s")
@@ -118,9 +118,12 @@ class Recording:
         """
         path = Path(path)
         suffix = "." + format if format else path.suffix.lower()
-        if suffix not in (".npz", ".csv"):
+        if suffix not in (".npz", ".csv", ".nwb"):
             raise ParameterError(f"recording file = {str(path)!r}: unknown format "
-                                 f"{suffix!r}; allowed: .npz, .csv")
+                                 f"{suffix!r}; allowed: .npz, .csv, .nwb")
+        if suffix == ".nwb":
+            from .recording_nwb import write_nwb
+            return write_nwb(self, path)
         meta_d = self.full_meta()
         meta_d.setdefault("format_version", RECORDING_FORMAT_VERSION)
         meta = json.dumps(meta_d)
@@ -161,8 +164,12 @@ class Recording:
             meta, cols = _read_npz(path, name)
         elif suffix == ".csv":
             meta, cols = _read_csv(path, name)
+        elif suffix == ".nwb":
+            from .recording_nwb import read_nwb
+            return read_nwb(path)
         else:
-            raise ParameterError(f"{name}: unknown format {path.suffix!r}; allowed: .npz, .csv")
+            raise ParameterError(f"{name}: unknown format {path.suffix!r}; allowed: .npz, .csv, "
+                                 ".nwb")
         return _validated(cls, name, meta, cols)
 
 

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Set up the rig on a fresh Debian/Ubuntu machine with Python >= 3.11:
 # OSMesa for headless rendering (apt-get, when missing) and a virtual
-# environment in .venv with the package and its test extra.
+# environment in .venv with the package and the extras in RIG_EXTRAS
+# (default: test; scripts/test.sh asks for test,mjx,nwb,sysid). Versions are
+# pinned by .ci/constraints.txt, the ones CI and the committed baseline use.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -24,5 +26,6 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
-.venv/bin/python -m pip install --quiet -e '.[test]'
+EXTRAS=${RIG_EXTRAS:-test}
+.venv/bin/python -m pip install --quiet -c .ci/constraints.txt -e ".[$EXTRAS]"
 echo "setup: done (.venv/bin/rig is the command; or: source .venv/bin/activate)"

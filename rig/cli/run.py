@@ -82,8 +82,9 @@ def resolve_dt(args, muscle, load, dt, integrator: str, *, duration_s: float = 1
 
 
 def add_format_option(p) -> None:
-    p.add_argument("--format", default="npz", choices=("npz", "csv"),
-                   help="format of the recording that --out writes (default npz)")
+    p.add_argument("--format", default="npz", choices=("npz", "csv", "nwb"),
+                   help="format of the recording that --out writes (default npz; nwb needs "
+                        "the extra [nwb])")
 
 
 def recording_format(args) -> str:
