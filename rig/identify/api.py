@@ -1,0 +1,309 @@
+"""``identify``: a muscle's parameters from recordings, with 95 % intervals.
+
+The pipeline, per recording then across recordings:
+
+1. **Spectrum** (:mod:`.spectral`): the local polynomial estimate of the
+   frequency response, its coherence and the output noise level per bin,
+   valid for records that neither start nor end at rest.
+2. **Start and nuisances** (:func:`.single.initial_guess`): a linear fit of
+   the Eq. (8) form over a grid of delays gives starting values, the delay
+   (``delay="auto"``) and the transducer's sign (a negative G0 is reported
+   as ``sign = -1`` and the force inverted). The DC offset is never fitted:
+   the DC bin is left out.
+3. **Per recording** (:mod:`.single`): elastic and isometric loads, Eq. (8)
+   exactly, fitted in ``(G0, alpha + beta, alpha beta, delay)``; both rates
+   fastest first with seeded bootstrap intervals.
+4. **Joint** (:mod:`.joint`): the exact model (Eq. 7 at each load) fitted to
+   all recordings at once: ki, kp, B, C, beta and k (Eq. 16) with intervals,
+   or nulls with the reason where the loads do not determine them.
+5. **Paper's way** (:mod:`.paper`): Figs. 2-3's straight lines, beside it.
+
+``method="freq"`` weights each DFT bin by its measured noise over the band up
+to ``f_max_hz``; ``method="time"`` fits the force trace itself (all bins,
+equal weights: the least-squares fit of the trace, by Parseval's identity).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..params import Muscle
+from .core import Prepared, reweight
+from .engine import second_order_state_space
+from .inputs import InputRecording
+from .joint import NAMES
+from .method import method_result
+from .paper import paper_way
+from .result import IdentifyResult
+from .single import DELAY_GRID_MAX_S, fit_second_order_exact, initial_guess
+from .spectral import LPM_HALF_WIDTH, Spectrum, estimate_spectrum, stimulus_dft
+
+__all__ = ["DEFAULT_F_MAX_HZ", "Analysis", "identify"]
+
+#: Upper edge of the frequency method's band, Hz (and of the spectrum).
+DEFAULT_F_MAX_HZ = 100.0
+#: Band over which ``coherence_mean`` is taken, Hz (the paper's 0.5-50 Hz).
+COHERENCE_BAND_HZ = (0.5, 50.0)
+#: Largest delay accepted as given, s.
+MAX_DELAY_S = 1.0
+METHODS = ("freq", "time")
+
+
+@dataclass(frozen=True, eq=False)
+class Analysis:
+    """One recording's spectrum, preparations and per-method fits (for figures)."""
+
+    index: int
+    rec: InputRecording
+    spectrum: Spectrum
+    sign: int
+    guess: dict
+    coherence_mean: float
+    snr_mean: float
+    preps: dict
+    fits: dict            # method -> RecordingFit or None
+    placement_error_s: float
+    n_states: int
+    skipped_samples: int = 0
+
+
+def _check_args(inputs, method, delay, fix, seed, nthread):
+    if method not in ("freq", "time", "both"):
+        raise ParameterError(f"method = {method!r} is not allowed; allowed: 'freq', 'time', "
+                             "'both'")
+    inputs = list(inputs)
+    if not inputs or not all(isinstance(r, InputRecording) for r in inputs):
+        raise ParameterError("inputs must be a non-empty list of InputRecording "
+                             "(rig.identify.load_inputs)")
+    if isinstance(delay, str):
+        if delay != "auto":
+            raise ParameterError(f"delay = {delay!r} is not allowed; allowed: 'auto' or a "
+                                 "delay in s")
+    else:
+        try:
+            d = float(delay)
+        except (TypeError, ValueError):
+            raise ParameterError(f"delay = {delay!r} is not a number; allowed: 'auto' or "
+                                 "0 <= delay < 1 s") from None
+        if not (0.0 <= d < MAX_DELAY_S):
+            raise ParameterError(f"delay = {d:g} s is out of range; allowed: 0 <= delay < "
+                                 f"{MAX_DELAY_S:g} s")
+    fix = dict(fix or {})
+    units_of = {"ki": "N/m", "kp": "N/m", "B": "N*s/m", "C": "N", "beta": "1/s"}
+    for k, v in fix.items():
+        if k not in NAMES:
+            raise ParameterError(f"fix: {k!r} is not a muscle parameter; allowed: "
+                                 f"{', '.join(NAMES)}")
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            raise ParameterError(f"fix {k} = {v!r} is not a number") from None
+        low_ok = v >= 0.0 if k == "kp" else v > 0.0
+        if not (math.isfinite(v) and low_ok):
+            raise ParameterError(f"fix {k} = {v:g} {units_of[k]} is out of range; allowed: "
+                                 f"{'>=' if k == 'kp' else '>'} 0 and finite {units_of[k]}")
+        fix[k] = v
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParameterError(f"seed = {seed!r} is out of range; allowed: an integer >= 0")
+    if nthread is not None and (not isinstance(nthread, (int, np.integer)) or nthread < 1):
+        raise ParameterError(f"threads = {nthread!r} is out of range; allowed: an integer >= 1")
+    return inputs, fix
+
+
+def _analyse(i: int, rec: InputRecording, methods, delay, f_max_hz: float, seed: int) -> Analysis:
+    auto = delay == "auto"
+    dt = rec.interval_s
+    # A response to a stimulus given within one delay before the first sample
+    # (not in the record's list) would arrive inside the record: the samples
+    # up to the largest delay are left out, so that every response the fit
+    # sees comes from a listed stimulus or from the state at its first sample.
+    longest = DELAY_GRID_MAX_S if auto else float(delay)
+    skip = min(int(math.ceil(longest / dt - 1e-9)), rec.n_samples // 10)
+    y = np.asarray(rec.force_N, dtype=float)[skip:]
+    N = y.size
+    T = N * dt
+    layout, place_err = rec.layout(skip)
+    k_hi = min(int(f_max_hz * T), (N - 1) // 2)
+    need = 2 * LPM_HALF_WIDTH + 1 + 2 * 2 * LPM_HALF_WIDTH
+    if k_hi < need:
+        raise ParameterError(f"{rec.file}: the record is too short ({T:g} s at "
+                             f"{1 / dt:g} Hz) for a frequency response up to {f_max_hz:g} Hz; "
+                             f"allowed: at least {need / f_max_hz:g} s")
+    Yfull = np.fft.rfft(y - y.mean())
+    bins = np.arange(1, k_hi + 1)
+    U = stimulus_dft(layout, bins)
+    sp = estimate_spectrum(Yfull[bins], U, bins, interval_s=dt, record_s=T)
+    guess = initial_guess(sp, dt, delay_s=None if auto else float(delay))
+    sign = -1 if guess["G0"] < 0 else 1
+    if sign < 0:
+        Yfull = -Yfull
+        sp = sp.flipped()
+        guess = dict(guess, G0=-guess["G0"])
+    band = sp.band_mask(*COHERENCE_BAND_HZ)
+    coh = float(np.mean(sp.coherence[band])) if band.any() else float(np.mean(sp.coherence))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.abs(sp.H) ** 2 / sp.H_var
+    snr = float(np.nanmean(z[band] if band.any() else z))
+    floor = 1e-24 * float(np.median(np.abs(Yfull[bins]) ** 2) + 1e-300)
+    floor = max(floor, 1e-300)
+    preps = {}
+    for m in methods:
+        if m == "freq":
+            nv = np.maximum(sp.noise_var, floor)
+            preps[m] = Prepared(layout, bins, Yfull[bins], np.sqrt(2.0 / nv), 2 * bins.size)
+        else:
+            bt = np.arange(1, N // 2 + 1)
+            sc = np.full(bt.size, math.sqrt(2.0 / N))
+            n_real = 2 * bt.size
+            if N % 2 == 0:
+                sc[-1] = math.sqrt(1.0 / N)
+                n_real -= 1
+            preps[m] = Prepared(layout, bt, Yfull[bt], sc, n_real)
+    fits = {}
+    el = rec.load.is_elastic or rec.load.is_isometric
+    start = guess
+    for k, m in enumerate(methods):
+        fits[m] = fit_second_order_exact(preps[m], start, delay_free=auto,
+                                         seed=[int(seed), i, k]) if el else None
+        if fits[m] is not None and fits[m].success:      # a better start for the next method
+            f = fits[m]
+            start = {"G0": f.G0.value, "q": f.q, "p": f.p, "delay_s": f.delay.value}
+            if m == "freq":
+                # Weights from the exact fit's own residual, then refit (see reweight).
+                preps[m] = reweight(preps[m], second_order_state_space(f.G0.value, f.q, f.p),
+                                    f.delay.value, floor)
+                fits[m] = fit_second_order_exact(preps[m], start, delay_free=auto,
+                                                 seed=[int(seed), i, k])
+    if "time" in preps:
+        # Each recording's own noise level (the time method's weights are equal
+        # within a recording, not across recordings): the trace's residual
+        # variance of its fit, else the local polynomial's (median over bins).
+        f = fits.get("time")
+        s2 = f.s2 if f is not None and f.success else float(np.median(sp.noise_var)) / N
+        pt = preps["time"]
+        preps["time"] = Prepared(pt.layout, pt.bins, pt.Y, pt.scale / math.sqrt(max(s2, 1e-300)),
+                                 pt.n_real)
+    n_states = 2 if el else (3 if rec.load.M == 0.0 else 4)
+    return Analysis(index=i, rec=rec, spectrum=sp, sign=sign, guess=guess,
+                    coherence_mean=coh, snr_mean=snr, preps=preps, fits=fits,
+                    placement_error_s=place_err, skipped_samples=skip,
+                    n_states=n_states)
+
+
+def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = None,
+             seed: int = 0, nthread: int | None = None, progress=None,
+             f_max_hz: float = DEFAULT_F_MAX_HZ) -> IdentifyResult:
+    """Identify the muscle's parameters from recordings (see module doc).
+
+    Parameters
+    ----------
+    inputs : list of InputRecording
+        From :func:`rig.identify.load_inputs`.
+    method : {"freq", "time", "both"}
+        ``both`` runs the two; ``parameters`` then holds the frequency answer.
+    delay : "auto" or float
+        ``"auto"`` fits one pure delay per recording; a number (s) holds it.
+    fix : dict, optional
+        Parameters held, ``{"beta": 13.05, ...}`` in SI (ki, kp, B, C, beta).
+    seed : int
+        Seeds the bootstrap of the rates' intervals: same inputs and seed,
+        same result dictionary.
+    nthread : int, optional
+        Threads for the per-recording stage (default: one per recording, at
+        most the number of cores).
+    progress : callable, optional
+        ``progress(done, total)`` after each stage.
+    f_max_hz : float
+        Upper edge of the spectrum and of the frequency method's band, Hz.
+
+    Returns
+    -------
+    IdentifyResult
+        ``ok`` False (the CLI's exit 1) when a fit did not converge or the
+        coherence is too low everywhere; ``to_dict()`` is the JSON.
+
+    Raises
+    ------
+    ParameterError
+        For bad arguments or a record too short for the band.
+
+    Examples
+    --------
+    >>> from rig import Load, Muscle
+    >>> from rig.identify import identify, synthetic_recording
+    >>> m = Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
+    >>> recs = [synthetic_recording(m, ld, duration_s=16, seed=i, noise_fraction=0.05)
+    ...         for i, ld in enumerate([Load.from_paper_units(ke=30), Load.isometric()])]
+    >>> res = identify(recs)
+    >>> res.ok, round(res.to_dict()["parameters"]["beta_per_s"]["value"])
+    (True, 40)
+    """
+    inputs, fixed = _check_args(inputs, method, delay, fix, seed, nthread)
+    methods = METHODS if method == "both" else (method,)
+    t0 = time.perf_counter()
+    total = len(inputs) + len(methods) + 1
+    done = [0]
+
+    def tick():
+        done[0] += 1
+        if progress is not None:
+            progress(done[0], total)
+
+    workers = nthread or max(1, min(len(inputs), os.cpu_count() or 1))
+
+    def job(item):
+        out = _analyse(item[0], item[1], methods, delay, f_max_hz, seed)
+        return out
+
+    if workers > 1 and len(inputs) > 1:
+        with ThreadPoolExecutor(max_workers=workers) as ex:
+            analyses = []
+            for a in ex.map(job, list(enumerate(inputs))):
+                analyses.append(a)
+                tick()
+    else:
+        analyses = []
+        for item in enumerate(inputs):
+            analyses.append(job(item))
+            tick()
+    t1 = time.perf_counter()
+    results = {}
+    timing = {"per_recording_s": t1 - t0}
+    for m in methods:
+        tm = time.perf_counter()
+        prev = results.get("freq")
+        start = None
+        if prev is not None and prev.ok and all(prev.parameters[n].value is not None
+                                                for n in NAMES):
+            start = Muscle(**{n: prev.parameters[n].value for n in NAMES})
+        results[m] = method_result(m, analyses, fixed, delay == "auto", seed, start)
+        timing[f"{m}_joint_s"] = time.perf_counter() - tm
+        tick()
+    src = methods[0]
+    el = [a for a in analyses if a.fits[src] is not None]
+    if el:
+        pw = paper_way([(a.fits[src].rates[0].value, a.fits[src].rates[1].value) for a in el],
+                       [a.fits[src].G0.value for a in el], [a.rec.load for a in el])
+        pw["from_method"] = src
+    else:
+        pw = {"available": False, "reason": "no elastic or isometric recording"}
+    tick()
+    ok = all(r.ok for r in results.values())
+    diag = {"seed": int(seed), "delay": delay if isinstance(delay, str) else float(delay),
+            "fixed_si": {k: float(v) for k, v in sorted(fixed.items())},
+            "f_max_hz": float(f_max_hz),
+            "recordings": [{"file": a.rec.file, "source": a.rec.source,
+                            "samples": a.rec.n_samples, "interval_s": a.rec.interval_s,
+                            "stimuli": int(a.rec.stimulus_times_s.size),
+                            "average_steps": int(a.rec.average_steps)} for a in analyses],
+            "messages": [m for r in results.values() for m in r.diagnostics["messages"]]}
+    timing["total_s"] = time.perf_counter() - t0
+    return IdentifyResult(ok=ok, method=method, methods=results, paper_way=pw,
+                          diagnostics=diag, analyses=tuple(analyses), timing_s=timing)

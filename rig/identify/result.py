@@ -1,0 +1,197 @@
+"""Results of :func:`rig.identify.identify`: frozen dataclasses, SI inside, JSON at the edge.
+
+:meth:`IdentifyResult.to_dict` gives the JSON of ``rig identify --json``
+(issue 9, "Output"): ``format_version``, ``parameters`` (paper units),
+``parameters_si``, ``per_recording``, ``loads_used``, ``method``,
+``methods``, ``paper_way`` and ``diagnostics``. Every estimate is
+``{"value": v, "ci95": [lo, hi]}``; one that cannot be given is
+``{"value": null, "ci95": null, "reason": "..."}``; a held (``fix``) value
+is ``{"value": v, "ci95": null, "fixed": true, "reason": "held fixed"}``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import units
+
+__all__ = ["Estimate", "FORMAT_VERSION", "IdentifyResult", "MethodResult", "RecordingEstimate"]
+
+#: Version of the identify JSON.
+FORMAT_VERSION = 1
+
+#: name -> (paper key, SI key, SI -> paper conversion)
+PARAMETER_KEYS = {
+    "ki": ("ki_g_per_mm", "ki_N_per_m", units.stiffness_from_si),
+    "kp": ("kp_g_per_mm", "kp_N_per_m", units.stiffness_from_si),
+    "B": ("B_g_s_per_mm", "B_N_s_per_m", units.viscosity_from_si),
+    "C": ("C_g", "C_N", units.force_from_si),
+    "beta": ("beta_per_s", "beta_per_s", float),
+    "k": ("k_g_per_mm", "k_N_per_m", units.stiffness_from_si),
+}
+
+
+def clean(obj):
+    """A JSON-safe copy: numpy scalars to Python, non-finite floats to None."""
+    if isinstance(obj, dict):
+        return {str(k): clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [clean(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    return obj
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A value (SI) with its 95 % interval, or the reason it cannot be given."""
+
+    value: float | None
+    ci95: tuple | None = None
+    reason: str | None = None
+    fixed: bool = False
+
+    @classmethod
+    def null(cls, reason: str) -> "Estimate":
+        """No value, for the stated reason."""
+        return cls(None, None, reason)
+
+    def to_dict(self, convert=float) -> dict:
+        """JSON form, converted by ``convert`` (SI -> the unit wanted)."""
+        if self.value is None:
+            return {"value": None, "ci95": None, "reason": self.reason}
+        out = {"value": convert(self.value),
+               "ci95": None if self.ci95 is None else [convert(self.ci95[0]),
+                                                       convert(self.ci95[1])]}
+        if self.fixed:
+            out["fixed"] = True
+        if self.reason and (self.ci95 is None or self.fixed):
+            out["reason"] = self.reason
+        return out
+
+
+@dataclass(frozen=True)
+class RecordingEstimate:
+    """What one recording gave (SI).
+
+    ``rates`` fastest first (1/s); ``alpha``, ``beta`` (1/s) assigned by the
+    joint beta or a fixed one; ``G0`` in N*s per impulse; ``sign`` +1, or -1
+    for an inverted transducer (corrected before fitting).
+    """
+
+    file: str
+    ke: float
+    M: float
+    D: float
+    rates: tuple
+    alpha: Estimate
+    beta: Estimate
+    G0: Estimate
+    coherence_mean: float
+    sign: int
+
+    def to_dict(self) -> dict:
+        """The ``per_recording`` entry of the JSON (paper units)."""
+        iso = math.isinf(self.ke)
+        return {
+            "file": self.file,
+            "isometric": iso,
+            "ke_g_per_mm": None if iso else units.stiffness_from_si(self.ke),
+            "M_g": units.mass_from_si(self.M),
+            "D_g_s_per_mm": units.viscosity_from_si(self.D),
+            "rates_per_s": [r.to_dict() for r in self.rates],
+            "alpha_per_s": self.alpha.to_dict(),
+            "beta_per_s": self.beta.to_dict(),
+            "G0_g_s_per_impulse": self.G0.to_dict(units.force_from_si),
+            "coherence_mean": float(self.coherence_mean),
+            "sign": int(self.sign),
+        }
+
+
+@dataclass(frozen=True)
+class MethodResult:
+    """One method's full answer (``"freq"`` or ``"time"``)."""
+
+    name: str
+    ok: bool
+    parameters: dict               # name (ki, kp, B, C, beta, k) -> Estimate, SI
+    per_recording: tuple
+    loads_used: dict
+    diagnostics: dict
+
+    def parameters_dict(self, si: bool = False) -> dict:
+        """``parameters`` (paper units) or ``parameters_si`` of the JSON."""
+        out = {}
+        for name, (paper_key, si_key, conv) in PARAMETER_KEYS.items():
+            est = self.parameters[name]
+            out[si_key if si else paper_key] = est.to_dict(float if si else conv)
+        return out
+
+    def to_dict(self) -> dict:
+        """JSON form of this method's answer."""
+        return {"ok": bool(self.ok), "parameters": self.parameters_dict(),
+                "parameters_si": self.parameters_dict(si=True),
+                "per_recording": [r.to_dict() for r in self.per_recording],
+                "loads_used": self.loads_used, "diagnostics": self.diagnostics}
+
+
+@dataclass(frozen=True, eq=False)
+class IdentifyResult:
+    """Result of :func:`rig.identify.identify`.
+
+    Attributes
+    ----------
+    ok : bool
+        Every method asked for gave an answer (False: the CLI exits 1 with
+        the JSON; the reasons are in ``diagnostics``).
+    method : str
+        ``"freq"``, ``"time"`` or ``"both"``.
+    methods : dict
+        name -> MethodResult, for each method run.
+    paper_way : dict
+        The paper's straight lines (JSON-ready, paper units).
+    diagnostics : dict
+        JSON-ready: per-recording and joint-fit details, messages.
+    analyses : tuple
+        Per-recording spectra and fits, for figures (not in the JSON).
+    timing_s : dict
+        Wall times, s (not in the JSON, which must not change between runs).
+    """
+
+    ok: bool
+    method: str
+    methods: dict
+    paper_way: dict
+    diagnostics: dict
+    analyses: tuple = field(default=(), repr=False)
+    timing_s: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def primary(self) -> MethodResult:
+        """The method whose answer fills ``parameters`` (freq unless only time ran)."""
+        return self.methods["freq"] if "freq" in self.methods else self.methods["time"]
+
+    def to_dict(self) -> dict:
+        """The JSON of ``rig identify --json`` (see module doc)."""
+        p = self.primary
+        diag = dict(self.diagnostics)
+        diag["ok"] = bool(self.ok)
+        return clean({
+            "format_version": FORMAT_VERSION,
+            "parameters": p.parameters_dict(),
+            "parameters_si": p.parameters_dict(si=True),
+            "per_recording": [r.to_dict() for r in p.per_recording],
+            "loads_used": p.loads_used,
+            "method": self.method,
+            "methods": {name: m.to_dict() for name, m in self.methods.items()},
+            "paper_way": self.paper_way,
+            "diagnostics": diag,
+        })
