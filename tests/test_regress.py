@@ -19,7 +19,9 @@ L = Load.from_paper_units
 CELL_KEYS = {"case", "muscle_si", "load_si", "integrator", "dt_s", "duration_s",
              "node_mass_m1_kg", "node_mass_m2_kg", "max_rel_error_discrete",
              "max_rel_error_continuous", "max_rel_error_integrator", "steps_per_s", "passed",
-             "skipped"}
+             "skipped",
+             # beside the keys: another engine held to MuJoCo's trace (null for mujoco)
+             "max_rel_error_vs_mujoco"}
 
 
 @pytest.fixture(scope="module")

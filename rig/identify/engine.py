@@ -255,6 +255,11 @@ class StimulusLayout:
     offset_s : float
         Time of sample n minus ``n * interval`` on the stimulus clock, s (a
         rig sample is a block mean, represented by the block's centre).
+    block_steps : int
+        Steps averaged into one sample (a rig recording's ``average_steps``;
+        1: point samples). The block mean's DFT is the centre sample's times
+        the discrete boxcar's gain :func:`boxcar_gain` (0.4 % at 50 Hz for a
+        1 ms block), which the model applies.
     """
 
     n_samples: int
@@ -262,7 +267,16 @@ class StimulusLayout:
     sub: int
     positions: np.ndarray
     offset_s: float = 0.0
+    block_steps: int = 1
     _cache: dict = field(default_factory=dict, repr=False)
+
+    def block_gain(self, bins: np.ndarray, n_total: int | None = None) -> np.ndarray | None:
+        """The boxcar gain at DFT ``bins`` of an ``n_total``-sample record (None: no block)."""
+        if self.block_steps <= 1:
+            return None
+        n_total = self.n_samples if n_total is None else n_total
+        f = np.asarray(bins, dtype=float) / (n_total * self.interval_s)
+        return boxcar_gain(f, self.block_steps, self.interval_s / self.block_steps)
 
     @property
     def step_s(self) -> float:
@@ -339,6 +353,18 @@ class ModelDFT:
     transient: np.ndarray
 
 
+def boxcar_gain(frequency_hz, steps: int, step_s: float) -> np.ndarray:
+    """Gain of the mean of ``steps`` samples ``step_s`` apart, about its centre (real).
+
+    ``sin(pi f W dt) / (W sin(pi f dt))``: the discrete boxcar's amplitude; its
+    phase, a delay of ``(W - 1) dt / 2``, is the centre offset of the layout.
+    """
+    x = np.pi * np.asarray(frequency_hz, dtype=float) * step_s
+    with np.errstate(invalid="ignore", divide="ignore"):
+        g = np.sin(steps * x) / (steps * np.sin(x))
+    return np.where(np.abs(x) < 1e-12, 1.0, g)
+
+
 def model_dft(ss: StateSpace, layout: StimulusLayout, delay_s: float,
               bins: np.ndarray, w: np.ndarray | None = None) -> ModelDFT:
     """The model's response to the recording's stimuli at DFT ``bins`` (see module doc).
@@ -364,7 +390,11 @@ def model_dft(ss: StateSpace, layout: StimulusLayout, delay_s: float,
     if w is None:
         w = bin_w(bins, layout.n_samples)
     r = _resolvent_row(disc, w)
-    return ModelDFT(forced=np.einsum("kn,kn->k", r, Wf), transient=(1.0 + w)[:, None] * r)
+    forced, transient = np.einsum("kn,kn->k", r, Wf), (1.0 + w)[:, None] * r
+    gain = layout.block_gain(bins)
+    if gain is not None:
+        forced, transient = forced * gain, transient * gain[:, None]
+    return ModelDFT(forced=forced, transient=transient)
 
 
 def simulate(ss: StateSpace, layout: StimulusLayout, delay_s: float = 0.0,
@@ -402,4 +432,7 @@ def simulate(ss: StateSpace, layout: StimulusLayout, delay_s: float = 0.0,
     Y = np.einsum("kn,kn->k", r, _mix(F, V))
     if x0 is not None:
         Y = Y + ((1.0 + w)[:, None] * r) @ np.asarray(x0, dtype=float)
+    gain = layout.block_gain(bins, total)
+    if gain is not None:
+        Y = Y * gain
     return np.fft.irfft(Y, n=total)[:N]

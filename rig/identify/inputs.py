@@ -107,14 +107,16 @@ class InputRecording:
 
         ``skip`` leaves out the first samples (sample ``skip`` becomes sample
         0; earlier stimuli stay, at negative positions). A rig sample that is a block mean over ``average_steps`` steps is
-        represented by the block's centre (its offset ``(W - 1) dt / 2``);
-        the boxcar's gain, ``1 - (pi f W dt)**2 / 6`` (0.4 % at 50 Hz for a
-        1 ms block), is not modelled.
+        represented by the block's centre (its offset ``(W - 1) dt / 2``),
+        and the model applies the boxcar's gain (rig.identify.engine.boxcar_gain,
+        0.4 % at 50 Hz for a 1 ms block).
         """
         t = np.asarray(self.stimulus_times_s, dtype=float)
+        block = 1
         if self.average_steps > 1 and self.step_s:
             sub, step = int(self.average_steps), float(self.step_s)
             offset = (sub - 1) * step / 2.0
+            block = sub
         else:
             x = t / self.interval_s
             if np.all(np.abs(x - np.round(x)) <= 1e-6):
@@ -125,7 +127,7 @@ class InputRecording:
         pos = np.round(t / step).astype(np.int64)
         err = float(np.max(np.abs(pos * step - t))) if t.size else 0.0
         return StimulusLayout(self.n_samples - skip, self.interval_s, sub,
-                              pos - skip * sub, offset), err
+                              pos - skip * sub, offset, block_steps=block), err
 
 
 def _bad(path, what: str) -> ParameterError:
