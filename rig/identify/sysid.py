@@ -74,6 +74,8 @@ LOG_BOX = 7.0
 #: Weights are refitted when the recordings' residual scales change, relative to one
 #: another, by more than this factor.
 REWEIGHT_CHANGE = 1.1
+#: Weight of the ridge of a rank-deficient problem, relative to the Jacobian's norm.
+RIDGE = 1e-3
 #: Step tolerance of the first (coarse) stage, log units: the later stages refine.
 COARSE_XTOL = 1e-4
 #: The rig's largest step, s (rig.model.check_dt), and the first stage's.
@@ -133,6 +135,13 @@ def _check_fix(fix) -> dict:
     if len(fixed) == len(NAMES):
         raise ParameterError("fix holds all five parameters; nothing is left to fit")
     return fixed
+
+
+def _scaled(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Columns scaled to unit length, and the lengths."""
+    norms = np.linalg.norm(J, axis=0)
+    norms[norms == 0.0] = 1.0
+    return J / norms, norms
 
 
 def _null_component(g: np.ndarray, Vnull: np.ndarray) -> float:
@@ -215,20 +224,26 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
     fine.set_signs(signs)
     free = [n for n in NAMES if n not in fixed]
     x0 = np.array([math.log(getattr(m0, n)) for n in free])
+    # What the loads can see, at the start: a rank-deficient problem gets a small ridge
+    # toward the start, so that the fit ends instead of drifting along its null space.
+    sv0 = np.linalg.svd(_scaled(coarse.jacobian(x0))[0], compute_uv=False)
+    ridge = 0.0
+    if sv0[-1] <= RANK_TOL * sv0[0]:
+        ridge = RIDGE * float(np.linalg.norm(coarse.jacobian(x0), 2))
     # 1. one step per sample (at most MAX_DT_S), plain: cheap, and a loose tolerance;
     # 2. the step asked for (and its extrapolation), each recording weighted by its
     # residual scale from 1; 3. reweighted and refitted where that scale moved.
-    x, st = coarse.fit(x0, x0, LOG_BOX, max_iter, tick, xtol=COARSE_XTOL)
+    x, st = coarse.fit(x0, x0, LOG_BOX, max_iter, tick, xtol=COARSE_XTOL, ridge=ridge)
     stages = [st]
     fine.weights = coarse.residual_std(x)
     if not fine.same_grid(coarse) or not st["converged"]:
-        x, st = fine.fit(x, x0, LOG_BOX, max_iter, tick)
+        x, st = fine.fit(x, x0, LOG_BOX, max_iter, tick, ridge=ridge)
         stages.append(st)
     r_std = fine.residual_std(x)
     ratio = r_std / fine.weights
     if ratio.max() / ratio.min() > REWEIGHT_CHANGE:
         fine.weights = r_std
-        x, st = fine.fit(x, x0, LOG_BOX, max_iter, tick)
+        x, st = fine.fit(x, x0, LOG_BOX, max_iter, tick, ridge=ridge)
         stages.append(st)
         r_std = fine.residual_std(x)
     if progress is not None:
@@ -239,9 +254,8 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
     p = len(free)
     dof = res.size - p - n_lin
     s2 = float(res @ res) / dof
-    norms = np.linalg.norm(J, axis=0)
-    norms[norms == 0.0] = 1.0
-    U, sv, Vt = np.linalg.svd(J / norms, full_matrices=False)
+    Js, norms = _scaled(J)
+    U, sv, Vt = np.linalg.svd(Js, full_matrices=False)
     cond = float((sv[0] / sv[-1]) ** 2) if sv[-1] > 0 else math.inf
     keep = sv > RANK_TOL * sv[0]
     Vnull = Vt[~keep].T

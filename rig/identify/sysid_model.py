@@ -512,9 +512,19 @@ class Problem:
         self.signs = np.asarray(signs, dtype=float)
 
     def fit(self, x: np.ndarray, center: np.ndarray, box: float, max_iter: int,
-            tick=None, xtol: float = 1e-8) -> tuple[np.ndarray, dict]:
-        """:func:`mujoco.sysid.optimize` from ``x`` in the box ``center +- box`` (log units)."""
+            tick=None, xtol: float = 1e-8, ridge: float = 0.0) -> tuple[np.ndarray, dict]:
+        """:func:`mujoco.sysid.optimize` from ``x`` in the box ``center +- box`` (log units).
+
+        ``ridge > 0`` appends ``ridge * (x - center)`` to the residual: it pins the
+        directions the recordings do not see (a rank-deficient problem) at the start.
+        """
         params = self._parameter_dict(center, box)
+        residual_fn = self.residual_fn
+        if ridge > 0.0:
+            def residual_fn(xv, pd, **kw):
+                res, preds, recs = self.residual_fn(xv, pd, **kw)
+                d = xv - (center if xv.ndim == 1 else center[:, None])
+                return list(res) + [ridge * d], preds, recs
         params.update_from_vector(np.clip(x, center - box, center + box))
         out = io.StringIO()
         state = {"n": 0, "flat": 0}
@@ -530,7 +540,7 @@ class Problem:
                 raise _Stalled(np.array(last.candidate, dtype=float).ravel())
 
         try:
-            opt, _ = self.sysid.optimize(params, self.residual_fn, optimizer="mujoco",
+            opt, _ = self.sysid.optimize(params, residual_fn, optimizer="mujoco",
                                          verbose=False, max_iters=int(max_iter), output=out,
                                          iter_callback=callback, xtol=xtol)
         except _Stalled as stop:
