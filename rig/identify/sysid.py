@@ -74,7 +74,9 @@ LOG_BOX = 7.0
 #: Weights are refitted when the recordings' residual scales change, relative to one
 #: another, by more than this factor.
 REWEIGHT_CHANGE = 1.1
-#: Weight of the ridge of a rank-deficient problem, relative to the Jacobian's norm.
+#: Weight of the ridge of a rank-deficient problem, relative to the Jacobian's norm
+#: (its directions the data see have singular values near that norm: they move by
+#: about RIDGE**2 of their distance from the start, far inside any interval).
 RIDGE = 1e-3
 #: Step tolerance of the first (coarse) stage, log units: the later stages refine.
 COARSE_XTOL = 1e-4
@@ -227,9 +229,7 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
     # What the loads can see, at the start: a rank-deficient problem gets a small ridge
     # toward the start, so that the fit ends instead of drifting along its null space.
     sv0 = np.linalg.svd(_scaled(coarse.jacobian(x0))[0], compute_uv=False)
-    ridge = 0.0
-    if sv0[-1] <= RANK_TOL * sv0[0]:
-        ridge = RIDGE * float(np.linalg.norm(coarse.jacobian(x0), 2))
+    ridge = RIDGE if sv0[-1] <= RANK_TOL * sv0[0] else 0.0
     # 1. one step per sample (at most MAX_DT_S), plain: cheap, and a loose tolerance;
     # 2. the step asked for (and its extrapolation), each recording weighted by its
     # residual scale from 1; 3. reweighted and refitted where that scale moved.

@@ -515,12 +515,16 @@ class Problem:
             tick=None, xtol: float = 1e-8, ridge: float = 0.0) -> tuple[np.ndarray, dict]:
         """:func:`mujoco.sysid.optimize` from ``x`` in the box ``center +- box`` (log units).
 
-        ``ridge > 0`` appends ``ridge * (x - center)`` to the residual: it pins the
-        directions the recordings do not see (a rank-deficient problem) at the start.
+        ``ridge > 0`` appends ``ridge * ||J(x)|| * (x - center)`` to the residual
+        (``J`` the Jacobian at the stage's start): it pins the directions the
+        recordings do not see (a rank-deficient problem) near the start.
         """
         params = self._parameter_dict(center, box)
         residual_fn = self.residual_fn
         if ridge > 0.0:
+            ridge = ridge * float(np.linalg.norm(self.jacobian(x), 2))
+
+
             def residual_fn(xv, pd, **kw):
                 res, preds, recs = self.residual_fn(xv, pd, **kw)
                 d = xv - (center if xv.ndim == 1 else center[:, None])
