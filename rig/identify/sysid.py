@@ -319,6 +319,9 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
         if e.ci95 is not None and abs(bias[i]) > 0.5 * math.log(e.ci95[1] / e.ci95[0]) / 2:
             msgs.append(f"{n}: the step's estimated bias ({100 * bias[i]:+.3g} %) exceeds half "
                         f"the 95 % interval's half-width; use a smaller dt")
+    if ridge:
+        msgs.append("the Jacobian at the start is rank-deficient: the fit was pinned near the "
+                    f"start along the directions the recordings do not see (ridge {ridge:g})")
     ok = converged and all(params[n].value is not None for n in NAMES)
     if not converged:
         msgs.append("the fit did not converge: " + stages[-1]["message"])
@@ -335,6 +338,7 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
         "coarse_dt_per_recording_s": [pl.dt for pl in coarse.plans],
         "cond_JtJ": cond, "singular_values": [float(v) for v in sv],
         "rank": int(keep.sum()), "free": free, "fixed": sorted(fixed),
+        "ridge": ridge,
         "residual_variance": s2, "dof": int(dof),
         "dt_bias": {n: float(bias[i]) for i, n in enumerate(free)},
         "dt_bias_note": ("estimated relative bias of each estimate from the step (twice the "
