@@ -14,32 +14,41 @@ Levenberg-Marquardt, whose finite-difference columns roll out in one batched
 ``mujoco.rollout`` call). The model, the sampling and the nuisances are in
 :mod:`.sysid_model`; this module runs the fit and reports it.
 
-Intervals: Wald intervals in log space, ``exp(log v +- t se)``, from the
-Gauss-Newton covariance ``s2 (J^T J)^-1`` of the weighted, projected residual
-(the transient coefficients and offsets marginalised, Golub & Pereyra 1973),
-each recording weighted by its own residual standard deviation (a refit after
-the first fit), ``s2`` the pooled residual variance with ``n - p - n_linear``
-degrees of freedom and Student's t. This is
+Intervals and what may be reported (:mod:`.sysid_ident`): Wald intervals in
+log space from the Gauss-Newton covariance of the weighted, projected residual
+(the transient coefficients and offsets marginalised, Golub & Pereyra 1973;
 :func:`mujoco.sysid.calculate_intervals`'s formula with the linear nuisances
-counted in the degrees of freedom, done through the SVD of the scaled
-Jacobian so that a rank-deficient one is detected instead of inverted.
+counted in the degrees of freedom, through the SVD so that a rank-deficient
+Jacobian is detected instead of inverted); ``cond(J^T J)`` of the fit is
+reported, and a parameter is null, with its reason, where the loads do not
+determine it (Eq. 7's structure, Eq. 8's symmetry for a single load) or the
+fit's Jacobian is rank-deficient in it.
 
-What the loads determine is checked, not assumed: a parameter (or k, Eq. 16)
-whose log-gradient has a component above :data:`NULL_COMPONENT_TOL` in a
-direction whose singular value, over the largest, is below
-:data:`RANK_TOL` (``cond(J^T J)`` above ``1 / RANK_TOL**2``) is reported as
-null with the reason. One elastic load also leaves beta null: Eq. (8) is
-symmetric in its two rates, so which one is beta is not determined globally,
-even where the Jacobian is locally regular in it.
+Stages: a first fit with one step per sample (plain, loose tolerance: cheap)
+from the start (the Table-1 preset, or ``start``; C rescaled and each
+recording's sign found by a linear fit of the forced force); then the step
+asked for, each recording weighted by its residual scale from the first fit;
+then, where those scales moved by more than :data:`REWEIGHT_CHANGE` relative
+to one another, a reweighted refit. A problem whose Jacobian is rank-deficient
+at the start gets a small ridge toward the start (:data:`RIDGE`), so that the
+fit ends instead of drifting along the directions the data do not see.
 
 Discretisation. The model runs at a step ``dt`` (an integer fraction of each
-recording's sample interval); semi-implicit Euler with nodes of mass
-``k dt**2`` has a first-order error, which biases the estimate by roughly
-``rate * dt / 2`` relative on the rates it resolves (about 4 % for the
-isometric alpha of a stiff muscle, 78 1/s, at 1 ms). Every fit reports its own
-estimate of that bias (``diagnostics.dt_bias``): the Gauss-Newton shift of
-the estimate when the model is re-run at ``dt / 2`` at the optimum, doubled
-(first order: the bias at dt is twice the change from dt to dt/2).
+recording's sample interval, default at most 1 ms). Semi-implicit Euler with
+nodes of mass ``k dt**2`` has a first-order error: the rates it resolves come
+out about ``rate * dt / 2`` too fast (4 % for the isometric alpha of a stiff
+muscle, 78 1/s, at 1 ms), and the load node rings at 60 degrees a step (the
+notch of :mod:`.sysid_model` removes that). Measured on noise-free records of
+the exact continuous model (ki 500, kp 200 g/mm, B 9 g*s/mm, C 1000 g, beta
+40 1/s; ke 50, 200 g/mm and isometric; 2 s each), the plain model at 1, 0.5
+and 0.25 ms is off by up to 2.6, 1.3 and 0.68 % (ki; first order); the
+extrapolated model ``2 g(dt/2) - g(dt)`` (``extrapolate=True``, the default:
+second order, three times the cost) by up to 0.38, 0.056 and 0.011 %. Every
+fit estimates its own remaining bias (``diagnostics.dt_bias``: the
+Gauss-Newton shift of the estimate to the model at dt/2, times
+``2**q / (2**q - 1)`` for order q) and, with ``correct_bias=True`` (the
+default), subtracts it: left over on those records, at most 0.03 % at 1 ms
+(extrapolated). The intervals describe the noise, not the step.
 """
 
 from __future__ import annotations
@@ -49,26 +58,19 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import stats
 
-from .. import closed_form as cf
-from ..errors import ParameterError
+from ..errors import DivergenceError, ParameterError
 from ..params import Muscle, preset
 from .inputs import InputRecording
-from .result import PARAMETER_KEYS, Estimate, clean
-from .sysid_model import (DEFAULT_MAX_STEP_S, NAMES, Problem, half_step, import_sysid,
-                          plan_recordings)
+from .result import PARAMETER_KEYS, clean
+from .sysid_ident import RANK_TOL, estimates, linearise, scaled, structural
+from .sysid_model import NAMES, Problem, import_sysid
+from .sysid_plan import DEFAULT_MAX_STEP_S, half_step, plan_recordings
 
-__all__ = ["DEFAULT_MAX_ITER", "NULL_COMPONENT_TOL", "RANK_TOL", "SysidResult",
-           "identify_sysid"]
+__all__ = ["DEFAULT_MAX_ITER", "SysidResult", "identify_sysid"]
 
 #: Levenberg-Marquardt iterations per stage (coarse, fine, reweighted).
 DEFAULT_MAX_ITER = 60
-#: Singular values of the column-scaled Jacobian below this fraction of the
-#: largest count as zero: cond(J^T J) above 1 / RANK_TOL**2 = 1e14 is rank-deficient.
-RANK_TOL = 1e-7
-#: A parameter whose unit log-gradient has a larger component in the null space is not identified.
-NULL_COMPONENT_TOL = 1e-3
 #: The box, in log units either side of the start (a factor e**7 = 1100).
 LOG_BOX = 7.0
 #: Weights are refitted when the recordings' residual scales change, relative to one
@@ -115,11 +117,17 @@ class SysidResult:
             out[si_key if si else paper_key] = est.to_dict(float if si else conv)
         return out
 
-    def to_dict(self) -> dict:
-        """One entry of the identify JSON's ``methods``: parameters, SI, diagnostics."""
+    def to_dict(self, timing: bool = True) -> dict:
+        """One entry of the identify JSON's ``methods``: parameters, SI, diagnostics.
+
+        ``timing=False`` leaves out ``diagnostics.wall_s``, the one entry that
+        differs between runs on the same inputs.
+        """
+        diag = dict(self.diagnostics)
+        if not timing:
+            diag.pop("wall_s", None)
         return clean({"ok": bool(self.ok), "parameters": self.parameters_dict(),
-                      "parameters_si": self.parameters_dict(si=True),
-                      "diagnostics": self.diagnostics})
+                      "parameters_si": self.parameters_dict(si=True), "diagnostics": diag})
 
 
 def _check_fix(fix) -> dict:
@@ -128,36 +136,24 @@ def _check_fix(fix) -> dict:
         if name not in NAMES:
             raise ParameterError(f"fix: {name!r} is not a muscle parameter; allowed: "
                                  f"{', '.join(NAMES)}")
-        v = float(value)
-        low_ok = v >= 0.0 if name == "kp" else v > 0.0
-        if not (math.isfinite(v) and low_ok and not (name == "kp" and v == 0.0)):
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            v = math.nan
+        if not (math.isfinite(v) and (v > 0.0 or (name == "kp" and v == 0.0))):
             raise ParameterError(f"fix: {name} = {value!r} (SI) is out of range; allowed: a "
-                                 "finite value > 0 (log-parametrised fit)")
+                                 "finite value > 0 (kp: >= 0)")
         fixed[name] = v
     if len(fixed) == len(NAMES):
         raise ParameterError("fix holds all five parameters; nothing is left to fit")
     return fixed
 
 
-def _scaled(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Columns scaled to unit length, and the lengths."""
-    norms = np.linalg.norm(J, axis=0)
-    norms[norms == 0.0] = 1.0
-    return J / norms, norms
-
-
-def _null_component(g: np.ndarray, Vnull: np.ndarray) -> float:
-    n = float(np.linalg.norm(g))
-    if n == 0.0 or Vnull.shape[1] == 0:
-        return 0.0
-    return float(np.linalg.norm(Vnull.T @ (g / n)))
-
-
 def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
                    max_iter: int = DEFAULT_MAX_ITER, seed: int = 0, progress=None,
                    start: Muscle | None = None, threads: int | None = None,
-                   max_step_s: float = DEFAULT_MAX_STEP_S,
-                   extrapolate: bool = True) -> SysidResult:
+                   max_step_s: float = DEFAULT_MAX_STEP_S, extrapolate: bool = True,
+                   correct_bias: bool = True) -> SysidResult:
     """Fit ki, kp, B, C, beta to recordings with the rig's MuJoCo model in the loop.
 
     Parameters
@@ -168,25 +164,30 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
     fix : dict, optional
         name -> SI value held (any of ki, kp, B, C, beta).
     dt : float, optional
-        Simulation step, s (1e-5 to 1e-3); must divide every sample interval
-        (a rig recording's stimuli are placed on it). Default: per recording,
-        the interval over the smallest whole number that brings the step to
-        ``max_step_s`` or below.
+        Simulation step, s (up to 1e-3); must divide every sample interval.
+        Default: per recording, the interval over the smallest whole number
+        that brings the step to ``max_step_s`` or below.
     max_iter : int
-        Levenberg-Marquardt iterations per stage.
+        Levenberg-Marquardt iterations per stage (at most three stages).
     seed : int
-        Recorded in the diagnostics; the fit uses no random numbers (same
+        Recorded in the diagnostics; the fit draws no random numbers (same
         inputs, same output).
     progress : callable, optional
         ``progress(done, total)`` after each iteration.
     start : Muscle, optional
         Starting muscle (SI), e.g. the frequency method's answer; default the
-        Table-1 preset with C scaled to the recordings. Fixed values replace
-        its entries.
+        Table-1 preset. Fixed values replace its entries; C is rescaled to
+        the recordings either way.
     threads : int, optional
         MuJoCo rollout threads (default: the machine's cores).
     max_step_s : float
         Largest default step, s.
+    extrapolate : bool
+        Compare the data with ``2 g(dt/2) - g(dt)`` (Richardson: second order
+        in dt, three times the cost of ``g(dt)``) instead of ``g(dt)``.
+    correct_bias : bool
+        Subtract the estimated bias of the step from the estimates (and
+        intervals); ``diagnostics.dt_bias`` holds it either way.
 
     Returns
     -------
@@ -195,19 +196,102 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
     Raises
     ------
     ParameterError
-        mujoco.sysid missing (names ``pip install 'virtual-muscle-rig[sysid]'``),
-        no inputs, a bad ``fix``, ``dt`` or ``max_iter``.
+        mujoco.sysid missing (the message names
+        ``pip install 'virtual-muscle-rig[sysid]'``), no inputs, a bad
+        ``fix``, ``dt`` or ``max_iter``.
+    DivergenceError
+        The model gives a non-finite force at the estimate.
+
+    Examples
+    --------
+    >>> from rig import Load, Muscle
+    >>> from rig.identify import synthetic_recording
+    >>> m = Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
+    >>> recs = [synthetic_recording(m, ld, duration_s=1.0, seed=i) for i, ld in
+    ...         enumerate((Load.from_paper_units(ke=50), Load.isometric()))]
+    >>> out = identify_sysid(recs)                                  # doctest: +SKIP
+    >>> round(out.to_dict()["parameters"]["ki_g_per_mm"]["value"])  # doctest: +SKIP
+    500
     """
     sysid = import_sysid()
     t0 = time.perf_counter()
     inputs = list(inputs)
     if not inputs or not all(isinstance(r, InputRecording) for r in inputs):
         raise ParameterError("inputs: give at least one rig.identify.InputRecording")
-    if isinstance(max_iter, bool) or int(max_iter) != max_iter or max_iter < 1:
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
         raise ParameterError(f"max_iter = {max_iter!r} is out of range; allowed: an integer >= 1")
     fixed = _check_fix(fix)
     m0 = (start if start is not None else preset("table1")).replace(**fixed)
     plans = plan_recordings(inputs, dt, max_step_s, extrapolate)
+    fit = _fit(sysid, inputs, plans, fixed, m0, max_iter, threads, progress)
+    fine, x, stages = fit["fine"], fit["x"], fit["stages"]
+    free = [n for n in NAMES if n not in fixed]
+    res, J = fine.residual(x), fine.jacobian(x)
+    if not (np.all(np.isfinite(res)) and np.all(np.isfinite(J))):
+        raise DivergenceError(
+            "sysid: the MuJoCo model gave a non-finite force at the estimate "
+            f"({Muscle(**{**dict(zip(free, np.exp(x))), **fixed}).to_paper_units()} in g/mm, "
+            "g*s/mm, g, 1/s) with dt = "
+            f"{max(pl.dt for pl in plans):g} s; try a smaller dt or another start")
+    n_lin = sum(pl.n_linear for pl in plans)
+    lin = linearise(J, res, n_lin)
+    # the step's bias: the Gauss-Newton shift to the model at dt/2, scaled to dt -> 0
+    half = Problem(sysid, half_step(plans), fixed, threads)
+    half.weights, half.signs = fine.weights, fine.signs
+    shift = -lin["pinv"] @ half.residual(x)
+    order = 2 if extrapolate else 1
+    bias = -shift * 2 ** order / (2 ** order - 1)
+    x_est = x - bias if correct_bias else x
+    converged = bool(stages[-1]["converged"])
+    params, msgs, ident = estimates(inputs, fixed, x_est, lin, bias, converged,
+                                    stages[-1]["message"])
+    if fit["ridge"]:
+        msgs.append("the Jacobian at the start is rank-deficient: the fit was pinned near the "
+                    "start along the directions the recordings do not see (ridge "
+                    f"{fit['ridge']:g} of the Jacobian's norm)")
+    if not converged:
+        msgs.append("the fit did not converge: " + stages[-1]["message"])
+    ok = converged and all(params[n].value is not None for n in NAMES)
+    r_std = fit["residual_std"]
+    diag = {
+        "method": "sysid", "engine": "mujoco", "integrator": fine.integrator,
+        "converged": converged, "message": stages[-1]["message"],
+        "iterations": int(sum(s["iterations"] for s in stages)),
+        "iterations_per_stage": [int(s["iterations"]) for s in stages],
+        "evaluations": int(fit["coarse"].evaluations + fine.evaluations + half.evaluations),
+        "simulated_steps": int(fit["coarse"].steps + fine.steps + half.steps),
+        "wall_s": time.perf_counter() - t0,
+        "dt_s": max(pl.dt for pl in plans),
+        "extrapolated": bool(extrapolate), "order_in_dt": order,
+        "cond_JtJ": lin["cond"], "singular_values": [float(v) for v in lin["sv"]],
+        "rank": int(lin["keep"].sum()), "free": free, "fixed": sorted(fixed),
+        **ident,
+        "ridge": fit["ridge"], "residual_variance": lin["s2"], "dof": int(lin["dof"]),
+        "dt_bias": {n: float(np.expm1(bias[i])) for i, n in enumerate(free)},
+        "dt_bias_corrected": bool(correct_bias),
+        "dt_bias_note": (f"relative bias of each estimate from the step: the Gauss-Newton "
+                         f"shift to the model at dt/2 times {2 ** order}/{2 ** order - 1} "
+                         f"(order {order} in dt); "
+                         + ("subtracted from the estimates and intervals" if correct_bias
+                            else "not subtracted; the intervals do not include it")),
+        "uncorrected_si": {n: float(np.exp(x[i])) for i, n in enumerate(free)},
+        "seed": int(seed), "start": m0.to_paper_units(),
+        "per_recording": [{"file": pl.rec.file, "sign": int(fine.signs[i]),
+                           "dt_s": pl.dt, "steps_per_sample": pl.n_sub,
+                           "block_mean": pl.block, "ringing_notch": pl.notch,
+                           "placement_error_s": pl.placement_error_s,
+                           "n_linear": pl.n_linear, "residual_std_N": float(r_std[i])}
+                          for i, pl in enumerate(plans)],
+        "messages": msgs,
+    }
+    values = {n: float(np.exp(x_est[i])) for i, n in enumerate(free)}
+    values.update(fixed)
+    return SysidResult(ok=ok, parameters=params, muscle=Muscle(**values) if ok else None,
+                       diagnostics=diag)
+
+
+def _fit(sysid, inputs, plans, fixed, m0, max_iter, threads, progress) -> dict:
+    """The staged fit (module doc): start, coarse, fine, reweighted."""
     coarse = Problem(sysid, plan_recordings(inputs, None, MAX_DT_S), fixed, threads)
     fine = Problem(sysid, plans, fixed, threads)
     total, done = 3 * int(max_iter), [0]
@@ -224,21 +308,22 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
         m0 = m0.replace(C=m0.C * float(np.exp(np.mean(np.log(np.abs(gains) + 1e-300)))))
     coarse.set_signs(signs)
     fine.set_signs(signs)
-    free = [n for n in NAMES if n not in fixed]
-    x0 = np.array([math.log(getattr(m0, n)) for n in free])
+    x0 = np.array([math.log(getattr(m0, n)) for n in NAMES if n not in fixed])
     # What the loads can see, at the start: a rank-deficient problem gets a small ridge
     # toward the start, so that the fit ends instead of drifting along its null space.
-    sv0 = np.linalg.svd(_scaled(coarse.jacobian(x0))[0], compute_uv=False)
-    ridge = RIDGE if sv0[-1] <= RANK_TOL * sv0[0] else 0.0
-    # 1. one step per sample (at most MAX_DT_S), plain: cheap, and a loose tolerance;
-    # 2. the step asked for (and its extrapolation), each recording weighted by its
-    # residual scale from 1; 3. reweighted and refitted where that scale moved.
+    sv0 = np.linalg.svd(scaled(coarse.jacobian(x0))[0], compute_uv=False)
+    deficient = (sv0[-1] <= RANK_TOL * sv0[0]
+                 or structural(m0, [r.load for r in inputs], fixed)["rank"] < x0.size)
+    ridge = RIDGE if deficient else 0.0
+    # 1. one step per sample (at most MAX_DT_S), plain, loose tolerance: cheap;
+    # 2. the step asked for (and its extrapolation), full tolerance, each recording
+    # weighted by its residual scale after 1; 3. reweighted and refitted where those
+    # scales moved.
     x, st = coarse.fit(x0, x0, LOG_BOX, max_iter, tick, xtol=COARSE_XTOL, ridge=ridge)
     stages = [st]
     fine.weights = coarse.residual_std(x)
-    if not fine.same_grid(coarse) or not st["converged"]:
-        x, st = fine.fit(x, x0, LOG_BOX, max_iter, tick, ridge=ridge)
-        stages.append(st)
+    x, st = fine.fit(x, x0, LOG_BOX, max_iter, tick, ridge=ridge)
+    stages.append(st)
     r_std = fine.residual_std(x)
     ratio = r_std / fine.weights
     if ratio.max() / ratio.min() > REWEIGHT_CHANGE:
@@ -248,110 +333,5 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
         r_std = fine.residual_std(x)
     if progress is not None:
         progress(total, total)
-    converged = bool(stages[-1]["converged"])
-    res, J = fine.residual(x), fine.jacobian(x)
-    n_lin = sum(pl.n_linear for pl in plans)
-    p = len(free)
-    dof = res.size - p - n_lin
-    s2 = float(res @ res) / dof
-    Js, norms = _scaled(J)
-    U, sv, Vt = np.linalg.svd(Js, full_matrices=False)
-    cond = float((sv[0] / sv[-1]) ** 2) if sv[-1] > 0 else math.inf
-    keep = sv > RANK_TOL * sv[0]
-    Vnull = Vt[~keep].T
-    cov = (Vt[keep].T / sv[keep] ** 2) @ Vt[keep] * s2 / np.outer(norms, norms)
-    tq = float(stats.t.ppf(0.975, dof))
-    # the step's bias: twice the Gauss-Newton shift to the model at dt/2 (module doc)
-    half = Problem(sysid, half_step(plans), fixed, threads)
-    half.weights, half.signs = fine.weights, fine.signs
-    r_half = half.residual(x)
-    shift = -((Vt[keep].T / sv[keep]) @ (U[:, keep].T @ r_half)) / norms
-    order = 2 if extrapolate else 1
-    bias = -shift * 2 ** order / (2 ** order - 1)
-    values = {n: float(np.exp(x[i])) for i, n in enumerate(free)}
-    values.update(fixed)
-    muscle = Muscle(**values)
-    loads = {(r.load.ke, r.load.M, r.load.D) for r in inputs}
-    one_elastic = (len(loads) == 1 and inputs[0].load.M == 0.0 and inputs[0].load.D == 0.0
-                   and not inputs[0].load.is_isometric)
-    beta_ambiguous = one_elastic and "beta" not in fixed and not {"ki", "kp", "B"} <= set(fixed)
-    msgs = []
-    params = {}
-    rank_reason = (f"not identifiable from these loads: the Jacobian is rank-deficient "
-                   f"(cond(J^T J) = {cond:.3g} > {1 / RANK_TOL ** 2:.0e}); the parameter "
-                   "moves along a direction the recordings do not see")
-    for i, n in enumerate(free):
-        g = np.zeros(p)
-        g[i] = 1.0
-        if n == "beta" and beta_ambiguous:
-            params[n] = Estimate.null(
-                "one elastic load: Eq. (8) is symmetric in its two rates, so which one is "
-                "beta is not determined; give a recording under a second load or fix beta")
-        elif _null_component(g, Vnull) > NULL_COMPONENT_TOL:
-            params[n] = Estimate.null(rank_reason)
-        elif not converged:
-            params[n] = Estimate.null("the fit did not converge: " + stages[-1]["message"])
-        else:
-            se = math.sqrt(max(cov[i, i], 0.0))
-            params[n] = Estimate(values[n], (values[n] * math.exp(-tq * se),
-                                             values[n] * math.exp(tq * se)))
-    for n in fixed:
-        params[n] = Estimate(fixed[n], None, "held fixed", fixed=True)
-    # k of Eq. (16): d log k / d log ki = kp/(ki+kp), d log k / d log kp = ki/(ki+kp)
-    kval = cf.k_effective(muscle)
-    gk = np.array([{"ki": muscle.kp, "kp": muscle.ki}.get(n, 0.0) for n in free]) \
-        / (muscle.ki + muscle.kp)
-    if "ki" in fixed and "kp" in fixed:
-        params["k"] = Estimate(kval, None, "from the fixed ki and kp (Eq. 16)")
-    elif params["ki"].value is None or params["kp"].value is None:
-        if _null_component(gk, Vnull) > NULL_COMPONENT_TOL or not converged:
-            params["k"] = Estimate.null("k (Eq. 16) needs ki and kp: "
-                                        + (params["ki"].reason or params["kp"].reason or ""))
-        else:                         # a combination the loads do see
-            se = math.sqrt(max(float(gk @ cov @ gk), 0.0))
-            params["k"] = Estimate(kval, (kval * math.exp(-tq * se), kval * math.exp(tq * se)),
-                                   "determined although ki or kp alone is not")
-    else:
-        se = math.sqrt(max(float(gk @ cov @ gk), 0.0))
-        params["k"] = Estimate(kval, (kval * math.exp(-tq * se), kval * math.exp(tq * se)))
-    for i, n in enumerate(free):
-        e = params[n]
-        if e.ci95 is not None and abs(bias[i]) > 0.5 * math.log(e.ci95[1] / e.ci95[0]) / 2:
-            msgs.append(f"{n}: the step's estimated bias ({100 * bias[i]:+.3g} %) exceeds half "
-                        f"the 95 % interval's half-width; use a smaller dt")
-    if ridge:
-        msgs.append("the Jacobian at the start is rank-deficient: the fit was pinned near the "
-                    f"start along the directions the recordings do not see (ridge {ridge:g})")
-    ok = converged and all(params[n].value is not None for n in NAMES)
-    if not converged:
-        msgs.append("the fit did not converge: " + stages[-1]["message"])
-    diag = {
-        "method": "sysid", "engine": "mujoco", "integrator": fine.integrator,
-        "converged": converged, "message": stages[-1]["message"],
-        "iterations": int(sum(s["iterations"] for s in stages)),
-        "iterations_per_stage": [int(s["iterations"]) for s in stages],
-        "evaluations": int(coarse.evaluations + fine.evaluations + half.evaluations),
-        "simulated_steps": int(coarse.steps + fine.steps + half.steps),
-        "wall_s": time.perf_counter() - t0,
-        "dt_s": max(pl.dt for pl in plans),
-        "dt_per_recording_s": [pl.dt for pl in plans],
-        "coarse_dt_per_recording_s": [pl.dt for pl in coarse.plans],
-        "cond_JtJ": cond, "singular_values": [float(v) for v in sv],
-        "rank": int(keep.sum()), "free": free, "fixed": sorted(fixed),
-        "ridge": ridge,
-        "residual_variance": s2, "dof": int(dof),
-        "dt_bias": {n: float(bias[i]) for i, n in enumerate(free)},
-        "dt_bias_note": ("estimated relative bias of each estimate from the step (twice the "
-                         "Gauss-Newton shift to the model at dt/2); the intervals do not "
-                         "include it"),
-        "seed": int(seed), "start": m0.to_paper_units(),
-        "per_recording": [{"file": pl.rec.file, "sign": int(signs[i]),
-                           "dt_s": pl.dt, "steps_per_sample": pl.n_sub,
-                           "block_mean": pl.block, "placement_error_s": pl.placement_error_s,
-                           "n_linear": pl.n_linear,
-                           "residual_std_N": float(r_std[i])}
-                          for i, pl in enumerate(plans)],
-        "messages": msgs,
-    }
-    return SysidResult(ok=ok, parameters=params, muscle=muscle if ok else None,
-                       diagnostics=diag)
+    return {"coarse": coarse, "fine": fine, "x": x, "stages": stages, "ridge": ridge,
+            "residual_std": r_std}

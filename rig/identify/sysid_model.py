@@ -16,21 +16,22 @@ hooks, all of them the rig's conventions (:mod:`rig.model`, :mod:`rig.simulate`)
   stiffness, ``-ke x`` (Eq. 6) or for the isometric clamp ``-ki x1``
   (``g = ki x2``, Eq. 20), with a ``tendonpos`` sensor, reads the transducer
   force in N. Neither changes the motion.
-* ``custom_rollout``: the forced response from rest, with the control of the
-  step into grid point i carrying the stimuli of point i (so the active state
-  at t_i holds them: the rig's convention), and beside it the free responses
-  from one unit of each slow state (active state; x1; x where the load has
-  mass or damping; dx/dt where it has mass), all in one ``mujoco.rollout``
-  call. The simulation starts one step before the first sample; MuJoCo's
-  sensors are computed from the state at the start of each step, so sensor
-  row i + 1 is grid point i.
-* ``modify_residual``: the force at the sample times (point samples, or the
-  mean over each sample's steps for a rig recording logged as block means),
-  the recording's sign applied, and the free responses plus a constant (the
-  unknown state at the first sample, which a lab's running train leaves
-  anywhere, and the DC offset) eliminated by linear least squares (variable
-  projection): the residual is that of the best such fit, over the
-  recording's weight.
+* ``custom_rollout``: for each trial (a finite-difference column), the
+  forced response from rest, with the control of the step into grid point i
+  carrying the stimuli of point i (so the active state at t_i holds them: the
+  rig's convention), and beside it the free responses from one unit of each
+  slow state (active state; x1; x where the load has mass or damping; dx/dt
+  where it has mass), batched into ``mujoco.rollout`` calls; with the
+  extrapolation, the same again at dt/2, combined as ``2 g(dt/2) - g(dt)``.
+  The run starts ``lead`` steps before the first sample (the same time for
+  both steps); MuJoCo computes its sensors from the state at the start of
+  each step, so sensor row r is grid point ``r - lead``. The grid is read at
+  the samples as :mod:`.sysid_plan` says (point samples, block means, notch).
+* ``modify_residual``: the recording's sign applied, the free responses plus
+  a constant (the unknown state at the first sample, which a lab's running
+  train leaves anywhere, and the DC offset) are eliminated by linear least
+  squares (variable projection), and the residual of that fit is divided by
+  the recording's weight.
 """
 
 from __future__ import annotations
@@ -38,38 +39,36 @@ from __future__ import annotations
 import io
 import math
 import os
-from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
+from .. import closed_form as cf
 from ..compat import set_tendon_stiffness
 from ..errors import ParameterError
-from ..model import build_spec, check_dt
+from ..model import build_spec
 from ..params import Muscle
-from .inputs import InputRecording
+from .sysid_plan import Plan
 
-__all__ = ["DEFAULT_MAX_STEP_S", "INTEGRATOR", "NAMES", "Plan", "Problem", "SYSID_HINT",
-           "import_sysid", "muscle_from_x", "plan_recordings"]
+__all__ = ["INTEGRATOR", "NAMES", "Problem", "SYSID_HINT", "fitting_spec", "import_sysid",
+           "muscle_from_x"]
 
 #: The muscle parameters, in order.
 NAMES = ("ki", "kp", "B", "C", "beta")
-#: Largest step the default chooses, s.
-DEFAULT_MAX_STEP_S = 1e-3
 #: The rig's integrator (implicit tendon damping: the light dashpot node is stable).
 INTEGRATOR = "implicitfast"
 #: How to get mujoco.sysid.
 SYSID_HINT = "pip install 'virtual-muscle-rig[sysid]'"
 #: Name of the transducer tendon and sensor added to the spec.
 TRANSDUCER = "transducer_force"
-#: Relative tolerance for a step dividing a sample interval.
-STEP_TOLERANCE = 1e-9
 #: A fit has converged when this many iterations in a row each lower the cost by less
 #: than STALL_REDUCTION of it (a rank-deficient problem drifts along its null space and
 #: never meets the step tolerance).
 STALL_ITERATIONS = 3
 STALL_REDUCTION = 1e-9
+#: The free responses are rolled until their slowest mode has decayed by exp(-this).
+HORIZON_DECAY = 40.0
 #: Half-width of the central differences of the final Jacobian, log units.
 CENTRAL_STEP = 1e-5
 
@@ -97,187 +96,12 @@ def import_sysid():
     return sysid
 
 
-@dataclass(frozen=True, eq=False)
-class Step:
-    """One simulation step size for a recording.
-
-    Attributes
-    ----------
-    n_sub : int
-        Steps per sample interval.
-    dt : float
-        The step, s.
-    lead : int
-        Steps simulated before the first sample (the run starts at ``-lead * dt``).
-    counts : numpy.ndarray of float
-        Stimuli per grid point 0, 1, ... (point i at ``i * dt``); a stimulus
-        between two points is split between them in proportion to its
-        distance (linear interpolation: second order in dt).
-    offsets, weights : numpy.ndarray
-        Each sample ``j`` is ``sum(weights * g[j * n_sub + offsets])`` of the
-        force ``g`` on the grid: a point sample, the ringing notch, or the
-        block mean of a rig recording (module doc).
-    """
-
-    n_sub: int
-    dt: float
-    lead: int
-    counts: np.ndarray
-    offsets: np.ndarray
-    weights: np.ndarray
-
-    def n_steps(self, n_samples: int) -> int:
-        """Steps to roll so that every grid point the samples read is simulated."""
-        last = (n_samples - 1) * self.n_sub + int(self.offsets.max())
-        return last + self.lead + 1
-
-
-@dataclass(frozen=True, eq=False)
-class Plan:
-    """One recording on the simulation grid(s).
-
-    Attributes
-    ----------
-    index : int
-        Position among the inputs.
-    rec : InputRecording
-        The recording.
-    interval_s : float
-        Its sample interval, s.
-    n_samples : int
-        Samples fitted.
-    steps : tuple of Step
-        The step sizes simulated: one, or dt and dt/2 for the extrapolation.
-    combine : tuple of float
-        Weights of the steps' forces: ``(1,)``, or ``(-1, 2)`` (Richardson:
-        ``2 g(dt/2) - g(dt)`` cancels the first-order error).
-    notch : bool
-        The load node's parasitic ringing is removed (module doc).
-    block : bool
-        Samples are block means (a rig recording with ``average_steps > 1``).
-    placement_error_s : float
-        Largest distance of a stimulus from the nearest grid point of the
-        coarsest step, s (such stimuli are split, see :class:`Step`).
-    basis : tuple of str
-        Slow states whose free responses are eliminated (``act``, ``x1``, ``x``, ``v``).
-    """
-
-    index: int
-    rec: InputRecording
-    interval_s: float
-    n_samples: int
-    steps: tuple
-    combine: tuple
-    notch: bool
-    block: bool
-    placement_error_s: float
-    basis: tuple
-
-    @property
-    def dt(self) -> float:
-        """The (coarsest) simulation step, s."""
-        return self.steps[0].dt
-
-    @property
-    def n_sub(self) -> int:
-        """Steps per sample at the coarsest step."""
-        return self.steps[0].n_sub
-
-    @property
-    def n_linear(self) -> int:
-        """Linear nuisances eliminated: one per free response, and the offset."""
-        return len(self.basis) + 1
-
-
-def _step(rec: InputRecording, n_sub: int, lead_s: float, notch: bool) -> Step:
-    T = float(rec.interval_s)
-    dt = T / n_sub
-    n = rec.n_samples
-    t = np.asarray(rec.stimulus_times_s, dtype=float) / dt
-    t = t[(t > -0.5) & (t < n * n_sub - 0.5)]
-    lo = np.floor(t).astype(np.int64)
-    frac = t - lo
-    frac[np.abs(frac) < 1e-9] = 0.0
-    frac[np.abs(frac - 1.0) < 1e-9] = 1.0
-    counts = np.zeros(n * n_sub + 2)
-    np.add.at(counts, np.clip(lo, 0, None), np.where(lo >= 0, 1.0 - frac, 0.0))
-    np.add.at(counts, lo + 1, frac)
-    if rec.average_steps > 1 and rec.step_s:
-        # the rig's sample j: the mean of its W steps at j*T + i*step_s, read from this
-        # grid by linear interpolation (exact when dt == step_s)
-        W, u = int(rec.average_steps), float(rec.step_s) / dt
-        pos = np.arange(W) * u
-        f = np.floor(pos + 1e-9).astype(np.int64)
-        ph = np.clip(pos - f, 0.0, 1.0)
-        base = np.zeros(int(f.max()) + 2)
-        np.add.at(base, f, (1.0 - ph) / W)
-        np.add.at(base, f + 1, ph / W)
-        offsets = np.nonzero(base)[0]
-        weights = base[offsets]
-    else:
-        offsets, weights = np.array([0]), np.array([1.0])
-    if notch:
-        # y[i-1] - y[i] + y[i+1] has zeros at exp(+-i pi/3), the ringing of a node of
-        # mass k dt**2 (cos theta = 1 - (omega dt)**2 / 2 = 1/2), gain 1 at 0 Hz and
-        # a second-order effect (dt**2 y'') on the slow response
-        kern = {}
-        for o, w in zip(offsets, weights):
-            for d, c in ((-1, 1.0), (0, -1.0), (1, 1.0)):
-                kern[o + d] = kern.get(o + d, 0.0) + c * w
-        offsets = np.array(sorted(kern))
-        weights = np.array([kern[o] for o in offsets])
-    lead = max(1, int(round(lead_s / dt)), 1 - int(offsets.min()))
-    return Step(n_sub=int(n_sub), dt=dt, lead=lead, counts=counts, offsets=offsets,
-                weights=weights)
-
-
-def _plan(index: int, rec: InputRecording, dt: float | None, max_step_s: float,
-          extrapolate: bool, notch: bool) -> Plan:
-    T = float(rec.interval_s)
-    if dt is None:
-        n_sub = max(1, math.ceil(T / max_step_s * (1 - STEP_TOLERANCE)))
-    else:
-        dt = check_dt(dt)
-        n_sub = round(T / dt)
-        if n_sub < 1 or abs(n_sub * dt - T) > STEP_TOLERANCE * T:
-            raise ParameterError(f"dt = {dt:g} s does not divide the sample interval "
-                                 f"{T:g} s of {rec.file}; allowed: the interval over a whole "
-                                 "number")
-    step = check_dt(T / n_sub)
-    n = rec.n_samples
-    t = np.asarray(rec.stimulus_times_s, dtype=float)
-    inside = (t > -0.5 * step) & (t < (n * n_sub - 0.5) * step)
-    if not inside.any():
-        raise ParameterError(f"{rec.file}: no stimulus falls inside the record")
-    err = float(np.max(np.abs(np.round(t[inside] / step) * step - t[inside])))
-    load = rec.load
-    basis = ("act", "x1") + (("x",) if (load.M > 0 or load.D > 0) else ()) \
-        + (("v",) if load.M > 0 else ())
-    notch = notch and not load.is_isometric and load.M == 0.0 and load.D == 0.0
-    subs = (n_sub, 2 * n_sub) if extrapolate else (n_sub,)
-    steps = tuple(_step(rec, k, step, notch) for k in subs)
-    return Plan(index=index, rec=rec, interval_s=T, n_samples=n, steps=steps,
-                combine=(-1.0, 2.0) if extrapolate else (1.0,), notch=notch,
-                block=rec.average_steps > 1, placement_error_s=err, basis=basis)
-
-
-def plan_recordings(inputs, dt: float | None, max_step_s: float, extrapolate: bool = False,
-                    notch: bool = True) -> list[Plan]:
-    """A :class:`Plan` per recording (see :func:`rig.identify.sysid.identify_sysid` for ``dt``).
-
-    ``notch=False`` reads the force as the rig logs it (for comparing with
-    :func:`rig.simulate.simulate`); the notch applies to massless undamped loads only.
-    """
-    return [_plan(i, r, dt, max_step_s, extrapolate, notch) for i, r in enumerate(inputs)]
-
-
-def half_step(plans) -> list[Plan]:
-    """The same recordings, every step halved."""
-    out = []
-    for p in plans:
-        steps = tuple(_step(p.rec, 2 * s.n_sub, p.dt, p.notch) for s in p.steps)
-        out.append(replace(p, steps=steps))
-    return out
+def _slowest_decay(muscle: Muscle, load) -> float:
+    """Smallest decay rate among the poles of Eq. (7) for ``muscle`` under ``load``, 1/s."""
+    try:
+        return float(np.min(-np.real(cf.poles(muscle, load))))
+    except (ValueError, np.linalg.LinAlgError, ParameterError):
+        return math.nan
 
 
 def muscle_from_x(x: np.ndarray, fixed: dict) -> Muscle:
@@ -327,7 +151,7 @@ def _state(model: mujoco.MjModel, time_s: float, qpos: dict | None = None,
 
 
 def basis_states(model: mujoco.MjModel, muscle: Muscle, plan: Plan, t0: float) -> list:
-    """Initial states of the free responses (one unit of each slow state), at t = -dt.
+    """Initial states of the free responses (one unit of each slow state), at ``t0``.
 
     For a massless, undamped load the x1 response starts with the load node
     at its static balance, ``x = ki x1 / (ki + ke)``, so that only the slow
@@ -417,28 +241,44 @@ class Problem:
         return fitting_spec(self._muscle(params), plan.rec.load, plan.steps[0].dt).compile()
 
     def _roll_step(self, plan: Plan, k: int, models, muscles, datas) -> np.ndarray:
-        """Forced and free forces at the samples for step ``k``: (n_models, n_samples, 1 + n_basis)."""
+        """Forced and free forces at the samples for step ``k``: (n_models, n_samples, 1 + n_basis).
+
+        The free responses are rolled only until their slowest mode (the trial
+        muscle's slowest pole under this load, Eq. 7) has decayed by
+        ``exp(-HORIZON_DECAY)``; they are zero after that.
+        """
         st = plan.steps[k]
         nstep = st.n_steps(plan.n_samples)
         t0 = -st.lead * st.dt
-        init, batch = [], []
-        for model, muscle in zip(models, muscles):
-            states = [_state(model, t0)] + basis_states(model, muscle, plan, t0)
-            init += states
-            batch += [model] * len(states)
         nb = 1 + len(plan.basis)
-        ctrl = np.zeros((len(init), nstep, 1))
+        rows = np.arange(plan.n_samples) * st.n_sub + st.lead
+        out = np.zeros((len(models), nb, plan.n_samples))
+        ctrl = np.zeros((len(models), nstep, 1))
         m = min(nstep - st.lead + 1, st.counts.size)
         # the control of the step into grid point i carries the stimuli of point i
-        ctrl[::nb, st.lead - 1:st.lead - 1 + m, 0] = st.counts[:m]
-        _, sens = mj_rollout.rollout(batch, datas, np.array(init), ctrl)
-        self.steps += len(init) * nstep
-        g = sens[:, :, 0]                          # row r is grid point r - lead
-        rows = np.arange(plan.n_samples) * st.n_sub + st.lead
-        out = np.zeros((len(init), plan.n_samples))
-        for o, w in zip(st.offsets, st.weights):
-            out += w * g[:, rows + o]
-        return out.reshape(len(models), nb, plan.n_samples).transpose(0, 2, 1)
+        ctrl[:, st.lead - 1:st.lead - 1 + m, 0] = st.counts[:m]
+        forced = [_state(model, t0) for model in models]
+        free = [basis_states(model, mu, plan, t0) for model, mu in zip(models, muscles)]
+        decay = min(_slowest_decay(mu, plan.rec.load) for mu in muscles)
+        nfree = nstep if not decay > 0 else min(
+            nstep, int(math.ceil(HORIZON_DECAY / decay / st.dt)) + st.lead + 1)
+        for which, init, n, c in (("forced", forced, nstep, ctrl),
+                                  ("free", [s for f in free for s in f], nfree,
+                                   np.zeros((1, nfree, 1)))):
+            batch = list(models) if which == "forced" else \
+                [mdl for mdl, f in zip(models, free) for _ in f]
+            _, sens = mj_rollout.rollout(batch, datas, np.array(init), c)
+            self.steps += len(init) * n
+            g = np.zeros((len(init), nstep))
+            g[:, :n] = sens[:, :, 0]                  # row r is grid point r - lead
+            val = np.zeros((len(init), plan.n_samples))
+            for o, w in zip(st.offsets, st.weights):
+                val += w * g[:, rows + o]
+            if which == "forced":
+                out[:, 0] = val
+            else:
+                out[:, 1:] = val.reshape(len(models), nb - 1, plan.n_samples)
+        return out.transpose(0, 2, 1)
 
     def _rollout(self, *, models, datas, control_signal, initial_states, param_dicts,
                  **_mappings):
@@ -467,6 +307,12 @@ class Problem:
             target = y
         else:
             target = y - forced
+        if not (np.all(np.isfinite(design)) and np.all(np.isfinite(target))):
+            # a trial the integrator could not carry: a non-finite residual, which the
+            # optimizer rejects (it retries with a shorter step)
+            r = np.full(plan.n_samples, np.nan)
+            return r, self.sysid.TimeSeries(measured.times, r[:, None],
+                                            measured.signal_mapping), measured
         norms = np.linalg.norm(design, axis=0)
         norms[norms == 0.0] = 1.0
         coef, *_ = np.linalg.lstsq(design / norms, target, rcond=None)
@@ -484,8 +330,8 @@ class Problem:
         pd = sysid.ParameterDict()
         i = 0
         for n in NAMES:
-            if n in self.fixed:
-                v = math.log(self.fixed[n])
+            if n in self.fixed:         # held: frozen, at its SI value (may be kp = 0)
+                v = self.fixed[n]
                 pd.add(sysid.Parameter(n, v, v - 1.0, v + 1.0, frozen=True))
             else:
                 pd.add(sysid.Parameter(n, x0[i], x0[i] - box, x0[i] + box))
@@ -507,6 +353,20 @@ class Problem:
             self.free_gain = False
         return self.gains.copy()
 
+    def forced(self, muscle: Muscle) -> list:
+        """Per recording, the model's force at the samples from rest (no sign, no
+        nuisances), N: what the residual compares with the data."""
+        x = np.array([math.log(getattr(muscle, n)) for n in self.free])
+        pd = self._parameter_dict(x, 1.0)
+        out = []
+        for seq, plan in zip(self.sequences, self.plans):
+            model = self._build(pd, seq.spec)
+            traj = self._rollout(models=[model], datas=[mujoco.MjData(model)],
+                                 control_signal=[seq.control[0]],
+                                 initial_states=[seq.initial_state[0]], param_dicts=[pd])
+            out.append(np.array(traj[0].sensordata.data[:, 0]))
+        return out
+
     def set_signs(self, signs) -> None:
         """Set each recording's transducer sign (+1 or -1)."""
         self.signs = np.asarray(signs, dtype=float)
@@ -520,15 +380,14 @@ class Problem:
         recordings do not see (a rank-deficient problem) near the start.
         """
         params = self._parameter_dict(center, box)
-        residual_fn = self.residual_fn
-        if ridge > 0.0:
-            ridge = ridge * float(np.linalg.norm(self.jacobian(x), 2))
+        weight = ridge * float(np.linalg.norm(self.jacobian(x), 2)) if ridge > 0.0 else 0.0
 
+        def ridged(xv, pd, **kw):
+            res, preds, recs = self.residual_fn(xv, pd, **kw)
+            d = xv - (center if xv.ndim == 1 else center[:, None])
+            return list(res) + [weight * d], preds, recs
 
-            def residual_fn(xv, pd, **kw):
-                res, preds, recs = self.residual_fn(xv, pd, **kw)
-                d = xv - (center if xv.ndim == 1 else center[:, None])
-                return list(res) + [ridge * d], preds, recs
+        residual_fn = ridged if weight > 0.0 else self.residual_fn
         params.update_from_vector(np.clip(x, center - box, center + box))
         out = io.StringIO()
         state = {"n": 0, "flat": 0}
@@ -558,11 +417,6 @@ class Problem:
         return opt.as_vector(), {"converged": converged, "message": message,
                                  "iterations": max(0, state["n"] - 1)}
 
-    def same_grid(self, other: "Problem") -> bool:
-        """Both problems simulate every recording at the same steps."""
-        return all([s.n_sub for s in a.steps] == [s.n_sub for s in b.steps]
-                   for a, b in zip(self.plans, other.plans))
-
     def per_recording(self, r: np.ndarray) -> list:
         """Split a stacked residual into recordings."""
         cuts = np.cumsum([p.n_samples for p in self.plans])[:-1]
@@ -581,8 +435,3 @@ class Problem:
         X = np.concatenate([x[:, None] + h * np.eye(p), x[:, None] - h * np.eye(p)], axis=1)
         R = self.residual(X)
         return (R[:, :p] - R[:, p:]) / (2 * h)
-
-    def final(self, x: np.ndarray) -> dict:
-        """Residual, Jacobian and linear-nuisance count at ``x``."""
-        return {"residual": self.residual(x), "jacobian": self.jacobian(x),
-                "n_linear": int(sum(p.n_linear for p in self.plans))}
