@@ -122,3 +122,25 @@ def test_delay_is_parsed_in_ms_and_s(lab, capsys):
         assert main(["identify", str(lab / "exp.toml"), "--delay", value, "--json",
                      "--quiet"]) == 0
         capsys.readouterr()
+
+
+def test_method_sysid_fills_parameters_from_mujoco_in_the_loop(tmp_path, capsys):
+    # three loads, 2 s each, 1 % noise: the rig's MuJoCo model through mujoco.sysid
+    for name, ld, seed in (("a.csv", Load.from_paper_units(ke=50), 1),
+                           ("b.csv", Load.from_paper_units(ke=200), 2),
+                           ("c.csv", Load.isometric(), 3)):
+        lab_csv(tmp_path / name, ld, seed=seed, noise=0.01, duration=2.0)
+    (tmp_path / "m.toml").write_text('[[recording]]\nfile = "a.csv"\nke = 50\n'
+                                     '[[recording]]\nfile = "b.csv"\nke = 200\n'
+                                     '[[recording]]\nfile = "c.csv"\nke = "inf"\n')
+    assert main(["identify", str(tmp_path / "m.toml"), "--method", "sysid", "--delay", "auto",
+                 "--quiet"]) == 2                       # sysid needs a given delay
+    capsys.readouterr()
+    code = main(["identify", str(tmp_path / "m.toml"), "--method", "sysid", "--delay", "0",
+                 "--json", "--quiet"])
+    d = json.loads(capsys.readouterr().out)
+    assert code == 0 and d["method"] == "sysid" and "sysid" in d["methods"]
+    truth = MUSCLE.to_paper_units()
+    for key, name in (("ki_g_per_mm", "ki"), ("beta_per_s", "beta"), ("C_g", "C")):
+        # 1 % noise on 2 s records: within 3 % (the seed studies give half-widths of ~1 %)
+        assert d["parameters"][key]["value"] == pytest.approx(truth[name], rel=0.03), key

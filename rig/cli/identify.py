@@ -39,9 +39,11 @@ def register(sub) -> None:
     g.add_argument("--stimulus-events", default=None, metavar="NAME",
                    help="NWB: the stimulus events, where a file holds several")
     f = p.add_argument_group("fit")
-    f.add_argument("--method", default="freq", choices=("freq", "time", "both"),
+    f.add_argument("--method", default="freq", choices=("freq", "time", "both", "sysid"),
                    help="freq (default): per-recording spectra and Eq. (8); time: the force "
-                        "traces through the exact model; both: side by side")
+                        "traces through the exact model; both: side by side; sysid: the rig's "
+                        "MuJoCo model in the loop through mujoco.sysid (extra [sysid]; slow on "
+                        "long records; needs a given --delay), started from the freq answer")
     f.add_argument("--delay", default="auto", metavar="auto|SECONDS",
                    help="pure delay (conduction, transducer): 'auto' fits it, or give it "
                         "('0', '2ms', '0.002s')")
@@ -114,17 +116,45 @@ def run(args) -> int:
     nthread = o.threads_option(args)
     inputs = load_inputs(args.inputs, **loads, force_series=args.force_series,
                          stimulus_events=args.stimulus_events)
+    if args.method == "sysid" and delay == "auto":
+        raise ParameterError("--method sysid needs a given --delay (e.g. --delay 0 or "
+                             "--delay 1.5ms); allowed with auto: freq, time, both")
     with output_set(args.out, command="rig identify") as out:
-        res = identify(inputs, method=args.method, delay=delay, fix=fixed, seed=seed,
-                       nthread=nthread, progress=progress_for(args, "identify"))
+        res = identify(inputs, method="freq" if args.method == "sysid" else args.method,
+                       delay=delay, fix=fixed, seed=seed, nthread=nthread,
+                       progress=progress_for(args, "identify"))
         d = res.to_dict()
+        ok = res.ok
+        if args.method == "sysid":
+            d, ok = _with_sysid(args, inputs, res, d, fixed, seed, nthread, delay)
         files = out.adopt(write_outputs(res, out.staging)) if out.staging is not None else []
         out.ready()
         emit(dumps(d) if args.json else _summary(d, files))
         out.commit()
-    if not res.ok:
+    if not ok:
         raise CheckFailed("the fit could not give an answer; see diagnostics in the JSON")
     return 0
+
+
+def _with_sysid(args, inputs, res, d, fixed, seed, nthread, delay):
+    """Run mujoco.sysid from the freq answer; its answer fills ``parameters``."""
+    from ..identify.sysid import identify_sysid
+    from ..params import Muscle
+    start = None
+    p = res.primary.parameters_dict(si=True) if res.ok else {}
+    keys = {"ki": "ki_N_per_m", "kp": "kp_N_per_m", "B": "B_N_s_per_m", "C": "C_N",
+            "beta": "beta_per_s"}
+    try:
+        start = Muscle(**{k: p[v]["value"] for k, v in keys.items()})
+    except (KeyError, TypeError, ValueError):
+        start = None
+    sres = identify_sysid(inputs, fix=fixed, seed=seed, threads=nthread, delay_s=delay,
+                          start=start, progress=progress_for(args, "sysid"))
+    s = sres.to_dict(timing=False)
+    d = {**d, "method": "sysid", "parameters": s["parameters"],
+         "parameters_si": s["parameters_si"],
+         "methods": {**d["methods"], "sysid": s}}
+    return d, bool(sres.ok)
 
 
 def _fmt(e) -> str:

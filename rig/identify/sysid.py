@@ -21,7 +21,8 @@ log space from the Gauss-Newton covariance of the weighted, projected residual
 counted in the degrees of freedom, through the SVD so that a rank-deficient
 Jacobian is detected instead of inverted); ``cond(J^T J)`` of the fit is
 reported, and a parameter is null, with its reason, where the loads do not
-determine it (Eq. 7's structure, Eq. 8's symmetry for a single load) or the
+determine it (Eq. 7's structure; Eq. 8's symmetry for a single load; the
+second muscle with the same response under a single load with mass) or the
 fit's Jacobian is rank-deficient in it.
 
 Stages: a first fit with one step per sample (plain, loose tolerance: cheap)
@@ -35,20 +36,23 @@ fit ends instead of drifting along the directions the data do not see.
 
 Discretisation. The model runs at a step ``dt`` (an integer fraction of each
 recording's sample interval, default at most 1 ms). Semi-implicit Euler with
-nodes of mass ``k dt**2`` has a first-order error: the rates it resolves come
-out about ``rate * dt / 2`` too fast (4 % for the isometric alpha of a stiff
+nodes of mass ``k dt**2`` has a first-order error: a rate it resolves is off
+by about ``rate * dt / 2`` relative (4 % for the isometric alpha of a stiff
 muscle, 78 1/s, at 1 ms), and the load node rings at 60 degrees a step (the
-notch of :mod:`.sysid_model` removes that). Measured on noise-free records of
+notch of :mod:`.sysid_plan` removes that). Measured on noise-free records of
 the exact continuous model (ki 500, kp 200 g/mm, B 9 g*s/mm, C 1000 g, beta
 40 1/s; ke 50, 200 g/mm and isometric; 2 s each), the plain model at 1, 0.5
-and 0.25 ms is off by up to 2.6, 1.3 and 0.68 % (ki; first order); the
+and 0.25 ms is off by up to 2.6, 1.3 and 0.67 % (ki; first order); the
 extrapolated model ``2 g(dt/2) - g(dt)`` (``extrapolate=True``, the default:
-second order, three times the cost) by up to 0.38, 0.056 and 0.011 %. Every
+second order, three times the cost) by up to 0.38, 0.058 and 0.011 %. Every
 fit estimates its own remaining bias (``diagnostics.dt_bias``: the
 Gauss-Newton shift of the estimate to the model at dt/2, times
 ``2**q / (2**q - 1)`` for order q) and, with ``correct_bias=True`` (the
-default), subtracts it: left over on those records, at most 0.03 % at 1 ms
-(extrapolated). The intervals describe the noise, not the step.
+default), subtracts it: left over on those records at 1 ms, at most 0.025 %
+(extrapolated) and 0.30 % (plain). The intervals describe the noise, not the
+step: at 5 % noise (1 s under each load) they held 283 of 300 times
+(extrapolated, 50 seeds) and 230 of 240 (plain, 40 seeds);
+``scripts/bench_sysid.py`` repeats such runs.
 """
 
 from __future__ import annotations
@@ -153,7 +157,7 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
                    max_iter: int = DEFAULT_MAX_ITER, seed: int = 0, progress=None,
                    start: Muscle | None = None, threads: int | None = None,
                    max_step_s: float = DEFAULT_MAX_STEP_S, extrapolate: bool = True,
-                   correct_bias: bool = True) -> SysidResult:
+                   correct_bias: bool = True, delay_s=0.0) -> SysidResult:
     """Fit ki, kp, B, C, beta to recordings with the rig's MuJoCo model in the loop.
 
     Parameters
@@ -188,6 +192,10 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
     correct_bias : bool
         Subtract the estimated bias of the step from the estimates (and
         intervals); ``diagnostics.dt_bias`` holds it either way.
+    delay_s : float or sequence of float
+        A known pure delay (conduction, transducer) between each stimulus and
+        its effect, s (0 to 1): one for all recordings or one each. Not
+        estimated here (``--delay auto`` is the frequency method's).
 
     Returns
     -------
@@ -222,8 +230,8 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
         raise ParameterError(f"max_iter = {max_iter!r} is out of range; allowed: an integer >= 1")
     fixed = _check_fix(fix)
     m0 = (start if start is not None else preset("table1")).replace(**fixed)
-    plans = plan_recordings(inputs, dt, max_step_s, extrapolate)
-    fit = _fit(sysid, inputs, plans, fixed, m0, max_iter, threads, progress)
+    plans = plan_recordings(inputs, dt, max_step_s, extrapolate, delay_s=delay_s)
+    fit = _fit(sysid, inputs, plans, fixed, m0, max_iter, threads, progress, delay_s)
     fine, x, stages = fit["fine"], fit["x"], fit["stages"]
     free = [n for n in NAMES if n not in fixed]
     res, J = fine.residual(x), fine.jacobian(x)
@@ -267,18 +275,21 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
         "rank": int(lin["keep"].sum()), "free": free, "fixed": sorted(fixed),
         **ident,
         "ridge": fit["ridge"], "residual_variance": lin["s2"], "dof": int(lin["dof"]),
-        "dt_bias": {n: float(np.expm1(bias[i])) for i, n in enumerate(free)},
+        "dt_bias": {n: (float(np.expm1(bias[i])) if params[n].value is not None else None)
+                    for i, n in enumerate(free)},
         "dt_bias_corrected": bool(correct_bias),
         "dt_bias_note": (f"relative bias of each estimate from the step: the Gauss-Newton "
                          f"shift to the model at dt/2 times {2 ** order}/{2 ** order - 1} "
                          f"(order {order} in dt); "
                          + ("subtracted from the estimates and intervals" if correct_bias
                             else "not subtracted; the intervals do not include it")),
-        "uncorrected_si": {n: float(np.exp(x[i])) for i, n in enumerate(free)},
-        "seed": int(seed), "start": m0.to_paper_units(),
+        "uncorrected_si": {n: (float(np.exp(x[i])) if params[n].value is not None else None)
+                           for i, n in enumerate(free)},
+        "seed": int(seed), "start": fit["start"].to_paper_units(),
         "per_recording": [{"file": pl.rec.file, "sign": int(fine.signs[i]),
                            "dt_s": pl.dt, "steps_per_sample": pl.n_sub,
                            "block_mean": pl.block, "ringing_notch": pl.notch,
+                           "delay_s": pl.delay_s,
                            "placement_error_s": pl.placement_error_s,
                            "n_linear": pl.n_linear, "residual_std_N": float(r_std[i])}
                           for i, pl in enumerate(plans)],
@@ -290,9 +301,10 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
                        diagnostics=diag)
 
 
-def _fit(sysid, inputs, plans, fixed, m0, max_iter, threads, progress) -> dict:
+def _fit(sysid, inputs, plans, fixed, m0, max_iter, threads, progress, delay_s) -> dict:
     """The staged fit (module doc): start, coarse, fine, reweighted."""
-    coarse = Problem(sysid, plan_recordings(inputs, None, MAX_DT_S), fixed, threads)
+    coarse = Problem(sysid, plan_recordings(inputs, None, MAX_DT_S, delay_s=delay_s), fixed,
+                     threads)
     fine = Problem(sysid, plans, fixed, threads)
     total, done = 3 * int(max_iter), [0]
 
@@ -334,4 +346,4 @@ def _fit(sysid, inputs, plans, fixed, m0, max_iter, threads, progress) -> dict:
     if progress is not None:
         progress(total, total)
     return {"coarse": coarse, "fine": fine, "x": x, "stages": stages, "ridge": ridge,
-            "residual_std": r_std}
+            "residual_std": r_std, "start": m0}

@@ -117,7 +117,7 @@ def muscle_from_x(x: np.ndarray, fixed: dict) -> Muscle:
 
 
 def fitting_spec(muscle: Muscle, load, dt: float) -> mujoco.MjSpec:
-    """The rig's spec for ``muscle`` under ``load`` at step ``dt``, made fit for sysid (module doc)."""
+    """The rig's spec for ``muscle`` under ``load`` at step ``dt``, fit for sysid (module doc)."""
     spec = build_spec(muscle, load, dt, INTEGRATOR)
     act = spec.actuator("active_state")
     act.gainprm[0] = muscle.C / -math.expm1(-muscle.beta * dt)
@@ -241,7 +241,7 @@ class Problem:
         return fitting_spec(self._muscle(params), plan.rec.load, plan.steps[0].dt).compile()
 
     def _roll_step(self, plan: Plan, k: int, models, muscles, datas) -> np.ndarray:
-        """Forced and free forces at the samples for step ``k``: (n_models, n_samples, 1 + n_basis).
+        """Forced and free forces at the samples for step ``k``, (models, samples, 1 + basis).
 
         The free responses are rolled only until their slowest mode (the trial
         muscle's slowest pole under this load, Eq. 7) has decayed by
