@@ -123,3 +123,13 @@ def test_help_documents_every_option():
     proc = subprocess.run([sys.executable, "-m", "rig.cli", "response", "--help"],
                           capture_output=True, text=True)
     assert "--rate" in proc.stdout and "--seed" in proc.stdout
+
+
+@pytest.mark.parametrize("cmd", [[], ["twitch"], ["response"], ["verify"], ["reproduce"],
+                                 ["render"], ["regress"], ["identify"]])
+def test_every_help_page_renders(cmd, capsys):
+    # argparse formats help strings with %: a stray percent sign breaks --help
+    with pytest.raises(SystemExit) as exc:
+        main([*cmd, "--help"])
+    assert exc.value.code == 0
+    assert "usage: rig" in capsys.readouterr().out

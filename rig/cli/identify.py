@@ -21,7 +21,7 @@ FIXABLE = ("ki", "kp", "B", "C", "beta")
 
 def register(sub) -> None:
     p = sub.add_parser(
-        "identify", help="identify ki, kp, B, C, beta from recordings, with 95 % intervals",
+        "identify", help="identify ki, kp, B, C, beta from recordings, with 95 %% intervals",
         description="Estimate the muscle's parameters from one or more recordings (rig NPZ/CSV, "
                     "lab CSV with time_s,force_N|force_g,stimulus, NWB, or a TOML manifest): a "
                     "coherence-weighted fit of Eq. (8) per recording and a joint fit of the exact "
