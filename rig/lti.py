@@ -60,16 +60,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
-import mujoco
 import numpy as np
 
-from . import __version__
 from .errors import DivergenceError, ParameterError
 from .lti_blocks import block_means
 from .lti_modal import ModalForm, modal_form
 from .model import check_dt, node_masses
 from .params import Load, Muscle
-from .recording import RECORDING_FORMAT_VERSION, Recording
+from .recording import Recording
+from .simulate import DIVERGENCE_LIMIT_M, binned_counts, recording_from_logs
 
 #: Integrators whose update this engine reproduces: implicitfast and implicit give
 #: the same map here; euler and rk4 integrate the tendon dampers explicitly (with
@@ -79,8 +78,6 @@ LTI_INTEGRATORS = ("implicitfast", "implicit", "euler", "rk4")
 MUJOCO_MAX_VALUE = 1e10
 #: Output blocks per chunk: bounds memory (~16 bytes x states x chunk per array).
 CHUNK_BLOCKS = 65536
-#: A muscle length change beyond this is taken as divergence, m (as rig.simulate).
-DIVERGENCE_LIMIT_M = 1.0
 
 ProgressFn = Callable[[int, int], None]
 
@@ -316,7 +313,9 @@ def _simulate_one(cond, nstep: int, chunk_blocks: int, progress) -> Recording:
     if cond.load.is_isometric:
         x = np.zeros(nout)
     _check_finite(cond, x1, x, avg)
-    return _recording(cond, k, nout, x1, x, act)
+    return recording_from_logs(cond, node_masses(cond.muscle, cond.load, cond.dt,
+                                                 cond.integrator),
+                               binned_counts(k, nout, avg), x1, x, act, engine="lti")
 
 
 def _check_acceleration(cond, k: np.ndarray, w: np.ndarray) -> None:
@@ -360,26 +359,3 @@ def _check_finite(cond, x1: np.ndarray, x: np.ndarray, avg: int) -> None:
             f"(non-finite or |x| > {DIVERGENCE_LIMIT_M:g} m) with dt = {cond.dt:g} s and "
             f"integrator {cond.integrator} (lti engine); the state ran away: check the "
             "parameters, or try a smaller dt")
-
-
-def _recording(cond, k: np.ndarray, nout: int, x1, x, act) -> Recording:
-    muscle, load, avg = cond.muscle, cond.load, int(cond.average_steps)
-    f = muscle.ki * (x - x1)                       # Eq. (20): f = ki*x2
-    g = f.copy() if load.is_isometric else -load.ke * x   # Eq. (6)
-    kk = k[k < nout * avg]
-    binned = np.bincount(kk // avg, minlength=nout).astype(np.int64)
-    nm = node_masses(muscle, load, cond.dt, cond.integrator)
-    meta = {
-        "format_version": RECORDING_FORMAT_VERSION, "engine": "lti",
-        "name": cond.name, "dt_s": cond.dt, "integrator": cond.integrator,
-        "mujoco_version": mujoco.__version__, "rig_version": __version__,
-        "seed": cond.stimulus.seed, "stimulus": cond.stimulus.describe(),
-        "stimulus_kind": cond.stimulus.kind, "rate_hz": cond.stimulus.rate_hz,
-        "node_mass_m1_kg": nm.m1,
-        "node_mass_m2_kg": None if load.is_isometric else nm.m2,
-        "average_steps": avg, "sample_interval_s": cond.dt * avg,
-    }
-    return Recording(time_s=np.arange(nout) * cond.dt * avg, g_N=g, f_N=f, x_m=x, x1_m=x1,
-                     active_N=act, stimulus_counts=binned,
-                     stimulus_times_s=cond.stimulus.quantized_times(cond.dt),
-                     muscle=muscle, load=load, meta=meta)

@@ -35,7 +35,6 @@ Requires the extra ``[mjx]``: ``pip install 'virtual-muscle-rig[mjx]'``
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable, Sequence
 
 import mujoco
@@ -44,6 +43,7 @@ import numpy as np
 from .errors import DivergenceError, ParameterError
 from .model import RigModel, build
 from .recording import Recording
+from .simulate import DIVERGENCE_LIMIT_M
 
 #: Integrators MJX implements (MuJoCo's ``implicit`` and ``discrete`` are absent).
 MJX_INTEGRATORS = ("implicitfast", "euler", "rk4")
@@ -59,8 +59,6 @@ SCAN_UNROLL = 4
 #: Condition-steps of a group from which the loop is unrolled (below, compile
 #: time dominates).
 UNROLL_MIN_WORK = 2_000_000
-#: A muscle length change beyond this is taken as divergence, m (as rig.simulate).
-DIVERGENCE_LIMIT_M = 1.0
 #: What to install when MJX is missing.
 INSTALL_HINT = "pip install 'virtual-muscle-rig[mjx]'"
 
@@ -330,15 +328,14 @@ def _check_finite(conds, big: np.ndarray, start: int, avg: int) -> None:
 
 def _recording(cond, rig: RigModel, nstep: int, avg: int, x1, x, act) -> Recording:
     # The C engine's own builder, so that fields and meta keys are the same.
-    from .simulate import _recording as c_recording
+    from .simulate import binned_counts, recording_from_logs
     nout = nstep // avg
-    k = cond.stimulus.step_indices(cond.dt)
-    binned = np.bincount(k[k < nout * avg] // avg, minlength=nout).astype(np.int64)
+    binned = binned_counts(cond.stimulus.step_indices(cond.dt), nout, avg)
     if cond.load.is_isometric:
         x = np.zeros(nout)
-    rec = c_recording(cond, rig, binned, np.ascontiguousarray(x1), np.ascontiguousarray(x),
-                      np.ascontiguousarray(act))
-    return dataclasses.replace(rec, meta={**rec.meta, "engine": "mjx"})
+    return recording_from_logs(cond, rig.masses, binned, np.ascontiguousarray(x1),
+                               np.ascontiguousarray(x), np.ascontiguousarray(act),
+                               engine="mjx")
 
 
 __all__ = ["MJX_INTEGRATORS", "simulate_mjx"]

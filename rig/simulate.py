@@ -261,7 +261,7 @@ def _simulate_condition(cond: Condition, rig: RigModel, chunk_steps: int, report
             report(index, start)
     finally:
         pool.close()
-    return _recording(cond, rig, binned, logs["x1"], logs["x"], logs["act"])
+    return recording_from_logs(cond, rig.masses, binned, logs["x1"], logs["x"], logs["act"])
 
 
 def _check_health(cond: Condition, rig: RigModel, data, start: int, n: int) -> None:
@@ -296,20 +296,32 @@ def _check_finite(cond: Condition, x1: np.ndarray, x: np.ndarray, start: int, dt
             f"{cond.integrator}; the state ran away: check the parameters, or try a smaller dt")
 
 
-def _recording(cond: Condition, rig: RigModel, binned: np.ndarray, x1, x, act) -> Recording:
+def binned_counts(step_indices: np.ndarray, nout: int, avg: int) -> np.ndarray:
+    """Stimuli per logged block of ``avg`` steps, for ``nout`` blocks (int)."""
+    k = step_indices[step_indices < nout * avg]
+    return np.bincount(k // avg, minlength=nout).astype(np.int64)
+
+
+def recording_from_logs(cond: Condition, masses, binned: np.ndarray, x1, x, act, *,
+                        engine: str = "mujoco") -> Recording:
+    """The Recording of one condition from its logged x1, x and active force.
+
+    One builder for every engine (mujoco, lti, mjx), so that fields and meta
+    keys agree; ``masses`` is the rig.model.NodeMasses simulated.
+    """
     muscle, load = cond.muscle, cond.load
     f = muscle.ki * (x - x1)                      # Eq. (20): f = ki*x2
     g = f.copy() if load.is_isometric else -load.ke * x   # Eq. (6)
     avg = cond.average_steps
     m = binned.size
     meta = {
-        "format_version": RECORDING_FORMAT_VERSION, "engine": "mujoco",
+        "format_version": RECORDING_FORMAT_VERSION, "engine": engine,
         "name": cond.name, "dt_s": cond.dt, "integrator": cond.integrator,
         "mujoco_version": mujoco.__version__, "rig_version": __version__,
         "seed": cond.stimulus.seed, "stimulus": cond.stimulus.describe(),
         "stimulus_kind": cond.stimulus.kind, "rate_hz": cond.stimulus.rate_hz,
-        "node_mass_m1_kg": rig.masses.m1,
-        "node_mass_m2_kg": None if load.is_isometric else rig.masses.m2,
+        "node_mass_m1_kg": masses.m1,
+        "node_mass_m2_kg": None if load.is_isometric else masses.m2,
         "average_steps": avg, "sample_interval_s": cond.dt * avg,
     }
     return Recording(time_s=np.arange(m) * cond.dt * avg, g_N=g, f_N=f, x_m=x, x1_m=x1,
