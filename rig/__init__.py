@@ -9,16 +9,16 @@ __version__ = "0.2.0"
 
 _EXPORTS = {
     "DivergenceError": ("rig.errors", "DivergenceError"),
-    "Load": ("rig.params", "Load"),
-    "Muscle": ("rig.params", "Muscle"),
+    "Load": ("rig.model.params", "Load"),
+    "Muscle": ("rig.model.params", "Muscle"),
     "ParameterError": ("rig.errors", "ParameterError"),
-    "Recording": ("rig.recording", "Recording"),
+    "Recording": ("rig.io.recording", "Recording"),
     "RigError": ("rig.errors", "RigError"),
-    "closed_form": ("rig.closed_form", None),
-    "poisson_train": ("rig.stimulus", "poisson_train"),
-    "preset": ("rig.params", "preset"),
-    "regular_train": ("rig.stimulus", "regular_train"),
-    "single_stimulus": ("rig.stimulus", "single_stimulus"),
+    "closed_form": ("rig.theory.closed_form", None),
+    "poisson_train": ("rig.model.stimulus", "poisson_train"),
+    "preset": ("rig.model.params", "preset"),
+    "regular_train": ("rig.model.stimulus", "regular_train"),
+    "single_stimulus": ("rig.model.stimulus", "single_stimulus"),
 }
 
 __all__ = sorted(_EXPORTS)

@@ -39,10 +39,10 @@ import scipy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from rig.lti import simulate_lti  # noqa: E402
-from rig.params import Load, preset  # noqa: E402
-from rig.simulate import Condition, simulate  # noqa: E402
-from rig.stimulus import poisson_train  # noqa: E402
+from rig.engines.lti.rollout import simulate_lti  # noqa: E402
+from rig.model.params import Load, preset  # noqa: E402
+from rig.engines import Condition, simulate  # noqa: E402
+from rig.model.stimulus import poisson_train  # noqa: E402
 
 DT = 2e-5
 AVERAGE_STEPS = 50
@@ -67,16 +67,16 @@ def conditions(n: int, seconds: float) -> list[Condition]:
 def load_mjx():
     """The mjx engine (rig/mjx_engine.py, extra [mjx]) or the reason it cannot run.
 
-    HOOK: when rig.mjx_engine.simulate_mjx(conditions, progress=None) exists and
+    HOOK: when rig.engines.mjx.simulate_mjx(conditions, progress=None) exists and
     its dependencies (mujoco-mjx, JAX) are installed, its rows are measured like
     the others; otherwise they are skipped with the printed reason. (Set
     XLA_FLAGS=--xla_force_host_platform_device_count=2 before running to give
     it both cores as XLA devices.)
     """
     try:
-        from rig.mjx_engine import simulate_mjx
+        from rig.engines.mjx import simulate_mjx
     except ImportError as exc:
-        return None, f"rig.mjx_engine is not importable ({exc})"
+        return None, f"rig.engines.mjx is not importable ({exc})"
     for dep in ("jax", "mujoco.mjx"):
         try:
             found = importlib.util.find_spec(dep) is not None

@@ -41,10 +41,10 @@ from scipy import stats  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from rig import Load, Muscle  # noqa: E402
-from rig import closed_form as cf  # noqa: E402
-from rig import units  # noqa: E402
+from rig.theory import closed_form as cf  # noqa: E402
+from rig.model import units  # noqa: E402
 from rig.identify import identify, synthetic_recording  # noqa: E402
-from rig.identify.engine import StimulusLayout, model_dft, muscle_state_space  # noqa: E402
+from rig.theory.sampled import StimulusLayout, model_dft, muscle_state_space  # noqa: E402
 
 #: Muscles beyond the presets, paper units (g/mm, g*s/mm, g, 1/s).
 MUSCLES = {

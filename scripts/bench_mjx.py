@@ -6,8 +6,8 @@ Usage (needs the extra ``[mjx]``)::
 
 Each size runs N conditions of a Poisson train (20/s, seeds 0..N-1, elastic
 and inertial loads cycling through a few ke and M values) at the default dt,
-first with ``rig.simulate.simulate`` (C rollout, one thread per core), then
-twice with ``rig.mjx_engine.simulate_mjx``: the first call includes XLA's
+first with ``rig.engines.mujoco.simulate`` (C rollout, one thread per core), then
+twice with ``rig.engines.mjx.simulate_mjx``: the first call includes XLA's
 compilation, the second is the run alone. ``--devices N`` sets
 ``XLA_FLAGS=--xla_force_host_platform_device_count=N`` before JAX starts,
 so that the conditions are sharded over N CPU devices. Reported: wall time,
@@ -39,10 +39,10 @@ def main(argv=None) -> int:
     import numpy as np
 
     from rig import Load, preset
-    from rig.mjx_engine import _import_mjx, simulate_mjx
-    from rig.model import DEFAULT_DT
-    from rig.simulate import Condition, simulate
-    from rig.stimulus import poisson_train
+    from rig.engines.mjx import _import_mjx, simulate_mjx
+    from rig.model.builder import DEFAULT_DT
+    from rig.engines import Condition, simulate
+    from rig.model.stimulus import poisson_train
 
     jax = _import_mjx()[0]
     muscle = preset("plantaris")

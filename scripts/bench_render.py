@@ -17,9 +17,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from rig import render as R
-from rig.experiments import run_twitch
-from rig.params import Load, preset
+from rig.output import render as R
+from rig.workflows.experiments import run_twitch
+from rig.model.params import Load, preset
 
 
 def main() -> None:

@@ -4,7 +4,7 @@
 Measures, in one run (the machines are shared and noisy, so only ratios
 measured together mean anything):
 
-* steps/s of ``rig.simulate.simulate`` (the driver: chunked rollout, sensor
+* steps/s of ``rig.engines.mujoco.simulate`` (the driver: chunked rollout, sensor
   extraction, block averaging, recordings) on 1 and 2 threads;
 * steps/s of one raw ``mujoco.rollout`` call on the same models and controls,
   on 1 and 2 threads;
@@ -30,10 +30,10 @@ from mujoco import rollout
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from rig.model import build  # noqa: E402
-from rig.params import Load, preset  # noqa: E402
-from rig.simulate import Condition, simulate  # noqa: E402
-from rig.stimulus import poisson_train  # noqa: E402
+from rig.model.builder import build  # noqa: E402
+from rig.model.params import Load, preset  # noqa: E402
+from rig.engines import Condition, simulate  # noqa: E402
+from rig.model.stimulus import poisson_train  # noqa: E402
 
 
 def conditions(n: int, seconds: float) -> list[Condition]:
@@ -113,7 +113,7 @@ def main() -> int:
     res["driver_1thread_over_python_loop"] = (res["driver_1thread_steps_per_s"]
                                               / res["python_loop_steps_per_s"])
     if not a.no_verify:
-        from rig.verify import run_verify
+        from rig.workflows.verify import run_verify
         t0 = time.perf_counter()
         rep = run_verify()
         res["verify_wall_s"] = time.perf_counter() - t0

@@ -36,7 +36,7 @@ from scipy import stats
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from rig import Load, Muscle  # noqa: E402
-from rig import closed_form as cf  # noqa: E402
+from rig.theory import closed_form as cf  # noqa: E402
 from rig.identify import synthetic_recording  # noqa: E402
 from rig.identify.sysid import identify_sysid  # noqa: E402
 

@@ -69,7 +69,7 @@ def _load_args(load: dict) -> list[str]:
 
 
 def _integrators() -> list[str]:
-    from rig import model
+    from rig.model import builder as model
     names = getattr(model, "ALL_INTEGRATORS", None) or model.INTEGRATORS
     return list(names)
 
@@ -84,7 +84,7 @@ def _regress_or_fallback() -> dict:
     # FALLBACK (until `rig regress` exists in this checkout): engine vs Eq. 7 on
     # a few twitches. These figures hold integration and node-mass error; they
     # are not the round-off check that regress makes.
-    from rig import model
+    from rig.model import builder as model
     cells = []
     for integ in model.INTEGRATORS:          # those `rig twitch` accepts
         for name, (muscle, load) in TWITCHES.items():
@@ -103,9 +103,9 @@ def _regress_or_fallback() -> dict:
 def _traces() -> tuple[dict, dict]:
     import numpy as np
 
-    from rig.params import Load, Muscle, preset
-    from rig.simulate import Condition, simulate
-    from rig.stimulus import single_stimulus
+    from rig.model.params import Load, Muscle, preset
+    from rig.engines import Condition, simulate
+    from rig.model.stimulus import single_stimulus
 
     def muscle_of(m):
         return preset(m) if isinstance(m, str) else Muscle.from_paper_units(**m)

@@ -1,4 +1,4 @@
-"""Measure what rig.discrete_map cannot write down, and the node-mass stability margins.
+"""Measure what rig.theory.discrete_map cannot write down, and the node-mass stability margins.
 
     python scripts/integrator_findings.py [--json FILE]
 
@@ -11,8 +11,8 @@ Prints (and optionally writes as JSON):
 2. RK4 with filterexact: the activation after one step of a twitch against
    the exact e^{-beta dt} and against the hand-derived
    1 - (1 - e^{-z})(1 - z/2 + z^2/6 - z^3/24), z = beta dt.
-3. The node-mass stability bounds (rig.discrete_stability.min_stable_node_mass)
-   beside the rule's masses (rig.model.node_masses) for euler and rk4.
+3. The node-mass stability bounds (rig.theory.discrete_stability.min_stable_node_mass)
+   beside the rule's masses (rig.model.builder.node_masses) for euler and rk4.
 """
 
 from __future__ import annotations
@@ -28,11 +28,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from rig import closed_form as cf  # noqa: E402
-from rig import discrete_map as dm  # noqa: E402
-from rig import model as rm  # noqa: E402
-from rig.discrete_stability import min_stable_node_mass  # noqa: E402
-from rig.params import Load, Muscle, preset  # noqa: E402
+from rig.theory import closed_form as cf  # noqa: E402
+from rig.theory import discrete_map as dm  # noqa: E402
+from rig.model import builder as rm  # noqa: E402
+from rig.theory.discrete_stability import min_stable_node_mass  # noqa: E402
+from rig.model.params import Load, Muscle, preset  # noqa: E402
 
 STIFF_FAST = Muscle.from_paper_units(ki=500.0, kp=200.0, B=9.0, C=1000.0, beta=40.0)
 

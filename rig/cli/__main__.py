@@ -1,5 +1,5 @@
 """``python -m rig.cli``: the same as the ``rig`` command."""
 
-from .app import console
+from rig.cli.app import console
 
 console()

@@ -40,8 +40,8 @@ def build_parser():
     """The ``rig`` parser with every sub-command registered."""
     import importlib
 
-    from .. import __version__
-    from .options import Parser
+    from rig.version import __version__
+    from rig.cli.options import Parser
     p = Parser(prog="rig", description="The virtual muscle rig: Bawa, Mannard & Stein (1976) "
                "in MuJoCo, checked against the closed form.")
     p.add_argument("--version", action="version", version=f"rig {__version__}")
@@ -59,7 +59,7 @@ def build_parser():
 
 def _check_environment() -> None:
     """Refuse a bad MUJOCO_GL or RIG_MODELS_DIR before mujoco is imported."""
-    from ..errors import ParameterError
+    from rig.errors import ParameterError
     gl = os.environ.get("MUJOCO_GL")
     value = None if gl is None else gl.strip().lower()
     if value is not None and value not in ("", "egl", "osmesa", "glfw", "glx", "disable",
@@ -81,7 +81,7 @@ def _check_environment() -> None:
 
 def _import_mujoco() -> None:
     """Import mujoco once; a broken GL setup is bad input (exit 2), not a traceback."""
-    from ..errors import ParameterError
+    from rig.errors import ParameterError
     try:
         import mujoco  # noqa: F401
     except (KeyboardInterrupt, ImportError):
@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, _on_sigterm)
         except ValueError:          # not the main thread (an embedding application)
             previous = None
-        from ..errors import CheckFailed, DivergenceError, OutputError, RigError
+        from rig.errors import CheckFailed, DivergenceError, OutputError, RigError
         try:
             _check_environment()
             _import_mujoco()

@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 import re
 
-from ..errors import CheckFailed, ParameterError
-from . import options as o
-from .output import dumps, emit, output_set
-from .run import progress_for
+from rig.errors import CheckFailed, ParameterError
+from rig.cli import options as o
+from rig.cli.output import dumps, emit, output_set
+from rig.cli.run import progress_for
 
 FIXABLE = ("ki", "kp", "B", "C", "beta")
 
@@ -108,7 +108,7 @@ def fix_options(args) -> dict:
 
 
 def run(args) -> int:
-    from ..identify import identify, load_inputs, write_outputs
+    from rig.identify import identify, load_inputs, write_outputs
     loads = load_options(args)
     delay = delay_option(args)
     fixed = fix_options(args)
@@ -138,8 +138,8 @@ def run(args) -> int:
 
 def _with_sysid(args, inputs, res, d, fixed, seed, nthread, delay):
     """Run mujoco.sysid from the freq answer; its answer fills ``parameters``."""
-    from ..identify.sysid import identify_sysid
-    from ..params import Muscle
+    from rig.identify.sysid import identify_sysid
+    from rig.model.params import Muscle
     start = None
     p = res.primary.parameters_dict(si=True) if res.ok else {}
     keys = {"ki": "ki_N_per_m", "kp": "kp_N_per_m", "B": "B_N_s_per_m", "C": "C_N",

@@ -16,10 +16,10 @@ import math
 import re
 from dataclasses import dataclass
 
-from ..errors import ParameterError
-from ..model import DEFAULT_DT
-from ..params import PRESETS, Load, Muscle, preset
-from ..units import QUANTITIES, parse_quantity
+from rig.errors import ParameterError
+from rig.model.builder import DEFAULT_DT
+from rig.model.params import PRESETS, Load, Muscle, preset
+from rig.model.units import QUANTITIES, parse_quantity
 
 #: Largest timestep, s (the dashpot node needs steps well below its time constants).
 DT_MAX_S = 1e-3
@@ -156,7 +156,7 @@ def add_output_options(g, *, out_help: str = "write figures (PNG), JSON and reco
 def add_sim_options(p: argparse.ArgumentParser, *, duration: float | None,
                     integrators=None, auto_dt: bool = True) -> None:
     """Add --dt (--max-error), --engine, --duration, --integrator, --threads, --json, --out, --quiet."""
-    from ..model import INTEGRATORS
+    from rig.model.builder import INTEGRATORS
     integrators = tuple(INTEGRATORS) if integrators is None else integrators
     g = p.add_argument_group("simulation and output")
     add_dt_option(g, auto=auto_dt)
@@ -170,7 +170,7 @@ def add_sim_options(p: argparse.ArgumentParser, *, duration: float | None,
 
 def add_train_options(p: argparse.ArgumentParser, *, tail: bool = True) -> None:
     """Add --rate, --seed and (optionally) --tail (Poisson trains)."""
-    from ..experiments import RESPONSE_RATE_HZ
+    from rig.workflows.experiments import RESPONSE_RATE_HZ
     g = p.add_argument_group("stimulus train")
     if tail:
         g.add_argument("--tail", default=None, metavar="SECONDS",

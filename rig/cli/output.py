@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import OutputError, ParameterError
+from rig.errors import OutputError, ParameterError
 
 LOCK_NAME = ".rig.lock"
 STAGING_PREFIX = ".rig-staging."
@@ -363,4 +363,4 @@ def emit(text: str) -> None:
         raise StdoutClosed(f"the result could not be written to stdout ({exc})") from None
 
 
-from .app import say  # noqa: E402,F401  (one definition, shared)
+from rig.cli.app import say  # noqa: E402,F401  (one definition, shared)

@@ -1,16 +1,16 @@
 """``rig regress``: the engine against the exact discrete map, to round-off (issue 8).
 
-A thin layer over :func:`rig.regress.run_regress`: every cell is a twitch whose
+A thin layer over :func:`rig.workflows.regress.run_regress`: every cell is a twitch whose
 engine trace must equal the exact map of the integrator's update within 1e-10
 of the peak; baselines hold the error figures across MuJoCo versions.
 """
 
 from __future__ import annotations
 
-from ..errors import CheckFailed, ParameterError
-from . import options as o
-from .output import OutputSet, dumps, emit, output_set, say
-from .run import progress_for
+from rig.errors import CheckFailed, ParameterError
+from rig.cli import options as o
+from rig.cli.output import OutputSet, dumps, emit, output_set, say
+from rig.cli.run import progress_for
 
 ENGINES = ("mujoco", "mjx", "lti")
 
@@ -38,9 +38,9 @@ def register(sub) -> None:
 
 
 def integrators_option(args) -> list[str] | None:
-    from ..regress import REGRESS_INTEGRATORS
+    from rig.workflows.regress import REGRESS_INTEGRATORS
     if args.engine == "mjx":
-        from ..mjx_engine import MJX_INTEGRATORS
+        from rig.engines.mjx import MJX_INTEGRATORS
         REGRESS_INTEGRATORS = tuple(i for i in REGRESS_INTEGRATORS if i in MJX_INTEGRATORS)
         if args.integrators is None:
             return list(REGRESS_INTEGRATORS)
@@ -61,8 +61,13 @@ def integrators_option(args) -> list[str] | None:
 
 
 def run(args) -> int:
-    from ..regress import run_regress
-    from ..regress_output import compare_baseline, load_baseline, markdown_table, plot_convergence
+    from rig.workflows.regress import run_regress
+    from rig.output.regress_report import (
+        compare_baseline,
+        load_baseline,
+        markdown_table,
+        plot_convergence,
+    )
     integrators = integrators_option(args)
     nthread = o.threads_option(args)
     baseline = None
@@ -92,7 +97,7 @@ def run(args) -> int:
                 out.write_bytes("regress.md", markdown_table(rep).encode())
                 out.write_with("convergence.png", lambda p: plot_convergence(rep, p))
             if saver is not None and rep.passed:
-                from ..regress_output import save_baseline
+                from rig.output.regress_report import save_baseline
                 saver.write_with(None, lambda p: save_baseline(rep, p))
             out.ready()
             if saver is not None and rep.passed:

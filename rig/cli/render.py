@@ -1,7 +1,7 @@
 """``rig render``: a video of a twitch, a short stimulus train or a saved Recording.
 
-Importing :mod:`rig.render` sets ``MUJOCO_GL`` (osmesa, or egl with a GPU) when
-unset; the GL context itself is made by rig.render, so the backend does not
+Importing :mod:`rig.output.render` sets ``MUJOCO_GL`` (osmesa, or egl with a GPU) when
+unset; the GL context itself is made by rig.output.render, so the backend does not
 depend on import order. The video is written into the output layer's staging
 folder and moved into place only when complete.
 """
@@ -10,11 +10,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import ParameterError
-from ..model import INTEGRATORS
-from . import options as o
-from .output import emit, output_set, say
-from .run import check_condition, progress_for, resolve_dt
+from rig.errors import ParameterError
+from rig.model.builder import INTEGRATORS
+from rig.cli import options as o
+from rig.cli.output import emit, output_set, say
+from rig.cli.run import check_condition, progress_for, resolve_dt
 
 #: Simulated time of a twitch or train video, s (0.5 s at x10 slow motion, 30 fps = 150 frames).
 RENDER_DURATION_S = 0.5
@@ -70,7 +70,7 @@ def _positive(args, option: str, high: float) -> float:
 
 def options_from_args(args):
     """RenderOptions from the command line (validated)."""
-    from ..render import RenderOptions, check_options
+    from rig.output.render import RenderOptions, check_options
     duration = None if args.duration is None else o.time_option(args, "--duration")
     opts = RenderOptions(width=o.int_option(args, "--width", low=32, high=1 << 16),
                          height=o.int_option(args, "--height", low=32, high=1 << 16),
@@ -88,8 +88,8 @@ def options_from_args(args):
 
 def condition_from_args(args, duration_s: float):
     """The Condition to simulate (twitch or train), validated before any work."""
-    from ..simulate import Condition
-    from ..stimulus import poisson_train, regular_train, single_stimulus
+    from rig.engines import Condition
+    from rig.model.stimulus import poisson_train, regular_train, single_stimulus
     muscle, load = o.muscle_from_args(args), o.load_from_args(args)
     kw = o.sim_kwargs(args)
     kw["dt"], _ = resolve_dt(args, muscle, load, kw["dt"], kw["integrator"],
@@ -110,9 +110,9 @@ def condition_from_args(args, duration_s: float):
 def run(args) -> int:
     import warnings
 
-    from ..recording import Recording
-    from ..render import render_video
-    from ..simulate import simulate_one
+    from rig.io.recording import Recording
+    from rig.output.render import render_video
+    from rig.engines import simulate_one
     opts = options_from_args(args)
     o.quantity_option(args, "--rate", "rate", high=o.RATE_MAX_HZ)
     o.int_option(args, "--seed", low=0, high=2 ** 63 - 1)

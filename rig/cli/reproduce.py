@@ -1,15 +1,15 @@
 """``rig reproduce``: the paper's Figs. 2-5, Table 1 and Partridge's experiment.
 
-A thin layer over :func:`rig.reproduce.run_reproduction` and its report.
+A thin layer over :func:`rig.workflows.reproduce.run_reproduction` and its report.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from . import options as o
-from .output import FORMAT_VERSION, dumps, emit, output_set
-from .run import OPTION_NAMES, check_size, progress_for
+from rig.cli import options as o
+from rig.cli.output import FORMAT_VERSION, dumps, emit, output_set
+from rig.cli.run import OPTION_NAMES, check_size, progress_for
 
 
 def register(sub) -> None:
@@ -33,10 +33,10 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from .. import reproduce as rp
-    from ..experiments import load_label
-    from ..limits import check_engine_limits
-    from ..reproduce_report import write_figures, write_report
+    from rig.workflows import reproduce as rp
+    from rig.workflows.experiments import load_label
+    from rig.model.limits import check_engine_limits
+    from rig.output.reproduce import write_figures, write_report
     muscle = o.muscle_from_args(args)
     kw = o.sim_kwargs(args)
     if kw["integrator"] not in ("implicitfast", "implicit"):
@@ -89,7 +89,7 @@ def run(args) -> int:
 def _chosen_dt(args, muscle, dt, integrator: str):
     """``load -> (dt_s, predicted error)``: --dt auto per load, or the fixed --dt checked
     against --max-error (rig.cli.run.resolve_dt), cached per load."""
-    from .run import resolve_dt
+    from rig.cli.run import resolve_dt
     cache: dict = {}
 
     def chosen(load):

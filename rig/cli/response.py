@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
-from . import options as o
-from .output import FORMAT_VERSION, dumps, emit, output_set
-from .run import (add_format_option, check_condition, check_limits, check_size, progress_for,
-                  recording_format, resolve_dt)
+from rig.cli import options as o
+from rig.cli.output import FORMAT_VERSION, dumps, emit, output_set
+from rig.cli.run import (
+    add_format_option,
+    check_condition,
+    check_limits,
+    check_size,
+    progress_for,
+    recording_format,
+    resolve_dt,
+)
 
 
 def register(sub) -> None:
-    from ..experiments import RESPONSE_DURATION_S
+    from rig.workflows.experiments import RESPONSE_DURATION_S
     r = sub.add_parser("response", help="frequency response to a Poisson train vs Eq. (7)",
                        description="Drive the muscle with a Poisson train, estimate the frequency "
                                    "response (H1) of the transducer force, fit Eq. (8).")
@@ -24,8 +31,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..experiments import analysis_average_steps, response_condition, run_response
-    from ..plots import plot_response
+    from rig.workflows.experiments import analysis_average_steps, response_condition, run_response
+    from rig.output.plots import plot_response
     muscle, load = o.muscle_from_args(args), o.load_from_args(args)
     kw = {**o.sim_kwargs(args), **o.train_kwargs(args)}
     nthread = o.threads_option(args)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..limits import check_engine_limits, check_run_size
-from ..progress import Progress
+from rig.model.limits import check_engine_limits, check_run_size
+from rig.cli.progress import Progress
 
 #: How the CLI names the quantities in preflight messages.
 OPTION_NAMES = {"dt": "--dt", "C": "--C", "M": "--M", "duration": "--duration"}
@@ -40,7 +40,7 @@ def check_limits(muscle, load, dt: float, integrator: str = "implicitfast") -> N
 
 
 def resolve_dt(args, muscle, load, dt, integrator: str, *, duration_s: float = 1.0):
-    """The timestep of one condition and its predicted twitch error (rig.predict).
+    """The timestep of one condition and its predicted twitch error (rig.theory.predict).
 
     ``dt = "auto"``: the largest step on the grid 1e-3/n s whose predicted error
     (the exact map against the paper's massless Eq. 7) is within --max-error. A
@@ -51,9 +51,9 @@ def resolve_dt(args, muscle, load, dt, integrator: str, *, duration_s: float = 1
     -------
     (dt_s, predicted_max_rel_error)
     """
-    from ..errors import ParameterError
-    from ..predict import auto_dt, node_mass_alters_load, predicted_max_rel_error
-    from .options import percent_option
+    from rig.errors import ParameterError
+    from rig.theory.predict import auto_dt, node_mass_alters_load, predicted_max_rel_error
+    from rig.cli.options import percent_option
     max_err = percent_option(args, "--max-error")
     duration_s = min(duration_s, 1.0) if duration_s > 0 else 1.0
 

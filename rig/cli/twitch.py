@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
-from . import options as o
-from .output import FORMAT_VERSION, dumps, emit, output_set
-from .run import add_format_option, check_condition, progress_for, recording_format, resolve_dt
+from rig.cli import options as o
+from rig.cli.output import FORMAT_VERSION, dumps, emit, output_set
+from rig.cli.run import (
+    add_format_option,
+    check_condition,
+    progress_for,
+    recording_format,
+    resolve_dt,
+)
 
 
 def register(sub) -> None:
-    from ..experiments import TWITCH_DURATION_S
+    from rig.workflows.experiments import TWITCH_DURATION_S
     t = sub.add_parser("twitch", help="simulate one twitch and compare it with Eq. (7)",
                        description="Simulate the response to one stimulus at t = 0 and compare "
                                    "the transducer force with the closed form (Eq. 7).")
@@ -21,8 +27,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..experiments import run_twitch, twitch_condition
-    from ..plots import plot_twitch
+    from rig.workflows.experiments import run_twitch, twitch_condition
+    from rig.output.plots import plot_twitch
     muscle, load = o.muscle_from_args(args), o.load_from_args(args)
     kw = o.sim_kwargs(args)
     duration = o.time_option(args, "--duration")

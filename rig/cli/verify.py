@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from . import options as o
-from .output import FORMAT_VERSION, dumps, emit, output_set
-from .run import check_size, progress_for
+from rig.cli import options as o
+from rig.cli.output import FORMAT_VERSION, dumps, emit, output_set
+from rig.cli.run import check_size, progress_for
 
 
 def register(sub) -> None:
-    from ..experiments import RESPONSE_DURATION_S
+    from rig.workflows.experiments import RESPONSE_DURATION_S
     v = sub.add_parser("verify", help="engine vs closed form over a matrix of loads",
                        description="Twitches and random-train responses for isometric, elastic, "
                                    "inertial and damped loads against the closed form; exits 1 "
@@ -20,11 +20,11 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..errors import CheckFailed
-    from ..experiments import analysis_average_steps, default_tail_s
-    from ..limits import check_engine_limits
-    from ..verify import run_verify, verify_loads
-    from .run import OPTION_NAMES
+    from rig.errors import CheckFailed
+    from rig.workflows.experiments import analysis_average_steps, default_tail_s
+    from rig.model.limits import check_engine_limits
+    from rig.workflows.verify import run_verify, verify_loads
+    from rig.cli.run import OPTION_NAMES
     muscle = o.muscle_from_args(args)
     kw = {**o.sim_kwargs(args), **o.train_kwargs(args)}
     nthread = o.threads_option(args)

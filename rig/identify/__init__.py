@@ -17,12 +17,12 @@ Public names, one per line; the modules hold the rest:
 * :mod:`.synthetic` - lab-like recordings from the exact model
 """
 
-from .api import identify
-from .inputs import InputRecording
-from .inputs import load_inputs
-from .report import write_outputs
-from .result import IdentifyResult
-from .synthetic import synthetic_recording
+from rig.identify.api import identify
+from rig.io.inputs import InputRecording
+from rig.io.inputs import load_inputs
+from rig.output.identify_report import write_outputs
+from rig.identify.result import IdentifyResult
+from rig.identify.synthetic import synthetic_recording
 
 __all__ = [
     "IdentifyResult",

@@ -33,17 +33,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ParameterError
-from ..params import Muscle
-from .core import Prepared, reweight
-from .engine import second_order_state_space
-from .inputs import InputRecording
-from .joint import NAMES
-from .method import method_result
-from .paper import paper_way
-from .result import IdentifyResult
-from .single import DELAY_GRID_MAX_S, fit_second_order_exact, initial_guess
-from .spectral import LPM_HALF_WIDTH, Spectrum, estimate_spectrum, stimulus_dft
+from rig.errors import ParameterError
+from rig.model.params import Muscle
+from rig.identify.core import Prepared, reweight
+from rig.theory.sampled import second_order_state_space
+from rig.io.inputs import InputRecording
+from rig.identify.joint import NAMES
+from rig.identify.method import method_result
+from rig.identify.paper import paper_way
+from rig.identify.result import IdentifyResult
+from rig.identify.single import DELAY_GRID_MAX_S, fit_second_order_exact, initial_guess
+from rig.identify.spectral import LPM_HALF_WIDTH, Spectrum, estimate_spectrum, stimulus_dft
 
 __all__ = ["DEFAULT_F_MAX_HZ", "Analysis", "identify"]
 

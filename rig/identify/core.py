@@ -1,7 +1,7 @@
 """The weighted, transient-free residual of one recording, shared by every fit.
 
 Both methods compare the recording's DFT with the exact model's
-(:func:`rig.identify.engine.model_dft`) bin by bin,
+(:func:`rig.theory.sampled.model_dft`) bin by bin,
 ``e(k) = s(k) [Y(k) - forced(k) - transient(k) @ xi]``, with the transient
 coefficients ``xi`` (real, one per state) eliminated by linear least squares
 for every trial of the other parameters (variable projection; Golub &
@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .engine import StateSpace, StimulusLayout, bin_w, model_dft
-from .spectral import NOISE_HALF_WIDTH, moving_mean
+from rig.theory.sampled import StateSpace, StimulusLayout, bin_w, model_dft
+from rig.identify.spectral import NOISE_HALF_WIDTH, moving_mean
 
 __all__ = ["Prepared", "fd_jacobian", "projected_residual", "reweight", "solve"]
 

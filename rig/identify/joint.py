@@ -2,7 +2,7 @@
 
 Every recording is compared with Eq. (7) (Eq. 8 for an elastic load, its
 isometric limit for ke = inf) at its own load, through the exact sampled
-model (:mod:`rig.identify.engine`) and the weighted, transient-free residual
+model (:mod:`rig.theory.sampled`) and the weighted, transient-free residual
 of :mod:`rig.identify.core`; the five muscle parameters (log-parametrised,
 those held by ``fix`` left out) and one delay per recording are fitted to
 all residuals together. beta is then simply the rate the loads share, and
@@ -31,11 +31,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize, stats
 
-from .. import closed_form as cf
-from ..fitting import assign_rates_by_constancy
-from ..params import Load, Muscle
-from .core import Prepared, projected_residual, solve
-from .engine import muscle_state_space
+from rig.theory import closed_form as cf
+from rig.analysis.fitting import assign_rates_by_constancy
+from rig.model.params import Load, Muscle
+from rig.identify.core import Prepared, projected_residual, solve
+from rig.theory.sampled import muscle_state_space
 
 __all__ = ["JointFit", "NAMES", "fit_joint", "initial_muscle"]
 
@@ -126,7 +126,7 @@ def initial_muscle(rates, G0s, loads, fixed: dict) -> Muscle | None:
     """Starting muscle from per-recording Eq. (8) fits (elastic and isometric loads).
 
     beta is told from alpha in every pair by constancy across the loads
-    (:func:`rig.fitting.assign_rates_by_constancy`), or by nearness to a
+    (:func:`rig.analysis.fitting.assign_rates_by_constancy`), or by nearness to a
     fixed beta; then ``log alpha`` (Eq. 9), ``log beta`` and ``log G0``
     (Eq. 13) of all recordings are fitted by the closed form over the free
     parameters from a few starting scales (the rates fix only ratios k/B;

@@ -13,14 +13,14 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from .. import closed_form as cf
-from .. import units
-from ..params import Muscle, preset
-from .core import reweight
-from .engine import muscle_state_space
-from .joint import NAMES, fit_joint, initial_muscle
-from .result import Estimate, MethodResult, RecordingEstimate
-from .single import RecordingFit
+from rig.theory import closed_form as cf
+from rig.model import units
+from rig.model.params import Muscle, preset
+from rig.identify.core import reweight
+from rig.theory.sampled import muscle_state_space
+from rig.identify.joint import NAMES, fit_joint, initial_muscle
+from rig.identify.result import Estimate, MethodResult, RecordingEstimate
+from rig.identify.single import RecordingFit
 
 __all__ = ["MIN_SNR", "method_result"]
 

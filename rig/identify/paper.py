@@ -6,7 +6,7 @@ the isometric alpha (Eq. 11), k from Eq. (16), and independently k from the
 line of ``1/(G0 beta)`` against ``1/ke`` (Eq. 15, slope/intercept) and C from
 Eq. (14). Eq. (10) is only the weak-spring limit of Eq. (9), so the line is
 biased (+33 % on B with springs up to 0.3 ki, ``rig reproduce``); the
-helpers of :mod:`rig.reproduce` are reused here unchanged.
+helpers of :mod:`rig.workflows.reproduce` are reused here unchanged.
 
 Which springs are "weak": those up to :data:`WEAK_KE_MAX_G_PER_MM` (the
 range of the paper's Fig. 2 line), or the three weakest where fewer lie
@@ -20,12 +20,12 @@ import math
 import numpy as np
 from scipy import stats
 
-from .. import units
-from ..fitting import assign_rates_by_constancy, fit_line
+from rig.model import units
+from rig.analysis.fitting import assign_rates_by_constancy, fit_line
 try:                                    # rig.reproduce became a package (issue 7)
-    from ..reproduce.fig23 import _paper_way, fit_eq9
+    from rig.workflows.reproduce.fig23 import _paper_way, fit_eq9
 except ImportError:                     # pragma: no cover - the single-module layout
-    from ..reproduce import _paper_way, fit_eq9
+    from rig.workflows.reproduce import _paper_way, fit_eq9
 
 __all__ = ["WEAK_KE_MAX_G_PER_MM", "paper_way"]
 

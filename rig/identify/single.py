@@ -14,7 +14,7 @@ fitted ``(log G0, log q, log p)`` (the Gaussian of the fit's covariance,
 (near-equal rates); a complex pair of fitted roots (``q**2 < 4 p``) is
 reported as the repeated rate ``q/2``.
 
-The fit is the exact sampled model (:mod:`rig.identify.engine`) against the
+The fit is the exact sampled model (:mod:`rig.theory.sampled`) against the
 recording's DFT with the transient projected out (:mod:`rig.identify.core`),
 started from a linear Sanathanan-Koerner fit to the local-polynomial
 estimate over a grid of delays. A negative low-frequency gain (a transducer
@@ -29,9 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from .core import Prepared, projected_residual, solve
-from .engine import second_order_state_space
-from .spectral import Spectrum
+from rig.identify.core import Prepared, projected_residual, solve
+from rig.theory.sampled import second_order_state_space
+from rig.identify.spectral import Spectrum
 
 __all__ = ["RecordingFit", "fit_second_order_exact", "initial_guess"]
 

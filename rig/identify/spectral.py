@@ -25,7 +25,7 @@ of freedom (neighbouring windows share bins). For a circular complex error of
 variance ``v`` on ``g0``, the relative gain error and the phase error (rad)
 each have variance ``v / (2 |g0|**2)``; the 95 % intervals are
 ``|G| (1 +- t sd)`` and ``phase +- t sd`` with ``t`` Student's 97.5 % point
-for ``nu`` degrees of freedom. (The Welch intervals of :mod:`rig.spectra`
+for ``nu`` degrees of freedom. (The Welch intervals of :mod:`rig.analysis.spectra`
 use the normal point with 14 segment averages and the estimated coherence,
 and ignore leakage: they cover 92-94 %.)
 """
@@ -38,8 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from ..errors import ParameterError
-from .engine import StimulusLayout
+from rig.errors import ParameterError
+from rig.theory.sampled import StimulusLayout
 
 __all__ = ["Spectrum", "estimate_spectrum", "stimulus_dft"]
 

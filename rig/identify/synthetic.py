@@ -4,7 +4,7 @@ A data acquisition that samples the transducer force at ``fs_hz`` and
 delivers a Poisson train on its sample clock, running on from before the
 record starts to after it ends (a lab's train does not stop for the
 record), with a pure delay, a DC offset, white Gaussian noise and optionally
-an inverted transducer. The force is computed by :func:`rig.identify.engine.simulate`
+an inverted transducer. The force is computed by :func:`rig.theory.sampled.simulate`
 (exact at the sample times). Tests check it against an independent path.
 """
 
@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..params import Load, Muscle
-from .engine import StimulusLayout, muscle_state_space, simulate
-from .inputs import InputRecording
+from rig.model.params import Load, Muscle
+from rig.theory.sampled import StimulusLayout, muscle_state_space, simulate
+from rig.io.inputs import InputRecording
 
 __all__ = ["synthetic_recording"]
 

@@ -2,7 +2,7 @@
 
 :func:`identify_sysid` fits the five muscle parameters (ki, kp, B, C, beta;
 ``fix`` holds some) to every recording at once by running the rig's own
-MuJoCo model (:func:`rig.model.build_spec`, ``models/muscle.xml``) under each
+MuJoCo model (:func:`rig.model.builder.build_spec`, ``models/muscle.xml``) under each
 recording's load with the recorded stimuli, and comparing its transducer
 force (Eq. 6, g = -ke x; the isometric clamp's g = -ki x1, Eq. 20) with the
 recorded one sample by sample. The machinery is mujoco.sysid's (optional
@@ -63,13 +63,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import DivergenceError, ParameterError
-from ..params import Muscle, preset
-from .inputs import InputRecording
-from .result import PARAMETER_KEYS, clean
-from .sysid_ident import RANK_TOL, estimates, linearise, scaled, structural
-from .sysid_model import NAMES, Problem, import_sysid
-from .sysid_plan import DEFAULT_MAX_STEP_S, half_step, plan_recordings
+from rig.errors import DivergenceError, ParameterError
+from rig.model.params import Muscle, preset
+from rig.io.inputs import InputRecording
+from rig.identify.result import PARAMETER_KEYS, clean
+from rig.identify.sysid_ident import RANK_TOL, estimates, linearise, scaled, structural
+from rig.identify.sysid_model import NAMES, Problem, import_sysid
+from rig.identify.sysid_plan import DEFAULT_MAX_STEP_S, half_step, plan_recordings
 
 __all__ = ["DEFAULT_MAX_ITER", "SysidResult", "identify_sysid"]
 

@@ -7,7 +7,7 @@ Three checks, each giving a parameter a null value with its reason:
   rates: which one is beta is not determined (however regular the Jacobian is
   locally), unless beta, or ki, kp and B together, are held.
 * **Structure** (Eq. 7): the closed-form response at the recordings' loads,
-  ``G(2 pi i f)`` over 0.1 Hz to 1 kHz (:func:`rig.closed_form.G`),
+  ``G(2 pi i f)`` over 0.1 Hz to 1 kHz (:func:`rig.theory.closed_form.G`),
   differentiated in the log-parameters at the estimate. A direction with a
   singular value below :data:`RANK_TOL` of the largest (column-scaled) is one
   the loads cannot see in the paper's model; a parameter (or k, Eq. 16) with a
@@ -43,10 +43,10 @@ import math
 import numpy as np
 from scipy import stats
 
-from .. import closed_form as cf
-from ..params import Muscle
-from .result import Estimate
-from .sysid_model import NAMES, muscle_from_x
+from rig.theory import closed_form as cf
+from rig.model.params import Muscle
+from rig.identify.result import Estimate
+from rig.identify.sysid_model import NAMES, muscle_from_x
 
 __all__ = ["NULL_COMPONENT_TOL", "RANK_TOL", "alternatives", "estimates", "linearise",
            "scaled", "structural"]

@@ -3,11 +3,11 @@
 Used by :mod:`rig.identify.sysid`. One :class:`Problem` holds, for one choice
 of simulation step, a :class:`mujoco.sysid.ModelSequences` per recording and
 the residual closure of :func:`mujoco.sysid.build_residual_fn` with three
-hooks, all of them the rig's conventions (:mod:`rig.model`, :mod:`rig.simulate`):
+hooks, all of them the rig's conventions (:mod:`rig.model.builder`, :mod:`rig.engines.mujoco`):
 
-* ``build_model``: the spec of :func:`rig.model.build_spec` for the trial
+* ``build_model``: the spec of :func:`rig.model.builder.build_spec` for the trial
   muscle and the recording's load, so the node masses follow the trial ki and
-  kp (``m = k dt**2``, :func:`rig.model.node_masses`) and nothing of the
+  kp (``m = k dt**2``, :func:`rig.model.builder.node_masses`) and nothing of the
   physics is restated here. Two changes make it fit for a fixed control
   signal: the actuator's gain is ``C / (1 - exp(-beta dt))`` and the control
   is the number of stimuli, so one stimulus still adds exactly C to the force
@@ -44,12 +44,12 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from .. import closed_form as cf
-from ..compat import set_tendon_stiffness
-from ..errors import ParameterError
-from ..model import build_spec
-from ..params import Muscle
-from .sysid_plan import Plan
+from rig.theory import closed_form as cf
+from rig.model.compat import set_tendon_stiffness
+from rig.errors import ParameterError
+from rig.model.builder import build_spec
+from rig.model.params import Muscle
+from rig.identify.sysid_plan import Plan
 
 __all__ = ["INTEGRATOR", "NAMES", "Problem", "SYSID_HINT", "fitting_spec", "import_sysid",
            "muscle_from_x"]

@@ -15,7 +15,7 @@ samples:
   rings at omega = 1/dt, which semi-implicit Euler turns into a rotation by
   60 degrees a step (``cos theta = 1 - (omega dt)**2 / 2 = 1/2``), barely
   damped through the series spring: a first-order error of the massless
-  idealisation (rig.model.node_masses) that the paper's model does not have.
+  idealisation (rig.model.builder.node_masses) that the paper's model does not have.
   The three-point filter ``g[i-1] - g[i] + g[i+1]`` has its zeros exactly
   there, gain 1 at 0 Hz and a second-order effect (``dt**2 g''``) on the
   slow response. Isometric loads (no load node) and loads with mass or
@@ -34,9 +34,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..errors import ParameterError
-from ..model import check_dt
-from .inputs import InputRecording
+from rig.errors import ParameterError
+from rig.model.builder import check_dt
+from rig.io.inputs import InputRecording
 
 __all__ = ["DEFAULT_MAX_STEP_S", "Plan", "STEP_TOLERANCE", "Step", "half_step",
            "plan_recordings"]
@@ -234,7 +234,7 @@ def plan_recordings(inputs, dt: float | None, max_step_s: float, extrapolate: bo
     """A :class:`Plan` per recording (see :func:`rig.identify.sysid.identify_sysid` for ``dt``).
 
     ``notch=False`` reads the force as the rig logs it (for comparing with
-    :func:`rig.simulate.simulate`); the notch applies to massless undamped loads
+    :func:`rig.engines.mujoco.simulate`); the notch applies to massless undamped loads
     only. ``delay_s``: one delay for all, or one per recording, s.
     """
     inputs = list(inputs)

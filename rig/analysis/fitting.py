@@ -1,0 +1,572 @@
+"""Fits of the paper's model forms to estimated frequency responses and lines.
+
+* :func:`fit_second_order` fits the elastic-load transfer function, Eq. (8)
+  of Bawa, Mannard & Stein (1976),
+  ``G(s) = G0 * alpha * beta / ((s + alpha) * (s + beta))``,
+  to a complex frequency-response estimate (:mod:`rig.analysis.spectra`).
+* :func:`assign_rates_by_constancy` decides, across a sweep of external
+  springs, which fitted rate is the active-state decay ``beta`` (the one that
+  stays constant) and which the visco-elastic rate ``alpha`` (Eq. 9).
+* :func:`fit_line` is the ordinary least-squares line of the paper's
+  Figs. 2 and 3 (``alpha`` against ``ke``, Eq. 10; ``1/(G0*beta)`` against
+  ``1/ke``, Eq. 15).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence, Tuple
+
+import numpy as np
+from scipy import optimize
+
+from rig.errors import ParameterError
+
+__all__ = [
+    "LineFit",
+    "RateAssignment",
+    "SecondOrderFit",
+    "assign_rates_by_constancy",
+    "coherence_weights",
+    "fit_line",
+    "fit_second_order",
+    "second_order_response",
+]
+
+
+def second_order_response(frequency_hz, G0: float, r1: float, r2: float) -> np.ndarray:
+    """The Eq. (8) form ``G0 * r1 * r2 / ((s + r1) * (s + r2))``, ``s = 2j*pi*f``.
+
+    Parameters
+    ----------
+    frequency_hz : array_like
+        Frequencies, Hz.
+    G0 : float
+        Zero-frequency gain, Eq. (13) (N*s/impulse for the transducer force).
+    r1, r2 : float
+        The two rate constants, 1/s (``alpha`` and ``beta`` in either order).
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex response, unit of ``G0``.
+
+    Examples
+    --------
+    >>> complex(second_order_response(0.0, 2.0, 13.0, 35.0))
+    (2+0j)
+    """
+    s = 2j * np.pi * np.asarray(frequency_hz, dtype=float)
+    return G0 * r1 * r2 / ((s + r1) * (s + r2))
+
+
+def coherence_weights(coherence, max_coherence: float = 0.9999) -> np.ndarray:
+    """Inverse-variance weights ``coh/(1 - coh)`` for a log-residual fit.
+
+    The random error of ``log H1`` has variance proportional to
+    ``(1 - coh)/coh`` (Bendat & Piersol, Random Data, 4th ed., Table 9.6), so
+    its inverse weights the squared log residual. The coherence is clipped
+    to ``max_coherence`` so that a noise-free estimate (coherence 1) does not
+    get an infinite weight.
+
+    Parameters
+    ----------
+    coherence : array_like
+        Magnitude-squared coherence, dimensionless, [0, 1].
+    max_coherence : float, optional
+        Upper clip, (0, 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        Weights, dimensionless, >= 0.
+    """
+    if not 0.0 < max_coherence < 1.0:
+        raise ParameterError(
+            f"max_coherence = {max_coherence!r} is out of range; allowed: 0 < max_coherence < 1")
+    c = np.clip(np.asarray(coherence, dtype=float), 0.0, max_coherence)
+    return c / (1.0 - c)
+
+
+@dataclass(frozen=True)
+class SecondOrderFit:
+    """Result of :func:`fit_second_order` (the Eq. 8 form).
+
+    Attributes
+    ----------
+    alpha_per_s : float
+        The rate taken as the visco-elastic constant alpha (Eq. 9), 1/s.
+    beta_per_s : float
+        The rate taken as the active-state decay beta, 1/s.
+    G0 : float
+        Zero-frequency gain, Eq. (13); unit of ``H`` (N*s/impulse).
+    rates_per_s : tuple of float
+        Both fitted rates, ascending, 1/s.
+    f_lo_hz, f_hi_hz : float
+        The band fitted, Hz.
+    rms_log_residual : float
+        RMS over the fitted points of ``|log(model/H)|``, i.e.
+        ``sqrt(mean(dlog|G|**2 + dphase**2))`` (nepers and radians;
+        0.01 is about 1 % in gain and 0.57 degree in phase).
+    n_points : int
+        Number of frequencies fitted (in the band with weight > 0).
+    alpha_se_per_s, beta_se_per_s : float
+        Standard errors of alpha and beta, 1/s, from the Jacobian (see
+        :func:`fit_second_order`); ``nan`` where it is singular.
+    G0_se : float
+        Standard error of ``G0``, unit of ``G0``.
+    alpha_is : str
+        How alpha was chosen from the two rates: ``"larger"`` or
+        ``"smaller"``.
+    """
+
+    alpha_per_s: float
+    beta_per_s: float
+    G0: float
+    rates_per_s: Tuple[float, float]
+    f_lo_hz: float
+    f_hi_hz: float
+    rms_log_residual: float
+    n_points: int
+    alpha_se_per_s: float = float("nan")
+    beta_se_per_s: float = float("nan")
+    G0_se: float = float("nan")
+    alpha_is: str = "larger"
+
+    def response(self, frequency_hz) -> np.ndarray:
+        """The fitted model at ``frequency_hz`` (Hz), unit of ``G0``."""
+        return second_order_response(frequency_hz, self.G0, self.alpha_per_s, self.beta_per_s)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dictionary of the fit."""
+        return {
+            "alpha_per_s": float(self.alpha_per_s),
+            "beta_per_s": float(self.beta_per_s),
+            "G0": float(self.G0),
+            "rates_per_s": [float(r) for r in self.rates_per_s],
+            "f_lo_hz": float(self.f_lo_hz),
+            "f_hi_hz": float(self.f_hi_hz),
+            "rms_log_residual": float(self.rms_log_residual),
+            "n_points": int(self.n_points),
+            "alpha_se_per_s": float(self.alpha_se_per_s),
+            "beta_se_per_s": float(self.beta_se_per_s),
+            "G0_se": float(self.G0_se),
+            "alpha_is": self.alpha_is,
+        }
+
+
+def _initial_guess(s: np.ndarray, H: np.ndarray, w: np.ndarray,
+                   n_iter: int = 5) -> Tuple[float, float, float]:
+    """Linear (Levy / Sanathanan-Koerner) estimate of ``G0, r1, r2``.
+
+    Writes the model as ``b0 / (s**2 + a1*s + a0)`` and minimises
+    ``sum w |H*(s**2 + a1 s + a0) - b0|**2 / |A_prev(s)|**2`` over the
+    real ``a1, a0, b0`` (linear least squares). The first pass
+    (``A_prev = 1``) is Levy's (1959) method; later passes divide by the
+    previous denominator (Sanathanan & Koerner 1963), which removes Levy's
+    emphasis on high frequencies. Exact for noise-free data.
+    """
+    sw = np.sqrt(w)
+    denom = np.ones_like(s)
+    a1 = a0 = b0 = float("nan")
+    for _ in range(n_iter):
+        k = sw / np.abs(denom)
+        cols = np.stack([H * s, H, -np.ones_like(H)], axis=1) * k[:, None]
+        rhs = -H * s * s * k
+        A = np.concatenate([cols.real, cols.imag])
+        b = np.concatenate([rhs.real, rhs.imag])
+        scale = np.linalg.norm(A, axis=0)
+        scale[scale == 0.0] = 1.0
+        sol, *_ = np.linalg.lstsq(A / scale, b, rcond=None)
+        a1, a0, b0 = sol / scale
+        denom = s * s + a1 * s + a0
+        if not np.all(np.isfinite(denom)) or np.any(denom == 0.0):
+            break
+    disc = a1 * a1 - 4.0 * a0
+    if np.isfinite(disc) and a1 > 0.0 and a0 > 0.0:
+        if disc > 0.0:
+            root = math.sqrt(disc)
+            r1, r2 = (a1 - root) / 2.0, (a1 + root) / 2.0
+        else:  # complex pair: start from distinct rates about the natural frequency
+            wn = math.sqrt(a0)
+            r1, r2 = wn * math.exp(-0.1), wn * math.exp(0.1)
+        G0 = b0 / a0
+        if r1 > 0.0 and r2 > 0.0 and G0 > 0.0:
+            return float(G0), float(r1), float(r2)
+    # Fallback: corners at the geometric middle of the band, gain from the low end.
+    w_mid = float(np.sqrt(np.abs(s).min() * np.abs(s).max()))
+    return float(np.abs(H[np.argmin(np.abs(s))])), 0.5 * w_mid, 2.0 * w_mid
+
+
+def fit_second_order(
+    frequency_hz,
+    H,
+    *,
+    weights=None,
+    f_lo_hz: float = 0.5,
+    f_hi_hz: float = 50.0,
+    alpha_is: str = "larger",
+) -> SecondOrderFit:
+    """Fit ``G(s) = G0*r1*r2/((s + r1)(s + r2))`` (Eq. 8) to a frequency response.
+
+    Minimises the weighted squared complex log residual
+    ``log(G(2j*pi*f)) - log(H(f))``, whose real part is the log-gain error
+    (nepers) and imaginary part the phase error (radians), over
+    ``log r1, log r2, log G0`` with :func:`scipy.optimize.least_squares`
+    (Levenberg-Marquardt, analytic Jacobian), from a linear Levy /
+    Sanathanan-Koerner initial guess.
+
+    Parameters
+    ----------
+    frequency_hz : array_like
+        Frequencies, Hz, 1-D.
+    H : array_like of complex
+        Frequency-response estimate at ``frequency_hz`` (e.g.
+        ``FrequencyResponse.H``, N*s/impulse), same shape.
+    weights : array_like, optional
+        Non-negative weight per frequency, same shape; multiplies the squared
+        residual, so use inverse variances, e.g.
+        :func:`coherence_weights` (``coh/(1 - coh)``), or a 0/1 mask. Default:
+        equal weights.
+    f_lo_hz, f_hi_hz : float, optional
+        Band fitted, Hz (``0 < f_lo_hz < f_hi_hz``); the paper's trains
+        resolve about 0.5 to 50 Hz.
+    alpha_is : {"larger", "smaller"}, optional
+        Which fitted rate is reported as alpha. The Eq. (8) form is
+        symmetric in the two rates, so the fit alone cannot tell alpha from
+        beta. ``"larger"`` (default) suits the paper's muscles, where
+        ``alpha >= kp/B ~= 21.5 1/s`` (Eq. 10) exceeds ``beta ~= 13 1/s``.
+        Where the two can cross, fit a sweep over springs and use
+        :func:`assign_rates_by_constancy`.
+
+    Returns
+    -------
+    SecondOrderFit
+
+    Raises
+    ------
+    ParameterError
+        For mismatched shapes, a bad band, bad weights, fewer than 3 usable
+        points, non-finite or zero ``H``, or an unknown ``alpha_is``.
+
+    Notes
+    -----
+    Standard errors come from the Jacobian ``J`` of the weighted residuals at
+    the optimum: ``cov = s2 * inv(J.T J)`` with
+    ``s2 = (sum of squared weighted residuals) / (2 n - 3)`` (each frequency
+    gives two real residuals), as :func:`scipy.optimize.curve_fit` does with
+    ``absolute_sigma=False``; an error in ``log r`` is mapped to ``r`` by
+    multiplying with ``r``. Neighbouring bins of a Hann-windowed estimate are
+    correlated, so these errors are somewhat optimistic. When the rates are
+    nearly equal the model depends on their difference only to second order
+    and its standard error grows without bound: the product and sum of the
+    rates stay well determined, the individual rates do not.
+
+    A response with an underdamped (complex) pair of poles has no exact fit
+    with real rates; the fit then tends to repeated rates.
+
+    Examples
+    --------
+    >>> f = np.linspace(0.5, 50.0, 100)
+    >>> fit = fit_second_order(f, second_order_response(f, 0.05, 13.0, 35.0))
+    >>> round(fit.alpha_per_s, 6), round(fit.beta_per_s, 6), round(fit.G0, 9)
+    (35.0, 13.0, 0.05)
+    """
+    if alpha_is not in ("larger", "smaller"):
+        raise ParameterError(
+            f"alpha_is = {alpha_is!r} is not allowed; allowed: 'larger' or 'smaller'")
+    f = np.asarray(frequency_hz, dtype=float)
+    Hc = np.asarray(H, dtype=complex)
+    if f.ndim != 1 or Hc.shape != f.shape:
+        raise ParameterError(
+            f"frequency_hz (shape {f.shape}) and H (shape {Hc.shape}) must be 1-D and of the "
+            "same shape")
+    lo, hi = float(f_lo_hz), float(f_hi_hz)
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo < hi):
+        raise ParameterError(
+            f"f_lo_hz = {f_lo_hz!r} Hz, f_hi_hz = {f_hi_hz!r} Hz is not a valid band; allowed: "
+            "0 < f_lo_hz < f_hi_hz, finite")
+    if weights is None:
+        w = np.ones_like(f)
+    else:
+        w = np.asarray(weights, dtype=float)
+        if w.shape != f.shape:
+            raise ParameterError(
+                f"weights has shape {w.shape}, frequency_hz {f.shape}; allowed: the same shape")
+        if not np.all(np.isfinite(w)) or np.any(w < 0.0):
+            raise ParameterError(
+                "weights has negative or non-finite entries; allowed: finite values >= 0 "
+                "(clip a coherence of 1 with coherence_weights)")
+    use = (f >= lo) & (f <= hi) & (w > 0.0)
+    n = int(use.sum())
+    if n < 3:
+        raise ParameterError(
+            f"only {n} frequencies with weight > 0 lie in f_lo_hz = {lo:g} Hz .. f_hi_hz = "
+            f"{hi:g} Hz; allowed: at least 3")
+    fb, Hb, wb = f[use], Hc[use], w[use]
+    if not np.all(np.isfinite(Hb)) or np.any(Hb == 0.0):
+        raise ParameterError("H has zero or non-finite values in the band; allowed: finite, "
+                             "non-zero")
+    s = 2j * np.pi * fb
+    sw = np.sqrt(wb)
+
+    G0_0, r1_0, r2_0 = _initial_guess(s, Hb, wb)
+
+    def residual(p):
+        lr1, lr2, lg = p
+        r1, r2 = math.exp(lr1), math.exp(lr2)
+        d = (lg + lr1 + lr2 - np.log(s + r1) - np.log(s + r2)) - np.log(Hb)
+        # Principal branch: the phase error lies in (-pi, pi].
+        d = d.real + 1j * np.angle(np.exp(1j * d.imag))
+        d = d * sw
+        return np.concatenate([d.real, d.imag])
+
+    def jac(p):
+        r1, r2 = math.exp(p[0]), math.exp(p[1])
+        j1 = s / (s + r1) * sw          # d log G / d log r1
+        j2 = s / (s + r2) * sw
+        j3 = np.ones_like(s) * sw      # d log G / d log G0
+        J = np.stack([j1, j2, j3], axis=1)
+        return np.concatenate([J.real, J.imag])
+
+    p0 = np.log([r1_0, r2_0, G0_0])
+    sol = optimize.least_squares(residual, p0, jac=jac, method="lm",
+                                 xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
+    lr1, lr2, lg = sol.x
+    r1, r2, G0 = math.exp(lr1), math.exp(lr2), math.exp(lg)
+
+    # Standard errors (see Notes).
+    res = sol.fun
+    dof = res.size - 3
+    se = np.full(3, np.nan)
+    if dof > 0:
+        J = jac(sol.x)
+        s2 = float(res @ res) / dof
+        try:
+            cov = s2 * np.linalg.inv(J.T @ J)
+            diag = np.diag(cov)
+            if np.all(np.isfinite(diag)) and np.all(diag >= 0.0):
+                se = np.sqrt(diag)
+        except np.linalg.LinAlgError:
+            pass
+    se_r1, se_r2, se_G0 = r1 * se[0], r2 * se[1], G0 * se[2]
+
+    model = second_order_response(fb, G0, r1, r2)
+    dlog = np.log(model / Hb)
+    rms = float(np.sqrt(np.mean(dlog.real ** 2 + dlog.imag ** 2)))
+
+    (r_small, se_small), (r_large, se_large) = sorted([(r1, se_r1), (r2, se_r2)])
+    if alpha_is == "larger":
+        alpha, alpha_se, beta, beta_se = r_large, se_large, r_small, se_small
+    else:
+        alpha, alpha_se, beta, beta_se = r_small, se_small, r_large, se_large
+    return SecondOrderFit(
+        alpha_per_s=float(alpha), beta_per_s=float(beta), G0=float(G0),
+        rates_per_s=(float(r_small), float(r_large)), f_lo_hz=lo, f_hi_hz=hi,
+        rms_log_residual=rms, n_points=n, alpha_se_per_s=float(alpha_se),
+        beta_se_per_s=float(beta_se), G0_se=float(se_G0), alpha_is=alpha_is)
+
+
+@dataclass(frozen=True)
+class RateAssignment:
+    """Result of :func:`assign_rates_by_constancy`.
+
+    Attributes
+    ----------
+    alpha_per_s : tuple of float
+        alpha for each condition of the sweep, 1/s, in input order.
+    beta_per_s : tuple of float
+        beta for each condition, 1/s.
+    beta_reference_per_s : float
+        Geometric mean of the betas, 1/s: the value the betas stay near.
+    beta_log_spread : float
+        Standard deviation of ``log(beta)`` across the sweep (about the
+        relative spread of beta); compare with that of ``log(alpha)``.
+    alpha_log_spread : float
+        Standard deviation of ``log(alpha)`` across the sweep.
+    """
+
+    alpha_per_s: Tuple[float, ...]
+    beta_per_s: Tuple[float, ...]
+    beta_reference_per_s: float
+    beta_log_spread: float
+    alpha_log_spread: float
+
+
+def assign_rates_by_constancy(rate_pairs: Sequence) -> RateAssignment:
+    """Tell alpha from beta across a sweep of external springs.
+
+    The Eq. (8) form is symmetric in its two rates. The paper tells them
+    apart across a sweep of external springs ``ke``: alpha moves with ``ke``
+    (Eq. 9, from ``(kp + ke)/B`` towards ``(kp + ki)/B``) while beta, the
+    decay of the active state, stays roughly constant. This picks, in every
+    pair, the member that keeps the betas closest together:
+
+    1. For each candidate value ``c`` among all fitted rates, the cost is
+       ``sum_i min_j |log r_ij - log c|`` (the distance of each pair's
+       nearer member to ``c``); the cheapest ``c`` seeds the beta track.
+    2. In every pair, beta is the member nearer to ``c`` in log; alpha the
+       other. ``c`` is then replaced by the geometric mean of those betas
+       and the choice repeated until it no longer changes.
+
+    Parameters
+    ----------
+    rate_pairs : sequence
+        One entry per spring: a pair ``(r1, r2)`` of rates, 1/s, in any
+        order, or a :class:`SecondOrderFit` (its ``rates_per_s`` is used).
+        At least two entries.
+
+    Returns
+    -------
+    RateAssignment
+
+    Raises
+    ------
+    ParameterError
+        Fewer than two pairs, or rates not finite and > 0.
+
+    Notes
+    -----
+    Where alpha comes within the scatter of beta (nearly repeated rates) the
+    pair is ambiguous for any method; check ``beta_log_spread`` against
+    ``alpha_log_spread``. The paper also notes that beta shifts
+    systematically with the series stiffness; the rule needs only that beta
+    varies much less than alpha.
+
+    Examples
+    --------
+    >>> a = assign_rates_by_constancy([(13.0, 25.0), (40.0, 13.5), (12.8, 70.0)])
+    >>> a.beta_per_s
+    (13.0, 13.5, 12.8)
+    """
+    pairs = []
+    for item in rate_pairs:
+        if isinstance(item, SecondOrderFit):
+            item = item.rates_per_s
+        pairs.append(tuple(float(v) for v in item))
+    if len(pairs) < 2 or any(len(p) != 2 for p in pairs):
+        raise ParameterError(
+            f"rate_pairs has {len(pairs)} entries; allowed: at least 2 pairs (r1, r2) of rates "
+            "in 1/s")
+    r = np.asarray(pairs, dtype=float)
+    if not np.all(np.isfinite(r)) or np.any(r <= 0.0):
+        raise ParameterError("rate_pairs has rates that are not finite and > 0 1/s; allowed: "
+                             "finite rates > 0 1/s")
+    lr = np.log(r)
+    cands = lr.ravel()
+    cost = [np.abs(lr - c).min(axis=1).sum() for c in cands]
+    c = cands[int(np.argmin(cost))]
+    pick = None
+    for _ in range(len(pairs) + 1):
+        new = np.argmin(np.abs(lr - c), axis=1)
+        if pick is not None and np.array_equal(new, pick):
+            break
+        pick = new
+        c = lr[np.arange(len(pairs)), pick].mean()
+    idx = np.arange(len(pairs))
+    beta = r[idx, pick]
+    alpha = r[idx, 1 - pick]
+    return RateAssignment(
+        alpha_per_s=tuple(float(v) for v in alpha),
+        beta_per_s=tuple(float(v) for v in beta),
+        beta_reference_per_s=float(np.exp(np.log(beta).mean())),
+        beta_log_spread=float(np.log(beta).std()),
+        alpha_log_spread=float(np.log(alpha).std()))
+
+
+@dataclass(frozen=True)
+class LineFit:
+    """Ordinary least-squares line ``y = slope * x + intercept``.
+
+    Attributes
+    ----------
+    slope : float
+        Unit of y per unit of x.
+    intercept : float
+        Unit of y.
+    slope_se, intercept_se : float
+        Standard errors (residual variance with n - 2 degrees of freedom).
+    r : float
+        Pearson correlation coefficient, dimensionless.
+    n : int
+        Number of points.
+    """
+
+    slope: float
+    intercept: float
+    slope_se: float
+    intercept_se: float
+    r: float
+    n: int
+
+    def predict(self, x) -> np.ndarray:
+        """``slope * x + intercept`` (unit of y)."""
+        return self.slope * np.asarray(x, dtype=float) + self.intercept
+
+
+def fit_line(x, y) -> LineFit:
+    """Ordinary least-squares straight line through ``(x, y)``.
+
+    Closed form, with ``Sxx = sum (x - xm)**2``, ``Sxy = sum (x - xm)(y - ym)``,
+    ``Syy = sum (y - ym)**2``:
+
+    * ``slope = Sxy / Sxx``, ``intercept = ym - slope * xm``
+    * ``s2 = sum(residual**2) / (n - 2)``
+    * ``slope_se = sqrt(s2 / Sxx)``,
+      ``intercept_se = sqrt(s2 * (1/n + xm**2 / Sxx))``
+    * ``r = Sxy / sqrt(Sxx * Syy)``
+
+    The paper's Fig. 2 fits alpha against ``ke`` (slope ``1/B``, intercept
+    ``kp/B``, Eq. 10); Fig. 3 fits ``1/(G0*beta)`` against ``1/ke``
+    (slope/intercept = k, Eqs. 15-16).
+
+    Parameters
+    ----------
+    x, y : array_like
+        1-D, same length, at least 3 points, finite; ``x`` not all equal.
+
+    Returns
+    -------
+    LineFit
+
+    Raises
+    ------
+    ParameterError
+        For mismatched or too short inputs, non-finite values, or constant
+        ``x``.
+
+    Examples
+    --------
+    >>> fit = fit_line([0.0, 1.0, 2.0, 3.0], [1.0, 3.0, 5.0, 7.0])
+    >>> fit.slope, fit.intercept, fit.r
+    (2.0, 1.0, 1.0)
+    """
+    xa = np.asarray(x, dtype=float)
+    ya = np.asarray(y, dtype=float)
+    if xa.ndim != 1 or ya.shape != xa.shape:
+        raise ParameterError(
+            f"x (shape {xa.shape}) and y (shape {ya.shape}) must be 1-D and of equal length")
+    n = xa.size
+    if n < 3:
+        raise ParameterError(f"x has {n} points; allowed: at least 3 points (n - 2 > 0 "
+                             "degrees of freedom for the standard errors)")
+    if not (np.all(np.isfinite(xa)) and np.all(np.isfinite(ya))):
+        raise ParameterError("x or y has non-finite values; allowed: finite values")
+    xm, ym = xa.mean(), ya.mean()
+    dx, dy = xa - xm, ya - ym
+    sxx = float(dx @ dx)
+    if sxx == 0.0:
+        raise ParameterError("x is constant; allowed: at least two distinct x values")
+    sxy = float(dx @ dy)
+    syy = float(dy @ dy)
+    slope = sxy / sxx
+    intercept = float(ym - slope * xm)
+    resid = ya - (slope * xa + intercept)
+    s2 = float(resid @ resid) / (n - 2)
+    slope_se = math.sqrt(s2 / sxx)
+    intercept_se = math.sqrt(s2 * (1.0 / n + xm * xm / sxx))
+    r = sxy / math.sqrt(sxx * syy) if syy > 0.0 else float("nan")
+    r = max(-1.0, min(1.0, r)) if math.isfinite(r) else r
+    return LineFit(slope=float(slope), intercept=intercept, slope_se=slope_se,
+                   intercept_se=intercept_se, r=float(r), n=int(n))

@@ -1,0 +1,653 @@
+"""Frequency responses from a stimulus train and a force record.
+
+The paper (Bawa, Mannard & Stein 1976) drives the muscle with a random,
+Poisson-like stimulus train and estimates the frequency response from the
+train and the transducer force; its Eq. (8) is the elastic-load transfer
+function that :mod:`rig.analysis.fitting` fits to the estimate made here.
+
+Conventions
+-----------
+* The input ``u`` is the stimulus rate, impulses/s: counts per sample
+  divided by the sample interval (:func:`stimulus_rate_signal`). A unit
+  impulse in one sample of length ``dt`` is ``1/dt`` impulses/s, so its
+  time integral is one impulse.
+* With ``u`` in impulses/s and the output ``y`` in N, ``H`` is in
+  N*s per impulse: the Fourier transform of the force response to one
+  impulse (the paper's "g-sec/impulse", Eq. 7).
+* Spectra are one-sided densities from :func:`scipy.signal.csd` and
+  :func:`scipy.signal.welch` with identical segmentation, so every scale
+  factor cancels in ``H`` and in the coherence.
+
+Decimation
+----------
+The simulation runs at ``dt`` = 2e-5 s (50 kHz); the analysis band ends near
+50 Hz, so both signals are reduced to about 1 kHz with :func:`block_average`
+before the spectra are taken. See :func:`block_average` for why the *same*
+boxcar on both signals leaves ``H`` unbiased below the new Nyquist frequency
+except for one effect of a white input, quantified by
+:func:`block_average_bias`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Union
+
+import numpy as np
+from scipy import signal
+
+from rig.errors import ParameterError, check_range
+
+__all__ = [
+    "FrequencyResponse",
+    "antialias_decimate",
+    "block_average",
+    "block_average_bias",
+    "effective_number_of_averages",
+    "estimate_frequency_response",
+    "estimate_frequency_response_full_record",
+    "stimulus_rate_signal",
+]
+
+#: Two-sided 95 % point of the standard normal distribution.
+Z95 = 1.959963984540054
+
+
+def block_average(x: np.ndarray, factor: int) -> np.ndarray:
+    """Average consecutive, non-overlapping blocks of ``factor`` samples.
+
+    Works along the last axis; an incomplete block at the end is dropped.
+    The output sample ``k`` is the mean of input samples
+    ``k*factor ... k*factor + factor - 1``, so its rate is ``fs/factor``.
+
+    Parameters
+    ----------
+    x : array_like
+        Signal sampled at ``fs`` (any unit; the output has the same unit).
+    factor : int
+        Samples per block (>= 1). ``factor = 50`` takes a simulation at
+        ``dt`` = 2e-5 s to an analysis rate of 1 kHz.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``x[..., :n*factor]`` averaged in blocks, shape ``x.shape[:-1] + (n,)``
+        with ``n = x.shape[-1] // factor``.
+
+    Raises
+    ------
+    ParameterError
+        If ``factor`` is not an integer >= 1 or ``x`` is shorter than one
+        block.
+
+    Notes
+    -----
+    Why the frequency response survives: the block mean is a boxcar filter
+    ``b(f)`` (length ``factor`` samples) followed by keeping every
+    ``factor``-th sample. Applied to both the stimulus ``u`` and the output
+    ``y = h * u`` it gives, at a frequency ``f`` below the new Nyquist
+    frequency and with ``f_k = f + k*fs/factor`` its aliases,
+
+    ``S_uy(f) = sum_k |b(f_k)|**2 h(f_k) S_uu(f_k)``,
+    ``S_uu'(f) = sum_k |b(f_k)|**2 S_uu(f_k)``.
+
+    The boxcar enters both as ``|b|**2``: its gain and its half-block delay
+    cancel in the ratio ``S_uy/S_uu`` for the ``k = 0`` term, which is why
+    both signals must be block-averaged *identically* (same factor, same
+    block boundaries). Decimating only ``y`` would leave the boxcar's
+    ``sinc`` gain and delay in ``H``.
+
+    What does not cancel is aliasing. The output's aliases ``h(f_k)``,
+    ``k != 0``, are small for a low-pass muscle (the force falls as
+    ``f**-2``, Eq. 17). The input's are not: a Poisson train is white, so
+    the content of ``u`` above the new Nyquist frequency folds into the
+    decimated stimulus, is uncorrelated with the decimated force at ``f``,
+    and acts as input noise. With a white input the ``|b(f_k)|**2`` sum to
+    one and ``H`` comes out scaled by ``|b(f)|**2`` (``sinc**2``, a real
+    factor: no phase error), -0.82 % at 50 Hz for a 1 kHz analysis rate;
+    the coherence drops by the same factor. :func:`block_average_bias`
+    gives the factor; divide by it where that matters. Being noise, the
+    folded input also adds random error, ``sqrt((1 - |b|**2)/(2 n_d))``
+    per bin (about 1.7 % at 50 Hz with 14 averages), on top of leakage.
+    :func:`antialias_decimate` avoids both: its FIR stop band removes the
+    input's content above the new Nyquist frequency before down-sampling.
+
+    Examples
+    --------
+    >>> block_average([1.0, 3.0, 5.0, 7.0, 9.0], 2)
+    array([2., 6.])
+    """
+    if isinstance(factor, bool) or not isinstance(factor, (int, np.integer)) or factor < 1:
+        raise ParameterError(
+            f"factor = {factor!r} samples is out of range; allowed: an integer >= 1 samples")
+    x = np.asarray(x, dtype=float)
+    if x.ndim == 0 or x.shape[-1] < factor:
+        n = 0 if x.ndim == 0 else x.shape[-1]
+        raise ParameterError(
+            f"x has {n} samples along its last axis, fewer than one block; "
+            f"allowed: at least factor = {factor} samples")
+    n = x.shape[-1] // factor
+    return x[..., : n * factor].reshape(x.shape[:-1] + (n, factor)).mean(axis=-1)
+
+
+def block_average_bias(frequency_hz: np.ndarray, fs_hz: float, factor: int) -> np.ndarray:
+    """Gain factor that block averaging a white input leaves in ``H``.
+
+    For a white stimulus (a Poisson train) and a low-pass system, block
+    averaging both ``u`` and ``y`` by ``factor`` (see :func:`block_average`)
+    gives ``E[H1] = |b(f)|**2 * H(f)``, with ``b`` the boxcar's frequency
+    response (a Dirichlet kernel; ``sinc(f*factor/fs)`` when ``factor`` is
+    large). The factor is real: no phase error.
+
+    Parameters
+    ----------
+    frequency_hz : array_like
+        Frequencies, Hz (below ``fs_hz/(2*factor)``, the new Nyquist).
+    fs_hz : float
+        Sampling rate *before* block averaging, Hz (> 0).
+    factor : int
+        Block length, samples (>= 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``|b(f)|**2 = [sin(pi*f*factor/fs) / (factor*sin(pi*f/fs))]**2``,
+        dimensionless, 1 at f = 0.
+
+    Notes
+    -----
+    The aliases of the output are neglected: their weight is
+    ``|b(f_k)|**2 |h(f_k)/h(f)|``, e.g. 0.0028 * 0.0028 for the 950 Hz alias
+    of 50 Hz with a 1 kHz analysis rate and an ``f**-2`` roll-off.
+
+    Examples
+    --------
+    >>> float(np.round(block_average_bias(50.0, 50_000.0, 50), 4))
+    0.9918
+    """
+    fs = check_range("fs_hz", fs_hz, "Hz")
+    if isinstance(factor, bool) or not isinstance(factor, (int, np.integer)) or factor < 1:
+        raise ParameterError(
+            f"factor = {factor!r} samples is out of range; allowed: an integer >= 1 samples")
+    f = np.asarray(frequency_hz, dtype=float)
+    num = np.sin(np.pi * f * factor / fs)
+    den = factor * np.sin(np.pi * f / fs)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        b = np.where(den == 0.0, 1.0, num / np.where(den == 0.0, 1.0, den))
+    return b * b
+
+
+def antialias_decimate(x: np.ndarray, factor: int) -> np.ndarray:
+    """Low-pass filter and keep every ``factor``-th sample (the alternative
+    to :func:`block_average` that removes input aliasing).
+
+    A linear-phase FIR low-pass (:func:`scipy.signal.decimate`,
+    ``ftype="fir"``, ``zero_phase=True``: a Hamming-windowed filter of
+    ``20*factor + 1`` taps, cut-off at the new Nyquist frequency) is applied
+    before down-sampling. Applied identically to the stimulus and the
+    output, the filter cancels in ``H`` like the boxcar does, and because
+    its stop band removes the white input's content above the new Nyquist
+    frequency, the ``|b(f)|**2`` bias and the extra random error of
+    :func:`block_average` (see its Notes) are gone from the band well below
+    the new Nyquist (up to about 0.4 * the new rate).
+
+    Parameters
+    ----------
+    x : array_like
+        Signal along the last axis, any unit (kept).
+    factor : int
+        Down-sampling factor (>= 2).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``ceil(n/factor)`` samples; output ``k`` is aligned with input
+        ``k*factor``.
+
+    Raises
+    ------
+    ParameterError
+        If ``factor`` is not an integer >= 2 or ``x`` is too short for the
+        filter.
+    """
+    if isinstance(factor, bool) or not isinstance(factor, (int, np.integer)) or factor < 2:
+        raise ParameterError(
+            f"factor = {factor!r} samples is out of range; allowed: an integer >= 2 samples")
+    x = np.asarray(x, dtype=float)
+    if x.ndim == 0 or x.shape[-1] < 20 * factor + 1:
+        n = 0 if x.ndim == 0 else x.shape[-1]
+        raise ParameterError(
+            f"x has {n} samples, too few for the anti-alias filter; allowed: at least "
+            f"{20 * factor + 1} samples (20*factor + 1)")
+    return signal.decimate(x, int(factor), ftype="fir", zero_phase=True, axis=-1)
+
+
+def stimulus_rate_signal(counts: np.ndarray, dt: float) -> np.ndarray:
+    """Stimulus counts per simulation step -> stimulus rate, impulses/s.
+
+    Parameters
+    ----------
+    counts : array_like of int
+        Number of impulses delivered in each step (>= 0).
+    dt : float
+        Step length, s (> 0).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``counts / dt``, impulses/s; its time integral counts the impulses.
+
+    Raises
+    ------
+    ParameterError
+        If ``dt`` is not positive or ``counts`` is negative or not integral.
+
+    Examples
+    --------
+    >>> stimulus_rate_signal([0, 1, 0, 2], 1e-3)
+    array([   0., 1000.,    0., 2000.])
+    """
+    dt = check_range("dt", dt, "s")
+    c = np.asarray(counts)
+    if c.dtype.kind not in "iub":
+        cf = np.asarray(c, dtype=float)
+        if not np.all(np.isfinite(cf)) or np.any(cf != np.round(cf)):
+            raise ParameterError(
+                "counts must be whole numbers of impulses per step; allowed: integers >= 0 "
+                "impulses")
+        c = cf
+    if np.any(c < 0):
+        raise ParameterError(
+            f"counts has a negative entry ({c.min()} impulses); allowed: integers >= 0 impulses")
+    return np.asarray(c, dtype=float) / dt
+
+
+def effective_number_of_averages(n_segments: int, window: np.ndarray, step: int) -> float:
+    """Number of independent averages equivalent to overlapped segments.
+
+    Welch (1967), Eq. (21)-(22): for a white Gaussian signal the variance of
+    the averaged periodogram is ``var/(K * (1 + 2 sum_j (1 - j/K) c_j**2))``
+    of a single periodogram, ``K`` the number of segments and
+
+    ``c_j = sum_n w[n] w[n + j*step] / sum_n w[n]**2``
+
+    the overlap correlation of the window at a shift of ``j`` steps. For a
+    Hann window at 50 % overlap only ``c_1 = 1/6 = 0.167`` is non-zero (the
+    number tabulated by Harris 1978, Table 1), so
+    ``n_d = K / (1 + (K - 1)/(18 K)) ~= 0.947 K``.
+
+    Parameters
+    ----------
+    n_segments : int
+        Number of segments averaged, K (>= 1).
+    window : numpy.ndarray
+        The window samples, one segment long.
+    step : int
+        Samples between segment starts (``nperseg - noverlap``).
+
+    Returns
+    -------
+    float
+        The equivalent number of independent averages ``n_d``.
+    """
+    w = np.asarray(window, dtype=float)
+    k = int(n_segments)
+    w2 = float(np.dot(w, w))
+    total = 1.0
+    j = 1
+    while j < k and j * step < w.size:
+        c = float(np.dot(w[: w.size - j * step], w[j * step:])) / w2
+        total += 2.0 * (1.0 - j / k) * c * c
+        j += 1
+    return k / total
+
+
+@dataclass(frozen=True)
+class FrequencyResponse:
+    """A frequency response estimated from a stimulus train and an output.
+
+    Attributes
+    ----------
+    frequency_hz : numpy.ndarray
+        Frequencies, Hz, positive (the zero-frequency bin is left out: the
+        segment detrend removes it).
+    H : numpy.ndarray
+        Complex frequency response; output unit * s per impulse when the
+        input is in impulses/s (N*s/impulse for a force in N).
+    coherence : numpy.ndarray
+        Magnitude-squared coherence, dimensionless, in [0, 1].
+    n_averages : float
+        Effective number of independent averages ``n_d`` (segments
+        corrected for overlap, :func:`effective_number_of_averages`).
+    gain_ci_low, gain_ci_high : numpy.ndarray
+        95 % confidence interval on ``|H|``, same unit as ``H``.
+    phase_ci_deg : numpy.ndarray
+        95 % half-width of the confidence interval on the phase, degrees.
+    n_segments : int
+        Number of (overlapping) segments averaged.
+    segment_s : float
+        Segment length, s; the frequency resolution is ``1/segment_s`` Hz.
+    fs_hz : float
+        Sampling rate of the signals analysed, Hz.
+    """
+
+    frequency_hz: np.ndarray
+    H: np.ndarray
+    coherence: np.ndarray
+    n_averages: float
+    gain_ci_low: np.ndarray
+    gain_ci_high: np.ndarray
+    phase_ci_deg: np.ndarray
+    n_segments: int = 0
+    segment_s: float = float("nan")
+    fs_hz: float = float("nan")
+
+    @property
+    def gain(self) -> np.ndarray:
+        """``|H|``, output unit * s per impulse (N*s/impulse)."""
+        return np.abs(self.H)
+
+    @property
+    def phase_deg(self) -> np.ndarray:
+        """Phase of ``H``, degrees, wrapped to (-180, 180]."""
+        p = np.degrees(np.angle(self.H))
+        return np.where(p <= -180.0, p + 360.0, p)
+
+    @property
+    def unwrapped_phase_deg(self) -> np.ndarray:
+        """Phase of ``H``, degrees, unwrapped from the lowest frequency up."""
+        return np.degrees(np.unwrap(np.angle(self.H)))
+
+    def band_mask(self, f_lo_hz: float, f_hi_hz: float) -> np.ndarray:
+        """Boolean mask of ``f_lo_hz <= frequency_hz <= f_hi_hz`` (Hz)."""
+        return (self.frequency_hz >= f_lo_hz) & (self.frequency_hz <= f_hi_hz)
+
+    def band(self, f_lo_hz: float, f_hi_hz: float) -> "FrequencyResponse":
+        """A copy restricted to ``f_lo_hz <= frequency_hz <= f_hi_hz`` (Hz)."""
+        m = self.band_mask(f_lo_hz, f_hi_hz)
+        return replace(
+            self, frequency_hz=self.frequency_hz[m], H=self.H[m],
+            coherence=self.coherence[m], gain_ci_low=self.gain_ci_low[m],
+            gain_ci_high=self.gain_ci_high[m], phase_ci_deg=self.phase_ci_deg[m])
+
+    def to_dict(self) -> dict:
+        """JSON-ready dictionary: plain lists and floats, ``H`` split into
+        real and imaginary parts, units in the key names."""
+        def lst(a):
+            return [float(v) for v in np.asarray(a, dtype=float)]
+
+        return {
+            "frequency_hz": lst(self.frequency_hz),
+            "H_real": lst(self.H.real),
+            "H_imag": lst(self.H.imag),
+            "gain": lst(self.gain),
+            "phase_deg": lst(self.phase_deg),
+            "unwrapped_phase_deg": lst(self.unwrapped_phase_deg),
+            "coherence": lst(self.coherence),
+            "gain_ci_low": lst(self.gain_ci_low),
+            "gain_ci_high": lst(self.gain_ci_high),
+            "phase_ci_deg": lst(self.phase_ci_deg),
+            "n_averages": float(self.n_averages),
+            "n_segments": int(self.n_segments),
+            "segment_s": float(self.segment_s),
+            "fs_hz": float(self.fs_hz),
+        }
+
+
+def _as_signal(name: str, x) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.ndim != 1:
+        raise ParameterError(
+            f"{name} must be a 1-D signal; got shape {a.shape}; allowed: 1-D array")
+    if not np.all(np.isfinite(a)):
+        raise ParameterError(f"{name} has non-finite samples; allowed: finite values")
+    return a
+
+
+def estimate_frequency_response(
+    u: np.ndarray,
+    y: np.ndarray,
+    fs: float,
+    *,
+    segment_s: float = 8.0,
+    overlap: float = 0.5,
+    window: Union[str, tuple] = "hann",
+    detrend: Union[str, bool] = "constant",
+) -> FrequencyResponse:
+    """H1 estimate of the frequency response from input ``u`` to output ``y``.
+
+    ``H1(f) = S_uy(f) / S_uu(f)``: the averaged cross-spectrum over the
+    averaged input auto-spectrum (Welch's method, the same segments for
+    both), and the coherence ``|S_uy|**2 / (S_uu * S_yy)``. H1 is unbiased
+    by noise on the output; noise on the input biases it low.
+
+    Parameters
+    ----------
+    u : array_like
+        Stimulus rate, impulses/s (:func:`stimulus_rate_signal`), 1-D.
+    y : array_like
+        Output (e.g. transducer force, N), 1-D, same length as ``u``.
+    fs : float
+        Sampling rate of both signals, Hz (> 0).
+    segment_s : float, optional
+        Segment length, s (> 0); frequency resolution ``1/segment_s`` Hz.
+        The signals must hold at least two segments.
+    overlap : float, optional
+        Fraction of a segment shared by consecutive segments, [0, 1).
+    window : str or tuple, optional
+        Window, as for :func:`scipy.signal.get_window`.
+    detrend : str or False, optional
+        Per-segment detrend, as for :func:`scipy.signal.welch`.
+
+    Returns
+    -------
+    FrequencyResponse
+        ``H`` in units of ``y`` * s per impulse, at positive frequencies
+        ``k/segment_s`` Hz up to ``fs/2``.
+
+    Raises
+    ------
+    ParameterError
+        For signals of different lengths, shorter than two segments,
+        non-finite or constant; ``fs``, ``segment_s`` or ``overlap`` out of
+        range.
+
+    Notes
+    -----
+    Confidence intervals follow the random-error formulas for H1 of
+    Bendat & Piersol, *Random Data*, 4th ed. (2010), Sec. 9.2 (Table 9.6),
+    which assume Gaussian data, ``n_d`` independent averages and a small
+    error (below about 0.2):
+
+    ``eps = sqrt(1 - coh) / (sqrt(coh) * sqrt(2 n_d))``
+
+    is the normalized random error of ``|H1|`` and, approximately, the
+    standard deviation of its phase in radians. The 95 % intervals are
+    ``|H1| * (1 +- 1.96 eps)`` (lower end clipped at 0) and
+    ``phase +- 1.96 eps`` rad. The estimated coherence is used in place of
+    the true one. ``n_d`` corrects the number of overlapped segments with
+    Welch's (1967) formula (:func:`effective_number_of_averages`; 0.947 per
+    segment for Hann at 50 % overlap).
+
+    The finite segment adds a bias (leakage). For a white input the
+    expected estimate is the Fourier transform of ``h(tau) * rho(tau)``,
+    ``h`` the impulse response and ``rho`` the normalized autocorrelation of
+    the window; for Hann ``rho ~= 1 - (2 pi**2/3) (tau/T)**2``, so
+    ``E[H1] ~= H + (2 pi**2 / (3 T**2)) d2H/domega2`` (omega in rad/s).
+    For rates of 13 and 35 1/s and T = 8 s this is -0.18 % at low
+    frequency, falling as ``1/T**2``.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> fs = 1000.0
+    >>> u = stimulus_rate_signal(rng.poisson(20 / fs, 60_000), 1 / fs)
+    >>> y = 0.5 * u                     # a pure gain of 0.5 unit*s/impulse
+    >>> fr = estimate_frequency_response(u, y, fs)
+    >>> bool(np.allclose(fr.gain, 0.5))
+    True
+    """
+    fs = check_range("fs", fs, "Hz")
+    u = _as_signal("u", u)
+    y = _as_signal("y", y)
+    if u.size != y.size:
+        raise ParameterError(
+            f"u and y have different lengths ({u.size} and {y.size} samples); "
+            "allowed: equal lengths")
+    segment_s = check_range("segment_s", segment_s, "s")
+    ov = float(overlap)
+    if not (0.0 <= ov < 1.0):
+        raise ParameterError(
+            f"overlap = {overlap!r} (fraction of a segment) is out of range; allowed: 0 <= "
+            "overlap < 1")
+    nperseg = int(round(segment_s * fs))
+    if nperseg < 8:
+        raise ParameterError(
+            f"segment_s = {segment_s:g} s is only {nperseg} samples at fs = {fs:g} Hz; "
+            f"allowed: segment_s >= {8 / fs:g} s (8 samples)")
+    noverlap = int(round(ov * nperseg))
+    noverlap = min(noverlap, nperseg - 1)
+    step = nperseg - noverlap
+    if u.size < nperseg + step:
+        raise ParameterError(
+            f"segment_s = {segment_s:g} s leaves fewer than 2 segments in {u.size} samples "
+            f"({u.size / fs:g} s at fs = {fs:g} Hz, overlap {ov:g}); allowed: segment_s <= "
+            f"{u.size / fs / (2 - ov):g} s, or a longer record")
+    if np.ptp(u) == 0.0:
+        raise ParameterError("u is constant (no stimulus); allowed: a varying stimulus train")
+    try:
+        win = signal.get_window(window, nperseg)
+    except (ValueError, TypeError) as exc:
+        raise ParameterError(
+            f"window = {window!r} is not a window scipy.signal.get_window knows: {exc}") from None
+
+    kw = dict(fs=fs, window=win, nperseg=nperseg, noverlap=noverlap, detrend=detrend,
+              scaling="density")
+    f, s_uy = signal.csd(u, y, **kw)        # conj(U) * Y: the u -> y direction
+    _, s_uu = signal.welch(u, **kw)
+    _, s_yy = signal.welch(y, **kw)
+    keep = f > 0.0
+    f, s_uy, s_uu, s_yy = f[keep], s_uy[keep], s_uu[keep], s_yy[keep]
+
+    n_seg = 1 + (u.size - nperseg) // step
+    n_d = effective_number_of_averages(n_seg, win, step)
+    return _response(f, s_uy, s_uu, s_yy, n_d, n_segments=int(n_seg), segment_s=nperseg / fs,
+                     fs=fs)
+
+
+def _response(f, s_uy, s_uu, s_yy, n_d, *, n_segments, segment_s, fs) -> FrequencyResponse:
+    """H1, coherence and 95 % intervals from averaged spectra (see the estimators)."""
+    H = s_uy / s_uu
+    with np.errstate(invalid="ignore", divide="ignore"):
+        coh = np.abs(s_uy) ** 2 / (s_uu * s_yy)
+    coh = np.clip(np.nan_to_num(coh, nan=0.0), 0.0, 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        eps = np.sqrt(1.0 - coh) / (np.sqrt(coh) * math.sqrt(2.0 * n_d))
+    gain = np.abs(H)
+    gain_lo = np.clip(gain * (1.0 - Z95 * eps), 0.0, None)
+    gain_hi = gain * (1.0 + Z95 * eps)
+    phase_ci = np.degrees(np.minimum(Z95 * eps, np.pi))
+    return FrequencyResponse(
+        frequency_hz=f, H=H, coherence=coh, n_averages=float(n_d),
+        gain_ci_low=gain_lo, gain_ci_high=gain_hi, phase_ci_deg=phase_ci,
+        n_segments=n_segments, segment_s=segment_s, fs_hz=fs)
+
+
+def estimate_frequency_response_full_record(stimulus_times_s, y, fs: float, *,
+                                            average_steps: int = 1, step_s: float | None = None,
+                                            bins_per_band: int = 8,
+                                            f_max_hz: float = 200.0) -> FrequencyResponse:
+    """H1 from one full-record Fourier transform, averaged over bands of bins.
+
+    The record is one rectangular "segment"; the averaging that Welch's
+    method does over segments is done over ``bins_per_band`` adjacent DFT
+    bins instead (Daniell smoothing; Bendat & Piersol, Random Data, Sec.
+    11.5.4): ``S_uy = mean(conj(U) Y)``, ``S_uu = mean(|U|**2)``,
+    ``S_yy = mean(|Y|**2)`` over each band and ``H1 = S_uy/S_uu``. Bands do
+    not overlap; for a white input they are independent estimates with
+    ``n_d = bins_per_band`` averages (same interval formulas as
+    :func:`estimate_frequency_response`).
+
+    Why. A Welch segment sees only part of the responses that straddle its
+    edges; for a noise-free simulation that leakage is the only error left
+    (~1 % per bin in a 64 s record). When the record starts at rest and ends
+    after every response has died out (a silent tail after the train), ``y``
+    is the complete convolution of the train with the impulse response, so
+    ``Y = H U`` holds exactly at every DFT bin: no leakage at all.
+
+    Three details keep it exact:
+
+    * ``U`` is the Fourier transform of the stimulus train itself,
+      ``U(f) = sum_i exp(-2j pi f t_i)`` (impulses), evaluated at the bins,
+      not the DFT of a decimated rate signal: a Poisson train is white, and
+      decimating it folds its content above the new Nyquist frequency onto
+      the band as input noise.
+    * ``y`` may be block-averaged (``average_steps`` > 1, as
+      :func:`block_average`): its transform is divided by the boxcar's
+      response ``b(f) = mean_j exp(2j pi f j step_s)``, gain and delay; the
+      aliases of a low-pass force are negligible.
+    * Each band's estimate is placed at the input-power-weighted mean
+      frequency of its bins, ``sum |U|**2 f / sum |U|**2``, where the
+      first-order bias of a band average (H varying across the band) is
+      zero; what is left is second order in the band width.
+
+    Parameters
+    ----------
+    stimulus_times_s : array_like
+        Stimulus times, s (repeats allowed: two stimuli at one time count twice).
+    y : array_like
+        Output sampled at ``fs`` from t = 0 (N), 1-D.
+    fs : float
+        Sampling rate of ``y``, Hz (> 0).
+    average_steps : int
+        Steps averaged into each sample of ``y`` (1: point samples).
+    step_s : float, optional
+        Simulation step, s (needed when ``average_steps`` > 1).
+    bins_per_band : int
+        Adjacent DFT bins averaged per estimate (>= 1).
+    f_max_hz : float
+        Highest frequency estimated, Hz.
+
+    Returns
+    -------
+    FrequencyResponse
+        ``H`` in units of ``y`` * s per impulse (N*s/impulse), at the
+        weighted band centres; ``segment_s`` is the record length.
+    """
+    fs = check_range("fs", fs, "Hz")
+    y = _as_signal("y", y)
+    t = np.asarray(stimulus_times_s, dtype=float).ravel()
+    if t.size == 0:
+        raise ParameterError("stimulus_times_s is empty (no stimulus); allowed: a train with "
+                             "at least one stimulus")
+    if isinstance(bins_per_band, bool) or int(bins_per_band) != bins_per_band \
+            or bins_per_band < 1:
+        raise ParameterError(f"bins_per_band = {bins_per_band!r} is out of range; allowed: "
+                             "an integer >= 1")
+    nb = int(bins_per_band)
+    T = y.size / fs
+    k_max = int(min(f_max_hz, fs / 2.0) * T)
+    m = k_max // nb
+    if m < 1:
+        raise ParameterError(f"bins_per_band = {nb} exceeds the {k_max} frequency bins of the "
+                             "record; allowed: a smaller band or a longer record")
+    k = np.arange(1, m * nb + 1)
+    f = k / T
+    Y = np.fft.rfft(y)[1:m * nb + 1] / fs            # continuous transform, N*s
+    if average_steps > 1:
+        if step_s is None:
+            raise ParameterError("step_s is needed when average_steps > 1")
+        j = np.arange(int(average_steps))
+        Y = Y / np.exp(2j * np.pi * np.outer(f, j * step_s)).mean(axis=1)
+    U = np.empty(f.size, dtype=complex)
+    for a in range(0, f.size, 512):                  # chunks bound the memory
+        U[a:a + 512] = np.exp(-2j * np.pi * np.outer(f[a:a + 512], t)).sum(axis=1)
+
+    def band_mean(x):
+        return x.reshape(m, nb).mean(axis=1)
+
+    s_uu = band_mean(np.abs(U) ** 2)
+    f_band = band_mean(np.abs(U) ** 2 * f) / s_uu
+    return _response(f_band, band_mean(np.conj(U) * Y), s_uu, band_mean(np.abs(Y) ** 2),
+                     float(nb), n_segments=1, segment_s=T, fs=fs)

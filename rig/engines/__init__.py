@@ -1,0 +1,102 @@
+"""Engines: a :class:`Condition` in, a :class:`~rig.io.recording.Recording` out.
+
+* :mod:`.base` - the Condition and the Recording builder every engine shares;
+* :mod:`.mujoco` - MuJoCo's C rollout (the physics engine, the default);
+* :mod:`.lti` - the exact discrete map of the same update (a verified shortcut
+  for this linear model);
+* :mod:`.mjx` - MuJoCo XLA (extra ``[mjx]``).
+
+:func:`simulate` dispatches to them by name (:data:`ENGINES`).
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Sequence
+
+from rig.engines.base import DIVERGENCE_LIMIT_M, Condition, ProgressFn
+from rig.errors import ParameterError
+from rig.io.recording import Recording
+
+#: Engines :func:`simulate` can dispatch to: module, function, install hint.
+ENGINES = {
+    "mujoco": ("rig.engines.mujoco", "simulate_mujoco", None),
+    "lti": ("rig.engines.lti", "simulate_lti", None),
+    "mjx": ("rig.engines.mjx", "simulate_mjx", "pip install 'virtual-muscle-rig[mjx]'"),
+}
+
+__all__ = ["DIVERGENCE_LIMIT_M", "ENGINES", "Condition", "ProgressFn", "simulate", "simulate_one"]
+
+
+def simulate(conditions: Sequence[Condition] | Condition, *, nthread: int | None = None,
+             progress: ProgressFn | None = None, chunk_steps: int | None = None,
+             engine: str = "mujoco") -> list[Recording] | Recording:
+    """Simulate conditions with one of the engines.
+
+    Parameters
+    ----------
+    conditions : Condition or sequence of Condition
+        The experiments. One condition in gives one Recording out.
+    nthread : int, optional
+        Threads of the MuJoCo engine (default: number of cores, at most one
+        per condition); the other engines ignore it.
+    progress : callable, optional
+        Called as ``progress(steps_done, steps_total)`` after each chunk.
+    chunk_steps : int, optional
+        Steps per rollout call of the MuJoCo engine (memory bound and progress
+        granularity).
+    engine : {"mujoco", "lti", "mjx"}
+        ``mujoco``: MuJoCo's C rollout (the physics engine). ``lti``: the exact
+        discrete map of the same update (:mod:`rig.engines.lti`), a verified
+        shortcut for this linear model. ``mjx``: MuJoCo XLA (extra ``[mjx]``).
+
+    Returns
+    -------
+    Recording or list of Recording
+        One per condition, in order (a single Recording for a single Condition).
+
+    Raises
+    ------
+    DivergenceError
+        If a condition is unstable (MuJoCo's warning counters, a non-finite
+        state, or |x| beyond ``DIVERGENCE_LIMIT_M``).
+    ParameterError
+        For an unknown engine or an unusable condition.
+
+    Examples
+    --------
+    >>> import rig
+    >>> cond = rig.Condition(rig.preset("plantaris"), rig.Load(ke=66 * 9.80665e-3 / 1e-3),
+    ...                      rig.single_stimulus(duration_s=0.2))
+    >>> rec = rig.simulate(cond)
+    >>> round(float(rec.g_N.max()), 3) > 0
+    True
+    """
+    if isinstance(conditions, Condition):
+        return simulate([conditions], nthread=nthread, progress=progress,
+                        chunk_steps=chunk_steps, engine=engine)[0]
+    conditions = list(conditions)
+    if engine not in ENGINES:
+        raise ParameterError(f"engine = {engine!r} is not known; allowed: {', '.join(ENGINES)}")
+    for c in conditions:
+        if isinstance(c.average_steps, bool) or int(c.average_steps) != c.average_steps \
+                or c.average_steps < 1:
+            raise ParameterError(f"average_steps = {c.average_steps!r} is out of range; "
+                                 "allowed: an integer >= 1")
+    mod_name, fn_name, hint = ENGINES[engine]
+    try:
+        mod = importlib.import_module(mod_name)
+    except ImportError as exc:
+        raise ParameterError(f"engine = {engine!r} is not available ({exc}); "
+                             + (f"install it with {hint}" if hint else "")) from None
+    if engine == "mujoco":
+        kwargs = {"nthread": nthread}
+        if chunk_steps is not None:
+            kwargs["chunk_steps"] = chunk_steps
+        return mod.simulate_mujoco(conditions, progress=progress, **kwargs)
+    return getattr(mod, fn_name)(conditions, progress=progress)
+
+
+def simulate_one(condition: Condition, **kwargs) -> Recording:
+    """Simulate a single condition (see :func:`simulate`)."""
+    return simulate([condition], **kwargs)[0]

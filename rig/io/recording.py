@@ -1,0 +1,320 @@
+"""The Recording: what one simulated experiment logged, with its provenance.
+
+Signals are time-aligned with the stimuli (see :mod:`rig.model.stimulus`): sample k
+is the state at t_k = k * sample_interval_s, before the motion of that step.
+With ``average_steps`` > 1 each sample is the mean over the steps
+[k*B, (k+1)*B) and ``stimulus_counts`` the number of stimuli in those steps.
+
+Files: ``.npz`` (arrays plus a JSON ``meta`` entry) and ``.csv`` (a
+``# meta: {json}`` first line, then one row per sample). Both are written to a
+temporary file and renamed, so a failed write leaves no partial file.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from rig.errors import OutputError, ParameterError
+from rig.model.params import Load, Muscle
+
+#: Per-sample columns, in file order, with their units in the name.
+COLUMNS = ("time_s", "g_N", "f_N", "x_m", "x1_m", "active_N", "stimulus_counts")
+#: Version of the file layout. Files written before it existed (no
+#: ``format_version`` in their meta) have the same layout and load as version 1.
+RECORDING_FORMAT_VERSION = 1
+#: Formats :meth:`Recording.save` writes (by suffix or ``format=``).
+FORMATS = ("npz", "csv", "nwb")
+#: Meta keys every rig recording carries.
+REQUIRED_META = ("dt_s", "sample_interval_s", "average_steps", "muscle_si", "load_si",
+                 "stimulus_times_s")
+#: Sample times must be uniform to this fraction of the interval.
+TIME_UNIFORMITY = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class Recording:
+    """One simulated experiment.
+
+    Attributes
+    ----------
+    time_s : numpy.ndarray
+        Sample times, s (t_k = k * sample_interval_s).
+    g_N : numpy.ndarray
+        Transducer force g = -ke*x (Eq. 6), N; for the isometric (clamped)
+        load the transducer reads the muscle force ki*x2.
+    f_N : numpy.ndarray
+        The muscle's own force f = ki*x2 (Eq. 20), N.
+    x_m : numpy.ndarray
+        Muscle length change x = x1 + x2, m (0 when isometric).
+    x1_m : numpy.ndarray
+        Length change of the parallel group, m.
+    active_N : numpy.ndarray
+        Active-state force C * sum exp(-beta*(t - t_i)), N.
+    stimulus_counts : numpy.ndarray
+        Stimuli per sample (int).
+    stimulus_times_s : numpy.ndarray
+        Stimulus times as simulated (on the step grid), s.
+    muscle, load : Muscle, Load
+        Parameters (SI).
+    meta : dict
+        Provenance: ``dt_s``, ``integrator``, ``mujoco_version``,
+        ``rig_version``, ``seed``, ``stimulus``, ``node_mass_m1_kg``,
+        ``node_mass_m2_kg``, ``average_steps``, ``sample_interval_s``, ``name``.
+    """
+
+    time_s: np.ndarray
+    g_N: np.ndarray
+    f_N: np.ndarray
+    x_m: np.ndarray
+    x1_m: np.ndarray
+    active_N: np.ndarray
+    stimulus_counts: np.ndarray
+    stimulus_times_s: np.ndarray
+    muscle: Muscle
+    load: Load
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def sample_interval_s(self) -> float:
+        """Time between samples, s."""
+        return float(self.meta["sample_interval_s"])
+
+    @property
+    def sample_rate_hz(self) -> float:
+        """Samples per second, Hz."""
+        return 1.0 / self.sample_interval_s
+
+    @property
+    def stimulus_rate_signal(self) -> np.ndarray:
+        """Stimuli per second per sample (the input of a frequency response), 1/s."""
+        return self.stimulus_counts / self.sample_interval_s
+
+    def columns(self) -> dict:
+        """The per-sample columns as a dict of arrays."""
+        return {c: getattr(self, c) for c in COLUMNS}
+
+    def full_meta(self) -> dict:
+        """Provenance plus the parameters (SI) and the stimulus times."""
+        out = dict(self.meta)
+        out["muscle_si"] = self.muscle.to_si()
+        out["load_si"] = {k: (None if v == float("inf") else v) for k, v in self.load.to_si().items()}
+        out["stimulus_times_s"] = self.stimulus_times_s.tolist()
+        return out
+
+    def save(self, path: str | os.PathLike, format: str | None = None) -> Path:
+        """Save as ``.npz`` or ``.csv`` (chosen by ``format`` or else by the suffix).
+
+        Raises
+        ------
+        ParameterError
+            For another suffix.
+        """
+        path = Path(path)
+        suffix = "." + format if format else path.suffix.lower()
+        if suffix not in (".npz", ".csv", ".nwb"):
+            raise ParameterError(f"recording file = {str(path)!r}: unknown format "
+                                 f"{suffix!r}; allowed: .npz, .csv, .nwb")
+        if suffix == ".nwb":
+            from rig.io.nwb import write_nwb
+            return write_nwb(self, path)
+        meta_d = self.full_meta()
+        meta_d.setdefault("format_version", RECORDING_FORMAT_VERSION)
+        meta = json.dumps(meta_d)
+        if suffix == ".npz":
+            buf = io.BytesIO()
+            np.savez_compressed(buf, meta=np.array(meta), **self.columns())
+            data = buf.getvalue()
+        else:
+            buf = io.StringIO()
+            buf.write("# meta: " + meta + "\n")
+            table = np.column_stack([self.columns()[c] for c in COLUMNS])
+            np.savetxt(buf, table, delimiter=",", header=",".join(COLUMNS), comments="",
+                       fmt=["%.17g"] * (len(COLUMNS) - 1) + ["%d"])
+            data = buf.getvalue().encode()
+        atomic_write(path, data)
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "Recording":
+        """Load a recording saved by :meth:`save`, validating everything it reads.
+
+        Raises
+        ------
+        ParameterError
+            Naming the file and what is wrong: not a file, unknown suffix,
+            not a rig file, a missing key or column, arrays of different
+            lengths, NaN or infinite samples, non-uniform time, bad meta or
+            parameters, or a newer format version.
+        """
+        path = Path(path)
+        name = f"recording file {str(path)!r}"
+        if not path.exists():
+            raise ParameterError(f"{name} does not exist")
+        if not path.is_file():
+            raise ParameterError(f"{name} is not a file")
+        suffix = path.suffix.lower()
+        if suffix == ".npz":
+            meta, cols = _read_npz(path, name)
+        elif suffix == ".csv":
+            meta, cols = _read_csv(path, name)
+        elif suffix == ".nwb":
+            from rig.io.nwb import read_nwb
+            return read_nwb(path)
+        else:
+            raise ParameterError(f"{name}: unknown format {path.suffix!r}; allowed: .npz, .csv, "
+                                 ".nwb")
+        return _validated(cls, name, meta, cols)
+
+
+def _bad(name: str, what: str) -> ParameterError:
+    return ParameterError(f"{name}: {what}")
+
+
+def _parse_meta(name: str, text: str) -> dict:
+    try:
+        meta = json.loads(text)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise _bad(name, f"its meta is not valid JSON ({exc.msg if hasattr(exc, 'msg') else exc})"
+                   ) from None
+    if not isinstance(meta, dict):
+        raise _bad(name, "its meta is not a JSON object")
+    return meta
+
+
+def _read_npz(path: Path, name: str) -> tuple[dict, dict]:
+    import zipfile
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            keys = set(z.files)
+            if "meta" not in keys:
+                raise _bad(name, "is not a rig recording (no 'meta' entry)")
+            missing = [c for c in COLUMNS if c not in keys]
+            if missing:
+                raise _bad(name, f"lacks the column(s) {', '.join(missing)}")
+            meta = _parse_meta(name, str(z["meta"]))
+            cols = {c: np.asarray(z[c]) for c in COLUMNS}
+    except ParameterError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        raise _bad(name, f"is not a readable NPZ file ({type(exc).__name__}: {exc})") from None
+    return meta, cols
+
+
+def _read_csv(path: Path, name: str) -> tuple[dict, dict]:
+    try:
+        with open(path, encoding="utf-8") as fh:
+            first = fh.readline()
+            if not first.startswith("# meta: "):
+                raise _bad(name, "is not a rig CSV (no '# meta:' first line); a lab recording "
+                           "goes to rig identify")
+            meta = _parse_meta(name, first[len("# meta: "):])
+            header = fh.readline().strip()
+            if header != ",".join(COLUMNS):
+                raise _bad(name, f"has the header {header!r}; expected {','.join(COLUMNS)!r}")
+            rows = [line for line in fh if line.strip()]
+    except UnicodeDecodeError:
+        raise _bad(name, "is not a text file") from None
+    except OSError as exc:
+        raise _bad(name, f"cannot be read ({exc.strerror})") from None
+    if not rows:
+        raise _bad(name, "has a header but no samples")
+    table = np.empty((len(rows), len(COLUMNS)))
+    for i, line in enumerate(rows):
+        parts = line.split(",")
+        if len(parts) != len(COLUMNS):
+            raise _bad(name, f"row {i + 3} has {len(parts)} fields; expected {len(COLUMNS)}")
+        try:
+            table[i] = [float(p) for p in parts]
+        except ValueError:
+            raise _bad(name, f"row {i + 3} holds a value that is not a number") from None
+    return meta, {c: table[:, i] for i, c in enumerate(COLUMNS)}
+
+
+def _validated(cls, name: str, meta: dict, cols: dict) -> "Recording":
+    version = meta.get("format_version", RECORDING_FORMAT_VERSION)
+    if not isinstance(version, int) or version > RECORDING_FORMAT_VERSION or version < 1:
+        raise _bad(name, f"has format_version {version!r}; this rig reads 1 to "
+                   f"{RECORDING_FORMAT_VERSION}")
+    missing = [k for k in REQUIRED_META if k not in meta]
+    if missing:
+        raise _bad(name, f"its meta lacks {', '.join(missing)}")
+    n = None
+    for c in COLUMNS:
+        a = cols[c]
+        if a.ndim != 1 or not np.issubdtype(a.dtype, np.number):
+            raise _bad(name, f"column {c} is not a 1-D numeric array")
+        if n is None:
+            n = a.size
+        elif a.size != n:
+            raise _bad(name, f"column {c} has {a.size} samples; time_s has {n}")
+        if not np.all(np.isfinite(a)):
+            k = int(np.argmax(~np.isfinite(a)))
+            raise _bad(name, f"column {c} has a NaN or infinite sample (row {k})")
+    if n == 0:
+        raise _bad(name, "has no samples")
+    counts = cols["stimulus_counts"]
+    if np.any(counts < 0) or np.any(counts != np.round(counts)):
+        raise _bad(name, "stimulus_counts must be integers >= 0")
+    cols["stimulus_counts"] = counts.astype(np.int64)
+    try:
+        interval = float(meta["sample_interval_s"])
+        dt = float(meta["dt_s"])
+        avg = int(meta["average_steps"])
+    except (TypeError, ValueError):
+        raise _bad(name, "sample_interval_s, dt_s and average_steps must be numbers") from None
+    if not (interval > 0 and np.isfinite(interval) and dt > 0 and avg >= 1
+            and abs(avg * dt - interval) <= 1e-9 * interval):
+        raise _bad(name, f"sample_interval_s = {interval!r} s must equal average_steps * dt_s "
+                   f"({avg!r} * {dt!r} s) and be > 0")
+    t = cols["time_s"]
+    expected = np.arange(n) * interval
+    if np.max(np.abs(t - expected)) > TIME_UNIFORMITY * interval + 1e-12 * abs(t[-1]):
+        k = int(np.argmax(np.abs(t - expected) > TIME_UNIFORMITY * interval))
+        raise _bad(name, f"time_s is not uniform at row {k} ({t[k]!r} s; expected "
+                   f"{expected[k]!r} s for {interval!r} s steps from 0)")
+    try:
+        muscle = Muscle(**meta.pop("muscle_si"))
+        load_si = meta.pop("load_si")
+        load = Load(**{k: (float("inf") if v is None else v) for k, v in load_si.items()})
+    except (TypeError, AttributeError) as exc:
+        raise _bad(name, f"its meta has bad muscle_si/load_si ({exc})") from None
+    except ParameterError as exc:
+        raise _bad(name, f"its meta has a bad parameter ({exc})") from None
+    stim = np.asarray(meta.pop("stimulus_times_s"), dtype=float)
+    if stim.ndim != 1 or not np.all(np.isfinite(stim)):
+        raise _bad(name, "stimulus_times_s must be a list of finite times in s")
+    if int(counts.sum()) != stim.size:
+        raise _bad(name, f"stimulus_counts sum to {int(counts.sum())} but stimulus_times_s "
+                   f"lists {stim.size} stimuli")
+    return cls(stimulus_times_s=stim, muscle=muscle, load=load, meta=meta, **cols)
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write bytes to ``path`` through a temporary file in the same folder."""
+    path = Path(path)
+    if not path.parent.exists():
+        raise ParameterError(f"output file = {str(path)!r}: folder {str(path.parent)!r} "
+                             "does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")
+    except OSError as exc:
+        raise OutputError(f"output file = {str(path)!r} cannot be written: "
+                          f"{exc.strerror}") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)      # mkstemp's 0600 is not a normal file mode
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

@@ -1,0 +1,12 @@
+"""The model layer: units, parameters, stimulus trains and the MJCF builder.
+
+The bottom of the rig: everything else imports from here, and nothing here
+imports from the layers above.
+
+* :mod:`.units` - SI inside, the paper's units (g weight, mm, s) at the edges;
+* :mod:`.params` - :class:`~rig.model.params.Muscle`, :class:`~rig.model.params.Load`, presets;
+* :mod:`.stimulus` - Poisson, regular and single stimulus trains;
+* :mod:`.builder` - ``models/muscle.xml`` with the parameters written in (MjSpec);
+* :mod:`.compat` - the MuJoCo versions supported;
+* :mod:`.limits` - what the engine can carry (node masses, accelerations, memory).
+"""

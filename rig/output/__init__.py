@@ -1,0 +1,11 @@
+"""The output layer: figures, reports and videos of the workflows' results.
+
+Figures are drawn on :class:`matplotlib.figure.Figure` with the Agg canvas, so
+the user's matplotlib backend is never changed.
+
+* :mod:`.plots` - twitch and frequency-response figures;
+* :mod:`.regress_report` - the regression matrix's baseline, table and figure;
+* :mod:`.identify_report` - identify.json, report.md and figures;
+* :mod:`.reproduce` - the reproduction's figures and report.md;
+* :mod:`.render` - offscreen videos (OSMesa/EGL).
+"""

@@ -1,0 +1,135 @@
+"""Headless videos of the rig: the lab drawing moving with a Recording.
+
+Each frame is the scene (top) over a live trace of the transducer force with
+the stimulus marks (bottom); the caption states the magnification and the
+slow motion ("motion x10, 1/10 speed"). Nothing is re-simulated:
+magnification and slow motion change the picture only.
+
+Modules, one job each:
+
+- :mod:`~rig.output.render.backend`: the OpenGL backend (osmesa or egl), its
+  contexts, and ``MUJOCO_GL`` (importing this package sets it when unset, and
+  a value the rig cannot use is a :class:`RenderError`, also when it would
+  break ``import mujoco``);
+- :mod:`~rig.output.render.scene`: :class:`SceneRenderer`, the schematic drawing;
+- :mod:`~rig.output.render.options`: :class:`RenderOptions` and the checks made
+  before any work;
+- :mod:`~rig.output.render.frames`: the :class:`FramePlan` sampled from a Recording,
+  the trace panel and the frame :class:`Renderer`;
+- :mod:`~rig.output.render.encode`: the mp4 (ffmpeg) and gif (Pillow) writers, whose
+  every failure is a :class:`VideoWriteError` (an OSError);
+- :mod:`~rig.output.render.video`: frames in order, :func:`render_video` (all or
+  nothing at the path it is given).
+
+Public names are re-exported here, one per line.
+
+Examples
+--------
+>>> from rig.output.render import RenderOptions, render_video           # doctest: +SKIP
+>>> render_video(recording, "twitch.mp4", RenderOptions(width=320, height=240))
+"""
+
+# backend first: it sets MUJOCO_GL and imports mujoco before rig.model does.
+from rig.output.render.backend import BACKENDS  # noqa: F401
+from rig.output.render.backend import INSTALL_HINT  # noqa: F401
+from rig.output.render.backend import MUJOCO_GL_VALUES  # noqa: F401
+from rig.output.render.backend import RenderError  # noqa: F401
+from rig.output.render.backend import check_backend  # noqa: F401
+from rig.output.render.backend import default_backend  # noqa: F401
+from rig.output.render.backend import gl_env  # noqa: F401
+from rig.output.render.backend import make_context  # noqa: F401
+from rig.output.render.backend import osmesa_installed  # noqa: F401
+from rig.output.render.scene import ELEMENT_RGBA  # noqa: F401
+from rig.output.render.scene import KE_BOTTOM_Z  # noqa: F401
+from rig.output.render.scene import KE_TOP_Z  # noqa: F401
+from rig.output.render.scene import KE_X  # noqa: F401
+from rig.output.render.scene import LEGEND  # noqa: F401
+from rig.output.render.scene import LOAD_HALF  # noqa: F401
+from rig.output.render.scene import LOAD_TAG_RGB  # noqa: F401
+from rig.output.render.scene import LOAD_X  # noqa: F401
+from rig.output.render.scene import NODE1_X  # noqa: F401
+from rig.output.render.scene import PULLEY_R  # noqa: F401
+from rig.output.render.scene import PULLEY_X  # noqa: F401
+from rig.output.render.scene import PULLEY_Z  # noqa: F401
+from rig.output.render.scene import ROW_B  # noqa: F401
+from rig.output.render.scene import ROW_CE  # noqa: F401
+from rig.output.render.scene import ROW_KP  # noqa: F401
+from rig.output.render.scene import SCENE_XML  # noqa: F401
+from rig.output.render.scene import SceneRenderer  # noqa: F401
+from rig.output.render.scene import VIEW_BOX  # noqa: F401
+from rig.output.render.options import FORMATS  # noqa: F401
+from rig.output.render.options import RenderOptions  # noqa: F401
+from rig.output.render.options import check_options  # noqa: F401
+from rig.output.render.options import check_output  # noqa: F401
+from rig.output.render.options import frame_count  # noqa: F401
+from rig.output.render.options import offscreen_size  # noqa: F401
+from rig.output.render.encode import VideoWriteError  # noqa: F401
+from rig.output.render.frames import LABELS  # noqa: F401
+from rig.output.render.frames import SCENE_FRACTION  # noqa: F401
+from rig.output.render.frames import SIGNALS  # noqa: F401
+from rig.output.render.frames import TRACE_RGB  # noqa: F401
+from rig.output.render.frames import FramePlan  # noqa: F401
+from rig.output.render.frames import Renderer  # noqa: F401
+from rig.output.render.frames import check_recording  # noqa: F401
+from rig.output.render.frames import frame_times  # noqa: F401
+from rig.output.render.frames import max_magnify  # noqa: F401
+from rig.output.render.frames import plan_frames  # noqa: F401
+from rig.output.render.frames import record_duration_s  # noqa: F401
+from rig.output.render.frames import recording_label  # noqa: F401
+from rig.output.render.frames import scene_height  # noqa: F401
+from rig.output.render.video import default_workers  # noqa: F401
+from rig.output.render.video import iter_frames  # noqa: F401
+from rig.output.render.video import render_video  # noqa: F401
+
+__all__ = [
+    "BACKENDS",
+    "ELEMENT_RGBA",
+    "FORMATS",
+    "FramePlan",
+    "INSTALL_HINT",
+    "KE_BOTTOM_Z",
+    "KE_TOP_Z",
+    "KE_X",
+    "LABELS",
+    "LEGEND",
+    "LOAD_HALF",
+    "LOAD_TAG_RGB",
+    "LOAD_X",
+    "MUJOCO_GL_VALUES",
+    "NODE1_X",
+    "PULLEY_R",
+    "PULLEY_X",
+    "PULLEY_Z",
+    "ROW_B",
+    "ROW_CE",
+    "ROW_KP",
+    "RenderError",
+    "RenderOptions",
+    "Renderer",
+    "SCENE_FRACTION",
+    "SCENE_XML",
+    "SIGNALS",
+    "SceneRenderer",
+    "TRACE_RGB",
+    "VIEW_BOX",
+    "VideoWriteError",
+    "check_backend",
+    "check_options",
+    "check_output",
+    "check_recording",
+    "default_backend",
+    "default_workers",
+    "frame_count",
+    "frame_times",
+    "gl_env",
+    "iter_frames",
+    "make_context",
+    "max_magnify",
+    "offscreen_size",
+    "osmesa_installed",
+    "plan_frames",
+    "record_duration_s",
+    "recording_label",
+    "render_video",
+    "scene_height",
+]

@@ -1,0 +1,8 @@
+"""The theory layer: everything exact that never touches MuJoCo.
+
+* :mod:`.closed_form` - the paper's Eqs. (4)-(22) and the exact network;
+* :mod:`.discrete_map` - the exact discrete map of MuJoCo's update;
+* :mod:`.discrete_stability` - where that map is stable;
+* :mod:`.predict` - predicted twitch error and automatic dt;
+* :mod:`.sampled` - the sampled (block-averaged) model that ``rig identify`` fits.
+"""

@@ -1,0 +1,378 @@
+"""Simulated experiments: a twitch and a random-train frequency response.
+
+Each function simulates with the engine, analyses the recording the way the
+paper did, and puts the closed form beside the result. Results are frozen
+dataclasses; ``to_dict()`` gives the JSON the CLI prints (SI units, unit in
+every key).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from rig.theory import closed_form as cf
+from rig.analysis.fitting import SecondOrderFit, fit_second_order
+from rig.model.builder import DEFAULT_DT
+from rig.model.params import Load, Muscle
+from rig.io.recording import Recording
+from rig.engines import Condition, ProgressFn, simulate
+from rig.errors import ParameterError
+from rig.analysis.spectra import FrequencyResponse, estimate_frequency_response_full_record
+from rig.model.stimulus import poisson_train, single_stimulus
+
+#: Default twitch record, s (the 1500 g oscillation, period ~0.2 s, has died out).
+TWITCH_DURATION_S = 1.0
+#: Default random train: mean rate (impulses/s) and length (s).
+RESPONSE_RATE_HZ = 20.0
+RESPONSE_DURATION_S = 64.0
+#: Shortest silent tail after the train, s (the slowest plantaris mode, 1500 g,
+#: decays as exp(-5.0 t)); the default tail is the longer of this and
+#: TAIL_TIME_CONSTANTS of the model's slowest mode (:func:`default_tail_s`).
+RESPONSE_TAIL_S = 2.0
+#: Time constants of the slowest mode in the default tail: exp(-10) = 4.5e-5 of
+#: the force is left, below TAIL_TOLERANCE.
+TAIL_TIME_CONSTANTS = 10.0
+#: The tail check looks at this final fraction of the silent tail.
+TAIL_CHECK_FRACTION = 0.1
+#: Adjacent DFT bins averaged per estimate: 8/66 s = 0.12 Hz resolution.
+RESPONSE_BINS_PER_BAND = 8
+#: A response still above this fraction of its peak at the end of the record
+#: was cut short (the tail was too short for the full-record estimator).
+TAIL_TOLERANCE = 1e-3
+#: Analysis sample interval, s: the force is logged as block means over it;
+#: the estimator corrects the boxcar and takes the stimulus spectrum from the
+#: exact stimulus times (rig.spectra.estimate_frequency_response_full_record).
+ANALYSIS_INTERVAL_S = 1e-3
+#: Band of the comparisons and of the second-order fit, Hz (the paper's range).
+BAND_HZ = (0.5, 50.0)
+
+
+def load_label(load: Load) -> str:
+    """Short label in the paper's units (``ke=66 g/mm M=300 g``)."""
+    if load.is_isometric:
+        return "isometric"
+    p = load.to_paper_units()
+    s = f"ke={p['ke']:g} g/mm"
+    if load.M > 0:
+        s += f" M={p['M']:g} g"
+    if load.D > 0:
+        s += f" D={p['D']:g} g*s/mm"
+    return s
+
+
+def parameters_dict(muscle: Muscle, load: Load) -> dict:
+    """Muscle and load in SI and in the paper's units, JSON-ready (inf -> null)."""
+    def clean(d: dict) -> dict:
+        return {k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in d.items()}
+    return {"muscle_si": muscle.to_si(), "muscle_paper_units": muscle.to_paper_units(),
+            "load_si": clean(load.to_si()), "load_paper_units": clean(load.to_paper_units())}
+
+
+# --------------------------------------------------------------------------- twitch
+
+@dataclass(frozen=True, eq=False)
+class TwitchResult:
+    """A simulated twitch beside its closed form (Eqs. 7, 21).
+
+    Attributes
+    ----------
+    recording : Recording
+        The simulation (one stimulus at t = 0, every step logged).
+    force_closed_form_N : numpy.ndarray
+        Eq. (7) transducer force at the recording's times, N.
+    force_network_N : numpy.ndarray
+        The same for the engine's network with its node masses, N.
+    peak_force_N, time_to_peak_s : float
+        Of the simulated trace, N and s.
+    oscillation_period_s : float or None
+        Damped-oscillation period measured on the simulated trace, s.
+    oscillation_period_closed_form_s : float or None
+        From the complex poles of Eq. (7), s.
+    max_rel_error : float
+        max |g_sim - g_closed| / max |g_closed| (dimensionless).
+    max_rel_error_network : float
+        Same against the node-mass network: the engine's own integration error.
+    """
+
+    recording: Recording
+    force_closed_form_N: np.ndarray
+    force_network_N: np.ndarray
+    peak_force_N: float
+    time_to_peak_s: float
+    oscillation_period_s: float | None
+    oscillation_period_closed_form_s: float | None
+    max_rel_error: float
+    max_rel_error_network: float
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def idealisation_rel_error(self) -> float:
+        """max |g_network - g_closed| / max |g_closed|: what the node masses alone cost."""
+        closed = self.force_closed_form_N
+        return float(np.max(np.abs(self.force_network_N - closed)) / np.max(np.abs(closed)))
+
+    def to_dict(self, every: int = 1) -> dict:
+        """JSON-ready dict; arrays thinned to every ``every``-th sample."""
+        r = self.recording
+        sl = slice(None, None, max(1, int(every)))
+        return {
+            "peak_force_N": self.peak_force_N,
+            "time_to_peak_s": self.time_to_peak_s,
+            "oscillation_period_s": self.oscillation_period_s,
+            "oscillation_period_closed_form_s": self.oscillation_period_closed_form_s,
+            "max_rel_error": self.max_rel_error,
+            "max_rel_error_network": self.max_rel_error_network,
+            "idealisation_rel_error": self.idealisation_rel_error,
+            "peak_force_closed_form_N": float(np.max(np.abs(self.force_closed_form_N))),
+            "load": load_label(r.load),
+            **parameters_dict(r.muscle, r.load),
+            "provenance": {**{k: r.meta[k] for k in ("dt_s", "integrator", "mujoco_version",
+                                                     "rig_version", "node_mass_m1_kg",
+                                                     "node_mass_m2_kg")},
+                           "engine": r.meta.get("engine", "mujoco")},
+            "time_s": r.time_s[sl].tolist(),
+            "force_sim_N": r.g_N[sl].tolist(),
+            "force_closed_form_N": self.force_closed_form_N[sl].tolist(),
+        }
+
+
+def twitch_result(rec: Recording) -> TwitchResult:
+    """Analyse a single-stimulus recording against the closed form."""
+    muscle, load = rec.muscle, rec.load
+    t = rec.time_s
+    closed = cf.twitch(muscle, load, t, "g")
+    m2 = rec.meta["node_mass_m2_kg"]
+    net = cf.twitch(muscle, load, t, "g", node_masses=(rec.meta["node_mass_m1_kg"],
+                                                       0.0 if m2 is None else m2))
+    scale = float(np.max(np.abs(closed)))
+    feats = cf.twitch_features(t, rec.g_N)
+    return TwitchResult(
+        recording=rec, force_closed_form_N=closed, force_network_N=net,
+        peak_force_N=float(feats["peak"]), time_to_peak_s=float(feats["time_to_peak_s"]),
+        oscillation_period_s=feats["oscillation_period_s"],
+        oscillation_period_closed_form_s=cf.oscillation_period_s(muscle, load),
+        max_rel_error=float(np.max(np.abs(rec.g_N - closed)) / scale),
+        max_rel_error_network=float(np.max(np.abs(rec.g_N - net)) / scale))
+
+
+def twitch_condition(muscle: Muscle, load: Load, *, dt: float = DEFAULT_DT,
+                     duration_s: float = TWITCH_DURATION_S, integrator: str = "implicitfast",
+                     name: str = "twitch") -> Condition:
+    """The Condition of a twitch: one stimulus at t = 0."""
+    return Condition(muscle, load, single_stimulus(duration_s), dt=dt, integrator=integrator,
+                     name=name)
+
+
+def run_twitches(muscle: Muscle, loads: list[Load], **kwargs) -> list[TwitchResult]:
+    """Twitches under several loads, simulated in parallel (see :func:`twitch_condition`)."""
+    progress = kwargs.pop("progress", None)
+    nthread = kwargs.pop("nthread", None)
+    engine = kwargs.pop("engine", "mujoco")
+    conds = [twitch_condition(muscle, ld, name=load_label(ld), **kwargs) for ld in loads]
+    return [twitch_result(r) for r in simulate(conds, nthread=nthread, progress=progress,
+                                               engine=engine)]
+
+
+def run_twitch(muscle: Muscle, load: Load, **kwargs) -> TwitchResult:
+    """Simulate one twitch and compare it with the closed form."""
+    return run_twitches(muscle, [load], **kwargs)[0]
+
+
+# --------------------------------------------------------------------------- response
+
+@dataclass(frozen=True, eq=False)
+class ResponseResult:
+    """A random-train frequency response beside the closed form (Eqs. 7, 8).
+
+    Attributes
+    ----------
+    recording : Recording
+        The simulation (block-averaged to the analysis interval).
+    estimate : FrequencyResponse
+        H1 estimate of G from the stimulus train and the transducer force.
+    closed_form : numpy.ndarray
+        Eq. (7) at the estimate's frequencies, N*s per impulse (complex).
+    fit : SecondOrderFit or None
+        Second-order fit (Eq. 8 form) over ``BAND_HZ``: alpha, beta, G0; None
+        for loads with mass or damping, which Eq. (8) does not describe.
+    """
+
+    recording: Recording
+    estimate: FrequencyResponse
+    closed_form: np.ndarray
+    fit: SecondOrderFit | None
+
+    def errors(self, band_hz=BAND_HZ, min_coherence: float = 0.99) -> dict:
+        """Max gain relative error and phase error (deg) in the band where coherence is high."""
+        f = self.estimate.frequency_hz
+        ok = (f >= band_hz[0]) & (f <= band_hz[1]) & (self.estimate.coherence > min_coherence)
+        if not ok.any():
+            return {"max_gain_rel_error": None, "max_phase_error_deg": None, "n_frequencies": 0}
+        H, Hc = self.estimate.H[ok], self.closed_form[ok]
+        gain_err = np.abs(np.abs(H) / np.abs(Hc) - 1.0)
+        phase_err = np.abs(np.degrees(np.angle(H / Hc)))
+        return {"max_gain_rel_error": float(gain_err.max()),
+                "max_phase_error_deg": float(phase_err.max()),
+                "n_frequencies": int(ok.sum())}
+
+    def to_dict(self, f_max_hz: float = 100.0) -> dict:
+        """JSON-ready dict (frequencies up to ``f_max_hz``)."""
+        e, r = self.estimate, self.recording
+        keep = (e.frequency_hz > 0) & (e.frequency_hz <= f_max_hz)
+        H, Hc = e.H[keep], self.closed_form[keep]
+        return {
+            "frequency_hz": e.frequency_hz[keep].tolist(),
+            "gain_sim": np.abs(H).tolist(),
+            "gain_closed_form": np.abs(Hc).tolist(),
+            "phase_sim_deg": np.degrees(np.angle(H)).tolist(),
+            "phase_closed_form_deg": np.degrees(np.angle(Hc)).tolist(),
+            "coherence": e.coherence[keep].tolist(),
+            "gain_ci_low": e.gain_ci_low[keep].tolist(),
+            "gain_ci_high": e.gain_ci_high[keep].tolist(),
+            "alpha_fit_per_s": None if self.fit is None else self.fit.alpha_per_s,
+            "beta_fit_per_s": None if self.fit is None else self.fit.beta_per_s,
+            "G0_fit": None if self.fit is None else self.fit.G0,
+            "alpha_closed_form_per_s": (cf.alpha(r.muscle, r.load.ke) if
+                                        (r.load.is_elastic or r.load.is_isometric) else None),
+            "beta_true_per_s": r.muscle.beta,
+            "G0_closed_form": float(abs(cf.G(r.muscle, r.load, 0.0))),
+            "fit_band_hz": list(BAND_HZ),
+            **self.errors(),
+            "load": load_label(r.load),
+            **parameters_dict(r.muscle, r.load),
+            "provenance": {**{k: r.meta[k] for k in ("dt_s", "integrator", "mujoco_version",
+                                                     "rig_version", "seed", "stimulus",
+                                                     "node_mass_m1_kg", "node_mass_m2_kg",
+                                                     "sample_interval_s")},
+                           "engine": r.meta.get("engine", "mujoco"),
+                           "noise_fraction": r.meta.get("noise_fraction", 0.0)},
+        }
+
+
+def default_tail_s(muscle: Muscle, load: Load) -> float:
+    """Silent tail after a train, s: ``TAIL_TIME_CONSTANTS`` of the slowest mode, >= 2 s.
+
+    The slowest mode is the pole of Eq. (7) (or of the isometric limit) nearest
+    to the imaginary axis, -beta included.
+    """
+    slowest = float(np.min(np.abs(np.real(cf.poles(muscle, load)))))
+    return max(RESPONSE_TAIL_S, TAIL_TIME_CONSTANTS / slowest) if slowest > 0 else math.inf
+
+
+def analysis_average_steps(dt: float) -> int:
+    """Steps per logged block so that samples are ANALYSIS_INTERVAL_S apart (>= 1)."""
+    return max(1, int(round(ANALYSIS_INTERVAL_S / dt)))
+
+
+def response_condition(muscle: Muscle, load: Load, *, dt: float = DEFAULT_DT,
+                       duration_s: float = RESPONSE_DURATION_S,
+                       rate_hz: float = RESPONSE_RATE_HZ, seed: int = 0,
+                       tail_s: float | None = None,
+                       integrator: str = "implicitfast", name: str = "response") -> Condition:
+    """The Condition of a random-train experiment, logged at ANALYSIS_INTERVAL_S.
+
+    The Poisson train lasts ``duration_s``; the record goes on for ``tail_s``
+    of silence (default :func:`default_tail_s`) so that every response is complete.
+    """
+    if tail_s is None:
+        tail_s = default_tail_s(muscle, load)
+    avg = analysis_average_steps(dt)
+    return Condition(muscle, load, poisson_train(rate_hz, duration_s, seed, tail_s), dt=dt,
+                     integrator=integrator, name=name, average_steps=avg)
+
+
+def check_tail(rec: Recording) -> None:
+    """Raise ParameterError if the (noise-free) force has not died out by the record's end.
+
+    The check judges the last ``TAIL_CHECK_FRACTION`` of the silence after the
+    last stimulus, so a long train does not move it into the train itself.
+    """
+    y = rec.g_N
+    last = rec.stimulus_times_s.max() if rec.stimulus_times_s.size else 0.0
+    silence = rec.time_s[-1] + rec.sample_interval_s - last
+    n_check = max(1, int(TAIL_CHECK_FRACTION * silence / rec.sample_interval_s))
+    tail = np.max(np.abs(y[-n_check:])) / max(np.max(np.abs(y)), 1e-300)
+    if tail > TAIL_TOLERANCE:
+        need = default_tail_s(rec.muscle, rec.load)
+        raise ParameterError(
+            f"--tail = {silence:.4g} s of silence after the last stimulus is too short: the "
+            f"force is still {100 * tail:.2g} % of its peak at the end of the record; allowed: "
+            f"--tail >= {need:.3g} s (10 time constants of the slowest mode; the default)")
+
+
+def add_noise(rec: Recording, noise_fraction: float, seed: int) -> Recording:
+    """The recording with seeded white Gaussian noise on the transducer force.
+
+    The noise's standard deviation is ``noise_fraction`` times that of the
+    noise-free force over the train (the silent tail excluded). The generator
+    is ``default_rng([seed, 1])``: the train's seed, its own stream. The meta
+    records ``noise_fraction`` and ``noise_sd_N``.
+    """
+    if noise_fraction <= 0:
+        return rec
+    last = rec.stimulus_times_s.max() if rec.stimulus_times_s.size else rec.time_s[-1]
+    train = rec.g_N[rec.time_s <= last]
+    sd = noise_fraction * float(np.std(train if train.size > 1 else rec.g_N))
+    rng = np.random.default_rng([int(seed), 1])
+    g = rec.g_N + sd * rng.standard_normal(rec.g_N.size)
+    meta = {**rec.meta, "noise_fraction": float(noise_fraction), "noise_sd_N": sd}
+    return replace(rec, g_N=g, meta=meta)
+
+
+def response_result(rec: Recording, bins_per_band: int = RESPONSE_BINS_PER_BAND, *,
+                    tail_checked: bool = False) -> ResponseResult:
+    """Estimate G from a random-train recording and fit Eq. (8) to it.
+
+    The H1 estimate is taken over the full record, averaged over bands of
+    adjacent frequencies (rig.analysis.spectra.estimate_frequency_response_full_record),
+    which is exact for a record that ends at rest.
+
+    Raises
+    ------
+    ParameterError
+        If the force has not died out by the end of the record (skipped with
+        ``tail_checked``: a noisy record's noise-free force was checked).
+    """
+    if not tail_checked:
+        check_tail(rec)
+    y = rec.g_N
+    est = estimate_frequency_response_full_record(
+        rec.stimulus_times_s, y, rec.sample_rate_hz, average_steps=rec.meta["average_steps"],
+        step_s=rec.meta["dt_s"], bins_per_band=bins_per_band)
+    closed = cf.G(rec.muscle, rec.load, 2j * np.pi * est.frequency_hz)
+    fit = None
+    if rec.load.is_elastic or rec.load.is_isometric:
+        # Eq. (8) is the elastic-load model; an inertial load is not second order.
+        fit = fit_second_order(est.frequency_hz, est.H, weights=None, f_lo_hz=BAND_HZ[0],
+                               f_hi_hz=BAND_HZ[1])
+    return ResponseResult(recording=rec, estimate=est, closed_form=closed, fit=fit)
+
+
+def run_responses(muscle: Muscle, loads: list[Load], *,
+                  bins_per_band: int = RESPONSE_BINS_PER_BAND,
+                  progress: ProgressFn | None = None, nthread: int | None = None,
+                  engine: str = "mujoco", noise_fraction: float = 0.0,
+                  **kwargs) -> list[ResponseResult]:
+    """Random-train responses under several loads, simulated in parallel.
+
+    ``noise_fraction`` adds seeded white noise to the transducer force
+    (:func:`add_noise`); the tail check judges the noise-free force.
+    """
+    conds = [response_condition(muscle, ld, name=load_label(ld), **kwargs) for ld in loads]
+    recs = simulate(conds, nthread=nthread, progress=progress, engine=engine)
+    if noise_fraction > 0:
+        seed = kwargs.get("seed", 0)
+        for r in recs:
+            check_tail(r)
+        return [response_result(add_noise(r, noise_fraction, seed), bins_per_band,
+                                tail_checked=True) for r in recs]
+    return [response_result(r, bins_per_band) for r in recs]
+
+
+def run_response(muscle: Muscle, load: Load, **kwargs) -> ResponseResult:
+    """Simulate one random train and estimate its frequency response."""
+    return run_responses(muscle, [load], **kwargs)[0]
+

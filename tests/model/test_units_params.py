@@ -1,0 +1,97 @@
+"""Units, parameters and presets (rig.model.units, rig.model.params)."""
+
+import math
+
+import pytest
+
+from rig.model import units
+from rig.errors import ParameterError
+from rig.model.params import Load, Muscle, beta_from_isometric_natural_frequency, preset
+
+# Table 1 of the paper: value in g/mm (or g*s/mm, g) and its printed MKS value.
+TABLE1_MKS = [
+    ("k from alpha", 79.0, 774.0, units.stiffness_to_si),
+    ("k from G0*beta", 47.0, 461.0, units.stiffness_to_si),
+    ("ki", 380.0, 3724.0, units.stiffness_to_si),
+    ("kp", 103.0, 1010.0, units.stiffness_to_si),
+    ("B", 6.4, 63.0, units.viscosity_to_si),
+    ("C", 999.0, 9.8, units.force_to_si),
+]
+
+
+@pytest.mark.parametrize("name,paper,mks,conv", TABLE1_MKS, ids=[r[0] for r in TABLE1_MKS])
+def test_conversion_matches_table1_mks_column(name, paper, mks, conv):
+    # The paper converted with g = 9.8 (we use 9.80665, +0.07 %) and printed
+    # 2-4 significant figures (63 N*s/m for 62.8: 0.4 %): 0.6 % covers both.
+    assert conv(paper) == pytest.approx(mks, rel=6e-3)
+
+
+def test_round_trips_and_exact_factors():
+    assert units.stiffness_to_si(1.0) == 9.80665          # 1 g/mm = g0 N/m exactly
+    assert units.force_to_si(1000.0) == pytest.approx(9.80665, rel=1e-15)  # round-off
+    assert units.mass_to_si(300.0) == pytest.approx(0.3, rel=1e-15)        # round-off
+    for f, g in [(units.stiffness_to_si, units.stiffness_from_si),
+                 (units.viscosity_to_si, units.viscosity_from_si),
+                 (units.force_to_si, units.force_from_si), (units.mass_to_si, units.mass_from_si)]:
+        assert g(f(123.456)) == pytest.approx(123.456, rel=1e-14)          # round-off
+
+
+@pytest.mark.parametrize("text,kind,expected", [
+    ("66", "stiffness", 66 * 9.80665), ("647N/m", "stiffness", 647.0),
+    ("40Ns/m", "viscosity", 40.0), ("4.1", "viscosity", 4.1 * 9.80665),
+    ("2.94N", "force", 2.94), ("300", "force", 2.941995), ("0.3kg", "mass", 0.3),
+    ("300", "mass", 0.3), ("inf", "stiffness", math.inf), ("1e3", "stiffness", 9806.65),
+])
+def test_parse_quantity(text, kind, expected):
+    assert units.parse_quantity(text, kind, name="--x") == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize("text", ["abc", "66 g/cm", "12kg", "--3"])
+def test_parse_quantity_rejects(text):
+    with pytest.raises(ParameterError, match="--ke"):
+        units.parse_quantity(text, "stiffness", name="--ke")
+
+
+def test_plantaris_preset_is_the_papers_muscle():
+    p = preset("plantaris").to_paper_units()
+    assert p["ki"] == pytest.approx(220.0, rel=1e-12)  # round-off of the unit round trip
+    assert p["kp"] == pytest.approx(90.0, rel=1e-12)
+    assert p["B"] == pytest.approx(4.1, rel=1e-12)
+    assert p["C"] == pytest.approx(300.0, rel=1e-12)
+    # beta derived from the 5 Hz isometric natural frequency: (2 pi 5)^2 / (310/4.1)
+    assert p["beta"] == pytest.approx((2 * math.pi * 5) ** 2 / (310 / 4.1), rel=1e-12)
+    assert p["beta"] == pytest.approx(13.05, abs=0.01)  # the number in the docs
+
+
+def test_table1_preset():
+    p = preset("table1").to_paper_units()
+    assert (p["ki"], p["kp"], p["B"], p["C"]) == pytest.approx((380, 103, 6.4, 999), rel=1e-12)
+    assert p["beta"] == pytest.approx(beta_from_isometric_natural_frequency(380, 103, 6.4, 5.0))
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("ki", -1.0, r"ki = -1 N/m is out of range; allowed: > 0"),
+    ("ki", 0.0, r"ki = 0 N/m"), ("kp", -0.5, r"kp = -0.5 N/m .*>= 0"),
+    ("B", math.nan, r"B = nan N\*s/m"), ("C", math.inf, r"C = inf N"),
+    ("beta", 0.0, r"beta = 0 1/s"),
+])
+def test_bad_muscle_values(field, value, match):
+    kw = preset("plantaris").to_si()
+    kw[field] = value
+    with pytest.raises(ParameterError, match=match):
+        Muscle(**kw)
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"ke": -1.0}, r"ke = -1 N/m"), ({"ke": 1.0, "M": -0.1}, r"M = -0.1 kg"),
+    ({"ke": 1.0, "D": math.nan}, r"D = nan N\*s/m"),
+    ({"ke": math.inf, "M": 0.3}, r"must be 0 when ke = inf"),
+])
+def test_bad_load_values(kw, match):
+    with pytest.raises(ParameterError, match=match):
+        Load(**kw)
+
+
+def test_unknown_preset():
+    with pytest.raises(ParameterError, match="'frog' is not a preset"):
+        preset("frog")
