@@ -28,6 +28,17 @@ EXIT_SIGINT, EXIT_SIGTERM, EXIT_PIPE = 130, 143, 141
 COMMANDS = ("twitch", "response", "verify", "reproduce", "render", "regress", "identify")
 
 
+#: What to change when a command runs out of memory (only options the command takes).
+_MEMORY_ADVICE = {
+    "rig identify": "give fewer or shorter recordings",
+    "rig regress": "use --quick or fewer --integrators",
+    "rig reproduce": "use --quick or a larger --dt",
+    "rig verify": "use a larger --dt",
+    "rig sweep": "use fewer --workers",
+}
+_MEMORY_DEFAULT = "shorten --duration or use a larger --dt"
+
+
 class Terminated(BaseException):
     """Raised in the main thread by SIGTERM so that cleanup runs (exit 143)."""
 
@@ -144,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
             say(f"{prog}: error: {exc}")
             return EXIT_BAD_INPUT
         except MemoryError:
-            say(f"{prog}: error: out of memory; shorten --duration or use fewer conditions")
+            say(f"{prog}: error: out of memory; {_MEMORY_ADVICE.get(prog, _MEMORY_DEFAULT)}")
             return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         say(f"{prog}: interrupted")

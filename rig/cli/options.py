@@ -252,21 +252,26 @@ def dt_option(args) -> float | str:
     return DT.parse(args.dt)
 
 
-def percent_option(args, option: str) -> float:
-    """A percent option (``0.5%``) as a fraction; a bare number is refused (0.5 vs 50 %)."""
+def percent_option(args, option: str, *, allow_zero: bool = False) -> float:
+    """A percent option (``0.5%``) as a fraction; a bare number is refused (0.5 vs 50 %).
+
+    One rule for every percent option: a number followed by ``%``, in
+    (0 %, 100 %], or [0 %, 100 %] where ``allow_zero`` (``0%`` and ``0.0%`` alike
+    mean off); a bare number, ``0`` included, is refused.
+    """
     text = str(getattr(args, option.lstrip("-").replace("-", "_")))
     t = text.strip()
+    allowed = f"{'>=' if allow_zero else '>'} 0% and <= 100%"
     if not t.endswith("%"):
         raise ParameterError(f"{option} = {text!r} needs a percent sign (e.g. '0.5%'); a bare "
-                             "number is refused so that 0.5 cannot mean 50 %; allowed: > 0% "
-                             "and <= 100%")
+                             "number is refused so that 0.5 cannot mean 50 %; allowed: "
+                             f"{allowed}")
     try:
         v = float(t[:-1])
     except ValueError:
-        raise ParameterError(f"{option} = {text!r} is not a percent; allowed: > 0% and "
-                             "<= 100%") from None
-    if not (0.0 < v <= 100.0):
-        raise ParameterError(f"{option} = {text!r} is out of range; allowed: > 0% and <= 100%")
+        raise ParameterError(f"{option} = {text!r} is not a percent; allowed: {allowed}") from None
+    if not ((0.0 <= v if allow_zero else 0.0 < v) and v <= 100.0):
+        raise ParameterError(f"{option} = {text!r} is out of range; allowed: {allowed}")
     return v / 100.0
 
 

@@ -73,7 +73,7 @@ def run(args) -> int:
     baseline = None
     if args.baseline is not None:
         try:
-            baseline = load_baseline(args.baseline)
+            baseline = load_baseline(args.baseline, engine=args.engine)
         except ParameterError as exc:
             raise ParameterError(f"--baseline: {exc}") from None
         except (OSError, ValueError) as exc:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 
 from rig.cli import options as o
+from rig.errors import CheckFailed
 from rig.cli.output import FORMAT_VERSION, dumps, emit, output_set
 from rig.cli.run import OPTION_NAMES, check_size, progress_for
 
@@ -83,6 +84,11 @@ def run(args) -> int:
             lines += [f"wrote {f}" for f in files]
             emit("\n".join(lines))
         out.commit()
+    if not res["all_passed"]:
+        failed = [k for k, v in (res.get("checks") or {}).items()
+                  if isinstance(v, dict) and v.get("passed") is False]
+        raise CheckFailed("a reproduction check failed" + (f": {', '.join(failed)}" if failed else "")
+                          + f" (the outputs are in {args.out!r}; see report.md)")
     return 0
 
 

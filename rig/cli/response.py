@@ -25,7 +25,11 @@ def register(sub) -> None:
     o.add_train_options(r)
     r.add_argument("--noise", default="0%", metavar="PERCENT",
                    help="white Gaussian noise on the transducer force, a percent of the std of "
-                        "the noise-free force over the train (default 0%%; seeded by --seed)")
+                        "the noise-free force over the train (default 0%%; its stream is "
+                        "derived from --seed and the load, so two loads never share noise)")
+    r.add_argument("--noise-seed", default=None, metavar="N",
+                   help="seed of the noise stream instead of the one derived from --seed and "
+                        "the load (an integer >= 0)")
     add_format_option(r)
     r.set_defaults(func=run)
 
@@ -36,7 +40,9 @@ def run(args) -> int:
     muscle, load = o.muscle_from_args(args), o.load_from_args(args)
     kw = {**o.sim_kwargs(args), **o.train_kwargs(args)}
     nthread = o.threads_option(args)
-    noise = 0.0 if str(args.noise).strip() in ("0", "0%") else o.percent_option(args, "--noise")
+    noise = o.percent_option(args, "--noise", allow_zero=True)
+    noise_seed = (None if args.noise_seed is None
+                  else o.int_option(args, "--noise-seed", low=0, high=2 ** 63 - 1))
     fmt = recording_format(args)
     kw["dt"], predicted = resolve_dt(args, muscle, load, kw["dt"], kw["integrator"])
     engine = kw.pop("engine")
@@ -46,6 +52,7 @@ def run(args) -> int:
     check_condition(response_condition(muscle, load, **kw), args)
     with output_set(args.out, command="rig response") as out:
         res = run_response(muscle, load, nthread=nthread, engine=engine, noise_fraction=noise,
+                           noise_seed=noise_seed,
                            progress=progress_for(args, "response"), **kw)
         d = {"format_version": FORMAT_VERSION, **res.to_dict(),
              "predicted_max_rel_error": predicted,

@@ -43,10 +43,68 @@ def save_baseline(report: RegressReport, path) -> Path:
     return path
 
 
-def load_baseline(path) -> dict:
-    """Read a baseline written by :func:`save_baseline`."""
+#: Baseline files this version reads (files without the key are version 1).
+BASELINE_FORMAT_VERSIONS = (1,)
+#: Keys every baseline cell must have, with the types they may take.
+_CELL_KEYS = {
+    "case": (str,), "integrator": (str,), "dt_s": (int, float), "skipped": (str, type(None)),
+    "passed": (bool, type(None)), "node_mass_m1_kg": (int, float, type(None)),
+    "node_mass_m2_kg": (int, float, type(None)),
+    "max_rel_error_discrete": (int, float, type(None)),
+    "max_rel_error_continuous": (int, float, type(None)),
+    "max_rel_error_integrator": (int, float, type(None)),
+}
+
+
+def load_baseline(path, *, engine: str | None = None) -> dict:
+    """Read and check a baseline written by :func:`save_baseline`, before any run.
+
+    Parameters
+    ----------
+    path : path-like
+        The baseline JSON.
+    engine : str, optional
+        The engine of the run it will be compared with; a baseline recorded
+        with another engine is refused.
+
+    Raises
+    ------
+    ParameterError
+        If the file is not a baseline: not a JSON object, an unknown
+        ``format_version``, no cells, a cell without the keys and types the
+        comparison needs, or another engine.
+    OSError, ValueError
+        If the file cannot be read or is not JSON.
+    """
+    from rig.errors import ParameterError
     with open(path) as fh:
-        return json.load(fh)
+        d = json.load(fh)
+    if not isinstance(d, dict):
+        raise ParameterError(f"{str(path)!r} is not a baseline (a JSON object with 'cells'); "
+                             f"found a JSON {type(d).__name__}")
+    version = d.get("format_version", 1)
+    if isinstance(version, bool) or version not in BASELINE_FORMAT_VERSIONS:
+        raise ParameterError(f"{str(path)!r} has format_version = {version!r}; allowed: "
+                             f"{', '.join(map(str, BASELINE_FORMAT_VERSIONS))} (a newer rig "
+                             "wrote it, or it is not a baseline)")
+    cells = d.get("cells")
+    if not isinstance(cells, list) or not cells:
+        raise ParameterError(f"{str(path)!r} has no cells; allowed: a baseline written by "
+                             "rig regress --save-baseline")
+    for i, c in enumerate(cells):
+        if not isinstance(c, dict):
+            raise ParameterError(f"{str(path)!r}: cells[{i}] is not an object")
+        for key, types in _CELL_KEYS.items():
+            if key not in c:
+                raise ParameterError(f"{str(path)!r}: cells[{i}] has no {key!r}")
+            if not isinstance(c[key], types) or (isinstance(c[key], bool) and bool not in types):
+                raise ParameterError(f"{str(path)!r}: cells[{i}].{key} = {c[key]!r} has the "
+                                     "wrong type")
+    if engine is not None and d.get("engine", "mujoco") != engine:
+        raise ParameterError(f"{str(path)!r} was recorded with engine {d.get('engine')!r}; "
+                             f"this run tests engine {engine!r}; allowed: a baseline of the "
+                             "same engine")
+    return d
 
 
 def _key(c: dict) -> tuple:

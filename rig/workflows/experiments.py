@@ -297,28 +297,67 @@ def check_tail(rec: Recording) -> None:
     tail = np.max(np.abs(y[-n_check:])) / max(np.max(np.abs(y)), 1e-300)
     if tail > TAIL_TOLERANCE:
         need = default_tail_s(rec.muscle, rec.load)
+        if silence >= need * (1.0 - 1e-9):
+            # the tail is long enough for the model's slowest mode: the step is to blame
+            dt = rec.meta.get("dt_s")
+            raise ParameterError(
+                f"the force is still {100 * tail:.2g} % of its peak {silence:.4g} s after the "
+                f"last stimulus, although {need:.3g} s (10 time constants of the slowest mode) "
+                f"should silence it: the step dt = {dt:g} s integrates the decay too "
+                "inaccurately; allowed: a smaller --dt, or with --dt auto a smaller --max-error")
         raise ParameterError(
             f"--tail = {silence:.4g} s of silence after the last stimulus is too short: the "
             f"force is still {100 * tail:.2g} % of its peak at the end of the record; allowed: "
             f"--tail >= {need:.3g} s (10 time constants of the slowest mode; the default)")
 
 
-def add_noise(rec: Recording, noise_fraction: float, seed: int) -> Recording:
+def noise_seed_sequence(seed: int, load: Load, noise_seed: int | None = None) -> np.random.SeedSequence:
+    """The seed sequence of a recording's noise: derived from the train's seed and the load.
+
+    ``SeedSequence([seed, 1, *load words])``, where the load words are the exact
+    bits of its SI values (ke, M, D; float64), so that recordings of one study
+    under different loads carry independent noise (``rig identify``'s joint fit
+    assumes it), while the same seed and load under another muscle or duration
+    carry the same noise stream (common random numbers across muscles). With
+    ``noise_seed`` given, ``SeedSequence([noise_seed, 2])`` instead, whatever
+    the load.
+
+    Examples
+    --------
+    >>> from rig.model.params import Load
+    >>> a = noise_seed_sequence(7, Load(ke=196.0)).generate_state(1)
+    >>> b = noise_seed_sequence(7, Load.isometric()).generate_state(1)
+    >>> bool(a[0] != b[0])
+    True
+    """
+    if noise_seed is not None:
+        return np.random.SeedSequence([int(noise_seed), 2])
+    words = []
+    for v in (load.ke, load.M, load.D):
+        bits = int(np.float64(v).view(np.uint64))
+        words += [bits & 0xFFFFFFFF, bits >> 32]
+    return np.random.SeedSequence([int(seed), 1, *words])
+
+
+def add_noise(rec: Recording, noise_fraction: float, seed: int, *,
+              noise_seed: int | None = None) -> Recording:
     """The recording with seeded white Gaussian noise on the transducer force.
 
     The noise's standard deviation is ``noise_fraction`` times that of the
     noise-free force over the train (the silent tail excluded). The generator
-    is ``default_rng([seed, 1])``: the train's seed, its own stream. The meta
-    records ``noise_fraction`` and ``noise_sd_N``.
+    is seeded by :func:`noise_seed_sequence` (the train's seed and the load, or
+    ``noise_seed``). The meta records ``noise_fraction``, ``noise_sd_N`` and
+    ``noise_seed`` (null when derived).
     """
     if noise_fraction <= 0:
         return rec
     last = rec.stimulus_times_s.max() if rec.stimulus_times_s.size else rec.time_s[-1]
     train = rec.g_N[rec.time_s <= last]
     sd = noise_fraction * float(np.std(train if train.size > 1 else rec.g_N))
-    rng = np.random.default_rng([int(seed), 1])
+    rng = np.random.default_rng(noise_seed_sequence(seed, rec.load, noise_seed))
     g = rec.g_N + sd * rng.standard_normal(rec.g_N.size)
-    meta = {**rec.meta, "noise_fraction": float(noise_fraction), "noise_sd_N": sd}
+    meta = {**rec.meta, "noise_fraction": float(noise_fraction), "noise_sd_N": sd,
+            "noise_seed": None if noise_seed is None else int(noise_seed)}
     return replace(rec, g_N=g, meta=meta)
 
 
@@ -355,7 +394,7 @@ def run_responses(muscle: Muscle, loads: list[Load], *,
                   bins_per_band: int = RESPONSE_BINS_PER_BAND,
                   progress: ProgressFn | None = None, nthread: int | None = None,
                   engine: str = "mujoco", noise_fraction: float = 0.0,
-                  **kwargs) -> list[ResponseResult]:
+                  noise_seed: int | None = None, **kwargs) -> list[ResponseResult]:
     """Random-train responses under several loads, simulated in parallel.
 
     ``noise_fraction`` adds seeded white noise to the transducer force
@@ -367,7 +406,8 @@ def run_responses(muscle: Muscle, loads: list[Load], *,
         seed = kwargs.get("seed", 0)
         for r in recs:
             check_tail(r)
-        return [response_result(add_noise(r, noise_fraction, seed), bins_per_band,
+        return [response_result(add_noise(r, noise_fraction, seed, noise_seed=noise_seed),
+                                bins_per_band,
                                 tail_checked=True) for r in recs]
     return [response_result(r, bins_per_band) for r in recs]
 
