@@ -36,6 +36,7 @@ beta = 13.08 1/s).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
 from rig.model import units
@@ -43,6 +44,11 @@ from rig.errors import ParameterError, check_range
 
 #: Isometric natural frequency of plantaris quoted by the paper, Hz.
 PLANTARIS_ISOMETRIC_NATURAL_FREQUENCY_HZ = 5.0
+#: The forms of :meth:`Load.to_dict` and :meth:`Load.from_dict`.
+LOAD_FORMS = ("si", "paper", "paper_named")
+#: Their keys for ke, M, D (``paper_named`` adds ``isometric``).
+_FORM_KEYS = {"si": ("ke", "M", "D"), "paper": ("ke", "M", "D"),
+              "paper_named": ("ke_g_per_mm", "M_g", "D_g_s_per_mm")}
 
 
 @dataclass(frozen=True)
@@ -160,6 +166,110 @@ class Load:
     def to_si(self) -> dict:
         """Return the parameters as a dict in SI."""
         return {"ke": self.ke, "M": self.M, "D": self.D}
+
+    def to_dict(self, form: str = "si") -> dict:
+        """The load as a JSON-ready dict: the one codec every output uses.
+
+        JSON has no infinity, so the isometric ``ke`` is written as ``None``
+        (``null``).
+
+        Parameters
+        ----------
+        form : {"si", "paper", "paper_named"}
+            ``"si"``: ``{"ke", "M", "D"}`` in N/m, kg, N*s/m (a recording's
+            ``load_si``, the ``load_si`` of twitch, response and regress JSON);
+            ``"paper"``: the same keys in g/mm, g (mass), g*s/mm
+            (``load_paper_units``); ``"paper_named"``: ``{"isometric",
+            "ke_g_per_mm", "M_g", "D_g_s_per_mm"}``, the units in the keys
+            (identify's ``per_recording`` entries).
+
+        Returns
+        -------
+        dict
+            Read back by :meth:`from_dict` with the same ``form``: exactly
+            from ``"si"``; from the paper's forms to within the round-off of
+            one unit conversion each way.
+
+        Raises
+        ------
+        ParameterError
+            For another ``form``.
+
+        Examples
+        --------
+        >>> Load.isometric().to_dict()
+        {'ke': None, 'M': 0.0, 'D': 0.0}
+        >>> Load.from_paper_units(ke=66, M=300).to_dict("paper_named")["M_g"]
+        300.0
+        """
+        iso = self.is_isometric
+        if form == "si":
+            d = self.to_si()
+        elif form in ("paper", "paper_named"):
+            d = self.to_paper_units()
+        else:
+            raise ParameterError(f"form = {form!r} is not a load form; allowed: "
+                                 f"{', '.join(LOAD_FORMS)}")
+        if iso:
+            d["ke"] = None
+        if form == "paper_named":
+            return {"isometric": iso, "ke_g_per_mm": d["ke"], "M_g": d["M"],
+                    "D_g_s_per_mm": d["D"]}
+        return d
+
+    @classmethod
+    def from_dict(cls, d, form: str = "si") -> "Load":
+        """The load of a dict written by :meth:`to_dict` (``ke`` None: isometric).
+
+        Missing ``M`` and ``D`` are 0, as in the constructor.
+
+        Parameters
+        ----------
+        d : mapping
+            The dict, in ``form``.
+        form : {"si", "paper", "paper_named"}
+            As in :meth:`to_dict`.
+
+        Returns
+        -------
+        Load
+
+        Raises
+        ------
+        TypeError
+            When ``d`` is not a mapping, lacks ``ke`` or has another key (as
+            ``Load(**d)`` would).
+        ParameterError
+            For a value out of range (the constructor's checks), a
+            ``paper_named`` dict whose ``isometric`` flag disagrees with its
+            ``ke``, or another ``form``.
+
+        Examples
+        --------
+        >>> Load.from_dict({"ke": None, "M": 0.0, "D": 0.0}).is_isometric
+        True
+        >>> ld = Load.from_paper_units(ke=20, M=100, D=0.5)
+        >>> Load.from_dict(ld.to_dict()) == ld
+        True
+        """
+        if form not in LOAD_FORMS:
+            raise ParameterError(f"form = {form!r} is not a load form; allowed: "
+                                 f"{', '.join(LOAD_FORMS)}")
+        if not isinstance(d, Mapping):
+            raise TypeError(f"a load ({form}) must be a mapping; got {type(d).__name__}")
+        keys = _FORM_KEYS[form]
+        extra = sorted(set(d) - set(keys) - ({"isometric"} if form == "paper_named" else set()))
+        if extra or keys[0] not in d:
+            raise TypeError(f"a load ({form}) has the keys {sorted(d)}; expected "
+                            f"{', '.join(keys)} ({keys[0]} required)")
+        ke, M, D = (d.get(k, 0.0) for k in keys)
+        ke = math.inf if ke is None else ke
+        if form == "paper_named" and "isometric" in d and bool(d["isometric"]) != math.isinf(ke):
+            raise ParameterError(f"isometric = {d['isometric']!r} disagrees with ke_g_per_mm = "
+                                 f"{d['ke_g_per_mm']!r} g/mm (null or inf when isometric)")
+        if form == "si":
+            return cls(ke=ke, M=M, D=D)
+        return cls.from_paper_units(ke=ke, M=M, D=D)
 
     @property
     def is_isometric(self) -> bool:

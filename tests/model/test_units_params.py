@@ -95,3 +95,70 @@ def test_bad_load_values(kw, match):
 def test_unknown_preset():
     with pytest.raises(ParameterError, match="'frog' is not a preset"):
         preset("frog")
+
+
+# --------------------------------------------------------------------------- Load <-> JSON
+
+#: One load of each kind, in the paper's units (g/mm, g of mass, g*s/mm).
+LOAD_KINDS = {
+    "elastic": {"ke": 66.0},
+    "isometric": {"ke": math.inf},
+    "mass": {"ke": 66.0, "M": 300.0},
+    "damped": {"ke": 20.0, "M": 100.0, "D": 0.5},
+}
+
+
+@pytest.mark.parametrize("kind", sorted(LOAD_KINDS))
+@pytest.mark.parametrize("form", ["si", "paper", "paper_named"])
+def test_load_dict_round_trip_through_json(kind, form):
+    import json
+    load = Load.from_paper_units(**LOAD_KINDS[kind])
+    d = json.loads(json.dumps(load.to_dict(form), allow_nan=False))   # JSON has no inf
+    back = Load.from_dict(d, form)
+    assert back.is_isometric == load.is_isometric
+    if form == "si":
+        assert back == load                                  # no conversion: exact
+    else:
+        # one division and one multiplication by g0 = 9.80665, each rounded: 2 ulp
+        for k in ("ke", "M", "D"):
+            assert getattr(back, k) == pytest.approx(getattr(load, k), rel=4.5e-16)
+
+
+def test_load_dict_values_and_keys():
+    # the values by hand: 66 g/mm = 66 * 9.80665 N/m, 300 g = 0.3 kg,
+    # 0.5 g*s/mm = 0.5 * 9.80665 N*s/m
+    load = Load.from_paper_units(ke=66.0, M=300.0, D=0.5)
+    assert load.to_dict() == {"ke": 66 * 9.80665, "M": 0.3, "D": 0.5 * 9.80665}
+    assert list(load.to_dict("paper")) == ["ke", "M", "D"]
+    assert load.to_dict("paper") == pytest.approx({"ke": 66.0, "M": 300.0, "D": 0.5},
+                                                  rel=2.3e-16)   # x*g0/g0: 2 half-ulp roundings
+    named = load.to_dict("paper_named")
+    assert list(named) == ["isometric", "ke_g_per_mm", "M_g", "D_g_s_per_mm"]
+    assert named["isometric"] is False
+    assert named["M_g"] == pytest.approx(300.0, rel=2.3e-16)    # 300*1e-3/1e-3: 2 roundings
+    # the isometric ke is written as null, in every form (files and JSON outputs)
+    assert Load.isometric().to_dict() == {"ke": None, "M": 0.0, "D": 0.0}
+    assert Load.isometric().to_dict("paper")["ke"] is None
+    assert Load.isometric().to_dict("paper_named") == {"isometric": True, "ke_g_per_mm": None,
+                                                        "M_g": 0.0, "D_g_s_per_mm": 0.0}
+    assert Load.from_dict({"ke": 5.0}) == Load(ke=5.0)     # M, D default to 0 as in Load()
+
+
+@pytest.mark.parametrize("d, form, error, match", [
+    ({"ke": 5.0, "m": 1.0}, "si", TypeError, "keys"),
+    ({"M": 1.0}, "si", TypeError, "ke required"),
+    ([5.0, 0.0, 0.0], "si", TypeError, "mapping"),
+    ({"ke": -5.0}, "si", ParameterError, "ke = -5 N/m"),
+    ({"ke": None, "M": 0.3}, "si", ParameterError, "must be 0 when ke = inf"),
+    ({"isometric": True, "ke_g_per_mm": 66.0, "M_g": 0.0, "D_g_s_per_mm": 0.0},
+     "paper_named", ParameterError, "disagrees"),
+    ({"ke": 5.0}, "cgs", ParameterError, "not a load form"),
+])
+def test_load_from_bad_dict(d, form, error, match):
+    with pytest.raises(error, match=match):
+        Load.from_dict(d, form)
+
+
+def test_load_to_dict_unknown_form():
+    with pytest.raises(ParameterError, match="form = 'cgs'.*allowed: si, paper, paper_named"):
+        Load(ke=1.0).to_dict("cgs")
