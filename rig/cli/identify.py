@@ -108,7 +108,8 @@ def fix_options(args) -> dict:
 
 
 def run(args) -> int:
-    from rig.identify import identify, load_inputs, write_outputs
+    from rig.identify import identify, load_inputs
+    from rig.output.identify_report import write_outputs
     loads = load_options(args)
     delay = delay_option(args)
     fixed = fix_options(args)

@@ -20,7 +20,6 @@ Public names, one per line; the modules hold the rest:
 from rig.identify.api import identify
 from rig.io.inputs import InputRecording
 from rig.io.inputs import load_inputs
-from rig.output.identify_report import write_outputs
 from rig.identify.result import IdentifyResult
 from rig.identify.synthetic import synthetic_recording
 
@@ -30,5 +29,4 @@ __all__ = [
     "identify",
     "load_inputs",
     "synthetic_recording",
-    "write_outputs",
 ]

@@ -5,8 +5,9 @@ against ke over weak springs (Eq. 10, slope 1/B, intercept kp/B), ki from
 the isometric alpha (Eq. 11), k from Eq. (16), and independently k from the
 line of ``1/(G0 beta)`` against ``1/ke`` (Eq. 15, slope/intercept) and C from
 Eq. (14). Eq. (10) is only the weak-spring limit of Eq. (9), so the line is
-biased (+33 % on B with springs up to 0.3 ki, ``rig reproduce``); the
-helpers of :mod:`rig.workflows.reproduce` are reused here unchanged.
+biased (+33 % on B with springs up to 0.3 ki, ``rig reproduce``); the line
+and the exact Eq. (9) fit are those of :mod:`rig.analysis.paper_way`, which
+``rig reproduce`` uses too.
 
 Which springs are "weak": those up to :data:`WEAK_KE_MAX_G_PER_MM` (the
 range of the paper's Fig. 2 line), or the three weakest where fewer lie
@@ -22,10 +23,7 @@ from scipy import stats
 
 from rig.model import units
 from rig.analysis.fitting import assign_rates_by_constancy, fit_line
-try:                                    # rig.reproduce became a package (issue 7)
-    from rig.workflows.reproduce.fig23 import _paper_way, fit_eq9
-except ImportError:                     # pragma: no cover - the single-module layout
-    from rig.workflows.reproduce import _paper_way, fit_eq9
+from rig.analysis.paper_way import fit_eq9, paper_line_method
 
 __all__ = ["WEAK_KE_MAX_G_PER_MM", "paper_way"]
 
@@ -85,14 +83,14 @@ def paper_way(rates, G0s, loads) -> dict:
                     for k in ("B_g_s_per_mm", "kp_g_per_mm", "ki_g_per_mm", "k_g_per_mm")})
     else:
         a_iso = float(alpha[iso][0])
-        pw = _paper_way(ke_g[weak], alpha[weak], a_iso)
-        line = pw["line"]
+        pw = paper_line_method(ke_g[weak], alpha[weak], a_iso)
+        line = pw.line
         t = float(stats.t.ppf(0.975, line.n - 2))
         xm = float(np.mean(ke_g[weak]))
         cov_si = -xm * line.slope_se ** 2           # cov(slope, intercept) of OLS
         lo_s, hi_s = line.slope - t * line.slope_se, line.slope + t * line.slope_se
         B_ci = [1.0 / hi_s, 1.0 / lo_s] if lo_s > 0 else None
-        kp = pw["kp"]
+        kp = pw.kp
         g = np.array([-line.intercept / line.slope ** 2, 1.0 / line.slope])   # d kp/d(s, i)
         C2 = np.array([[line.slope_se ** 2, cov_si], [cov_si, line.intercept_se ** 2]])
         se_kp = math.sqrt(max(float(g @ C2 @ g), 0.0))
@@ -100,11 +98,11 @@ def paper_way(rates, G0s, loads) -> dict:
                             "intercept_per_s": line.intercept,
                             "intercept_se": line.intercept_se, "correlation": line.r,
                             "n": line.n}
-        out["B_g_s_per_mm"] = {"value": pw["B"], "ci95": B_ci}
+        out["B_g_s_per_mm"] = {"value": pw.B, "ci95": B_ci}
         out["kp_g_per_mm"] = {"value": kp, "ci95": [kp - t * se_kp, kp + t * se_kp]}
-        out["ki_g_per_mm"] = {"value": pw["ki"], "ci95": None,
+        out["ki_g_per_mm"] = {"value": pw.ki, "ci95": None,
                               "reason": "the straight-line method gives no interval for ki"}
-        out["k_g_per_mm"] = {"value": pw["k"], "ci95": None,
+        out["k_g_per_mm"] = {"value": pw.k, "ci95": None,
                              "reason": "the straight-line method gives no interval for k"}
         out["alpha_isometric_per_s"] = a_iso
     # Fig. 3: 1/(G0 beta) against 1/ke (isometric at 0).

@@ -17,7 +17,8 @@ import scipy.signal
 from rig import Load, Muscle
 from rig.theory import closed_form as cf
 from rig.model import units
-from rig.identify import identify, load_inputs, synthetic_recording, write_outputs
+from rig.identify import identify, load_inputs, synthetic_recording
+from rig.output.identify_report import write_outputs
 from rig.io.inputs import InputRecording
 
 STIFF_FAST = Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)

@@ -3,8 +3,8 @@
 Bawa, Mannard & Stein (1976). One protocol (:class:`Protocol`) lists every
 simulated experiment; :func:`run_reproduction` simulates them all in one call
 to :func:`rig.engines.mujoco.simulate` (parallel threads) and :func:`analyse` turns
-the recordings into one JSON-ready results dict; :func:`write_figures` and
-:func:`write_report` draw it. Every estimate comes from the simulated
+the recordings into one JSON-ready results dict; :mod:`rig.output.reproduce`
+draws it (figures and report.md). Every estimate comes from the simulated
 recordings; the truth (the muscle simulated) and the closed form are only put
 beside it, with the paper's own numbers where it prints them.
 
@@ -17,12 +17,12 @@ Modules, in the order the data flows:
 * :mod:`.partridge`: Partridge's experiment (Eqs. 18-22), with the
   high-frequency slope band chosen from the recordings;
 * :mod:`.analysis`: all of them, Table 1 and the accuracy checks;
-* :mod:`.figures`, :mod:`.report`: the PNGs and report.md;
 * :mod:`.paper`, :mod:`.common`: the paper's numbers; shared helpers.
 """
 
 from rig.workflows.reproduce.analysis import TARGETS, analyse, checks
-from rig.workflows.reproduce.fig23 import analyse_fig2, analyse_fig3, fit_eq9
+from rig.analysis.paper_way import fit_eq9
+from rig.workflows.reproduce.fig23 import analyse_fig2, analyse_fig3
 from rig.workflows.reproduce.fig45 import (
     PEAK_F_MAX_HZ,
     PEAK_F_MIN_HZ,
@@ -31,7 +31,6 @@ from rig.workflows.reproduce.fig45 import (
     analyse_fig5,
     gain_peak_hz,
 )
-from rig.output.reproduce.figures import FIGURES, write_figures
 from rig.workflows.reproduce.paper import (
     PAPER_FIG2,
     PAPER_FIG3,
@@ -61,16 +60,14 @@ from rig.workflows.reproduce.protocol import (
     check_protocol,
     protocol_loads,
 )
-from rig.output.reproduce.report import report_markdown, write_report
 from rig.workflows.reproduce.run import run_reproduction
 
 __all__ = [
-    "DEFAULT", "FIG4_KE_G_PER_MM", "FIG4_MASSES_G", "FIGURES", "PAPER_FIG2", "PAPER_FIG3",
+    "DEFAULT", "FIG4_KE_G_PER_MM", "FIG4_MASSES_G", "PAPER_FIG2", "PAPER_FIG3",
     "PAPER_FIG4", "PAPER_FIG4_HZ", "PAPER_FIG5_MS", "PAPER_TABLE1", "PARTRIDGE_F_BAND_HZ",
     "PARTRIDGE_X_BAND_HZ", "PEAK_F_MAX_HZ", "PEAK_F_MIN_HZ", "PEAK_MIN_PROMINENCE", "PROTOCOLS",
     "Protocol", "QUICK", "SLOPE_F_HI_HZ", "SLOPE_F_LO_CANDIDATES_HZ", "SLOPE_SETTLED_SPREAD",
     "SlopeBand", "TARGETS", "analyse", "analyse_fig2", "analyse_fig3", "analyse_fig4",
     "analyse_fig5", "analyse_partridge", "check_protocol", "checks", "fit_eq9", "gain_peak_hz",
-    "protocol_loads", "report_markdown", "run_reproduction", "slope_band_hz", "subband_slopes",
-    "write_figures", "write_report",
+    "protocol_loads", "run_reproduction", "slope_band_hz", "subband_slopes",
 ]

@@ -14,7 +14,8 @@ constant). Then B, kp, ki two ways:
 (b) a least-squares fit of the exact Eq. (9) over the whole sweep, isometric
     included.
 
-k = kp*ki/(kp + ki) (Eq. 16) both ways.
+k = kp*ki/(kp + ki) (Eq. 16) both ways. Both methods live in
+:mod:`rig.analysis.paper_way` (``rig identify`` reports them too).
 
 Fig. 3: 1/(G0*beta) against 1/ke (G0, beta from the fits; the isometric point
 sits at 1/ke = 0), a straight line; Eq. (15) gives slope = kp/C and intercept
@@ -30,61 +31,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.optimize
 
 from rig.theory import closed_form as cf
 from rig.model import units
 from rig.workflows.experiments import ResponseResult
 from rig.analysis.fitting import LineFit, assign_rates_by_constancy, fit_line
+from rig.analysis.paper_way import fit_eq9, paper_line_method
 from rig.model.params import Muscle
 from rig.workflows.reproduce.common import rel as _rel
 from rig.workflows.reproduce.common import truth as _truth
 from rig.workflows.reproduce.paper import PAPER_FIG2, PAPER_FIG3
 from rig.workflows.reproduce.protocol import Protocol
-
-
-def _paper_way(ke, alpha, alpha_iso) -> dict:
-    """Eq. (10) line over (ke, alpha) (g/mm, 1/s) and Eq. (11) for ki."""
-    line = fit_line(ke, alpha)
-    B = 1.0 / line.slope
-    kp = line.intercept / line.slope
-    ki = alpha_iso * B - kp
-    return {"line": line, "B": B, "kp": kp, "ki": ki, "k": kp * ki / (kp + ki)}
-
-
-def _eq9(p, ke):
-    B, kp, ki = p
-    ke = np.asarray(ke, dtype=float)
-    return np.where(np.isinf(ke), (kp + ki) / B,
-                    (kp + ki * ke / (ki + np.where(np.isinf(ke), 1.0, ke))) / B)
-
-
-def fit_eq9(ke, alpha, guess) -> dict:
-    """Least-squares fit of the exact Eq. (9) to (ke, alpha), isometric as ke = inf.
-
-    Relative residuals (alpha errors are relative); parameters fitted in log
-    so they stay positive. Returns B (g*s/mm), kp, ki, k (g/mm) and standard
-    errors of B, kp, ki from the Jacobian.
-    """
-    ke = np.asarray(ke, dtype=float)
-    alpha = np.asarray(alpha, dtype=float)
-
-    def resid(q):
-        return _eq9(np.exp(q), ke) / alpha - 1.0
-
-    q0 = np.log(np.clip(np.asarray(guess, dtype=float), 1e-6, None))
-    res = scipy.optimize.least_squares(resid, q0, method="lm", xtol=1e-14, ftol=1e-14)
-    B, kp, ki = np.exp(res.x)
-    dof = max(1, ke.size - 3)
-    s2 = float(res.fun @ res.fun) / dof
-    try:
-        cov = np.linalg.inv(res.jac.T @ res.jac) * s2
-        se = np.sqrt(np.diag(cov)) * np.exp(res.x)       # d p = p d log p
-    except np.linalg.LinAlgError:
-        se = np.full(3, math.nan)
-    return {"B": float(B), "kp": float(kp), "ki": float(ki), "k": float(kp * ki / (kp + ki)),
-            "B_se": float(se[0]), "kp_se": float(se[1]), "ki_se": float(se[2]),
-            "rms_rel_residual": float(np.sqrt(np.mean(res.fun ** 2)))}
 
 
 def analyse_fig2(muscle: Muscle, protocol: Protocol, sweep: list[ResponseResult]) -> tuple:
@@ -97,21 +54,22 @@ def analyse_fig2(muscle: Muscle, protocol: Protocol, sweep: list[ResponseResult]
     alpha_cf = np.array([cf.alpha(muscle, k) for k in ke_si])
     a_fin, a_iso = alpha[:-1], float(alpha[-1])
     n = protocol.n_weak
-    pw = _paper_way(ke_g[:n], a_fin[:n], a_iso)
-    pw_cf = _paper_way(ke_g[:n], alpha_cf[:-1][:n], float(alpha_cf[-1]))
-    line = pw["line"]
+    pw = paper_line_method(ke_g[:n], a_fin[:n], a_iso)
+    pw_cf = paper_line_method(ke_g[:n], alpha_cf[:-1][:n], float(alpha_cf[-1]))
+    line = pw.line
     variants = []
     for m in protocol.weak_variants:
-        v = _paper_way(ke_g[:m], a_fin[:m], a_iso)
-        vc = _paper_way(ke_g[:m], alpha_cf[:-1][:m], float(alpha_cf[-1]))
+        v = paper_line_method(ke_g[:m], a_fin[:m], a_iso)
+        vc = paper_line_method(ke_g[:m], alpha_cf[:-1][:m], float(alpha_cf[-1]))
         variants.append({
             "n_weak": m, "ke_max_g_per_mm": float(ke_g[m - 1]),
             "ke_max_over_ki_truth": float(ke_g[m - 1] / truth["ki_g_per_mm"]),
-            "B_g_s_per_mm": v["B"], "kp_g_per_mm": v["kp"], "ki_g_per_mm": v["ki"],
-            "k_g_per_mm": v["k"], "correlation": v["line"].r,
-            "B_closed_form_g_s_per_mm": vc["B"], "kp_closed_form_g_per_mm": vc["kp"],
-            "ki_closed_form_g_per_mm": vc["ki"], "k_closed_form_g_per_mm": vc["k"],
-            "bias": {q: _rel(v[q], truth[f"{q}_g_per_mm" if q != "B" else "B_g_s_per_mm"])
+            "B_g_s_per_mm": v.B, "kp_g_per_mm": v.kp, "ki_g_per_mm": v.ki,
+            "k_g_per_mm": v.k, "correlation": v.line.r,
+            "B_closed_form_g_s_per_mm": vc.B, "kp_closed_form_g_per_mm": vc.kp,
+            "ki_closed_form_g_per_mm": vc.ki, "k_closed_form_g_per_mm": vc.k,
+            "bias": {q: _rel(getattr(v, q),
+                             truth[f"{q}_g_per_mm" if q != "B" else "B_g_s_per_mm"])
                      for q in ("B", "kp", "ki", "k")}})
     fig2 = {
         "ke_g_per_mm": ke_g.tolist(),
@@ -132,8 +90,8 @@ def analyse_fig2(muscle: Muscle, protocol: Protocol, sweep: list[ResponseResult]
         "slope_per_s_per_g_per_mm": line.slope, "slope_se": line.slope_se,
         "intercept_per_s": line.intercept, "intercept_se": line.intercept_se,
         "correlation": line.r,
-        "slope_closed_form_per_s_per_g_per_mm": pw_cf["line"].slope,
-        "intercept_closed_form_per_s": pw_cf["line"].intercept,
+        "slope_closed_form_per_s_per_g_per_mm": pw_cf.line.slope,
+        "intercept_closed_form_per_s": pw_cf.line.intercept,
         "slope_truth_per_s_per_g_per_mm": 1.0 / truth["B_g_s_per_mm"],
         "intercept_truth_per_s": truth["kp_g_per_mm"] / truth["B_g_s_per_mm"],
         "slope_paper_per_s_per_g_per_mm": PAPER_FIG2["slope_per_s_per_g_per_mm"],
@@ -143,13 +101,13 @@ def analyse_fig2(muscle: Muscle, protocol: Protocol, sweep: list[ResponseResult]
     }
     for q, unit in (("B", "g_s_per_mm"), ("kp", "g_per_mm"), ("ki", "g_per_mm"),
                     ("k", "g_per_mm")):
-        fig2[f"{q}_{unit}"] = pw[q]
-        fig2[f"{q}_closed_form_{unit}"] = pw_cf[q]
+        fig2[f"{q}_{unit}"] = getattr(pw, q)
+        fig2[f"{q}_closed_form_{unit}"] = getattr(pw_cf, q)
         fig2[f"{q}_truth_{unit}"] = truth[f"{q}_{unit}"]
         fig2[f"{q}_paper_{unit}"] = PAPER_FIG2[f"{q}_{unit}"]
-        fig2[f"{q}_bias"] = _rel(pw[q], truth[f"{q}_{unit}"])
+        fig2[f"{q}_bias"] = _rel(getattr(pw, q), truth[f"{q}_{unit}"])
     ke_all = np.concatenate([ke_g, [math.inf]])
-    ex = fit_eq9(ke_all, alpha, (pw["B"], pw["kp"], max(pw["ki"], 1.0)))
+    ex = fit_eq9(ke_all, alpha, (pw.B, pw.kp, max(pw.ki, 1.0)))
     fig2_exact = {"method": "least squares of Eq. (9) over the whole sweep incl. isometric "
                             "(relative residuals)"}
     for q, unit in (("B", "g_s_per_mm"), ("kp", "g_per_mm"), ("ki", "g_per_mm"),
