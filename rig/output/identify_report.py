@@ -111,9 +111,7 @@ def _muscle(result, method):
 
 
 def _figures(result, folder: Path) -> list[str]:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from rig.output.plots import subplots
 
     names = []
     method = "freq" if "freq" in result.methods else "time"
@@ -121,7 +119,7 @@ def _figures(result, folder: Path) -> list[str]:
     for a in result.analyses:
         sp = a.spectrum
         f = sp.frequency_hz
-        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+        fig, (ax1, ax2) = subplots(2, 1, figsize=(7, 6), sharex=True)
         g = units.force_from_si(np.abs(sp.H))
         ax1.fill_between(f, units.force_from_si(sp.gain_ci_low),
                          units.force_from_si(sp.gain_ci_high), color="0.8", lw=0,
@@ -156,12 +154,11 @@ def _figures(result, folder: Path) -> list[str]:
         fig.tight_layout()
         name = f"recording_{a.index}.png"
         fig.savefig(folder / name, dpi=110)
-        plt.close(fig)
         names.append(name)
     per = result.methods[method].per_recording
     el = [r for r in per if r.alpha.value is not None]
     if el:
-        fig, ax = plt.subplots(figsize=(6, 4))
+        fig, ax = subplots(figsize=(6, 4))
         fin = [r for r in el if not math.isinf(r.ke)]
         kes = np.array([units.stiffness_from_si(r.ke) for r in fin])
         xmax = (kes.max() if kes.size else 100.0) * 3.0
@@ -190,9 +187,8 @@ def _figures(result, folder: Path) -> list[str]:
         ax.set_title("Fig. 2: the visco-elastic rate against the spring", fontsize=9)
         fig.tight_layout()
         fig.savefig(folder / "fig2.png", dpi=110)
-        plt.close(fig)
         names.append("fig2.png")
-        fig, ax = plt.subplots(figsize=(6, 4))
+        fig, ax = subplots(figsize=(6, 4))
         beta = result.methods[method].parameters["beta"].value
         for r in el:
             if r.G0.value is None or r.beta.value is None:
@@ -217,7 +213,6 @@ def _figures(result, folder: Path) -> list[str]:
         ax.legend(fontsize=8)
         fig.tight_layout()
         fig.savefig(folder / "fig3.png", dpi=110)
-        plt.close(fig)
         names.append("fig3.png")
     return names
 

@@ -204,16 +204,16 @@ def plot_convergence(report: RegressReport, path) -> Path:
     One panel per integrator, one colour per case; written as PNG (Agg).
     """
     import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+
+    from rig.output.plots import subplots
 
     cells = [c for c in report.cells if c.skipped is None]
     integrators = list(dict.fromkeys(c.integrator for c in report.cells))
     cases = list(dict.fromkeys(c.case for c in report.cells))
     ncol = min(2, max(1, len(integrators)))
     nrow = math.ceil(len(integrators) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(6.5 * ncol, 4.5 * nrow), squeeze=False)
-    colours = plt.cm.tab20.colors
+    fig, axes = subplots(nrow, ncol, figsize=(6.5 * ncol, 4.5 * nrow), squeeze=False)
+    colours = matplotlib.colormaps["tab20"].colors
     for ax, integ in zip(axes.flat, integrators):
         for j, case in enumerate(cases):
             cs = sorted((c for c in cells if c.case == case and c.integrator == integ),
@@ -239,7 +239,6 @@ def plot_convergence(report: RegressReport, path) -> Path:
     fig.tight_layout(rect=(0, 0.12 if len(cases) > 6 else 0.08, 1, 0.96))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
     path = Path(path)
     atomic_write(path, buf.getvalue())
     return path

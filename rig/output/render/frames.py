@@ -239,8 +239,6 @@ def max_magnify(x1_m, x_m) -> float:
 
 def _trace_panel(rec: Recording, opts: RenderOptions, duration: float, stim: np.ndarray):
     """Static trace panel (axes, faint full curve, stimulus marks, legend) with matplotlib Agg."""
-    import matplotlib
-    matplotlib.use("Agg", force=False)
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch

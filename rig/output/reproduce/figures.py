@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rig.output.plots import _figure, save_figure
+from rig.output.plots import save_figure, subplots
 
 FIGURES = ("fig2.png", "fig3.png", "fig4.png", "fig5.png", "partridge.png")
 
@@ -21,7 +21,7 @@ def plot_fig2(res: dict, path) -> Path:
     f2, ex, tr = res["fig2"], res["fig2_exact"], res["truth"]
     ke = np.array(f2["ke_g_per_mm"])
     a = np.array(f2["alpha_per_s"])
-    fig, (ax, ax2) = _figure(1, 2, figsize=(11, 4.5))
+    fig, (ax, ax2) = subplots(1, 2, figsize=(11, 4.5))
     kk = np.geomspace(ke.min() / 2, ke.max() * 3, 300)
 
     def eq9(B, kp, ki, x):
@@ -58,7 +58,7 @@ def plot_fig3(res: dict, path) -> Path:
     """1/(G0 beta) against 1/ke with the Eq. (15) line and the truth."""
     f3 = res["fig3"]
     x = np.array(f3["inv_ke_mm_per_g"])
-    fig, ax = _figure(figsize=(6, 4.5))
+    fig, ax = subplots(figsize=(6, 4.5))
     ax.plot(x, f3["inv_G0_beta_per_g"], "bo", label="rig (fits of G0, beta)")
     xs = np.linspace(0, x.max() * 1.05, 50)
     ax.plot(xs, f3["slope_per_mm"] * xs + f3["intercept_per_g"], "r-", lw=1,
@@ -75,7 +75,7 @@ def plot_fig3(res: dict, path) -> Path:
 def plot_fig4(res: dict, path) -> Path:
     """Estimated and closed-form gain curves of the Fig. 4 loads, peaks marked."""
     f4 = res["fig4"]
-    fig, ax = _figure(figsize=(7, 5))
+    fig, ax = subplots(figsize=(7, 5))
     for (key, c), col in zip(f4["curves"].items(), ("C0", "C1", "C2")):
         ax.loglog(c["frequency_hz"], c["gain_sim_g_s_per_impulse"], ".", ms=3, color=col,
                   label=f"{key} g, rig")
@@ -99,7 +99,7 @@ def plot_fig4(res: dict, path) -> Path:
 def plot_fig5(res: dict, path) -> Path:
     """Simulated and closed-form twitches of the Fig. 5 loads, with their periods."""
     f5 = res["fig5"]
-    fig, axes = _figure(len(f5["traces"]), 1, figsize=(7, 7), sharex=True)
+    fig, axes = subplots(len(f5["traces"]), 1, figsize=(7, 7), sharex=True)
     for ax, (key, tr) in zip(np.atleast_1d(axes), f5["traces"].items()):
         ax.plot(tr["time_ms"], tr["force_sim_g"], lw=2, label="rig")
         ax.plot(tr["time_ms"], tr["force_closed_form_g"], "k--", lw=1, label="closed form")
@@ -118,7 +118,7 @@ def plot_fig5(res: dict, path) -> Path:
 def plot_partridge(res: dict, path) -> Path:
     """|X|, |F|, |G| of the Partridge masses, with the bands used."""
     p = res["partridge"]
-    fig, axes = _figure(1, 3, figsize=(14, 4.5))
+    fig, axes = subplots(1, 3, figsize=(14, 4.5))
     for (key, d), col in zip(p["per_mass"].items(), ("C0", "C1", "C2", "C3", "C4", "C5")):
         c = d["curves"]
         f = np.array(c["frequency_hz"])
