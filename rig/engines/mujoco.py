@@ -14,6 +14,7 @@ is the state at t_n, aligned with the stimulus counts of step n (see
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import os
 import threading
 from collections.abc import Sequence
@@ -38,10 +39,16 @@ from rig.model.builder import RigModel, build
 #: and sets how often progress is reported.
 CHUNK_STEPS = 100_000
 
-
-
+# MuJoCo's user-warning callback is one per process. The rig installs its own
+# (which keeps the text and so stops MuJoCo writing MUJOCO_LOG.TXT into the
+# working folder) only while at least one run is in progress, and puts back the
+# callback it found when the last run ends: runs of several threads (Dask
+# workers, a thread pool) share one installation, counted under a lock.
 _WARNINGS: list[str] = []
 _WARNINGS_LOCK = threading.Lock()
+_CALLBACK_LOCK = threading.Lock()
+_CALLBACK_USERS = 0
+_CALLBACK_SAVED = None
 
 
 def _on_mujoco_warning(message: str) -> None:
@@ -51,7 +58,41 @@ def _on_mujoco_warning(message: str) -> None:
         del _WARNINGS[:-100]
 
 
-mujoco.set_mju_user_warning(_on_mujoco_warning)
+@contextlib.contextmanager
+def mujoco_warnings_captured():
+    """Install the rig's MuJoCo warning callback for the block, then restore the user's.
+
+    MuJoCo's warnings (``mju_warning``: bad qacc, too many contacts ...) then go
+    to the rig instead of stderr and ``MUJOCO_LOG.TXT``; the instability checks
+    themselves read ``MjData.warning`` and do not depend on the callback. Nested
+    and concurrent blocks (threads) share one installation: the callback found
+    before the first block is put back when the last one ends.
+
+    Examples
+    --------
+    >>> import mujoco
+    >>> before = mujoco.get_mju_user_warning()
+    >>> with mujoco_warnings_captured():
+    ...     mujoco.get_mju_user_warning() is _on_mujoco_warning
+    True
+    >>> mujoco.get_mju_user_warning() is before
+    True
+    """
+    global _CALLBACK_USERS, _CALLBACK_SAVED
+    with _CALLBACK_LOCK:
+        if _CALLBACK_USERS == 0:
+            _CALLBACK_SAVED = mujoco.get_mju_user_warning()
+            mujoco.set_mju_user_warning(_on_mujoco_warning)
+        _CALLBACK_USERS += 1
+    try:
+        yield
+    finally:
+        with _CALLBACK_LOCK:
+            _CALLBACK_USERS -= 1
+            if _CALLBACK_USERS == 0:
+                mujoco.set_mju_user_warning(_CALLBACK_SAVED)
+                _CALLBACK_SAVED = None
+
 
 #: MuJoCo warnings that mean the integration of a condition is no longer valid.
 _FATAL_WARNINGS = {
@@ -94,8 +135,18 @@ def simulate_mujoco(conditions: Sequence[Condition], *, nthread: int | None = No
         If MuJoCo flags a condition as unstable (its warning counters, checked
         per condition after every chunk), a state becomes non-finite, or |x|
         exceeds ``DIVERGENCE_LIMIT_M``.
+
+    Notes
+    -----
+    MuJoCo's warning callback is the rig's only during the call (see
+    :func:`mujoco_warnings_captured`); the user's is restored after.
     """
-    conditions = list(conditions)
+    with mujoco_warnings_captured():
+        return _simulate_all(list(conditions), nthread, progress, chunk_steps)
+
+
+def _simulate_all(conditions: list[Condition], nthread: int | None, progress: ProgressFn | None,
+                  chunk_steps: int) -> list[Recording]:
     if not conditions:
         return []
     nthread = default_threads() if nthread is None else int(nthread)
