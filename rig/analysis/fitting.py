@@ -3,7 +3,9 @@
 * :func:`fit_second_order` fits the elastic-load transfer function, Eq. (8)
   of Bawa, Mannard & Stein (1976),
   ``G(s) = G0 * alpha * beta / ((s + alpha) * (s + beta))``,
-  to a complex frequency-response estimate (:mod:`rig.analysis.spectra`).
+  to a complex frequency-response estimate (:mod:`rig.analysis.spectra`),
+  from the linear start of :mod:`rig.analysis.eq8` (the form, its start and
+  its rate order live there, shared with ``rig identify``).
 * :func:`assign_rates_by_constancy` decides, across a sweep of external
   springs, which fitted rate is the active-state decay ``beta`` (the one that
   stays constant) and which the visco-elastic rate ``alpha`` (Eq. 9).
@@ -21,6 +23,7 @@ from typing import Sequence, Tuple
 import numpy as np
 from scipy import optimize
 
+from rig.analysis.eq8 import sanathanan_koerner, second_order_response
 from rig.errors import ParameterError
 
 __all__ = [
@@ -33,32 +36,6 @@ __all__ = [
     "fit_second_order",
     "second_order_response",
 ]
-
-
-def second_order_response(frequency_hz, G0: float, r1: float, r2: float) -> np.ndarray:
-    """The Eq. (8) form ``G0 * r1 * r2 / ((s + r1) * (s + r2))``, ``s = 2j*pi*f``.
-
-    Parameters
-    ----------
-    frequency_hz : array_like
-        Frequencies, Hz.
-    G0 : float
-        Zero-frequency gain, Eq. (13) (N*s/impulse for the transducer force).
-    r1, r2 : float
-        The two rate constants, 1/s (``alpha`` and ``beta`` in either order).
-
-    Returns
-    -------
-    numpy.ndarray
-        Complex response, unit of ``G0``.
-
-    Examples
-    --------
-    >>> complex(second_order_response(0.0, 2.0, 13.0, 35.0))
-    (2+0j)
-    """
-    s = 2j * np.pi * np.asarray(frequency_hz, dtype=float)
-    return G0 * r1 * r2 / ((s + r1) * (s + r2))
 
 
 def coherence_weights(coherence, max_coherence: float = 0.9999) -> np.ndarray:
@@ -158,31 +135,14 @@ class SecondOrderFit:
 
 def _initial_guess(s: np.ndarray, H: np.ndarray, w: np.ndarray,
                    n_iter: int = 5) -> Tuple[float, float, float]:
-    """Linear (Levy / Sanathanan-Koerner) estimate of ``G0, r1, r2``.
+    """Start ``G0, r1, r2`` (ascending rates) from :func:`rig.analysis.eq8.sanathanan_koerner`.
 
-    Writes the model as ``b0 / (s**2 + a1*s + a0)`` and minimises
-    ``sum w |H*(s**2 + a1 s + a0) - b0|**2 / |A_prev(s)|**2`` over the
-    real ``a1, a0, b0`` (linear least squares). The first pass
-    (``A_prev = 1``) is Levy's (1959) method; later passes divide by the
-    previous denominator (Sanathanan & Koerner 1963), which removes Levy's
-    emphasis on high frequencies. Exact for noise-free data.
+    A complex pair of roots starts from two distinct rates about the natural
+    frequency; a start with a non-positive coefficient falls back to corners
+    at the band's geometric middle.
     """
-    sw = np.sqrt(w)
-    denom = np.ones_like(s)
-    a1 = a0 = b0 = float("nan")
-    for _ in range(n_iter):
-        k = sw / np.abs(denom)
-        cols = np.stack([H * s, H, -np.ones_like(H)], axis=1) * k[:, None]
-        rhs = -H * s * s * k
-        A = np.concatenate([cols.real, cols.imag])
-        b = np.concatenate([rhs.real, rhs.imag])
-        scale = np.linalg.norm(A, axis=0)
-        scale[scale == 0.0] = 1.0
-        sol, *_ = np.linalg.lstsq(A / scale, b, rcond=None)
-        a1, a0, b0 = sol / scale
-        denom = s * s + a1 * s + a0
-        if not np.all(np.isfinite(denom)) or np.any(denom == 0.0):
-            break
+    lin = sanathanan_koerner(s, H, w, n_iter)
+    a1, a0, b0 = lin.a1, lin.a0, lin.b0
     disc = a1 * a1 - 4.0 * a0
     if np.isfinite(disc) and a1 > 0.0 and a0 > 0.0:
         if disc > 0.0:

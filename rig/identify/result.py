@@ -82,9 +82,10 @@ class Estimate:
 class RecordingEstimate:
     """What one recording gave (SI).
 
-    ``rates`` fastest first (1/s); ``alpha``, ``beta`` (1/s) assigned by the
-    joint beta or a fixed one; ``G0`` in N*s per impulse; ``sign`` +1, or -1
-    for an inverted transducer (corrected before fitting).
+    ``rates`` ascending (1/s; :data:`rig.analysis.eq8.RATE_ORDER`; the JSON's
+    ``rates_per_s`` lists them fastest first); ``alpha``, ``beta`` (1/s)
+    assigned by the joint beta or a fixed one; ``G0`` in N*s per impulse;
+    ``sign`` +1, or -1 for an inverted transducer (corrected before fitting).
     """
 
     file: str
@@ -107,7 +108,7 @@ class RecordingEstimate:
             "ke_g_per_mm": None if iso else units.stiffness_from_si(self.ke),
             "M_g": units.mass_from_si(self.M),
             "D_g_s_per_mm": units.viscosity_from_si(self.D),
-            "rates_per_s": [r.to_dict() for r in self.rates],
+            "rates_per_s": [r.to_dict() for r in reversed(self.rates)],   # fastest first
             "alpha_per_s": self.alpha.to_dict(),
             "beta_per_s": self.beta.to_dict(),
             "G0_g_s_per_impulse": self.G0.to_dict(units.force_from_si),

@@ -7,8 +7,9 @@ model depends on their difference only through its square). The fit is
 therefore done in the denominator's coefficients, ``q = alpha + beta`` and
 ``p = alpha beta`` (log-parametrised: both stay positive, and both are
 smooth, well-conditioned functions of the data at the double root), with
-``G0`` and the delay; the rates are the roots of ``s**2 + q s + p``, fastest
-first. Their 95 % intervals come from a seeded parametric bootstrap of the
+``G0`` and the delay; the rates are the roots of ``s**2 + q s + p``,
+ascending (:data:`rig.analysis.eq8.RATE_ORDER`; the JSON lists them fastest
+first). Their 95 % intervals come from a seeded parametric bootstrap of the
 fitted ``(log G0, log q, log p)`` (the Gaussian of the fit's covariance,
 :data:`N_DRAWS` draws), which stays honest where the root map is not smooth
 (near-equal rates); a complex pair of fitted roots (``q**2 < 4 p``) is
@@ -29,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from rig.analysis.eq8 import rates_from_qp, sanathanan_koerner
 from rig.identify.core import Prepared, projected_residual, solve
 from rig.theory.sampled import second_order_state_space
 from rig.identify.spectral import Spectrum
@@ -62,7 +64,7 @@ class RecordingFit:
     G0 : Interval
         Zero-frequency gain, N*s per impulse (Eq. 13; Eq. 14 when isometric).
     rates : tuple of Interval
-        The two rates, fastest first, 1/s.
+        The two rates, ascending (slower first), 1/s.
     q, p : float
         ``alpha + beta`` (1/s) and ``alpha * beta`` (1/s**2).
     delay : Interval
@@ -105,25 +107,12 @@ class RecordingFit:
 
 
 def _sk(s: np.ndarray, H: np.ndarray, w: np.ndarray, n_iter: int = 4):
-    """Sanathanan-Koerner fit of ``b0 / (s**2 + a1 s + a0)`` (weights ``w`` on |error|**2)."""
-    sw = np.sqrt(w)
-    den = np.ones_like(s)
-    sol = None
-    for _ in range(n_iter):
-        k = sw / np.abs(den)
-        cols = np.stack([H * s, H, -np.ones_like(H)], axis=1) * k[:, None]
-        rhs = -H * s * s * k
-        A = np.concatenate([cols.real, cols.imag])
-        b = np.concatenate([rhs.real, rhs.imag])
-        nrm = np.linalg.norm(A, axis=0)
-        nrm[nrm == 0] = 1.0
-        sol = np.linalg.lstsq(A / nrm, b, rcond=None)[0] / nrm
-        den = s * s + sol[0] * s + sol[1]
-        if not np.all(np.isfinite(den)) or np.any(den == 0):
-            return None
-    a1, a0, b0 = sol
-    model = b0 / den
-    return float(a1), float(a0), float(b0), float(np.sum(w * np.abs(H - model) ** 2))
+    """:func:`rig.analysis.eq8.sanathanan_koerner` and its weighted error; None if it failed."""
+    lin = sanathanan_koerner(s, H, w, n_iter)
+    if not lin.finite:
+        return None
+    model = lin.b0 / (s * s + lin.a1 * s + lin.a0)
+    return lin.a1, lin.a0, lin.b0, float(np.sum(w * np.abs(H - model) ** 2))
 
 
 def initial_guess(spectrum: Spectrum, interval_s: float, *, delay_s: float | None = None,
@@ -159,17 +148,6 @@ def initial_guess(spectrum: Spectrum, interval_s: float, *, delay_s: float | Non
                 "delay_s": 0.0 if delay_s is None else delay_s}
     d, a1, a0, b0, _ = best
     return {"G0": b0 / a0, "q": a1, "p": a0, "delay_s": d}
-
-
-def rates_from_qp(q: float, p: float) -> tuple[float, float, bool]:
-    """Roots of ``s**2 + q s + p`` as positive rates, fastest first; complex -> (q/2, q/2)."""
-    disc = q * q / 4.0 - p
-    if disc <= 0.0:
-        return q / 2.0, q / 2.0, disc < 0.0
-    r = math.sqrt(disc)
-    # The smaller root by p / larger: no cancellation when the rates differ a lot.
-    fast = q / 2.0 + r
-    return fast, p / fast, False
 
 
 def fit_second_order_exact(pr: Prepared, guess: dict, *, delay_free: bool, seed,
@@ -214,7 +192,7 @@ def fit_second_order_exact(pr: Prepared, guess: dict, *, delay_free: bool, seed,
     except np.linalg.LinAlgError:
         cov, ok_cov = np.full((sol.x.size, sol.x.size), np.nan), False
     t = float(stats.t.ppf(0.975, dof))
-    fast, slow, cplx = rates_from_qp(q, p)
+    slow, fast, cplx = rates_from_qp(q, p)
     if ok_cov:
         se_g = math.sqrt(cov[0, 0])
         G0_iv = Interval(G0, (G0 * math.exp(-t * se_g), G0 * math.exp(t * se_g)))
@@ -225,14 +203,14 @@ def fit_second_order_exact(pr: Prepared, guess: dict, *, delay_free: bool, seed,
         disc = np.clip(qd * qd / 4.0 - pd, 0.0, None)
         fd = qd / 2.0 + np.sqrt(disc)
         sd = pd / fd
-        rates = (Interval(fast, tuple(float(v) for v in np.percentile(fd, [2.5, 97.5]))),
-                 Interval(slow, tuple(float(v) for v in np.percentile(sd, [2.5, 97.5]))))
+        rates = (Interval(slow, tuple(float(v) for v in np.percentile(sd, [2.5, 97.5]))),
+                 Interval(fast, tuple(float(v) for v in np.percentile(fd, [2.5, 97.5]))))
         delay_iv = Interval(d, (d - t * math.sqrt(cov[3, 3]) * DELAY_UNIT_S,
                                 d + t * math.sqrt(cov[3, 3]) * DELAY_UNIT_S)
                             ) if delay_free else Interval(d, None)
     else:
         G0_iv = Interval(G0, None)
-        rates = (Interval(fast, None), Interval(slow, None))
+        rates = (Interval(slow, None), Interval(fast, None))
         delay_iv = Interval(d, None)
     return RecordingFit(G0=G0_iv, rates=rates, q=float(q), p=float(p), delay=delay_iv,
                         complex_roots=cplx, cov=cov[:3, :3], s2=s2, dof=int(dof),
