@@ -3,7 +3,8 @@
 The same compiled model as :func:`rig.engines.mujoco.simulate` (built by
 :func:`rig.model.builder.build`, node masses included) is put on the XLA device with
 ``mujoco.mjx.put_model`` and stepped by ``mjx.step`` in float64
-(``jax_enable_x64``), inside one jitted ``lax.scan`` per chunk of steps,
+(``jax.enable_x64``, a context around the engine's own call: the user's JAX
+setting is left as it was), inside one jitted ``lax.scan`` per chunk of steps,
 vmapped over the conditions of a group (same integrator, layout, length and
 averaging; their parameters may differ). With several XLA devices (on a CPU:
 ``XLA_FLAGS=--xla_force_host_platform_device_count=N`` set before JAX is
@@ -69,7 +70,7 @@ _RUNNERS: dict = {}
 
 
 def _import_mjx():
-    """Import JAX and MJX (float64 on), or raise ParameterError with the install hint."""
+    """Import JAX and MJX, or raise ParameterError with the install hint."""
     global _JAX
     if _JAX is None:
         import contextlib
@@ -85,8 +86,6 @@ def _import_mjx():
             raise ParameterError(
                 f"engine = 'mjx' needs mujoco-mjx and JAX, which are not installed ({exc}); "
                 f"install them with {INSTALL_HINT}") from None
-        # Round-off agreement with the C engine needs float64 throughout.
-        jax.config.update("jax_enable_x64", True)
         _JAX = (jax, jnp, mjx)
     return _JAX
 
@@ -139,6 +138,14 @@ def simulate_mjx(conditions: Sequence, *, progress: ProgressFn | None = None,
     if not conditions:
         return []
     jax, _, mjx = _import_mjx()
+    # Round-off agreement with the C engine needs float64 throughout: x64 is on
+    # for this call only (a thread-local context), so the user's setting stays.
+    with jax.enable_x64(True):
+        return _simulate_all(jax, mjx, conditions, progress, int(chunk_steps))
+
+
+def _simulate_all(jax, mjx, conditions: list, progress: ProgressFn | None,
+                  chunk_steps: int) -> list[Recording]:
     rigs = [build(c.muscle, c.load, c.dt, c.integrator) for c in conditions]
     models = [_put_model(mjx, c, r) for c, r in zip(conditions, rigs)]
     steps = [c.stimulus.n_steps(c.dt) for c in conditions]
@@ -153,7 +160,7 @@ def simulate_mjx(conditions: Sequence, *, progress: ProgressFn | None = None,
             if progress is not None:
                 progress(_done + k * _nb, total)
         logs = _simulate_group([conditions[i] for i in idx], [rigs[i] for i in idx],
-                               [models[i] for i in idx], nstep, avg, int(chunk_steps),
+                               [models[i] for i in idx], nstep, avg, chunk_steps,
                                group_progress)
         for j, i in enumerate(idx):
             out[i] = _recording(conditions[i], rigs[i], nstep, avg,
