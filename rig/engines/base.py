@@ -57,24 +57,13 @@ class Condition:
     average_steps: int = 1
 
 
-def chunk_counts(step_indices: np.ndarray, start: int, n: int) -> np.ndarray:
-    """Stimuli per step for steps ``start .. start+n-1`` from sorted step indices."""
-    lo, hi = np.searchsorted(step_indices, [start, start + n])
-    return np.bincount(step_indices[lo:hi] - start, minlength=n).astype(np.int64)
-
-
-def binned_counts(step_indices: np.ndarray, nout: int, avg: int) -> np.ndarray:
-    """Stimuli per logged block of ``avg`` steps, for ``nout`` blocks (int)."""
-    k = step_indices[step_indices < nout * avg]
-    return np.bincount(k // avg, minlength=nout).astype(np.int64)
-
-
 def recording_from_logs(cond: Condition, masses, binned: np.ndarray, x1, x, act, *,
                         engine: str = "mujoco") -> Recording:
     """The Recording of one condition from its logged x1, x and active force.
 
     One builder for every engine (mujoco, lti, mjx), so that fields and meta
-    keys agree; ``masses`` is the rig.model.builder.NodeMasses simulated.
+    keys agree; ``masses`` is the rig.model.builder.NodeMasses simulated;
+    ``binned`` the stimuli per sample, rig.model.stimulus.stimulus_counts.
     """
     muscle, load = cond.muscle, cond.load
     f = muscle.ki * (x - x1)                      # Eq. (20): f = ki*x2

@@ -44,6 +44,7 @@ import numpy as np
 from rig.errors import DivergenceError, ParameterError
 from rig.model.builder import RigModel, build
 from rig.io.recording import Recording
+from rig.model.stimulus import stimulus_counts
 from rig.engines.base import DIVERGENCE_LIMIT_M
 
 #: Integrators MJX implements (MuJoCo's ``implicit`` and ``discrete`` are absent).
@@ -305,8 +306,7 @@ def _simulate_group(conds, rigs, models, nstep, avg, chunk_steps, progress):
         ctrl = np.zeros((nbp, n_chunk))
         for b, k in enumerate(idx):
             # ctrl of step k adds the stimuli of step k+1 (act(t_{k+1}) holds them)
-            sel = k[(k >= start + 1) & (k <= start + n)] - (start + 1)
-            ctrl[b] = np.bincount(sel, minlength=n_chunk) * impulse[b]   # as rig.simulate
+            ctrl[b, :n] = stimulus_counts(k, start + 1, n) * impulse[b]   # as the mujoco engine
         ctrl = jax.device_put(ctrl.reshape(nbp, blocks, avg), split)
         d, mean, big = run(leaves, d, ctrl)
         mean, big = np.asarray(mean), np.asarray(big)
@@ -335,9 +335,9 @@ def _check_finite(conds, big: np.ndarray, start: int, avg: int) -> None:
 
 def _recording(cond, rig: RigModel, nstep: int, avg: int, x1, x, act) -> Recording:
     # The C engine's own builder, so that fields and meta keys are the same.
-    from rig.engines.base import binned_counts, recording_from_logs
+    from rig.engines.base import recording_from_logs
     nout = nstep // avg
-    binned = binned_counts(cond.stimulus.step_indices(cond.dt), nout, avg)
+    binned = stimulus_counts(cond.stimulus.step_indices(cond.dt), 0, nout, avg)
     if cond.load.is_isometric:
         x = np.zeros(nout)
     return recording_from_logs(cond, rig.masses, binned, np.ascontiguousarray(x1),

@@ -27,13 +27,12 @@ from rig.engines.base import (
     DIVERGENCE_LIMIT_M,
     Condition,
     ProgressFn,
-    binned_counts,
-    chunk_counts,
     recording_from_logs,
 )
 from rig.errors import DivergenceError, ParameterError
 from rig.io.recording import Recording
 from rig.model.builder import RigModel, build
+from rig.model.stimulus import stimulus_counts
 
 #: Steps per rollout call: bounds memory (state + sensors ~ 80 bytes a step)
 #: and sets how often progress is reported.
@@ -224,7 +223,7 @@ def _simulate_condition(cond: Condition, rig: RigModel, chunk_steps: int, report
                 raise KeyboardInterrupt
             n = min(chunk, nstep - start)
             # ctrl of step k adds the stimuli of step k+1 (so that act(t_{k+1}) holds them)
-            ctrl = chunk_counts(idx, start + 1, n).astype(float)[None, :, None] \
+            ctrl = stimulus_counts(idx, start + 1, n).astype(float)[None, :, None] \
                 * rig.impulse_control
             state, sens = pool.rollout(model, [data], state0, ctrl)
             _check_health(cond, rig, data, start, n)
@@ -234,7 +233,7 @@ def _simulate_condition(cond: Condition, rig: RigModel, chunk_steps: int, report
             o, m = start // avg, n // avg
             for key, v in (("x1", x1), ("x", x), ("act", sens[0, :, sa.start])):
                 logs[key][o:o + m] = v[:m * avg].reshape(m, avg).mean(axis=1)
-            binned[o:o + m] = chunk_counts(idx, start, m * avg).reshape(m, avg).sum(axis=1)
+            binned[o:o + m] = stimulus_counts(idx, start, m, avg)
             state0 = np.ascontiguousarray(state[:, -1, :])
             start += n
             report(index, start)

@@ -73,7 +73,7 @@ class StimulusTrain:
 
     def counts(self, dt: float) -> np.ndarray:
         """Stimuli per step, int array of length ``n_steps(dt)``."""
-        return np.bincount(self.step_indices(dt), minlength=self.n_steps(dt)).astype(np.int64)
+        return stimulus_counts(self.step_indices(dt), 0, self.n_steps(dt))
 
     def quantized_times(self, dt: float) -> np.ndarray:
         """The stimulus times the simulation uses, ``k*dt``, s."""
@@ -86,6 +86,37 @@ class StimulusTrain:
         rate = f" {self.rate_hz:g}/s" if self.rate_hz else ""
         seed = f" seed {self.seed}" if self.seed is not None else ""
         return f"{self.kind}{rate} train, {self.times_s.size} stimuli in {self.duration_s:g} s{seed}"
+
+
+def stimulus_counts(step_indices: np.ndarray, start: int, n: int, block: int = 1) -> np.ndarray:
+    """Stimuli per block of steps: the one count every engine and recording uses.
+
+    Parameters
+    ----------
+    step_indices : numpy.ndarray
+        Sorted step index of each stimulus (:meth:`StimulusTrain.step_indices`;
+        repeats are several stimuli on one step).
+    start : int
+        First step counted.
+    n : int
+        Number of blocks.
+    block : int
+        Steps per block (1: per step; ``average_steps``: per logged sample).
+
+    Returns
+    -------
+    numpy.ndarray
+        int64, length ``n``: entry j counts the stimuli on steps
+        ``start + j*block .. start + (j+1)*block - 1``; stimuli outside those
+        steps are left out.
+
+    Examples
+    --------
+    >>> stimulus_counts(np.array([0, 3, 3, 7, 9]), 2, 3, block=2)
+    array([2, 0, 1])
+    """
+    lo, hi = np.searchsorted(step_indices, [start, start + n * block])
+    return np.bincount((step_indices[lo:hi] - start) // block, minlength=n).astype(np.int64)
 
 
 def _check_rate(rate_hz: float) -> float:

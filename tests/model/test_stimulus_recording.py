@@ -7,7 +7,13 @@ from rig.errors import ParameterError
 from rig.model.params import Load, preset
 from rig.io.recording import Recording
 from rig.engines import Condition, simulate_one
-from rig.model.stimulus import StimulusTrain, poisson_train, regular_train, single_stimulus
+from rig.model.stimulus import (
+    StimulusTrain,
+    poisson_train,
+    regular_train,
+    single_stimulus,
+    stimulus_counts,
+)
 
 
 def test_poisson_train_statistics_and_seed():
@@ -34,6 +40,24 @@ def test_counts_convention():
     tr = StimulusTrain(times_s=np.array([0.0, 0.00001, 0.00004, 0.00004]), duration_s=1e-4)
     # dt = 2e-5: 0 -> step 0, 1e-5 rounds half up -> step 1, 4e-5 -> step 2 (twice)
     np.testing.assert_array_equal(tr.counts(2e-5), [1, 1, 2, 0, 0])
+
+
+def test_stimulus_counts_against_a_plain_loop():
+    """The one count helper (engines, recordings) beside a loop over the stimuli."""
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        n_steps = int(rng.integers(1, 300))
+        idx = np.sort(rng.integers(0, n_steps, int(rng.integers(0, 60))))
+        start, n, block = int(rng.integers(0, n_steps)), int(rng.integers(0, 80)), \
+            int(rng.integers(1, 6))
+        want = np.zeros(n, dtype=np.int64)
+        for k in idx:                          # each stimulus into its block, if counted
+            j = (k - start) // block
+            if k >= start and j < n:
+                want[j] += 1
+        got = stimulus_counts(idx, start, n, block)
+        assert got.dtype == np.int64
+        np.testing.assert_array_equal(got, want)
 
 
 def test_regular_and_single():

@@ -68,7 +68,8 @@ from rig.engines.lti.modal import ModalForm, modal_form
 from rig.model.builder import check_dt, node_masses
 from rig.model.params import Load, Muscle
 from rig.io.recording import Recording
-from rig.engines.base import DIVERGENCE_LIMIT_M, binned_counts, recording_from_logs
+from rig.model.stimulus import stimulus_counts
+from rig.engines.base import DIVERGENCE_LIMIT_M, recording_from_logs
 
 #: Integrators whose update this engine reproduces: implicitfast and implicit give
 #: the same map here; euler and rk4 integrate the tendon dampers explicitly (with
@@ -315,7 +316,7 @@ def _simulate_one(cond, nstep: int, chunk_blocks: int, progress) -> Recording:
     _check_finite(cond, x1, x, avg)
     return recording_from_logs(cond, node_masses(cond.muscle, cond.load, cond.dt,
                                                  cond.integrator),
-                               binned_counts(k, nout, avg), x1, x, act, engine="lti")
+                               stimulus_counts(k, 0, nout, avg), x1, x, act, engine="lti")
 
 
 def _check_acceleration(cond, k: np.ndarray, w: np.ndarray) -> None:
