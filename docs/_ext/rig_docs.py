@@ -1,0 +1,403 @@
+"""Sphinx extension of the rig's docs: measured tables, API drift, plain-text bars.
+
+1. The measured tables, rendered from ``docs/data/*.json``. A page writes (MyST)::
+
+    ```{rig-table} engines
+    ```
+
+and gets the table built from ``docs/data/engines.json``, followed by a line
+naming the file, the command that produced it, the date, the commit and the
+machine (every data file carries a ``source`` block with those keys). The
+JSON files keep the keys of the benchmark or command that writes them
+(``scripts/bench_*.py``, ``rig verify --json``, ``scripts/engine-matrix.sh``),
+so refreshing a table is: rerun the command, copy its JSON here, add the
+``source`` block. CI never reruns a benchmark; it only renders these files.
+
+2. A check that ``docs/api.md`` lists every name of ``rig.__all__`` (and
+   nothing else), so the reference cannot drift from the public API without
+   failing the ``-W`` build.
+
+3. Docstrings write absolute values and norms as plain text (``|x|``,
+   ``|Im p|``), which reStructuredText would read as substitutions; outside
+   literals, roles and doctest lines such bars are escaped before numpydoc
+   and autodoc see them, so the docstrings stay readable in ``help()``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Callable
+from pathlib import Path
+
+from docutils import nodes
+from docutils.statemachine import StringList
+from sphinx.util import logging
+from sphinx.util.docutils import SphinxDirective
+
+DOCS = Path(__file__).resolve().parent.parent
+ROOT = DOCS.parent
+DATA = DOCS / "data"
+SOURCE_KEYS = ("command", "date", "machine")
+
+logger = logging.getLogger(__name__)
+
+
+# ----------------------------------------------------------------------------- formatting
+
+def _minus(s: str) -> str:
+    return s.replace("-", "−") if s.startswith("-") else s
+
+
+_SUP = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def g(x, sig: int = 3) -> str:
+    """A number to ``sig`` significant digits (no trailing zeros; 2e-05 as 2·10⁻⁵)."""
+    s = f"{x:.{sig}g}"
+    if "e" in s:
+        m, e = s.split("e")
+        p = "10" + str(int(e)).translate(_SUP)
+        s = p if m == "1" else f"{m}·{p}"
+    return _minus(s)
+
+
+def fixed(x, nd: int) -> str:
+    return _minus(f"{x:.{nd}f}")
+
+
+def signed(x, nd: int) -> str:
+    return _minus(f"{x:+.{nd}f}")
+
+
+def sci(x, nd: int = 1) -> str:
+    return f"{x:.{nd}e}"
+
+
+def pct(x, nd: int = 3) -> str:
+    """A fraction as a percent with ``nd`` decimals."""
+    return f"{fixed(100 * x, nd)} %"
+
+
+def table(head: list[str], rows: list[list[str]]) -> list[str]:
+    esc = [[c.replace("|", "\\|") for c in r] for r in rows]
+    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
+            *("| " + " | ".join(r) + " |" for r in esc)]
+
+
+# ----------------------------------------------------------------------------- renderers
+
+def render_verify(d: dict) -> list[str]:
+    rows = [[c.get("load", c["name"]), pct(c["max_rel_error_twitch"]), pct(c["max_gain_rel_error"]),
+             f"{fixed(c['max_phase_error_deg'], 3)}°"] for c in d["cases"]]
+    t = d["tolerances"]
+    n_f = sorted({c["n_frequencies_compared"] for c in d["cases"]})
+    s = d.get("settings", {})
+    lines = table(["case", "twitch error (% of peak)", "gain error",
+                   "phase error"], rows)
+    lines += ["", f"Settings: dt = {g(s['dt_s'])} s, {g(s['duration_s'])} s Poisson train at "
+                  f"{g(s['rate_hz'])}/s. Tolerances: twitch ≤ {g(100 * t['twitch_rel_error'])} % of "
+                  f"peak; gain ≤ {g(100 * t['gain_rel_error'])} % and phase ≤ "
+                  f"{g(t['phase_error_deg'])}° from {g(t['band_hz'][0])} to {g(t['band_hz'][1])} Hz "
+                  f"wherever coherence > {g(t['min_coherence'])} "
+                  f"({' to '.join(str(n) for n in n_f)} frequencies per case). "
+                  f"Verdict: {'passed' if d['passed'] else 'FAILED'}."]
+    return lines
+
+
+def render_engines(d: dict) -> list[str]:
+    works = list(dict.fromkeys(r["work"] for r in d["rows"]))
+
+    def cell(r):
+        if r is None:
+            return "–"
+        x = r["speed_vs_mujoco_1thread"]
+        ratio = "" if r["engine"] == "mujoco" and r["threads"] == 1 else f" ({g(x)}×)"
+        return f"{g(r['wall_s'])} s{ratio}"
+
+    rows = []
+    for w in works:
+        rs = [r for r in d["rows"] if r["work"] == w]
+        pick = {(r["engine"], r["threads"]): r for r in rs}
+        n, sec = rs[0]["conditions"], rs[0]["seconds_per_condition"]
+        label = f"one {g(sec)} s train" if "train" in w else f"{n} × {g(sec)} s"
+        diffs = [f"{e} {sci(pick[(e, th)]['worst_rel_diff_g'], 0)}"
+                 for e, th in (("lti", 1), ("mjx", None))
+                 if (e, th) in pick and pick[(e, th)].get("worst_rel_diff_g") is not None]
+        rows.append([label, cell(pick.get(("mujoco", 1))), cell(pick.get(("mujoco", 2))),
+                     cell(pick.get(("lti", 1))), cell(pick.get(("mjx", None))), ", ".join(diffs)])
+    s = d["settings"]
+    goal = d["goal_lti_over_mujoco_train"]
+    lines = table(["work", "mujoco 1 thread", "mujoco 2 threads", "lti", "mjx (after compiling)",
+                   "worst difference / peak"], rows)
+    lines += ["", f"Poisson trains at {g(s['rate_hz'])}/s, dt {g(s['dt_s'])} s, block means of "
+                  f"{s['average_steps']} steps; × is against MuJoCo's C rollout on 1 thread in the "
+                  f"same run. Goal lti ≥ {g(goal['goal'])}× on one train: {g(goal['measured'])}× "
+                  f"({'met' if goal['met'] else 'NOT met'})."]
+    return lines
+
+
+def render_commands(d: dict) -> list[str]:
+    r = d["reproduce"]
+    ok = {True: "all checks passed", False: "FAILED"}
+    lo, hi = r["auto_dt_range_s"]
+    rows = [[f"`rig reproduce` ({r['protocol']} protocol), fixed dt {g(r['fixed_dt_s'])} s",
+             f"{g(r['fixed_wall_s'])} s", ok[r["fixed_all_passed"]]],
+            [f"`rig reproduce --dt auto` (steps {g(lo)} to {g(hi)} s per condition, within "
+             f"{r['auto_max_error']})", f"{g(r['auto_wall_s'])} s ({g(r['speedup'])}× faster)",
+             ok[r["auto_all_passed"]]],
+            ["`rig regress --quick`", f"{g(d['regress_quick']['wall_s'])} s",
+             "passed" if d["regress_quick"]["exit"] == 0 else "FAILED"]]
+    if "regress_full" in d:
+        f = d["regress_full"]
+        rows.append([f"`rig regress` (full matrix, {f['cells']} cells)", f"{g(f['wall_s'])} s",
+                     "passed" if f["exit"] == 0 else "FAILED"])
+    return table(["command", "wall time", "result"], rows)
+
+
+def render_sim(d: dict) -> list[str]:
+    k = lambda x: f"{g(x / 1e3)} k"  # noqa: E731  steps/s in thousands
+    rows = [["rig driver vs one raw `mujoco.rollout` call, same models and controls, 1 thread",
+             f"{fixed(d['driver_over_raw_1thread'], 2)}× ({k(d['driver_1thread_steps_per_s'])} vs "
+             f"{k(d['raw_rollout_1thread_steps_per_s'])} steps/s)"],
+            ["same, 2 threads",
+             f"{fixed(d['driver_over_raw_2thread'], 2)}× ({k(d['driver_2thread_steps_per_s'])} vs "
+             f"{k(d['raw_rollout_2thread_steps_per_s'])} steps/s; raw rollout gained only "
+             f"{fixed(d['raw_2thread_over_1thread'], 2)}× from its second thread in this run)"],
+            ["driver (1 thread) vs a plain Python `mj_step` loop",
+             f"{g(d['driver_1thread_over_python_loop'])}× ({k(d['python_loop_steps_per_s'])} "
+             "steps/s for the loop)"],
+            [f"`rig verify` at its defaults ({d['verify_simulations']} simulations, "
+             f"{g(d['verify_steps'] / 1e6)} M steps, analysis included)", f"{g(d['verify_wall_s'])} s"]]
+    lines = table(["measure (same run)", "result"], rows)
+    lines += ["", f"{d['conditions']} conditions of {g(d['simulated_s_per_condition'])} s."]
+    return lines
+
+
+def render_render(d: dict) -> list[str]:
+    w, h = d["size_px"]
+    rows = [[f"one {w}×{h} frame (scene, trace, text; {d['backend']})", f"{g(d['ms_per_frame'])} ms"],
+            [f"a {g(d['twitch_duration_s'])} s twitch at ×{d['slowmo']} slow motion, {d['fps']} fps "
+             f"({d['frames']} frames), one process", f"{g(d['wall_s_serial'])} s"],
+            ["the same in 2 processes", f"{g(d['parallel_speedup'])}× the speed of one process"]]
+    ab = d.get("split_ab")
+    if ab:
+        lo, hi = ab["round_to_round_spread_s"]
+        rows.append([f"the `rig/render/` package vs the old single module, interleaved A/B in one "
+                     f"process, {ab['frames']} frames (CPU time)",
+                     f"{g(ab['old_module_cpu_s'])} s vs {g(ab['package_cpu_s'])} s "
+                     f"({g(ab['ratio'], 4)}×, inside the round-to-round spread {g(lo)}–{g(hi)} s)"])
+    return table(["measure", "result"], rows)
+
+
+def render_regress(d: dict) -> list[str]:
+    base = json.loads((ROOT / d["baseline"]).read_text())
+    integs = list(dict.fromkeys(c["integrator"] for c in base["cells"]))
+    run = [c for c in base["cells"] if not c["skipped"]]
+    skipped = [c for c in base["cells"] if c["skipped"]]
+
+    def group(case):
+        return "plantaris" if case.startswith("plantaris") else case
+
+    groups = list(dict.fromkeys(group(o["case"]) for o in base["orders"]))
+    rows = []
+    for i in integs:
+        worst = max(c["max_rel_error_discrete"] for c in run if c["integrator"] == i)
+        cols = [i, sci(worst)]
+        for gr in groups:
+            v = [o["observed_order"] for o in base["orders"]
+                 if o["integrator"] == i and group(o["case"]) == gr and o["observed_order"] is not None]
+            lo, hi = min(v), max(v)
+            cols.append(fixed(lo, 3) if len(v) == 1 or round(lo, 3) == round(hi, 3)
+                        else f"{fixed(lo, 3)}–{fixed(hi, 3)}")
+        rows.append(cols)
+    head = ["integrator", "worst engine vs map", *(f"observed order: {gr}" for gr in groups)]
+    lines = table(head, rows)
+    lines += ["", f"MuJoCo {base['mujoco_version']}, engine {base['engine']}: {len(run)} cells ran, "
+                  f"{len(skipped)} skipped, {'all passed' if base['passed'] else 'SOME FAILED'} "
+                  f"(`{d['baseline']}`)."]
+    return lines
+
+
+def render_engine_matrix(d: dict) -> list[str]:
+    integs = list(dict.fromkeys(r["integrator"] for r in d["rows"]))
+    rows = []
+    for v in d["versions"]:
+        rs = {r["integrator"]: r for r in d["rows"] if r["mujoco_version"] == v}
+        same = all(rs[i]["bit_identical_to_newest"] for i in integs if i in rs)
+        diff = max((rs[i]["max_rel_diff_vs_newest"] or 0.0) for i in integs if i in rs)
+        rows.append([v, *(sci(rs[i]["worst_error"]) if i in rs and rs[i]["worst_error"] is not None
+                          else "n/a" for i in integs),
+                     "bit-identical" if same else sci(diff)])
+    cells = sorted({r["cells"] for r in d["rows"]})
+    failed = sum(r["failed_cells"] for r in d["rows"])
+    lines = table(["MuJoCo", *integs, f"force traces vs {d['newest']}"], rows)
+    lines += ["", f"Figure: {d['figure']}, over the quick matrix ({', '.join(map(str, cells))} cells "
+                  f"per integrator, {failed} failed). Traces: transducer force of "
+                  f"{len(d['twitches'])} twitches ({', '.join(d['twitches'])}; {g(d['twitch_s'])} s "
+                  "each) for every integrator."]
+    return lines
+
+
+IDENT_PARAMS = (("ki_g_per_mm", "ki"), ("kp_g_per_mm", "kp"), ("B_g_s_per_mm", "B"),
+                ("C_g", "C"), ("beta_per_s", "β"), ("k_g_per_mm", "k"))
+
+
+def render_identify(d: dict) -> list[str]:
+    blk = d["summary"]["0.05"]
+    m = blk["methods"]
+
+    def br(e):
+        return f"{signed(e['bias_pct'], 3)} / {fixed(e['rms_pct'], 3)}"
+
+    def cov(e):
+        lo, hi = e["coverage_ci95"]
+        return f"{fixed(e['coverage'], 3)} [{fixed(lo, 3)}, {fixed(hi, 3)}]"
+
+    rows = []
+    for key, name in IDENT_PARAMS:
+        pw = m["paper_way"].get(key)
+        rows.append([name, br(m["freq"][key]), cov(m["freq"][key]), br(m["time"][key]),
+                     cov(m["time"][key]), "–" if pw is None else _minus(f"{pw['bias_pct']:+g}")])
+    lines = table(["parameter", "freq bias / RMS %", "freq coverage", "time bias / RMS %",
+                   "time coverage", "paper's way bias %"], rows)
+    lines += ["", f"{blk['trials']} trials at 5 % noise; coverage of the 95 % interval with its "
+                  "Clopper–Pearson 95 % interval."]
+    return lines
+
+
+def render_reproduce(d: dict) -> list[str]:
+    fb, f3 = d["fig2_eq9_fit_b"], d["fig3"]
+    f4, f5, p = d["fig4_gain_peaks_hz"], d["fig5_periods_ms"], d["partridge"]
+    fit = ", ".join(f"{n} {g(fb[k]['value'], 4)} ({signed(100 * fb[k]['rel_error'], 2)} %)"
+                    for k, n in (("B_g_s_per_mm", "B"), ("kp_g_per_mm", "kp"), ("ki_g_per_mm", "ki")))
+    peaks = " and ".join(f"{g(h, 4)} Hz ({m} g)" for m, h in zip(f4["M_g"], f4["peak_hz"]))
+    periods = ", ".join(g(x, 5) for x in f5["period_ms"][:-1]) + f" and {g(f5['period_ms'][-1], 5)}"
+    rows = [["α of the sweep vs Eq. (9)", f"all within {pct(d['fig2_alpha_sweep']['within_rel_of_eq9'])}"],
+            ["Eq. (9) fit (b)", fit],
+            ["Fig. 3", f"k {g(f3['k_g_per_mm'], 4)} g/mm ({signed(100 * f3['k_rel_error_vs_eq16'], 2)} % vs "
+                       f"Eq. 16), C {g(f3['C_g'], 5)} g"],
+            ["Fig. 4 peaks", f"{peaks}, within {g(100 * f4['within_rel_of_closed_form'])} % of the "
+                             "closed form"],
+            ["Fig. 5 periods", f"{periods} ms ({', '.join(map(str, f5['M_g']))} g), within "
+                               f"{g(100 * f5['within_rel_of_poles'])} % of 2π/\\|Im p\\|"],
+            ["Partridge", f"movement ratio {g(p['movement_ratio'], 5)}; slopes {g(p['slope_G'], 4)} (G) "
+                          f"and {g(p['slope_F'], 4)} (F) over {g(p['band_hz'][0])}–{g(p['band_hz'][1])} "
+                          "Hz, the band chosen from the recordings"]]
+    t = d["truth_paper_units"]
+    lines = table(["result", "measured"], rows)
+    lines += ["", f"Plantaris truth: ki {g(t['ki_g_per_mm'])}, kp {g(t['kp_g_per_mm'])} g/mm, "
+                  f"B {g(t['B_g_s_per_mm'])} g·s/mm, C {g(t['C_g'])} g."]
+    return lines
+
+
+RENDERERS: dict[str, Callable[[dict], list[str]]] = {
+    "verify": render_verify,
+    "engines": render_engines,
+    "commands": render_commands,
+    "sim": render_sim,
+    "render": render_render,
+    "regress": render_regress,
+    "engine-matrix": render_engine_matrix,
+    "identify": render_identify,
+    "reproduce": render_reproduce,
+}
+
+
+def source_line(name: str, src: dict) -> str:
+    bits = [f"Source: `docs/data/{name}.json`, from `{src['command']}`",
+            f"run {src['date']}" + (f" (commit {src['commit']})" if src.get("commit") else ""),
+            f"on {src['machine']}"]
+    line = ", ".join(bits) + "."
+    for key in ("transcribed", "note"):
+        if src.get(key):
+            line += " " + src[key]
+    return line
+
+
+class RigTable(SphinxDirective):
+    """``{rig-table} NAME``: the table of ``docs/data/NAME.json`` and its source."""
+
+    required_arguments = 1
+    has_content = False
+
+    def run(self) -> list[nodes.Node]:
+        name = self.arguments[0]
+        path = DATA / f"{name}.json"
+        if name not in RENDERERS:
+            raise self.error(f"rig-table: no renderer for {name!r}; known: {', '.join(RENDERERS)}")
+        if not path.is_file():
+            raise self.error(f"rig-table: {path.relative_to(ROOT)} is missing")
+        self.env.note_dependency(str(path))
+        doc = json.loads(path.read_text())
+        src = doc.get("source") or {}
+        missing = [k for k in SOURCE_KEYS if not src.get(k)]
+        if missing:
+            raise self.error(f"rig-table: {path.relative_to(ROOT)} has no source "
+                             f"{', '.join(missing)}: say which command, when and on what machine")
+        if name == "regress":
+            self.env.note_dependency(str(ROOT / doc["baseline"]))
+        try:
+            lines = RENDERERS[name](doc)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise self.error(f"rig-table: {path.relative_to(ROOT)} lacks or mangles a key the "
+                             f"table needs: {type(exc).__name__}: {exc}") from None
+        lines += ["", "```{admonition} Where these numbers come from", ":class: note", "",
+                  source_line(name, src), "```"]
+        container = nodes.container(classes=["rig-table"])
+        self.state.nested_parse(StringList(lines, source=str(path)), self.content_offset, container)
+        return [container]
+
+
+# ----------------------------------------------------------------------------- API drift
+
+API_LINE = re.compile(r"^\s+~?(rig(?:\.[A-Za-z_][A-Za-z0-9_]*)+)\s*$", re.M)
+
+
+def check_api_listing(app, env) -> None:
+    """Warn when docs/api.md and ``rig.__all__`` disagree (a -W build then fails).
+
+    A name of ``rig.__all__`` that is a module may be listed under its real
+    module path (``rig.closed_form`` as ``rig.theory.closed_form``).
+    """
+    import inspect
+
+    import rig
+    listed = set(API_LINE.findall((DOCS / "api.md").read_text()))
+    public = set(getattr(rig, "__all__", ()))
+    covered = set()
+    for n in sorted(public):
+        obj = getattr(rig, n, None)
+        full = {f"rig.{n}"} | ({obj.__name__} if inspect.ismodule(obj) else set())
+        if full & listed:
+            covered |= full & listed
+        else:
+            logger.warning(f"docs/api.md does not list rig.{n}, which rig.__all__ exports: "
+                           "add it to one of the autosummary blocks", location="api")
+    for n in sorted(listed - covered):
+        logger.warning(f"docs/api.md lists {n}, which rig.__all__ does not export",
+                       location="api")
+
+
+# ----------------------------------------------------------------------------- |x| in docstrings
+
+_LITERAL = re.compile(r"(``.*?``|:[a-z:]+:`[^`]*`|`[^`]*`_?)")
+_BAR = re.compile(r"(?<!\\)\|")
+
+
+def escape_bars(app, what, name, obj, options, lines: list[str]) -> None:
+    """Escape ``|`` outside literals and roles, except on doctest lines."""
+    for k, line in enumerate(lines):
+        stripped = line.lstrip()
+        if "|" not in line or stripped.startswith((">>>", "...")):
+            continue
+        parts = _LITERAL.split(line)
+        lines[k] = "".join(p if i % 2 else _BAR.sub(r"\\|", p) for i, p in enumerate(parts))
+
+
+def setup(app):
+    app.add_directive("rig-table", RigTable)
+    app.connect("env-check-consistency", check_api_listing)
+    # before numpydoc's own handler (priority 500), so its sections see escaped text
+    app.connect("autodoc-process-docstring", escape_bars, priority=400)
+    return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
