@@ -424,7 +424,6 @@ class BLAEstimate:
             "bla_band_lo_hz": lst(self.band_lo_hz), "bla_band_hi_hz": lst(self.band_hi_hz),
             "distortion_p_value": lst(self.p_value),
             "bla_dof_total": float(self.dof_total), "bla_dof_noise": float(self.dof_noise),
-            "periods": int(self.periods), "realisations": int(self.realisations),
             "bins_per_band": int(self.bins_per_band),
         }
 
