@@ -183,6 +183,18 @@ def add_train_options(p: argparse.ArgumentParser, *, tail: bool = True) -> None:
     g.add_argument("--seed", default="0", metavar="N", help="seed of the train (default 0)")
 
 
+def add_periodic_options(p: argparse.ArgumentParser) -> None:
+    """Add --periods and --realisations (the periodic design of ``rig response``)."""
+    g = p.add_argument_group("periodic design: how linear is it? (both, or neither)")
+    g.add_argument("--periods", default=None, metavar="P",
+                   help="play each train P times (an integer >= 2) after one leading "
+                        "transient period, T = --duration each: the best linear "
+                        "approximation with its noise and nonlinear distortion levels "
+                        "(default off: one train with a silent tail)")
+    g.add_argument("--realisations", default=None, metavar="M",
+                   help="independent trains, each played --periods times (an integer >= 2)")
+
+
 # --------------------------------------------------------------------------- reading options
 
 def muscle_from_args(args) -> Muscle:
@@ -290,3 +302,21 @@ def train_kwargs(args) -> dict:
     return {"duration_s": time_option(args, "--duration"),
             "rate_hz": quantity_option(args, "--rate", "rate", high=RATE_MAX_HZ),
             "seed": int_option(args, "--seed", low=0, high=2 ** 63 - 1), "tail_s": tail}
+
+
+def periodic_option(args) -> tuple[int, int] | None:
+    """(P, M) from --periods --realisations, or None when neither is given (today's design)."""
+    P, M = getattr(args, "periods", None), getattr(args, "realisations", None)
+    if P is None and M is None:
+        return None
+    if P is None or M is None:
+        given, missing = ("--periods", "--realisations") if M is None else ("--realisations",
+                                                                            "--periods")
+        raise ParameterError(f"{given} needs {missing} too (the periodic design takes both); "
+                             f"allowed: both integers >= 2, or neither")
+    if getattr(args, "tail", None) is not None:
+        raise ParameterError(f"--tail = {args.tail!r} does not apply to the periodic design "
+                             "(--periods, --realisations): its periods follow one another with "
+                             "no silent tail; allowed: leave --tail out")
+    return (int_option(args, "--periods", low=2, high=10_000),
+            int_option(args, "--realisations", low=2, high=10_000))

@@ -23,6 +23,7 @@ def register(sub) -> None:
     o.add_muscle_load_options(r)
     o.add_sim_options(r, duration=RESPONSE_DURATION_S)
     o.add_train_options(r)
+    o.add_periodic_options(r)
     r.add_argument("--noise", default="0%", metavar="PERCENT",
                    help="white Gaussian noise on the transducer force, a percent of the std of "
                         "the noise-free force over the train (default 0%%; its stream is "
@@ -47,6 +48,10 @@ def run(args) -> int:
     kw["dt"], predicted = resolve_dt(args, muscle, load, kw["dt"], kw["integrator"])
     engine = kw.pop("engine")
     check_limits(muscle, load, kw["dt"], kw["integrator"])
+    design = o.periodic_option(args)
+    if design is not None:
+        return run_periodic(args, muscle, load, kw, design, engine=engine, noise=noise,
+                            noise_seed=noise_seed, nthread=nthread, predicted=predicted, fmt=fmt)
     check_size(kw["duration_s"] + (kw["tail_s"] or 0.0), kw["dt"],
                average_steps=analysis_average_steps(kw["dt"]), rate_hz=kw["rate_hz"])
     check_condition(response_condition(muscle, load, **kw), args)
@@ -75,6 +80,47 @@ def run(args) -> int:
             phase = "-" if phase is None else f"{phase:.3f} deg"
             lines = [f"response, {d['load']}: {fit}; vs closed form 0.5-50 Hz: gain error "
                      f"{gain}, phase error {phase}"]
+            lines += [f"wrote {f}" for f in d.get("files", [])]
+            emit("\n".join(lines))
+        if out.staging is not None:
+            out.commit()
+    return 0
+
+
+def run_periodic(args, muscle, load, kw, design, *, engine, noise, noise_seed, nthread,
+                 predicted, fmt) -> int:
+    """``rig response --periods P --realisations M``: the BLA, noise and distortion levels."""
+    from rig.output.bla_figure import plot_bla
+    from rig.output.plots import plot_response
+    from rig.workflows.linearity import periodic_condition, run_periodic_response
+    P, M = design
+    cond, _ = periodic_condition(muscle, load, periods=P, realisations=M, **kw)
+    check_condition(cond, args)
+    with output_set(args.out, command="rig response") as out:
+        res = run_periodic_response(muscle, load, periods=P, realisations=M, nthread=nthread,
+                                    engine=engine, noise_fraction=noise, noise_seed=noise_seed,
+                                    progress=progress_for(args, "response"), **kw)
+        d = {"format_version": FORMAT_VERSION, **res.to_dict(),
+             "predicted_max_rel_error": predicted,
+             "max_error": o.percent_option(args, "--max-error")}
+        names = ("response.json", "response.png", "bla.png", f"response.{fmt}")
+        if out.staging is not None:
+            d["files"] = [str(out.final(n)) for n in names]
+            out.write_json("response.json", d)
+            out.write_with("response.png", lambda p: plot_response(res, p))
+            out.write_with("bla.png", lambda p: plot_bla(res, p))
+            out.write_with(f"response.{fmt}", lambda p: res.recording.save(p, format=fmt))
+        out.ready()       # every target checked before the result is printed
+        if args.json:
+            emit(dumps(d))
+        else:
+            nd = d["nonlinear_distortion"]
+            ratio = "-" if nd["max_ratio_db"] is None else f"{nd['max_ratio_db']:.1f} dB"
+            verdict = (f"detected in {nd['band_hz'][0]:g}-{nd['band_hz'][1]:g} Hz"
+                       if nd["detected"] else "not detected")
+            lines = [f"response, {d['load']}: periodic design T {res.layout.period_s:g} s, "
+                     f"P {P}, M {M}; nonlinear distortion {verdict} (family-wise 5 % over "
+                     f"{nd['bands_tested']} bands; largest distortion/noise {ratio})"]
             lines += [f"wrote {f}" for f in d.get("files", [])]
             emit("\n".join(lines))
         if out.staging is not None:
