@@ -144,7 +144,9 @@ def main(argv: list[str] | None = None) -> int:
             parser = build_parser()
             args = parser.parse_args(argv)
             prog = f"rig {args.command}"
-            return int(args.func(args) or 0)
+            from rig.cli.provenance import command_line
+            with command_line(["rig", *(sys.argv[1:] if argv is None else argv)]):
+                return int(args.func(args) or 0)
         except DivergenceError as exc:
             say(f"{prog}: engine instability: {exc}")
             return EXIT_DIVERGED

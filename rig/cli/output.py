@@ -20,6 +20,7 @@ folders of processes that are no longer alive.
 
 from __future__ import annotations
 
+import contextvars
 import errno
 import io
 import fcntl
@@ -32,11 +33,13 @@ import signal
 import sys
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from rig.errors import OutputError, ParameterError
+from rig.cli.provenance import with_provenance
 
 LOCK_NAME = ".rig.lock"
 STAGING_PREFIX = ".rig-staging."
@@ -192,7 +195,9 @@ class OutputSet:
         return self.final(name)
 
     def write_json(self, name: str, obj) -> Path:
-        return self.write_bytes(name, (json.dumps(jsonable(obj), indent=1, allow_nan=False)
+        """Write a JSON document (with the command line in its provenance)."""
+        return self.write_bytes(name, (json.dumps(jsonable(with_provenance(obj)), indent=1,
+                                                  allow_nan=False)
                                        + "\n").encode())
 
     def write_with(self, name: str, writer: Callable[[Path], object]) -> Path:
@@ -297,8 +302,48 @@ class NullOutput:
         return None
 
 
+class Preflighted(Exception):
+    """Raised by :func:`output_set` under :func:`preflight`: the options passed, no work done."""
+
+
+_PREFLIGHT: contextvars.ContextVar = contextvars.ContextVar("rig_preflight", default=False)
+_CAPTURE: contextvars.ContextVar = contextvars.ContextVar("rig_capture", default=None)
+
+
+@contextmanager
+def preflight():
+    """Run a command's own checks only (``rig sweep`` checks every cell before any work).
+
+    Every command reads and validates all its options before it opens its
+    outputs; inside this block :func:`output_set` raises :class:`Preflighted`
+    instead, so the command stops exactly where its work would begin.
+    """
+    token = _PREFLIGHT.set(True)
+    try:
+        yield
+    finally:
+        _PREFLIGHT.reset(token)
+
+
+@contextmanager
+def captured():
+    """Collect what :func:`emit` would print (a list of strings) instead of printing it.
+
+    ``rig sweep`` runs a cell's command in-process and reads its ``--json``
+    line from here: the numbers are the very ones the command prints.
+    """
+    lines: list[str] = []
+    token = _CAPTURE.set(lines)
+    try:
+        yield lines
+    finally:
+        _CAPTURE.reset(token)
+
+
 def output_set(target, **kwargs):
     """An OutputSet for ``--out``, or a NullOutput when the option was not given."""
+    if _PREFLIGHT.get():
+        raise Preflighted()
     return NullOutput() if target is None else OutputSet(target, **kwargs)
 
 
@@ -325,8 +370,8 @@ def jsonable(obj):
 
 
 def dumps(obj) -> str:
-    """One-line JSON (non-finite values as null)."""
-    return json.dumps(jsonable(obj), allow_nan=False)
+    """One-line JSON (non-finite values as null), with the command line in its provenance."""
+    return json.dumps(jsonable(with_provenance(obj)), allow_nan=False)
 
 
 class StdoutClosed(OutputError):
@@ -336,8 +381,14 @@ class StdoutClosed(OutputError):
 def emit(text: str) -> None:
     """Write the result to stdout and flush; a closed stdout raises StdoutClosed.
 
+    Inside :func:`captured` the text is collected instead (rig sweep's cells).
+
     A broken pipe propagates as BrokenPipeError (the CLI exits 141).
     """
+    sink = _CAPTURE.get()
+    if sink is not None:
+        sink.append(text)
+        return
     out = sys.stdout
     if out is None:
         raise StdoutClosed("stdout is closed: the result could not be written")
