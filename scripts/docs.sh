@@ -25,6 +25,9 @@ export MUJOCO_GL=osmesa
 echo "docs: drawing docs/_static/twitch.png (scripts/readme_figure.py)"
 .venv/bin/python scripts/readme_figure.py --out docs/_static/twitch.png
 
+echo "docs: the README's Python example (python -m doctest README.md)"
+.venv/bin/python -m doctest README.md
+
 echo "docs: sphinx-build -W --keep-going -b html docs docs/_build/html"
 start=$SECONDS
 .venv/bin/python -m sphinx -W --keep-going -b html docs docs/_build/html "$@"

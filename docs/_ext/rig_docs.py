@@ -55,8 +55,11 @@ _SUP = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
 def g(x, sig: int = 3) -> str:
     """A number to ``sig`` significant digits (no trailing zeros; 2e-05 as 2·10⁻⁵)."""
     s = f"{x:.{sig}g}"
+    if 0 < abs(x) < 1e-3 and "e" not in s:      # 0.0005 -> 5e-04 -> 5·10⁻⁴
+        s = f"{x:.{sig - 1}e}"
     if "e" in s:
         m, e = s.split("e")
+        m = m.rstrip("0").rstrip(".") if "." in m else m
         p = "10" + str(int(e)).translate(_SUP)
         s = p if m == "1" else f"{m}·{p}"
     return _minus(s)
@@ -88,19 +91,19 @@ def table(head: list[str], rows: list[list[str]]) -> list[str]:
 # ----------------------------------------------------------------------------- renderers
 
 def render_verify(d: dict) -> list[str]:
-    rows = [[c.get("load", c["name"]), pct(c["max_rel_error_twitch"]), pct(c["max_gain_rel_error"]),
-             f"{fixed(c['max_phase_error_deg'], 3)}°"] for c in d["cases"]]
-    t = d["tolerances"]
-    n_f = sorted({c["n_frequencies_compared"] for c in d["cases"]})
-    s = d.get("settings", {})
-    lines = table(["case", "twitch error (% of peak)", "gain error",
-                   "phase error"], rows)
+    rows = [[c.get("load", c["name"]), pct(c["max_rel_error_twitch"]),
+             pct(c["max_gain_rel_error"]), f"{fixed(c['max_phase_error_deg'], 3)}°"]
+            for c in d["cases"]]
+    t, s = d["tolerances"], d.get("settings", {})
+    n_f = " to ".join(str(n) for n in sorted({c["n_frequencies_compared"] for c in d["cases"]}))
+    lo, hi = t["band_hz"]
+    lines = table(["case", "twitch error (% of peak)", "gain error", "phase error"], rows)
     lines += ["", f"Settings: dt = {g(s['dt_s'])} s, {g(s['duration_s'])} s Poisson train at "
-                  f"{g(s['rate_hz'])}/s. Tolerances: twitch ≤ {g(100 * t['twitch_rel_error'])} % of "
-                  f"peak; gain ≤ {g(100 * t['gain_rel_error'])} % and phase ≤ "
-                  f"{g(t['phase_error_deg'])}° from {g(t['band_hz'][0])} to {g(t['band_hz'][1])} Hz "
-                  f"wherever coherence > {g(t['min_coherence'])} "
-                  f"({' to '.join(str(n) for n in n_f)} frequencies per case). "
+                  f"{g(s['rate_hz'])}/s. Tolerances: twitch ≤ "
+                  f"{g(100 * t['twitch_rel_error'])} % of peak; gain ≤ "
+                  f"{g(100 * t['gain_rel_error'])} % and phase ≤ {g(t['phase_error_deg'])}° "
+                  f"from {g(lo)} to {g(hi)} Hz wherever coherence > {g(t['min_coherence'])} "
+                  f"({n_f} frequencies per case). "
                   f"Verdict: {'passed' if d['passed'] else 'FAILED'}."]
     return lines
 
@@ -123,17 +126,17 @@ def render_engines(d: dict) -> list[str]:
         label = f"one {g(sec)} s train" if "train" in w else f"{n} × {g(sec)} s"
         diffs = [f"{e} {sci(pick[(e, th)]['worst_rel_diff_g'], 0)}"
                  for e, th in (("lti", 1), ("mjx", None))
-                 if (e, th) in pick and pick[(e, th)].get("worst_rel_diff_g") is not None]
+                 if pick.get((e, th), {}).get("worst_rel_diff_g") is not None]
         rows.append([label, cell(pick.get(("mujoco", 1))), cell(pick.get(("mujoco", 2))),
-                     cell(pick.get(("lti", 1))), cell(pick.get(("mjx", None))), ", ".join(diffs)])
-    s = d["settings"]
-    goal = d["goal_lti_over_mujoco_train"]
-    lines = table(["work", "mujoco 1 thread", "mujoco 2 threads", "lti", "mjx (after compiling)",
-                   "worst difference / peak"], rows)
-    lines += ["", f"Poisson trains at {g(s['rate_hz'])}/s, dt {g(s['dt_s'])} s, block means of "
-                  f"{s['average_steps']} steps; × is against MuJoCo's C rollout on 1 thread in the "
-                  f"same run. Goal lti ≥ {g(goal['goal'])}× on one train: {g(goal['measured'])}× "
-                  f"({'met' if goal['met'] else 'NOT met'})."]
+                     cell(pick.get(("lti", 1))), cell(pick.get(("mjx", None))),
+                     ", ".join(diffs)])
+    s, goal = d["settings"], d["goal_lti_over_mujoco_train"]
+    lines = table(["work", "mujoco 1 thread", "mujoco 2 threads", "lti",
+                   "mjx (after compiling)", "worst difference / peak"], rows)
+    lines += ["", f"Poisson trains at {g(s['rate_hz'])}/s, dt {g(s['dt_s'])} s, block means "
+                  f"of {s['average_steps']} steps; × is against MuJoCo's C rollout on 1 thread "
+                  f"in the same run. Goal lti ≥ {g(goal['goal'])}× on one train: "
+                  f"{g(goal['measured'])}× ({'met' if goal['met'] else 'NOT met'})."]
     return lines
 
 
@@ -141,13 +144,14 @@ def render_commands(d: dict) -> list[str]:
     r = d["reproduce"]
     ok = {True: "all checks passed", False: "FAILED"}
     lo, hi = r["auto_dt_range_s"]
+    q = d["regress_quick"]
     rows = [[f"`rig reproduce` ({r['protocol']} protocol), fixed dt {g(r['fixed_dt_s'])} s",
              f"{g(r['fixed_wall_s'])} s", ok[r["fixed_all_passed"]]],
             [f"`rig reproduce --dt auto` (steps {g(lo)} to {g(hi)} s per condition, within "
              f"{r['auto_max_error']})", f"{g(r['auto_wall_s'])} s ({g(r['speedup'])}× faster)",
              ok[r["auto_all_passed"]]],
-            ["`rig regress --quick`", f"{g(d['regress_quick']['wall_s'])} s",
-             "passed" if d["regress_quick"]["exit"] == 0 else "FAILED"]]
+            ["`rig regress --quick`", f"{g(q['wall_s'])} s",
+             "passed" if q["exit"] == 0 else "FAILED"]]
     if "regress_full" in d:
         f = d["regress_full"]
         rows.append([f"`rig regress` (full matrix, {f['cells']} cells)", f"{g(f['wall_s'])} s",
@@ -156,19 +160,24 @@ def render_commands(d: dict) -> list[str]:
 
 
 def render_sim(d: dict) -> list[str]:
-    k = lambda x: f"{g(x / 1e3)} k"  # noqa: E731  steps/s in thousands
+    def k(x):  # steps/s in thousands
+        return f"{g(x / 1e3)} k"
+
+    def vs(threads):
+        return (f"{fixed(d[f'driver_over_raw_{threads}thread'], 2)}× "
+                f"({k(d[f'driver_{threads}thread_steps_per_s'])} vs "
+                f"{k(d[f'raw_rollout_{threads}thread_steps_per_s'])} steps/s")
+
     rows = [["rig driver vs one raw `mujoco.rollout` call, same models and controls, 1 thread",
-             f"{fixed(d['driver_over_raw_1thread'], 2)}× ({k(d['driver_1thread_steps_per_s'])} vs "
-             f"{k(d['raw_rollout_1thread_steps_per_s'])} steps/s)"],
-            ["same, 2 threads",
-             f"{fixed(d['driver_over_raw_2thread'], 2)}× ({k(d['driver_2thread_steps_per_s'])} vs "
-             f"{k(d['raw_rollout_2thread_steps_per_s'])} steps/s; raw rollout gained only "
+             vs(1) + ")"],
+            ["same, 2 threads", vs(2) + "; raw rollout gained only "
              f"{fixed(d['raw_2thread_over_1thread'], 2)}× from its second thread in this run)"],
             ["driver (1 thread) vs a plain Python `mj_step` loop",
-             f"{g(d['driver_1thread_over_python_loop'])}× ({k(d['python_loop_steps_per_s'])} "
-             "steps/s for the loop)"],
+             f"{g(d['driver_1thread_over_python_loop'])}× "
+             f"({k(d['python_loop_steps_per_s'])} steps/s for the loop)"],
             [f"`rig verify` at its defaults ({d['verify_simulations']} simulations, "
-             f"{g(d['verify_steps'] / 1e6)} M steps, analysis included)", f"{g(d['verify_wall_s'])} s"]]
+             f"{g(d['verify_steps'] / 1e6)} M steps, analysis included)",
+             f"{g(d['verify_wall_s'])} s"]]
     lines = table(["measure (same run)", "result"], rows)
     lines += ["", f"{d['conditions']} conditions of {g(d['simulated_s_per_condition'])} s."]
     return lines
@@ -176,17 +185,19 @@ def render_sim(d: dict) -> list[str]:
 
 def render_render(d: dict) -> list[str]:
     w, h = d["size_px"]
-    rows = [[f"one {w}×{h} frame (scene, trace, text; {d['backend']})", f"{g(d['ms_per_frame'])} ms"],
-            [f"a {g(d['twitch_duration_s'])} s twitch at ×{d['slowmo']} slow motion, {d['fps']} fps "
-             f"({d['frames']} frames), one process", f"{g(d['wall_s_serial'])} s"],
+    rows = [[f"one {w}×{h} frame (scene, trace, text; {d['backend']})",
+             f"{g(d['ms_per_frame'])} ms"],
+            [f"a {g(d['twitch_duration_s'])} s twitch at ×{d['slowmo']} slow motion, "
+             f"{d['fps']} fps ({d['frames']} frames), one process", f"{g(d['wall_s_serial'])} s"],
             ["the same in 2 processes", f"{g(d['parallel_speedup'])}× the speed of one process"]]
     ab = d.get("split_ab")
     if ab:
         lo, hi = ab["round_to_round_spread_s"]
-        rows.append([f"the `rig/render/` package vs the old single module, interleaved A/B in one "
-                     f"process, {ab['frames']} frames (CPU time)",
+        rows.append([f"the `rig/render/` package vs the old single module, interleaved A/B in "
+                     f"one process, {ab['frames']} frames (CPU time)",
                      f"{g(ab['old_module_cpu_s'])} s vs {g(ab['package_cpu_s'])} s "
-                     f"({g(ab['ratio'], 4)}×, inside the round-to-round spread {g(lo)}–{g(hi)} s)"])
+                     f"({g(ab['ratio'], 4)}×, inside the round-to-round spread "
+                     f"{g(lo)}–{g(hi)} s)"])
     return table(["measure", "result"], rows)
 
 
@@ -205,17 +216,17 @@ def render_regress(d: dict) -> list[str]:
         worst = max(c["max_rel_error_discrete"] for c in run if c["integrator"] == i)
         cols = [i, sci(worst)]
         for gr in groups:
-            v = [o["observed_order"] for o in base["orders"]
-                 if o["integrator"] == i and group(o["case"]) == gr and o["observed_order"] is not None]
+            v = [o["observed_order"] for o in base["orders"] if o["integrator"] == i
+                 and group(o["case"]) == gr and o["observed_order"] is not None]
             lo, hi = min(v), max(v)
-            cols.append(fixed(lo, 3) if len(v) == 1 or round(lo, 3) == round(hi, 3)
-                        else f"{fixed(lo, 3)}–{fixed(hi, 3)}")
+            same = len(v) == 1 or round(lo, 3) == round(hi, 3)
+            cols.append(fixed(lo, 3) if same else f"{fixed(lo, 3)}–{fixed(hi, 3)}")
         rows.append(cols)
     head = ["integrator", "worst engine vs map", *(f"observed order: {gr}" for gr in groups)]
     lines = table(head, rows)
-    lines += ["", f"MuJoCo {base['mujoco_version']}, engine {base['engine']}: {len(run)} cells ran, "
-                  f"{len(skipped)} skipped, {'all passed' if base['passed'] else 'SOME FAILED'} "
-                  f"(`{d['baseline']}`)."]
+    verdict = "all passed" if base["passed"] else "SOME FAILED"
+    lines += ["", f"MuJoCo {base['mujoco_version']}, engine {base['engine']}: {len(run)} cells "
+                  f"ran, {len(skipped)} skipped, {verdict} (`{d['baseline']}`)."]
     return lines
 
 
@@ -226,16 +237,16 @@ def render_engine_matrix(d: dict) -> list[str]:
         rs = {r["integrator"]: r for r in d["rows"] if r["mujoco_version"] == v}
         same = all(rs[i]["bit_identical_to_newest"] for i in integs if i in rs)
         diff = max((rs[i]["max_rel_diff_vs_newest"] or 0.0) for i in integs if i in rs)
-        rows.append([v, *(sci(rs[i]["worst_error"]) if i in rs and rs[i]["worst_error"] is not None
-                          else "n/a" for i in integs),
-                     "bit-identical" if same else sci(diff)])
-    cells = sorted({r["cells"] for r in d["rows"]})
+        worst = [sci(rs[i]["worst_error"]) if rs.get(i, {}).get("worst_error") is not None
+                 else "n/a" for i in integs]
+        rows.append([v, *worst, "bit-identical" if same else sci(diff)])
+    cells = ", ".join(str(c) for c in sorted({r["cells"] for r in d["rows"]}))
     failed = sum(r["failed_cells"] for r in d["rows"])
     lines = table(["MuJoCo", *integs, f"force traces vs {d['newest']}"], rows)
-    lines += ["", f"Figure: {d['figure']}, over the quick matrix ({', '.join(map(str, cells))} cells "
-                  f"per integrator, {failed} failed). Traces: transducer force of "
-                  f"{len(d['twitches'])} twitches ({', '.join(d['twitches'])}; {g(d['twitch_s'])} s "
-                  "each) for every integrator."]
+    lines += ["", f"Figure: {d['figure']}, over the quick matrix ({cells} cells per integrator, "
+                  f"{failed} failed). Traces: transducer force of {len(d['twitches'])} twitches "
+                  f"({', '.join(d['twitches'])}; {g(d['twitch_s'])} s each) for every "
+                  "integrator."]
     return lines
 
 
@@ -269,21 +280,26 @@ def render_identify(d: dict) -> list[str]:
 def render_reproduce(d: dict) -> list[str]:
     fb, f3 = d["fig2_eq9_fit_b"], d["fig3"]
     f4, f5, p = d["fig4_gain_peaks_hz"], d["fig5_periods_ms"], d["partridge"]
+    names = (("B_g_s_per_mm", "B"), ("kp_g_per_mm", "kp"), ("ki_g_per_mm", "ki"))
     fit = ", ".join(f"{n} {g(fb[k]['value'], 4)} ({signed(100 * fb[k]['rel_error'], 2)} %)"
-                    for k, n in (("B_g_s_per_mm", "B"), ("kp_g_per_mm", "kp"), ("ki_g_per_mm", "ki")))
+                    for k, n in names)
     peaks = " and ".join(f"{g(h, 4)} Hz ({m} g)" for m, h in zip(f4["M_g"], f4["peak_hz"]))
-    periods = ", ".join(g(x, 5) for x in f5["period_ms"][:-1]) + f" and {g(f5['period_ms'][-1], 5)}"
-    rows = [["α of the sweep vs Eq. (9)", f"all within {pct(d['fig2_alpha_sweep']['within_rel_of_eq9'])}"],
+    ms = [g(x, 5) for x in f5["period_ms"]]
+    periods = ", ".join(ms[:-1]) + f" and {ms[-1]}"
+    k_err = signed(100 * f3["k_rel_error_vs_eq16"], 2)
+    band = f"{g(p['band_hz'][0])}–{g(p['band_hz'][1])} Hz"
+    rows = [["α of the sweep vs Eq. (9)",
+             f"all within {pct(d['fig2_alpha_sweep']['within_rel_of_eq9'])}"],
             ["Eq. (9) fit (b)", fit],
-            ["Fig. 3", f"k {g(f3['k_g_per_mm'], 4)} g/mm ({signed(100 * f3['k_rel_error_vs_eq16'], 2)} % vs "
-                       f"Eq. 16), C {g(f3['C_g'], 5)} g"],
-            ["Fig. 4 peaks", f"{peaks}, within {g(100 * f4['within_rel_of_closed_form'])} % of the "
-                             "closed form"],
+            ["Fig. 3", f"k {g(f3['k_g_per_mm'], 4)} g/mm ({k_err} % vs Eq. 16), "
+                       f"C {g(f3['C_g'], 5)} g"],
+            ["Fig. 4 peaks", f"{peaks}, within {g(100 * f4['within_rel_of_closed_form'])} % "
+                             "of the closed form"],
             ["Fig. 5 periods", f"{periods} ms ({', '.join(map(str, f5['M_g']))} g), within "
                                f"{g(100 * f5['within_rel_of_poles'])} % of 2π/\\|Im p\\|"],
-            ["Partridge", f"movement ratio {g(p['movement_ratio'], 5)}; slopes {g(p['slope_G'], 4)} (G) "
-                          f"and {g(p['slope_F'], 4)} (F) over {g(p['band_hz'][0])}–{g(p['band_hz'][1])} "
-                          "Hz, the band chosen from the recordings"]]
+            ["Partridge", f"movement ratio {g(p['movement_ratio'], 5)}; slopes "
+                          f"{g(p['slope_G'], 4)} (G) and {g(p['slope_F'], 4)} (F) over {band}, "
+                          "the band chosen from the recordings"]]
     t = d["truth_paper_units"]
     lines = table(["result", "measured"], rows)
     lines += ["", f"Plantaris truth: ki {g(t['ki_g_per_mm'])}, kp {g(t['kp_g_per_mm'])} g/mm, "
@@ -345,7 +361,8 @@ class RigTable(SphinxDirective):
         lines += ["", "```{admonition} Where these numbers come from", ":class: note", "",
                   source_line(name, src), "```"]
         container = nodes.container(classes=["rig-table"])
-        self.state.nested_parse(StringList(lines, source=str(path)), self.content_offset, container)
+        self.state.nested_parse(StringList(lines, source=str(path)), self.content_offset,
+                                container)
         return [container]
 
 
