@@ -4,6 +4,9 @@ The paper (Bawa, Mannard & Stein 1976) drives the muscle with a random,
 Poisson-like stimulus train and estimates the frequency response from the
 train and the transducer force; its Eq. (8) is the elastic-load transfer
 function that :mod:`rig.analysis.fitting` fits to the estimate made here.
+Welch's H1 and the full-record H1 live here; the local polynomial method in
+:mod:`rig.analysis.lpm`; all three return
+:class:`rig.analysis.response.FrequencyResponse`.
 
 Conventions
 -----------
@@ -31,12 +34,12 @@ except for one effect of a white input, quantified by
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
 from typing import Union
 
 import numpy as np
 from scipy import signal
 
+from rig.analysis.response import FrequencyResponse
 from rig.errors import ParameterError, check_range
 
 __all__ = [
@@ -303,98 +306,6 @@ def effective_number_of_averages(n_segments: int, window: np.ndarray, step: int)
     return k / total
 
 
-@dataclass(frozen=True)
-class FrequencyResponse:
-    """A frequency response estimated from a stimulus train and an output.
-
-    Attributes
-    ----------
-    frequency_hz : numpy.ndarray
-        Frequencies, Hz, positive (the zero-frequency bin is left out: the
-        segment detrend removes it).
-    H : numpy.ndarray
-        Complex frequency response; output unit * s per impulse when the
-        input is in impulses/s (N*s/impulse for a force in N).
-    coherence : numpy.ndarray
-        Magnitude-squared coherence, dimensionless, in [0, 1].
-    n_averages : float
-        Effective number of independent averages ``n_d`` (segments
-        corrected for overlap, :func:`effective_number_of_averages`).
-    gain_ci_low, gain_ci_high : numpy.ndarray
-        95 % confidence interval on ``|H|``, same unit as ``H``.
-    phase_ci_deg : numpy.ndarray
-        95 % half-width of the confidence interval on the phase, degrees.
-    n_segments : int
-        Number of (overlapping) segments averaged.
-    segment_s : float
-        Segment length, s; the frequency resolution is ``1/segment_s`` Hz.
-    fs_hz : float
-        Sampling rate of the signals analysed, Hz.
-    """
-
-    frequency_hz: np.ndarray
-    H: np.ndarray
-    coherence: np.ndarray
-    n_averages: float
-    gain_ci_low: np.ndarray
-    gain_ci_high: np.ndarray
-    phase_ci_deg: np.ndarray
-    n_segments: int = 0
-    segment_s: float = float("nan")
-    fs_hz: float = float("nan")
-
-    @property
-    def gain(self) -> np.ndarray:
-        """``|H|``, output unit * s per impulse (N*s/impulse)."""
-        return np.abs(self.H)
-
-    @property
-    def phase_deg(self) -> np.ndarray:
-        """Phase of ``H``, degrees, wrapped to (-180, 180]."""
-        p = np.degrees(np.angle(self.H))
-        return np.where(p <= -180.0, p + 360.0, p)
-
-    @property
-    def unwrapped_phase_deg(self) -> np.ndarray:
-        """Phase of ``H``, degrees, unwrapped from the lowest frequency up."""
-        return np.degrees(np.unwrap(np.angle(self.H)))
-
-    def band_mask(self, f_lo_hz: float, f_hi_hz: float) -> np.ndarray:
-        """Boolean mask of ``f_lo_hz <= frequency_hz <= f_hi_hz`` (Hz)."""
-        return (self.frequency_hz >= f_lo_hz) & (self.frequency_hz <= f_hi_hz)
-
-    def band(self, f_lo_hz: float, f_hi_hz: float) -> "FrequencyResponse":
-        """A copy restricted to ``f_lo_hz <= frequency_hz <= f_hi_hz`` (Hz)."""
-        m = self.band_mask(f_lo_hz, f_hi_hz)
-        return replace(
-            self, frequency_hz=self.frequency_hz[m], H=self.H[m],
-            coherence=self.coherence[m], gain_ci_low=self.gain_ci_low[m],
-            gain_ci_high=self.gain_ci_high[m], phase_ci_deg=self.phase_ci_deg[m])
-
-    def to_dict(self) -> dict:
-        """JSON-ready dictionary: plain lists and floats, ``H`` split into
-        real and imaginary parts, units in the key names."""
-        def lst(a):
-            return [float(v) for v in np.asarray(a, dtype=float)]
-
-        return {
-            "frequency_hz": lst(self.frequency_hz),
-            "H_real": lst(self.H.real),
-            "H_imag": lst(self.H.imag),
-            "gain": lst(self.gain),
-            "phase_deg": lst(self.phase_deg),
-            "unwrapped_phase_deg": lst(self.unwrapped_phase_deg),
-            "coherence": lst(self.coherence),
-            "gain_ci_low": lst(self.gain_ci_low),
-            "gain_ci_high": lst(self.gain_ci_high),
-            "phase_ci_deg": lst(self.phase_ci_deg),
-            "n_averages": float(self.n_averages),
-            "n_segments": int(self.n_segments),
-            "segment_s": float(self.segment_s),
-            "fs_hz": float(self.fs_hz),
-        }
-
-
 def _as_signal(name: str, x) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if a.ndim != 1:
@@ -533,10 +444,11 @@ def estimate_frequency_response(
     n_seg = 1 + (u.size - nperseg) // step
     n_d = effective_number_of_averages(n_seg, win, step)
     return _response(f, s_uy, s_uu, s_yy, n_d, n_segments=int(n_seg), segment_s=nperseg / fs,
-                     fs=fs)
+                     fs=fs, method="welch")
 
 
-def _response(f, s_uy, s_uu, s_yy, n_d, *, n_segments, segment_s, fs) -> FrequencyResponse:
+def _response(f, s_uy, s_uu, s_yy, n_d, *, n_segments, segment_s, fs,
+              method) -> FrequencyResponse:
     """H1, coherence and 95 % intervals from averaged spectra (see the estimators)."""
     H = s_uy / s_uu
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -551,7 +463,7 @@ def _response(f, s_uy, s_uu, s_yy, n_d, *, n_segments, segment_s, fs) -> Frequen
     return FrequencyResponse(
         frequency_hz=f, H=H, coherence=coh, n_averages=float(n_d),
         gain_ci_low=gain_lo, gain_ci_high=gain_hi, phase_ci_deg=phase_ci,
-        n_segments=n_segments, segment_s=segment_s, fs_hz=fs)
+        n_segments=n_segments, segment_s=segment_s, fs_hz=fs, method=method)
 
 
 def estimate_frequency_response_full_record(stimulus_times_s, y, fs: float, *,
@@ -650,4 +562,4 @@ def estimate_frequency_response_full_record(stimulus_times_s, y, fs: float, *,
     s_uu = band_mean(np.abs(U) ** 2)
     f_band = band_mean(np.abs(U) ** 2 * f) / s_uu
     return _response(f_band, band_mean(np.conj(U) * Y), s_uu, band_mean(np.abs(Y) ** 2),
-                     float(nb), n_segments=1, segment_s=T, fs=fs)
+                     float(nb), n_segments=1, segment_s=T, fs=fs, method="full-record")

@@ -2,8 +2,8 @@
 
 The pipeline, per recording then across recordings:
 
-1. **Spectrum** (:mod:`.spectral`): the local polynomial estimate of the
-   frequency response, its coherence and the output noise level per bin,
+1. **Spectrum** (:mod:`rig.analysis.lpm`): the local polynomial estimate of
+   the frequency response, its coherence and the output noise level per bin,
    valid for records that neither start nor end at rest.
 2. **Start and nuisances** (:func:`.single.initial_guess`): a linear fit of
    the Eq. (8) form over a grid of delays gives starting values, the delay
@@ -36,14 +36,15 @@ import numpy as np
 from rig.errors import ParameterError
 from rig.model.params import Muscle
 from rig.identify.core import Prepared, reweight
-from rig.theory.sampled import second_order_state_space
+from rig.analysis.lpm import local_polynomial_response, min_bins
+from rig.analysis.response import FrequencyResponse
+from rig.theory.sampled import second_order_state_space, stimulus_dft
 from rig.io.inputs import InputRecording
 from rig.identify.joint import NAMES
 from rig.identify.method import method_result
 from rig.identify.paper import paper_way
 from rig.identify.result import IdentifyResult
 from rig.identify.single import DELAY_GRID_MAX_S, fit_second_order_exact, initial_guess
-from rig.identify.spectral import LPM_HALF_WIDTH, Spectrum, estimate_spectrum, stimulus_dft
 
 __all__ = ["DEFAULT_F_MAX_HZ", "Analysis", "identify"]
 
@@ -62,7 +63,7 @@ class Analysis:
 
     index: int
     rec: InputRecording
-    spectrum: Spectrum
+    spectrum: FrequencyResponse
     sign: int
     guess: dict
     coherence_mean: float
@@ -131,7 +132,7 @@ def _analyse(i: int, rec: InputRecording, methods, delay, f_max_hz: float, seed:
     T = N * dt
     layout, place_err = rec.layout(skip)
     k_hi = min(int(f_max_hz * T), (N - 1) // 2)
-    need = 2 * LPM_HALF_WIDTH + 1 + 2 * 2 * LPM_HALF_WIDTH
+    need = min_bins()
     if k_hi < need:
         raise ParameterError(f"{rec.file}: the record is too short ({T:g} s at "
                              f"{1 / dt:g} Hz) for a frequency response up to {f_max_hz:g} Hz; "
@@ -139,7 +140,7 @@ def _analyse(i: int, rec: InputRecording, methods, delay, f_max_hz: float, seed:
     Yfull = np.fft.rfft(y - y.mean())
     bins = np.arange(1, k_hi + 1)
     U = stimulus_dft(layout, bins)
-    sp = estimate_spectrum(Yfull[bins], U, bins, interval_s=dt, record_s=T)
+    sp = local_polynomial_response(Yfull[bins], U, bins, interval_s=dt, record_s=T)
     guess = initial_guess(sp, dt, delay_s=None if auto else float(delay))
     sign = -1 if guess["G0"] < 0 else 1
     if sign < 0:

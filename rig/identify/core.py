@@ -10,7 +10,7 @@ the remaining parameters with ``xi`` marginalised).
 
 * ``"freq"``: the bins of the analysis band, ``s(k) = sqrt(2 / noise(k))``
   with the output noise variance of the local polynomial estimate
-  (:mod:`rig.identify.spectral`): each real residual has unit variance for
+  (:mod:`rig.analysis.lpm`): each real residual has unit variance for
   any smooth noise spectrum (the coherence weighting of Bendat & Piersol,
   done with the measured noise instead of the coherence).
 * ``"time"``: every bin from 1 to N/2, ``s(k) = sqrt(2/N)`` (``sqrt(1/N)``
@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rig.analysis.lpm import NOISE_HALF_WIDTH, moving_mean
 from rig.theory.sampled import StateSpace, StimulusLayout, bin_w, model_dft
-from rig.identify.spectral import NOISE_HALF_WIDTH, moving_mean
 
 __all__ = ["Prepared", "fd_jacobian", "projected_residual", "reweight", "solve"]
 

@@ -33,7 +33,7 @@ from scipy import stats
 from rig.analysis.eq8 import rates_from_qp, sanathanan_koerner
 from rig.identify.core import Prepared, projected_residual, solve
 from rig.theory.sampled import second_order_state_space
-from rig.identify.spectral import Spectrum
+from rig.analysis.response import FrequencyResponse
 
 __all__ = ["RecordingFit", "fit_second_order_exact", "initial_guess"]
 
@@ -115,7 +115,7 @@ def _sk(s: np.ndarray, H: np.ndarray, w: np.ndarray, n_iter: int = 4):
     return lin.a1, lin.a0, lin.b0, float(np.sum(w * np.abs(H - model) ** 2))
 
 
-def initial_guess(spectrum: Spectrum, interval_s: float, *, delay_s: float | None = None,
+def initial_guess(spectrum: FrequencyResponse, interval_s: float, *, delay_s: float | None = None,
                   f_max_hz: float = GUESS_F_MAX_HZ) -> dict:
     """Starting values ``G0`` (signed), ``q``, ``p`` and delay from the LPM estimate.
 

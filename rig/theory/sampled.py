@@ -76,6 +76,7 @@ __all__ = [
     "muscle_state_space",
     "second_order_state_space",
     "simulate",
+    "stimulus_dft",
 ]
 
 #: A simulated record is padded until the slowest mode has decayed by exp(-40).
@@ -310,6 +311,21 @@ class StimulusLayout:
                 self._cache.pop(next(iter(self._cache)))
             self._cache[key] = hit
         return hit
+
+
+def stimulus_dft(layout: StimulusLayout, bins: np.ndarray) -> np.ndarray:
+    """``U(k) = sum_i exp(-2j pi f_k tau_i)`` of the stimuli, impulses.
+
+    ``tau_i`` is the stimulus time on the sample clock (zero delay, the
+    layout's sample offset removed); built from the cached per-position
+    DFTs of :class:`StimulusLayout`. The input of the local polynomial
+    estimate (:func:`rig.analysis.lpm.local_polynomial_response`).
+    """
+    D, rho = layout.split(0.0)
+    F = layout.group_dft(D, bins)
+    f = bins / (layout.n_samples * layout.interval_s)
+    j = np.arange(layout.sub)
+    return (F * np.exp(-2j * np.pi * np.outer(f, (j + rho) * layout.step_s))).sum(axis=1)
 
 
 def injection_vectors(ss: StateSpace, layout: StimulusLayout, rho: float) -> np.ndarray:

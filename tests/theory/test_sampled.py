@@ -20,8 +20,9 @@ from rig.theory.sampled import (
     muscle_state_space,
     second_order_state_space,
     simulate,
+    stimulus_dft,
 )
-from rig.identify.spectral import estimate_spectrum, stimulus_dft
+from rig.analysis.lpm import local_polynomial_response
 
 STIFF_FAST = Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
 TABLE1 = Muscle.from_paper_units(ki=380, kp=103, B=6.4, C=999, beta=13.08)
@@ -153,7 +154,8 @@ def test_lpm_exact_on_a_record_not_at_rest():
     y, lay = _cut_record(TABLE1, load, 64000, 4000, seed=9, delay=0.002)
     bins = np.arange(1, 3201)                              # to 50 Hz
     Y = np.fft.rfft(y - y.mean())[bins]
-    sp = estimate_spectrum(Y, stimulus_dft(lay, bins), bins, interval_s=1e-3, record_s=64.0)
+    sp = local_polynomial_response(Y, stimulus_dft(lay, bins), bins, interval_s=1e-3,
+                                   record_s=64.0)
     one = StimulusLayout(64000, 1e-3, 1, np.array([0]))
     H = 1e-3 * model_dft(muscle_state_space(TABLE1, load), one, 0.002, bins).forced
     band = sp.frequency_hz >= 0.5
