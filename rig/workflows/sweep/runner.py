@@ -1,0 +1,178 @@
+"""Run cells on Dask: a LocalCluster by default, a running cluster by address.
+
+Dask (``dask.distributed``, extra ``[sweep]``) does the scheduling, the
+transport and the rescheduling of a killed worker's cells; this module only
+connects, keeps a bounded window of cells submitted (so that neither the
+client nor any worker holds more than the cells in flight), and hands each
+finished cell to a callback as its future completes.
+
+* ``scheduler`` ``None`` or ``"local"``: ``LocalCluster(n_workers=workers,
+  threads_per_worker=1, processes=True)`` on 127.0.0.1, closed at the end.
+* an address (``tcp://host:8786``; also from ``DASK_SCHEDULER_ADDRESS``): a
+  cluster started with Dask's own ``dask scheduler`` / ``dask worker``, or by
+  dask-jobqueue / dask-kubernetes; its workers need the rig installed.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+from rig.errors import OutputError, ParameterError
+
+#: Seconds to wait for a scheduler to answer before refusing the address.
+CONNECT_TIMEOUT_S = 20.0
+#: Cells kept submitted per worker thread (enough to keep every thread busy).
+IN_FLIGHT_PER_THREAD = 2
+#: Cells kept submitted at least (a cluster that is still starting its workers).
+IN_FLIGHT_MIN = 8
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def scheduler_address(scheduler: str | None) -> str | None:
+    """None for a local cluster, else the address (``--scheduler`` or DASK_SCHEDULER_ADDRESS)."""
+    if scheduler is None:
+        scheduler = os.environ.get("DASK_SCHEDULER_ADDRESS") or "local"
+    s = str(scheduler).strip()
+    if s == "local":
+        return None
+    if "://" not in s and ":" not in s:
+        raise ParameterError(f"--scheduler = {scheduler!r} is not 'local' or an address; "
+                             "allowed: local, or tcp://HOST:PORT (e.g. tcp://10.0.0.5:8786)")
+    return s
+
+
+def _distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise ParameterError("rig sweep needs Dask: pip install 'virtual-muscle-rig[sweep]' "
+                             "(dask[distributed], pyarrow, pandas)") from None
+    return distributed
+
+
+@dataclass
+class Connection:
+    """A Dask client and, for a local run, the cluster it started (closed by :meth:`close`)."""
+
+    client: object
+    cluster: object | None
+    address: str
+
+    @property
+    def dashboard(self) -> str | None:
+        try:
+            return self.client.dashboard_link
+        except Exception:   # noqa: BLE001 - no dashboard (bokeh absent) is not an error
+            return None
+
+    def threads(self) -> int:
+        try:
+            return int(sum(self.client.nthreads().values()))
+        except Exception:   # noqa: BLE001 - a scheduler that is busy answers later
+            return 0
+
+    def close(self) -> None:
+        for thing in (self.client, self.cluster):
+            if thing is None:
+                continue
+            try:
+                thing.close(timeout=10)
+            except TypeError:
+                thing.close()
+            except Exception:   # noqa: BLE001 - closing after a failure: best effort
+                pass
+
+
+def connect(scheduler: str | None, workers: int | None) -> Connection:
+    """A client on a new LocalCluster (``scheduler`` None/"local") or on ``scheduler``."""
+    dd = _distributed()
+    address = scheduler_address(scheduler)
+    if address is None:
+        n = default_workers() if workers is None else int(workers)
+        cluster = dd.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None,
+                                  silence_logs=logging.ERROR)
+        try:
+            client = dd.Client(cluster)
+        except BaseException:
+            cluster.close()
+            raise
+        return Connection(client, cluster, cluster.scheduler_address)
+    try:
+        client = dd.Client(address, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ParameterError(f"--scheduler = {address!r}: no Dask scheduler answers there "
+                             f"({type(exc).__name__}: {exc}); start one with 'dask scheduler' "
+                             "or use --scheduler local") from None
+    return Connection(client, None, address)
+
+
+def run_cells(conn: Connection, todo: Iterable[int], submit_args: Callable[[int], tuple],
+              on_done: Callable[[int, object, BaseException | None], None], *,
+              key_prefix: str, poll_s: float = 0.5) -> None:
+    """Run every cell of ``todo``; call ``on_done(index, result, error)`` as each completes.
+
+    ``submit_args(index)`` gives ``(function, payload)``: a module-level
+    function (importable on the workers) and its picklable argument. ``error``
+    is the exception Dask reports for a cell that could not run (a worker
+    that died too often: ``KilledWorker``); the task's own failures are part
+    of its result. On any exception (Ctrl-C included) the cells in flight
+    are cancelled and the exception propagates; those already handed to
+    ``on_done`` are kept by the caller.
+    """
+    dd = _distributed()
+    queue = iter(todo)
+    pending: dict = {}
+    exhausted = False
+
+    def top_up() -> None:
+        nonlocal exhausted
+        want = max(IN_FLIGHT_MIN, IN_FLIGHT_PER_THREAD * conn.threads())
+        while not exhausted and len(pending) < want:
+            try:
+                idx = next(queue)
+            except StopIteration:
+                exhausted = True
+                return
+            fn, payload = submit_args(idx)
+            fut = conn.client.submit(fn, payload, key=f"{key_prefix}-{idx}", pure=False)
+            pending[fut] = idx
+
+    try:
+        top_up()
+        while pending:
+            try:
+                done, _ = dd.wait(list(pending), timeout=poll_s, return_when="FIRST_COMPLETED")
+            except TimeoutError:        # none finished yet: a chance for Ctrl-C to land
+                continue
+            for fut in done:
+                idx = pending.pop(fut)
+                if fut.status == "finished":
+                    on_done(idx, fut.result(), None)
+                elif fut.status == "cancelled":
+                    raise OutputError("the Dask scheduler cancelled the cells (was it closed or "
+                                      "restarted?); committed cells are kept: run again with "
+                                      "--resume")
+                else:
+                    on_done(idx, None, fut.exception())
+                fut.release()
+            top_up()
+    except BaseException:
+        futs = list(pending)
+        if futs:
+            try:
+                conn.client.cancel(futs, force=True)
+            except Exception:   # noqa: BLE001 - the client may already be gone
+                pass
+        raise
+
