@@ -1,0 +1,159 @@
+"""rig sweep without Dask: SPECs refused before any work, cells, seeds, table, statistics.
+
+Every refusal here is exit 2 before a cluster starts (so these tests are quick);
+the runs on Dask are in test_sweep_dask.py.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rig.cli import main
+from rig.errors import ParameterError
+from rig.workflows.sweep import clopper_pearson, make_cell, parse_spec
+from rig.workflows.sweep.summary import mean_ci
+from rig.workflows.sweep.table import flatten
+
+GOOD = """
+task = "response"
+seeds = 2
+[fixed]
+duration = "2"
+engine = "lti"
+[axes]
+C = { start = 200, stop = 400, num = 3 }
+[[zip]]
+ke = ["20", "66"]
+M = ["0", "300"]
+"""
+
+
+def _spec(tmp_path, text: str):
+    p = tmp_path / "spec.toml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("text,match", [
+    ('task = "dance"\n', r"task = 'dance' is not a task a sweep runs; allowed: twitch, "
+                         r"response, identify"),
+    ('task = "response"\n[fixed]\nwobble = "3"\n', r"\[fixed\] wobble: rig response has no "
+                                                   r"option --wobble"),
+    ('task = "response"\n[axes]\nC = ["300", "-5"]\n',
+     r"\[axes\] C: C = '-5': --C = '-5' is out of range; allowed: > 0 g"),
+    ('task = "response"\n[axes]\nC = []\n', r"\[axes\] C = \[\] is an empty axis"),
+    ('task = "response"\n[axes]\nC = { start = 1, stop = 2, num = 0 }\n',
+     r"num = 0 makes an empty axis"),
+    ('task = "response"\n[fixed]\nC = "300"\n[axes]\nC = ["200", "400"]\n',
+     r"\[axes\] C: option 'C' is already in \[fixed\]; each option appears in exactly one"),
+    ('task = "response"\n[axes]\nseed = ["1", "2"]\n',
+     r"the sweep sets --seed itself on every cell"),
+    ('task = "response"\n[axes]\nC = { start = 1, stop = 2, num = 1000 }\n'
+     'B = { start = 1, stop = 2, num = 1000 }\nki = { start = 100, stop = 200, num = 1000 }\n',
+     r"has 1,000,000,000 cells .*allowed: at most 1,000,000 cells"),
+    ('task = "response"\n[[zip]]\nke = ["20", "66"]\nM = ["0"]\n',
+     r"need one length; got ke 2, M 1"),
+    ('task = "response"\n[[zip]]\nke = ["20", "inf"]\nM = ["300", "300"]\n',
+     r"--M = '300' is not allowed with --ke inf"),
+    ('task = "response"\n[axes]\nke = ["20", "inf"]\nM = ["0", "300"]\n',
+     r"the combination ke = 'inf', M = '300': --M = '300' is not allowed with --ke inf"),
+    ('task = "response"\n[fixed]\nengine = "warp"\n', r"invalid choice: 'warp'"),
+    ('task = "twitch"\nseeds = 3\n', r"rig twitch has no --seed .*allowed: seeds = 1"),
+    ('task = "response"\nsees = 3\n', r"unknown key\(s\) sees"),
+    ('task = "identify"\n[fixed]\nduration = "2"\n', r"needs one or more \[\[recording\]\]"),
+    ('task = "identify"\n[[recording]]\nke = "20"\nC = "300"\n',
+     r"\[\[recording\]\] 1 C: the recordings of a cell share one muscle"),
+    ('task = "identify"\n[[recording]]\nke = "20"\n[identify]\ndelay = "2 days"\n',
+     r"\[identify\]: --delay = '2 days' is not 'auto' or a time"),
+    ('task = "identify"\n[[recording]]\nke = "-20"\n',
+     r"\[\[recording\]\] 1: --ke = '-20' is out of range"),
+    ('task = "response"\n[axes\n', r"is not valid TOML"),
+])
+def test_bad_spec_is_exit_2_naming_it_before_any_work(tmp_path, capsys, text, match):
+    out = tmp_path / "out"
+    assert main(["sweep", str(_spec(tmp_path, text)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    import re
+    assert re.search(match, err), err
+    assert not out.exists()            # nothing was started, nothing left
+
+
+def test_resume_with_another_spec_names_what_changed(tmp_path, capsys):
+    from rig.workflows.sweep import CellStore
+    a = parse_spec(__import__("tomllib").loads(GOOD))
+    out = tmp_path / "out"
+    out.mkdir()
+    CellStore(out, a).start(resume=False)
+    changed = _spec(tmp_path, GOOD.replace('duration = "2"', 'duration = "3"'))
+    assert main(["sweep", str(changed), "--out", str(out), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert 'fixed.duration: "2" -> "3"' in err, err
+    assert main(["sweep", str(changed), "--out", str(out)]) == 2   # without --resume: refused
+    assert "add --resume to finish it" in capsys.readouterr().err
+
+
+def test_cells_are_the_product_of_the_axes_times_the_seeds():
+    spec = parse_spec(__import__("tomllib").loads(GOOD))
+    assert spec.n_points == 3 * 2 and spec.n_cells == 12
+    cells = [make_cell(spec, i, 1) for i in range(spec.n_cells)]
+    assert [c.options for c in cells[:4]] == [
+        {"C": "200", "ke": "20", "M": "0"}, {"C": "200", "ke": "20", "M": "0"},
+        {"C": "200", "ke": "66", "M": "300"}, {"C": "200", "ke": "66", "M": "300"}]
+    assert cells[-1].options == {"C": "400", "ke": "66", "M": "300"}
+    assert [c.rep for c in cells[:3]] == [0, 1, 0]
+    seeds = [c.seeds[0] for c in cells]
+    assert len(set(seeds)) == len(seeds)                      # every cell its own stream
+    assert all(0 <= s < 2 ** 63 for s in seeds)               # what --seed accepts
+
+
+def test_seeds_depend_on_the_spec_seed_and_the_cell_only():
+    import tomllib
+    spec = parse_spec(tomllib.loads(GOOD))
+    more = parse_spec(tomllib.loads(GOOD.replace("seeds = 2", "seeds = 5")))
+    other = parse_spec(tomllib.loads("seed = 7\n" + GOOD))
+    # repeat r of point p keeps its seed when more repeats are added
+    assert make_cell(spec, 3, 1).seeds == make_cell(more, 1 * 5 + 1, 1).seeds
+    assert make_cell(spec, 3, 1).seeds != make_cell(other, 3, 1).seeds
+    # an identify cell's streams: the first is the same stream as a one-stream cell's
+    assert make_cell(spec, 3, 3).seeds[0] == make_cell(spec, 3, 1).seeds[0]
+
+
+def test_log_range_and_units():
+    import tomllib
+    spec = parse_spec(tomllib.loads('task = "response"\n[axes]\n'
+                                    'ke = { start = 10, stop = 1000, num = 3, scale = "log" }\n'
+                                    'noise = { start = 1, stop = 5, num = 3, unit = "%" }\n'))
+    assert spec.axes[0].values == (("10",), ("100",), ("1000",))     # 10^(1, 2, 3)
+    assert spec.axes[1].values == (("1%",), ("3%",), ("5%",))
+    with pytest.raises(ParameterError, match="scale = 'log' needs start and stop > 0"):
+        parse_spec(tomllib.loads('task = "response"\n[axes]\n'
+                                 'ke = { start = 0, stop = 10, num = 3, scale = "log" }\n'))
+
+
+def test_flatten_joins_keys_splits_intervals_and_leaves_arrays_out():
+    d = {"a": 1.5, "b": {"c": {"value": 2.0, "ci95": [1.0, 3.0]}, "ok": True},
+         "per": [{"x": 1}, {"x": 2}], "trace": [0.1, 0.2, 0.3], "label": "ke 20",
+         "none": {"value": None, "ci95": None}}
+    assert flatten(d) == {"a": 1.5, "b.c.value": 2.0, "b.c.ci95.lo": 1.0, "b.c.ci95.hi": 3.0,
+                          "b.ok": True, "per.0.x": 1, "per.1.x": 2, "label": "ke 20",
+                          "none.value": None, "none.ci95.lo": None, "none.ci95.hi": None}
+
+
+def test_clopper_pearson_against_its_closed_ends():
+    # k = 0: the upper end solves (1 - p)^n = 0.025; k = n: the lower end solves p^n = 0.025
+    for n in (1, 10, 57):
+        assert clopper_pearson(0, n) == (0.0, pytest.approx(1 - 0.025 ** (1 / n), rel=1e-12))
+        assert clopper_pearson(n, n) == (pytest.approx(0.025 ** (1 / n), rel=1e-12), 1.0)
+    lo, hi = clopper_pearson(95, 100)          # published table value: [0.8872, 0.9836]
+    assert (round(lo, 4), round(hi, 4)) == (0.8872, 0.9836)
+
+
+def test_mean_interval_is_students_t():
+    r = mean_ci([0.0, 2.0])                    # t(0.975, 1) = 12.7062 (tables); s = sqrt 2
+    assert r["mean"] == 1.0 and r["hi"] - 1.0 == pytest.approx(12.7062047, rel=1e-7)
+    assert mean_ci([3.0])["lo"] is None and mean_ci([])["n"] == 0
+    assert math.isclose(mean_ci(np.ones(5))["hi"], 1.0)
