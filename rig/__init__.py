@@ -19,6 +19,7 @@ _EXPORTS = {
     "preset": ("rig.model.params", "preset"),
     "regular_train": ("rig.model.stimulus", "regular_train"),
     "single_stimulus": ("rig.model.stimulus", "single_stimulus"),
+    "sweep": ("rig.cli.sweep", "sweep"),
 }
 
 __all__ = sorted(_EXPORTS)
