@@ -1,13 +1,16 @@
 """``rig render``: a video of a twitch, a short stimulus train or a saved Recording.
 
-Importing :mod:`rig.output.render` sets ``MUJOCO_GL`` (osmesa, or egl with a GPU) when
-unset; the GL context itself is made by rig.output.render, so the backend does not
-depend on import order. The video is written into the output layer's staging
-folder and moved into place only when complete.
+The GL context is made by :mod:`rig.output.render` with the backend it is given
+(``--backend``, else its default), so the backend does not depend on import
+order. This command, not the library, sets ``MUJOCO_GL`` to that backend when
+it is unset, so that the rendering processes it starts import mujoco with it.
+The video is written into the output layer's staging folder and moved into
+place only when complete.
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from rig.errors import ParameterError
@@ -86,6 +89,18 @@ def options_from_args(args):
     return opts
 
 
+def set_gl_env(backend: str) -> None:
+    """Set ``MUJOCO_GL`` to ``backend`` ("osmesa" or "egl") unless the user set it.
+
+    For the rendering processes this command starts (``--workers``): mujoco
+    reads the variable once, at its first import, which in this process has
+    already happened (:func:`rig.output.render.check_backend` has checked that
+    it agrees with the backend).
+    """
+    if not os.environ.get("MUJOCO_GL", "").strip():
+        os.environ["MUJOCO_GL"] = backend
+
+
 def condition_from_args(args, duration_s: float):
     """The Condition to simulate (twitch or train), validated before any work."""
     from rig.engines import Condition
@@ -111,9 +126,10 @@ def run(args) -> int:
     import warnings
 
     from rig.io.recording import Recording
-    from rig.output.render import render_video
+    from rig.output.render import check_backend, render_video
     from rig.engines import simulate_one
     opts = options_from_args(args)
+    set_gl_env(check_backend(opts.backend))
     o.quantity_option(args, "--rate", "rate", high=o.RATE_MAX_HZ)
     o.int_option(args, "--seed", low=0, high=2 ** 63 - 1)
     workers = None if args.workers is None else o.int_option(args, "--workers", low=1, high=64)

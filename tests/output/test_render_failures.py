@@ -142,7 +142,7 @@ def test_worker_setup_error_comes_back_with_the_first_frame(twitch, monkeypatch)
 _WRITE_FULL = """
     import os, resource, signal, sys
     from pathlib import Path
-    from rig import render as R
+    from rig.output import render as R
     from rig.workflows.experiments import run_twitch
     from rig.model.params import Load, preset
     rec = run_twitch(preset("plantaris"), Load(ke=647.24, M=0.3), duration_s=0.2).recording
@@ -177,7 +177,7 @@ def test_full_file_is_a_write_error_and_leaves_nothing(tmp_path):
 _SIGNALLED = """
     import os, signal, sys
     from pathlib import Path
-    from rig import render as R
+    from rig.output import render as R
     from rig.workflows.experiments import run_twitch
     from rig.model.params import Load, preset
     if sys.argv[2] == "SIGTERM":  # as the CLI does: SIGTERM becomes an exception
@@ -340,7 +340,7 @@ def _import_in_fresh_process(env: dict) -> str:
 
 
 def test_bad_mujoco_gl_at_import_of_mujoco_is_a_render_error():
-    # Here rig.render is the first to import mujoco, which would raise RuntimeError itself.
+    # Here rig.output.render is the first to import mujoco, which would raise RuntimeError itself.
     out = _import_in_fresh_process({"MUJOCO_GL": "bogus"})
     assert out.startswith("ERROR RenderError | MUJOCO_GL = 'bogus' is not"), out
     assert len(out.strip().splitlines()) == 1
@@ -363,7 +363,34 @@ def test_unset_mujoco_gl_without_osmesa_imports_and_says_how_to_install():
     assert lines[1].startswith("ERROR RenderError | OSMesa (software OpenGL) is not installed")
 
 
-def test_unset_mujoco_gl_is_set_to_the_default_backend():
-    from rig.output.render import backend
+def test_unset_mujoco_gl_is_left_unset_and_the_default_backend_renders():
+    # the library never sets MUJOCO_GL (only `rig render` does, for its workers)
     out = _import_in_fresh_process({"MUJOCO_GL": None})
-    assert out.splitlines()[0] == f"IMPORTED {'egl' if backend._gpu_present() else 'osmesa'}"
+    assert out.splitlines() == ["IMPORTED None"], out
+
+
+_OTHER_BACKEND = """
+    import os
+    from rig.output import render as R
+    if os.environ.get("MAKE_CONTEXT"):
+        R.SceneRenderer(64, 48, "osmesa").close()
+    try:
+        R.check_backend("egl")
+    except R.RenderError as exc:
+        print("ERROR", exc)
+"""
+
+
+@pytest.mark.parametrize("env, how", [
+    ({"MUJOCO_GL": "osmesa"}, "mujoco was imported with MUJOCO_GL = 'osmesa'"),
+    ({"MUJOCO_GL": None, "MAKE_CONTEXT": "1"}, "an osmesa context was made in this process"),
+])
+def test_asking_for_another_backend_than_the_process_has_names_both(env, how):
+    # PyOpenGL binds one platform per process: mujoco's import (MUJOCO_GL) or a first context
+    p = _run(_OTHER_BACKEND, {"PYOPENGL_PLATFORM": None, **env})
+    assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
+    msg = p.stdout.strip()
+    assert msg.startswith("ERROR --backend = 'egl' is asked for, but this process already "
+                          "renders with osmesa"), msg
+    assert how in msg and "MUJOCO_GL=egl" in msg and "--backend osmesa" in msg
+    assert len(msg.splitlines()) == 1

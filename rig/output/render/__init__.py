@@ -8,9 +8,9 @@ magnification and slow motion change the picture only.
 Modules, one job each:
 
 - :mod:`~rig.output.render.backend`: the OpenGL backend (osmesa or egl), its
-  contexts, and ``MUJOCO_GL`` (importing this package sets it when unset, and
-  a value the rig cannot use is a :class:`RenderError`, also when it would
-  break ``import mujoco``);
+  contexts, and ``MUJOCO_GL`` (read, never set: a value the rig cannot use is a
+  :class:`RenderError`, also when it would break ``import mujoco``, and so is
+  asking for one backend in a process already bound to the other);
 - :mod:`~rig.output.render.scene`: :class:`SceneRenderer`, the schematic drawing;
 - :mod:`~rig.output.render.options`: :class:`RenderOptions` and the checks made
   before any work;
@@ -29,11 +29,12 @@ Examples
 >>> render_video(recording, "twitch.mp4", RenderOptions(width=320, height=240))
 """
 
-# backend first: it sets MUJOCO_GL and imports mujoco before rig.model does.
+# backend first: it imports mujoco before rig.model does, turning GL failures into RenderError.
 from rig.output.render.backend import BACKENDS  # noqa: F401
 from rig.output.render.backend import INSTALL_HINT  # noqa: F401
 from rig.output.render.backend import MUJOCO_GL_VALUES  # noqa: F401
 from rig.output.render.backend import RenderError  # noqa: F401
+from rig.output.render.backend import bound_backend  # noqa: F401
 from rig.output.render.backend import check_backend  # noqa: F401
 from rig.output.render.backend import default_backend  # noqa: F401
 from rig.output.render.backend import gl_env  # noqa: F401
@@ -113,6 +114,7 @@ __all__ = [
     "TRACE_RGB",
     "VIEW_BOX",
     "VideoWriteError",
+    "bound_backend",
     "check_backend",
     "check_options",
     "check_output",

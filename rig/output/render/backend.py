@@ -21,10 +21,13 @@ variable, and accepts every other value that mujoco accepts on this platform
 (``disable``, ``glx`` ...), ignoring case and blanks as mujoco does: the
 videos' contexts are the rig's own, so those work too. Any other value, and
 the import failures above, become a one-line :class:`RenderError` saying what
-to do. When the variable is unset, importing :mod:`rig.output.render` sets it to the
-default backend (unless that is OSMesa and OSMesa is missing), so spawned
-workers and ``mujoco.Renderer`` agree with it when rig.output.render is the first to
-import mujoco.
+to do. The library never sets the variable (a user's session keeps its own
+environment); only ``rig render`` sets it, for the processes it starts.
+
+One backend per process. Once mujoco's osmesa or egl module is loaded (by
+``import mujoco`` with ``MUJOCO_GL`` naming it, or by a context made earlier),
+PyOpenGL is bound to that platform; asking for the other one is then a
+:class:`RenderError` naming both (:func:`bound_backend`), raised before any work.
 """
 
 from __future__ import annotations
@@ -81,7 +84,11 @@ def gl_env() -> str:
 
 
 def default_backend() -> str:
-    """``$MUJOCO_GL`` if it is ``osmesa`` or ``egl``, else egl with an NVIDIA GPU, else osmesa.
+    """The backend of a render that names none.
+
+    ``$MUJOCO_GL`` if it is ``osmesa`` or ``egl``, else the backend this process
+    is already bound to (:func:`bound_backend`), else egl with an NVIDIA GPU,
+    else osmesa.
 
     Raises
     ------
@@ -91,13 +98,46 @@ def default_backend() -> str:
     env = gl_env()
     if env in BACKENDS:
         return env
-    return "egl" if _gpu_present() else "osmesa"
+    return bound_backend() or ("egl" if _gpu_present() else "osmesa")
 
 
 def _osmesa_missing_message(how: str) -> str:
     return (f"OSMesa (software OpenGL) is not installed{how}; install it with "
             f"`{INSTALL_HINT}` (Debian/Ubuntu), or use --backend egl (MUJOCO_GL=egl) on a "
             "GPU machine")
+
+
+def bound_backend() -> str | None:
+    """The backend this process's OpenGL is already bound to, or None if not yet.
+
+    mujoco's ``osmesa`` and ``egl`` modules set ``PYOPENGL_PLATFORM`` and import
+    PyOpenGL when they are loaded: by ``import mujoco`` when ``MUJOCO_GL`` named
+    one of them then, or by a context made in this process.
+
+    Returns
+    -------
+    str or None
+        ``"osmesa"``, ``"egl"`` or None.
+    """
+    for name in BACKENDS:
+        if f"mujoco.{name}" in sys.modules:
+            return name
+    return None
+
+
+def _check_not_bound_to_another(chosen: str) -> None:
+    bound = bound_backend()
+    if bound is None or bound == chosen:
+        return
+    # what mujoco read at its first import (mujoco 4.0.1 keeps it in gl_context)
+    read = getattr(sys.modules.get("mujoco.rendering.classic.gl_context"), "_MUJOCO_GL", None)
+    how = (f"mujoco was imported with MUJOCO_GL = {read!r}" if read == bound
+           else f"an {bound} context was made in this process")
+    raise RenderError(
+        f"--backend = {chosen!r} is asked for, but this process already renders with {bound} "
+        f"({how}; mujoco reads MUJOCO_GL once, at its first import, and a process renders with "
+        f"one backend only); use --backend {bound}, or start a new process with "
+        f"MUJOCO_GL={chosen}")
 
 
 def check_backend(backend: str | None = None) -> str:
@@ -116,7 +156,8 @@ def check_backend(backend: str | None = None) -> str:
     Raises
     ------
     RenderError
-        A bad ``$MUJOCO_GL``, or OSMesa missing for ``osmesa``.
+        A bad ``$MUJOCO_GL``, OSMesa missing for ``osmesa``, or this process
+        already bound to the other backend (:func:`bound_backend`).
     ParameterError
         An unknown backend.
     """
@@ -127,17 +168,8 @@ def check_backend(backend: str | None = None) -> str:
                              f"{', '.join(BACKENDS)}")
     if chosen == "osmesa" and not osmesa_installed():
         raise RenderError(_osmesa_missing_message(""))
+    _check_not_bound_to_another(chosen)
     return chosen
-
-
-def _set_default_gl_env() -> None:
-    """Set ``MUJOCO_GL`` to the default backend when it is unset or empty."""
-    if os.environ.get("MUJOCO_GL", "").strip():
-        return  # the user's value, checked by import_mujoco and check_backend
-    backend = "egl" if _gpu_present() else "osmesa"
-    if backend == "osmesa" and not osmesa_installed():
-        return  # leave mujoco its own default; a render then says how to install OSMesa
-    os.environ["MUJOCO_GL"] = backend
 
 
 def import_mujoco():
@@ -191,10 +223,12 @@ def make_context(backend: str, width: int, height: int):
     Raises
     ------
     RenderError
-        When the backend's library is missing or the context cannot be made.
+        When the backend's library is missing, the process is bound to the
+        other backend, or the context cannot be made.
     """
     if backend == "osmesa" and not osmesa_installed():
         raise RenderError(_osmesa_missing_message(""))
+    _check_not_bound_to_another(backend)
     try:
         if backend == "osmesa":
             from mujoco.osmesa import GLContext
@@ -233,8 +267,7 @@ def _close_all() -> None:
             pass
 
 
-# Order matters: MUJOCO_GL before the first import of mujoco, and the exit hook after
-# it, so that it runs before whatever mujoco's import registered (atexit is LIFO).
-_set_default_gl_env()
+# Order matters: the exit hook after the first import of mujoco, so that it runs
+# before whatever mujoco's import registered (atexit is LIFO).
 import_mujoco()
 atexit.register(_close_all)

@@ -19,6 +19,7 @@ scripts/bench_render.py for the serial/parallel ratio on this machine).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import multiprocessing
 import os
 import signal
@@ -72,21 +73,6 @@ def default_workers() -> int:
     return 1
 
 
-@contextlib.contextmanager
-def _environ(**values: str):
-    """Set environment variables for the processes started inside the block."""
-    old = {k: os.environ.get(k) for k in values}
-    os.environ.update(values)
-    try:
-        yield
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
 def iter_frames(plan: FramePlan, workers: int = 1):
     """Yield the frames in order, rendered in ``workers`` processes (1: here).
 
@@ -104,12 +90,14 @@ def iter_frames(plan: FramePlan, workers: int = 1):
                 yield r.frame(k)
         return
     # Start a context here first: a backend that cannot start fails once, here, with
-    # its message, and the workers inherit a MUJOCO_GL that names the same backend.
+    # its message. The workers are told the backend itself, not through MUJOCO_GL (the
+    # library leaves the environment alone); they inherit PYOPENGL_PLATFORM, which
+    # mujoco's backend module has just set here, so their PyOpenGL binds the same one.
     backend = check_backend(plan.options.backend)
     make_context(backend, 32, 32).free()
+    plan = dataclasses.replace(plan, options=dataclasses.replace(plan.options, backend=backend))
     ctx = multiprocessing.get_context("spawn")
-    with _environ(MUJOCO_GL=backend):
-        pool = ctx.Pool(workers, initializer=_worker_init, initargs=(plan,))
+    pool = ctx.Pool(workers, initializer=_worker_init, initargs=(plan,))
     try:
         yield from pool.imap(_worker_frame, range(plan.n_frames), chunksize=2)
         pool.close()
