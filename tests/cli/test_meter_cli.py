@@ -1,0 +1,85 @@
+"""The linearity meter on the command line: rig response --periods --realisations."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from rig.cli import main
+from rig.io.recording import Recording
+
+BLA_KEYS = {"bla_gain", "bla_phase_deg", "bla_std", "noise_std", "distortion_std",
+            "bla_std_ci_low", "bla_std_ci_high", "noise_std_ci_low", "noise_std_ci_high",
+            "distortion_std_ci_low", "distortion_std_ci_high", "bla_gain_ci_low",
+            "bla_gain_ci_high", "bla_phase_ci_deg"}
+SMALL = ("response", "--engine", "lti", "--duration", "2", "--periods", "2",
+         "--realisations", "3")
+
+
+def run_json(capsys, *argv):
+    assert main([*argv, "--json", "--quiet"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+@pytest.mark.slow
+def test_periodic_response_json_figure_and_recording(capsys, tmp_path):
+    out = run_json(capsys, *SMALL, "--noise", "1%", "--out", str(tmp_path))
+    assert BLA_KEYS <= out.keys()
+    n = len(out["frequency_hz"])
+    assert n > 10 and all(len(out[k]) == n for k in BLA_KEYS)
+    # the BLA is the estimate the response keys show (one estimate, two names)
+    np.testing.assert_allclose(out["bla_gain"], out["gain_sim"], rtol=1e-12)
+    nd = out["nonlinear_distortion"]
+    assert {"detected", "band_hz", "max_ratio_db", "method"} <= nd.keys()
+    assert nd["detected"] is False and nd["band_hz"] is None and "Holm" in nd["method"]
+    assert out["periodic"] == {"period_s": 2.0, "periods": 2, "realisations": 3,
+                               "transient_periods": 1}
+    for lo, v, hi in zip(out["noise_std_ci_low"], out["noise_std"], out["noise_std_ci_high"]):
+        assert lo <= v <= hi
+    names = {p.rsplit("/", 1)[-1] for p in out["files"]}
+    assert names == {"response.json", "response.png", "bla.png", "response.npz"}
+    assert (tmp_path / "bla.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rec = Recording.load(tmp_path / "response.npz")
+    lay = rec.meta["periodic"]
+    assert (lay["period_s"], lay["periods"], lay["realisations"]) == (2.0, 2, 3)
+    segs = lay["segments"]
+    assert len(segs) == 3 * 3 and segs[-1]["stop_sample"] == rec.g_N.size
+    assert [(s["realisation"], s["period"]) for s in segs[:3]] == [(0, 0), (0, 1), (0, 2)]
+    # the file alone gives the same answer: the layout and the trains are in it
+    from rig.workflows.linearity import periodic_response_result
+    again = periodic_response_result(rec).to_dict()
+    np.testing.assert_allclose(again["distortion_std"], out["distortion_std"], rtol=1e-9)
+    assert again["nonlinear_distortion"] == nd
+
+
+def test_default_response_has_no_periodic_keys(capsys):
+    out = run_json(capsys, "response", "--engine", "lti", "--duration", "8")
+    assert not (BLA_KEYS & out.keys()) and "nonlinear_distortion" not in out
+
+
+def test_periodic_text_output_names_the_verdict(capsys):
+    assert main([*SMALL, "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "periodic design T 2 s, P 2, M 3; nonlinear distortion not detected" in text
+
+
+@pytest.mark.parametrize("argv, message", [
+    (("--periods", "2"), "--periods needs --realisations too"),
+    (("--realisations", "2"), "--realisations needs --periods too"),
+    (("--periods", "1", "--realisations", "2"), "--periods = '1' is out of range"),
+    (("--periods", "2", "--realisations", "two"), "--realisations = 'two' is not an integer"),
+    (("--periods", "2", "--realisations", "2", "--duration", "1"),
+     r"--duration = 1 s is too short a period .* allowed: --duration >= 2 s"),
+    (("--periods", "2", "--realisations", "2", "--duration", "2.0005"),
+     r"period \(--duration\) = 2.0005 s is not a whole number of samples"),
+    (("--periods", "2", "--realisations", "2", "--tail", "3"),
+     "--tail = '3' does not apply to the periodic design"),
+])
+def test_periodic_bad_input_is_exit_2_before_work(capsys, tmp_path, argv, message):
+    import re
+    assert main(["response", "--engine", "lti", *argv, "--out", str(tmp_path / "o"),
+                 "--quiet"]) == 2
+    assert re.search(message, capsys.readouterr().err)
+    assert not (tmp_path / "o").exists()
