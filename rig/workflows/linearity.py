@@ -19,7 +19,7 @@ import numpy as np
 
 from rig.analysis import bla
 from rig.analysis.fitting import fit_second_order
-from rig.analysis.spectra import FrequencyResponse
+from rig.analysis.response import FrequencyResponse
 from rig.engines import Condition, ProgressFn, simulate
 from rig.errors import ParameterError
 from rig.io.recording import Recording
@@ -152,7 +152,7 @@ def periodic_response_result(rec: Recording, bins_per_band: int = RESPONSE_BINS_
                            n_averages=float(lay.realisations * est.bins_per_band),
                            gain_ci_low=glo, gain_ci_high=ghi, phase_ci_deg=ph,
                            n_segments=lay.realisations * lay.periods, segment_s=lay.period_s,
-                           fs_hz=fs)
+                           fs_hz=fs, method="bla")
     fit = None
     if load.is_elastic or load.is_isometric:
         fit = fit_second_order(fr.frequency_hz, fr.H, weights=None, f_lo_hz=BAND_HZ[0],
