@@ -1,8 +1,9 @@
-"""Recordings for identification: rig files, a lab's CSV, TOML manifests, NWB.
+"""Recordings for identification: arrays, rig files, a lab's CSV, TOML manifests, NWB.
 
 Every reader returns :class:`InputRecording` (SI units) and raises
-:class:`rig.errors.ParameterError` with one line naming the file and the
-problem for any malformed input.
+:class:`rig.errors.ParameterError` with one line naming the file (or the
+argument) and the problem for any malformed input. Arrays
+(:meth:`InputRecording.from_arrays`) pass the same checks as a file.
 
 Formats
 -------
@@ -13,8 +14,9 @@ Formats
   never read by a fit.
 * **Lab CSV**: a header ``time_s,force_N,stimulus`` (or ``force_g``, grams
   weight; any column order; ``#`` comment lines before it are skipped), one
-  row per sample, uniformly sampled (every interval within a relative
-  :data:`TIME_UNIFORMITY` of the median), ``stimulus`` the number of stimuli
+  row per sample, uniformly sampled (every time within
+  rig.io.checks.TIME_UNIFORMITY of an interval of the grid through the first
+  and the last sample), ``stimulus`` the number of stimuli
   delivered at that sample's time. The load must be given (``ke``, and
   ``M``, ``D``, default 0).
 * **TOML manifest** (``.toml``): one ``[[recording]]`` table per recording
@@ -22,33 +24,43 @@ Formats
   load, ``ke``, ``M``, ``D`` as numbers or strings in the paper's units or
   with an SI suffix (``"20"``, ``"196N/m"``, ``"inf"``), optionally
   ``force_series`` and ``stimulus_events`` for NWB files.
-* **NWB** (``.nwb``, optional extra ``[nwb]``): see :mod:`rig.io.lab_nwb`.
+* **NWB** (``.nwb``, optional extra ``[nwb]``): the layout read is in
+  :mod:`rig.io.nwb`. A rig-written file (``rig twitch/response --format
+  nwb``) carries its load, muscle, ``dt_s`` and ``average_steps`` in its rig
+  meta; a foreign file needs the load given.
 """
 
 from __future__ import annotations
 
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from rig.model import units
-from rig.errors import ParameterError
-from rig.model.params import Load, Muscle
+from rig.errors import ParameterError, check_range
+from rig.io.checks import (
+    MIN_SAMPLES,
+    TIME_UNIFORMITY,
+    checked_samples,
+    first_off_grid,
+    input_error,
+    load_for,
+    sample_grid,
+    usable_load,
+)
+from rig.io.manifest import read_manifest
+from rig.io.nwb import read_force_and_stimuli
 from rig.io.recording import Recording
+from rig.model import units
+from rig.model.params import Load, Muscle
 from rig.theory.sampled import StimulusLayout
 
-__all__ = ["InputRecording", "TIME_UNIFORMITY", "load_inputs", "read_lab_csv"]
+__all__ = ["MIN_SAMPLES", "InputRecording", "load_inputs", "read_lab_csv", "read_nwb_input"]
 
-#: Sample intervals must agree to this fraction of the median interval.
-TIME_UNIFORMITY = 1e-6
 #: Sub-grid for stimulus times that fall between samples (NWB event times): an
 #: event is placed to within interval/(2*ARBITRARY_SUB) (+-8 us at 1 kHz).
 ARBITRARY_SUB = 64
-#: Fewest samples a recording may have.
-MIN_SAMPLES = 64
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,7 +85,7 @@ class InputRecording:
     step_s : float or None
         Simulation step of a rig recording, s (the stimuli's grid).
     source : str
-        ``"rig"``, ``"lab-csv"`` or ``"nwb"``.
+        ``"rig"``, ``"lab-csv"``, ``"nwb"`` or ``"arrays"``.
     truth : Muscle or None
         A rig recording's stored muscle: for comparison only, never used by
         a fit.
@@ -92,6 +104,72 @@ class InputRecording:
     truth: Muscle | None = None
     meta: dict = field(default_factory=dict)
 
+    @classmethod
+    def from_arrays(cls, force_N, fs_hz: float, stimulus_times_s, load: Load, *,
+                    name: str = "arrays", meta: dict | None = None) -> "InputRecording":
+        """A recording to identify from, given as arrays: checked exactly as a file is.
+
+        Parameters
+        ----------
+        force_N : array_like
+            Transducer force per sample, N (sign as recorded), uniformly
+            sampled; at least :data:`MIN_SAMPLES` samples, all finite.
+        fs_hz : float
+            Sampling rate, Hz (> 0): the sample interval is ``1 / fs_hz``.
+        stimulus_times_s : array_like
+            Stimulus times from the first sample, s (finite, at least one;
+            a repeated time is several stimuli at once).
+        load : Load
+            The load the recording was made under; ``ke`` > 0 N/m or
+            ``math.inf`` (isometric): with ke = 0 the transducer reads no
+            force (g = -ke x, Eq. 6).
+        name : str
+            The recording in messages and in the output (its ``file``).
+        meta : dict, optional
+            Anything else to keep with it (provenance).
+
+        Returns
+        -------
+        InputRecording
+            ``source = "arrays"``, point samples (``average_steps`` 1).
+
+        Raises
+        ------
+        ParameterError
+            One line, ``{name}: ...``, naming the argument, its value and
+            what is allowed: the checks of a lab CSV or NWB file.
+
+        Examples
+        --------
+        >>> import math
+        >>> import numpy as np
+        >>> from rig import Load
+        >>> force = np.zeros(4000)                    # 4 s at 1 kHz, N
+        >>> rec = InputRecording.from_arrays(force, 1000.0, [0.5, 1.0, 1.0], Load(ke=math.inf))
+        >>> rec.n_samples, rec.interval_s, rec.duration_s, rec.stimulus_times_s.size
+        (4000, 0.001, 4.0, 3)
+        >>> InputRecording.from_arrays(force[:10], 1000.0, [0.5], Load(ke=math.inf))
+        Traceback (most recent call last):
+        ...
+        rig.errors.ParameterError: arrays: force_N has 10 samples; at least 64 are needed
+        """
+        where = str(name)
+        try:
+            interval = 1.0 / check_range("fs_hz", fs_hz, "Hz", low=0.0)
+        except ParameterError as exc:
+            raise input_error(where, str(exc)) from None
+        if isinstance(fs_hz, bool) or interval == 0.0:
+            raise input_error(where, f"fs_hz = {fs_hz!r} Hz is out of range; allowed: > 0 and "
+                                     "finite Hz")
+        if not isinstance(load, Load):
+            raise input_error(where, f"load = {load!r} must be a rig.Load (e.g. "
+                                     "rig.Load.from_paper_units(ke=66), or rig.Load.isometric())")
+        force, times = checked_samples(where, force_N, stimulus_times_s, force_label="force_N",
+                                       stimuli_label="stimulus_times_s", at="index", base=0)
+        return cls(file=where, force_N=force, interval_s=float(interval),
+                   stimulus_times_s=times, load=usable_load(where, load), source="arrays",
+                   meta=dict(meta or {}))
+
     @property
     def n_samples(self) -> int:
         """Number of samples."""
@@ -106,10 +184,12 @@ class InputRecording:
         """The stimuli relative to the samples, and the largest placement error (s).
 
         ``skip`` leaves out the first samples (sample ``skip`` becomes sample
-        0; earlier stimuli stay, at negative positions). A rig sample that is a block mean over ``average_steps`` steps is
-        represented by the block's centre (its offset ``(W - 1) dt / 2``),
-        and the model applies the boxcar's gain (rig.theory.sampled.boxcar_gain,
-        0.4 % at 50 Hz for a 1 ms block).
+        0; earlier stimuli stay, at negative positions). A rig sample that is
+        a block mean over ``average_steps`` steps is represented by the
+        block's centre (its offset ``(W - 1) dt / 2``), and the model applies
+        the boxcar's gain (rig.theory.sampled.boxcar_gain, 0.4 % at 50 Hz for
+        a 1 ms block). Stimuli within rig.io.checks.TIME_UNIFORMITY of an
+        interval of a sample time sit on the samples.
         """
         t = np.asarray(self.stimulus_times_s, dtype=float)
         block = 1
@@ -119,7 +199,7 @@ class InputRecording:
             block = sub
         else:
             x = t / self.interval_s
-            if np.all(np.abs(x - np.round(x)) <= 1e-6):
+            if np.all(np.abs(x - np.round(x)) <= TIME_UNIFORMITY):   # on the samples
                 sub, step = 1, self.interval_s
             else:
                 sub, step = ARBITRARY_SUB, self.interval_s / ARBITRARY_SUB
@@ -128,26 +208,6 @@ class InputRecording:
         err = float(np.max(np.abs(pos * step - t))) if t.size else 0.0
         return StimulusLayout(self.n_samples - skip, self.interval_s, sub,
                               pos - skip * sub, offset, block_steps=block), err
-
-
-def _bad(path, what: str) -> ParameterError:
-    return ParameterError(f"{path}: {what}")
-
-
-def _load_from(path, ke, M, D) -> Load:
-    if ke is None:
-        raise _bad(path, "a lab recording carries no load; give ke (--ke, or 'ke' in the "
-                         "manifest table; 'inf' for isometric)")
-    M = 0.0 if M is None else M
-    D = 0.0 if D is None else D
-    try:
-        load = Load(ke=ke, M=M, D=D)
-    except ParameterError as exc:
-        raise _bad(path, f"bad load: {exc}") from None
-    if load.ke == 0.0:
-        raise _bad(path, "bad load: ke = 0 N/m gives no transducer force (g = -ke x, Eq. 6); "
-                         "allowed: ke > 0 N/m or inf")
-    return load
 
 
 def read_lab_csv(path, *, ke=None, M=None, D=None) -> InputRecording:
@@ -165,29 +225,29 @@ def read_lab_csv(path, *, ke=None, M=None, D=None) -> InputRecording:
         with open(p, encoding="utf-8") as fh:
             lines = fh.read().splitlines()
     except FileNotFoundError:
-        raise _bad(p, "does not exist") from None
+        raise input_error(p, "does not exist") from None
     except IsADirectoryError:
-        raise _bad(p, "is a folder, not a file") from None
+        raise input_error(p, "is a folder, not a file") from None
     except UnicodeDecodeError:
-        raise _bad(p, "is not a text file") from None
+        raise input_error(p, "is not a text file") from None
     except OSError as exc:
-        raise _bad(p, f"cannot be read ({exc.strerror})") from None
+        raise input_error(p, f"cannot be read ({exc.strerror})") from None
     i = 0
     while i < len(lines) and (not lines[i].strip() or lines[i].lstrip().startswith("#")):
         i += 1
     if i == len(lines):
-        raise _bad(p, "is empty (no header 'time_s,force_N,stimulus')")
+        raise input_error(p, "is empty (no header 'time_s,force_N,stimulus')")
     header = [h.strip() for h in lines[i].split(",")]
     force_col = [h for h in header if h in ("force_N", "force_g")]
     if sorted(header) not in (sorted(["time_s", "force_N", "stimulus"]),
                               sorted(["time_s", "force_g", "stimulus"])):
-        raise _bad(p, f"has the columns {','.join(header)!r}; expected time_s, force_N (or "
-                      "force_g) and stimulus")
+        raise input_error(p, f"has the columns {','.join(header)!r}; expected time_s, force_N "
+                             "(or force_g) and stimulus")
     rows = [ln for ln in lines[i + 1:] if ln.strip() and not ln.lstrip().startswith("#")]
     if not rows:
-        raise _bad(p, "has a header but no samples")
+        raise input_error(p, "has a header but no samples")
     if len(rows) < MIN_SAMPLES:
-        raise _bad(p, f"has {len(rows)} samples; at least {MIN_SAMPLES} are needed")
+        raise input_error(p, f"has {len(rows)} samples; at least {MIN_SAMPLES} are needed")
     try:
         table = np.array([[float(v) for v in r.split(",")] for r in rows])
     except ValueError:
@@ -195,55 +255,91 @@ def read_lab_csv(path, *, ke=None, M=None, D=None) -> InputRecording:
             try:
                 [float(v) for v in r.split(",")]
             except ValueError:
-                raise _bad(p, f"row {k + 1} ({r.strip()!r}) holds a value that is not a "
-                              "number") from None
+                raise input_error(p, f"row {k + 1} ({r.strip()!r}) holds a value that is not "
+                                     "a number") from None
         raise
     if table.ndim != 2 or table.shape[1] != 3:
         widths = {len(r.split(",")) for r in rows}
-        raise _bad(p, f"has rows with {sorted(widths)} fields; every row needs 3")
+        raise input_error(p, f"has rows with {sorted(widths)} fields; every row needs 3")
     cols = {h: table[:, j] for j, h in enumerate(header)}
     for h in header:
         bad = ~np.isfinite(cols[h])
         if bad.any():
-            raise _bad(p, f"column {h} has a NaN or infinite sample "
-                          f"(row {int(np.argmax(bad)) + 1})")
+            raise input_error(p, f"column {h} has a NaN or infinite sample "
+                                 f"(row {int(np.argmax(bad)) + 1})")
     t = cols["time_s"]
-    d = np.diff(t)
-    med = float(np.median(d))
-    if not med > 0:
-        raise _bad(p, "time_s does not increase")
-    dev = np.abs(d - med)
-    if np.max(dev) > TIME_UNIFORMITY * med:
-        k = int(np.argmax(dev))
-        raise _bad(p, f"time_s is not uniformly sampled: the interval after row {k + 1} is "
-                      f"{d[k]:.9g} s, the median {med:.9g} s (allowed: within a relative "
-                      f"{TIME_UNIFORMITY:g}; a gap or jitter is an error)")
-    interval = (t[-1] - t[0]) / (t.size - 1)
+    t0, interval = sample_grid(t)
+    if not interval > 0:
+        raise input_error(p, "time_s does not increase")
+    k = first_off_grid(t, t0, interval)
+    if k is not None:
+        raise input_error(p, f"time_s is not uniformly sampled: row {k + 1} is at {t[k]:.9g} "
+                             f"s, {abs(t[k] - t0 - k * interval):.3g} s off the grid of "
+                             f"{interval:.9g} s steps from {t0:.9g} s (allowed: within "
+                             f"{TIME_UNIFORMITY:g} of a step; a gap or jitter is an error)")
     stim = cols["stimulus"]
     if np.any(stim < 0) or np.any(stim != np.round(stim)):
-        raise _bad(p, "column stimulus must hold whole numbers of stimuli >= 0")
+        raise input_error(p, "column stimulus must hold whole numbers of stimuli >= 0")
     if stim.sum() == 0:
-        raise _bad(p, "has no stimuli (the stimulus column is all 0)")
+        raise input_error(p, "has no stimuli (the stimulus column is all 0)")
     force = cols[force_col[0]]
     if force_col[0] == "force_g":
         force = units.force_to_si(force)
     times = np.repeat(np.arange(t.size) * interval, stim.astype(np.int64))
-    return InputRecording(file=str(p), force_N=np.ascontiguousarray(force, dtype=float),
-                          interval_s=float(interval), stimulus_times_s=times,
-                          load=_load_from(p, ke, M, D), source="lab-csv",
+    force, times = checked_samples(p, force, times, force_label=f"column {force_col[0]}",
+                                   stimuli_label="column stimulus")
+    return InputRecording(file=str(p), force_N=force, interval_s=float(interval),
+                          stimulus_times_s=times, load=load_for(p, ke, M, D), source="lab-csv",
                           meta={"time_origin_s": float(t[0]), "force_column": force_col[0]})
+
+
+def read_nwb_input(path, *, ke=None, M=None, D=None, force_series=None,
+                   stimulus_events=None) -> InputRecording:
+    """Read one NWB file (layout: rig.io.nwb); the load in SI, or from a rig meta note.
+
+    A rig-written file's load, muscle (``truth``), ``dt_s`` and
+    ``average_steps`` come from its rig meta; a load given (``ke`` not None)
+    replaces its load. A foreign file needs ``ke``.
+
+    Raises
+    ------
+    ParameterError
+        Naming the file: pynwb missing, unreadable, no or several candidate
+        series or events, a bad unit, non-uniform time, NaN samples, no
+        stimuli, no load.
+    """
+    p = Path(path)
+    got = read_force_and_stimuli(p, force_series=force_series, stimulus_events=stimulus_events)
+    force, st = checked_samples(p, got.force_N, got.stimulus_times_s, force_label="force series",
+                                stimuli_label="stimulus events")
+    meta, truth, avg, step, load = got.meta or {}, None, 1, None, None
+    if got.meta is not None:
+        try:
+            load = Load.from_dict(meta["load_si"])
+            truth = Muscle(**meta["muscle_si"]) if "muscle_si" in meta else None
+            avg = int(meta.get("average_steps", 1))
+            step = float(meta["dt_s"]) if "dt_s" in meta else None
+        except (ValueError, KeyError, TypeError, ParameterError) as exc:
+            raise input_error(p, f"has a bad rig-meta note ({exc})") from None
+    if load is None or ke is not None:
+        load = load_for(p, ke, M, D)
+    return InputRecording(file=str(p), force_N=force, interval_s=got.interval_s,
+                          stimulus_times_s=st - got.start_s, load=usable_load(p, load),
+                          average_steps=avg, step_s=step, source="nwb", truth=truth, meta=meta)
 
 
 def _from_rig(p: Path, rec: Recording, ke, M, D) -> InputRecording:
     if ke is not None:
-        given = _load_from(p, ke, M, D)
+        given = load_for(p, ke, M, D)
         if given.to_si() != rec.load.to_si():
-            raise _bad(p, f"is a rig recording with its own load ({rec.load.to_paper_units()} "
-                          "in g/mm, g, g*s/mm); a different load was given for it")
+            raise input_error(p, f"is a rig recording with its own load "
+                                 f"({rec.load.to_paper_units()} in g/mm, g, g*s/mm); a "
+                                 "different load was given for it")
     if rec.load.ke == 0.0:
-        raise _bad(p, "was recorded with ke = 0 N/m: no transducer force to identify from")
+        raise input_error(p, "was recorded with ke = 0 N/m: no transducer force to identify "
+                             "from")
     if rec.stimulus_times_s.size == 0:
-        raise _bad(p, "has no stimuli")
+        raise input_error(p, "has no stimuli")
     meta = dict(rec.meta)
     return InputRecording(file=str(p), force_N=np.asarray(rec.g_N, dtype=float),
                           interval_s=float(rec.sample_interval_s),
@@ -263,69 +359,19 @@ def _is_rig_csv(p: Path) -> bool:
 
 def _read_one(p: Path, *, ke, M, D, force_series, stimulus_events) -> InputRecording:
     if not p.exists():
-        raise _bad(p, "does not exist")
+        raise input_error(p, "does not exist")
     if p.is_dir():
-        raise _bad(p, "is a folder, not a file")
+        raise input_error(p, "is a folder, not a file")
     suffix = p.suffix.lower()
     if suffix == ".npz" or (suffix == ".csv" and _is_rig_csv(p)):
         return _from_rig(p, Recording.load(p), ke, M, D)
     if suffix == ".csv":
         return read_lab_csv(p, ke=ke, M=M, D=D)
     if suffix == ".nwb":
-        from rig.io.lab_nwb import read_nwb
-        return read_nwb(p, ke, M, D, force_series, stimulus_events)
-    raise _bad(p, f"unknown format {p.suffix!r}; allowed: .csv, .npz, .nwb, .toml (manifest)")
-
-
-_KINDS = {"ke": "stiffness", "M": "mass", "D": "viscosity"}
-_TABLE_KEYS = {"file", "ke", "M", "D", "force_series", "stimulus_events"}
-
-
-def _manifest(p: Path, defaults: dict) -> list[InputRecording]:
-    try:
-        with open(p, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise _bad(p, "does not exist") from None
-    except IsADirectoryError:
-        raise _bad(p, "is a folder, not a file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise _bad(p, f"is not valid TOML ({exc})") from None
-    except UnicodeDecodeError:
-        raise _bad(p, "is not a text file") from None
-    tables = doc.get("recording")
-    extra = set(doc) - {"recording"}
-    if extra:
-        raise _bad(p, f"has unknown top-level keys {sorted(extra)}; expected [[recording]] tables")
-    if not isinstance(tables, list) or not tables or not all(isinstance(t, dict) for t in tables):
-        raise _bad(p, "has no [[recording]] tables")
-    out = []
-    for i, tab in enumerate(tables, 1):
-        where = f"{p}: [[recording]] {i}"
-        unknown = set(tab) - _TABLE_KEYS
-        if unknown:
-            raise ParameterError(f"{where} has unknown keys {sorted(unknown)}; allowed: "
-                                 f"{sorted(_TABLE_KEYS)}")
-        if not isinstance(tab.get("file"), str) or not tab["file"]:
-            raise ParameterError(f"{where} needs file = \"...\" (a path relative to the manifest)")
-        vals = {}
-        for key, kind in _KINDS.items():
-            if key in tab:
-                v = tab[key]
-                if isinstance(v, bool) or not isinstance(v, (int, float, str)):
-                    raise ParameterError(f"{where}: {key} = {v!r} must be a number or a string")
-                try:
-                    vals[key] = units.parse_quantity(str(v), kind, name=key)
-                except ParameterError as exc:
-                    raise ParameterError(f"{where}: {exc}") from None
-            else:
-                vals[key] = defaults[key] if "ke" not in tab else None
-        target = (p.parent / tab["file"])
-        out.append(_read_one(target, ke=vals["ke"], M=vals["M"], D=vals["D"],
-                             force_series=tab.get("force_series", defaults["force_series"]),
-                             stimulus_events=tab.get("stimulus_events",
-                                                     defaults["stimulus_events"])))
-    return out
+        return read_nwb_input(p, ke=ke, M=M, D=D, force_series=force_series,
+                              stimulus_events=stimulus_events)
+    raise input_error(p, f"unknown format {p.suffix!r}; allowed: .csv, .npz, .nwb, .toml "
+                         "(manifest)")
 
 
 def load_inputs(paths, *, ke: float | None = None, M: float | None = None,
@@ -336,7 +382,8 @@ def load_inputs(paths, *, ke: float | None = None, M: float | None = None,
     Parameters
     ----------
     paths : sequence of str or os.PathLike
-        Rig NPZ/CSV, lab CSV, NWB files and TOML manifests (expanded in place).
+        Rig NPZ/CSV, lab CSV, NWB files and TOML manifests (expanded in
+        place; rig.io.manifest).
     ke, M, D : float, optional
         The load, SI (N/m, kg, N*s/m; ``math.inf`` isometric), for every
         input that carries none of its own (a lab CSV, a foreign NWB file,
@@ -363,7 +410,9 @@ def load_inputs(paths, *, ke: float | None = None, M: float | None = None,
     for path in paths:
         p = Path(path)
         if p.suffix.lower() == ".toml":
-            out.extend(_manifest(p, defaults))
+            out.extend(_read_one(e.file, ke=e.ke, M=e.M, D=e.D, force_series=e.force_series,
+                                 stimulus_events=e.stimulus_events)
+                       for e in read_manifest(p, defaults))
         else:
             out.append(_read_one(p, ke=ke, M=M, D=D, force_series=force_series,
                                  stimulus_events=stimulus_events))

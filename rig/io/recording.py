@@ -6,8 +6,10 @@ With ``average_steps`` > 1 each sample is the mean over the steps
 [k*B, (k+1)*B) and ``stimulus_counts`` the number of stimuli in those steps.
 
 Files: ``.npz`` (arrays plus a JSON ``meta`` entry) and ``.csv`` (a
-``# meta: {json}`` first line, then one row per sample). Both are written to a
-temporary file and renamed, so a failed write leaves no partial file.
+``# meta: {json}`` first line, then one row per sample), both written to a
+temporary file and renamed, so a failed write leaves no partial file; and
+``.nwb`` through the NWB codec, :mod:`rig.io.nwb`. Every file read is held to
+the checks of :func:`validated` (one time rule: rig.io.checks.first_off_grid).
 """
 
 from __future__ import annotations
@@ -22,10 +24,15 @@ from pathlib import Path
 import numpy as np
 
 from rig.errors import OutputError, ParameterError
+from rig.io import nwb
+from rig.io.checks import TIME_UNIFORMITY, first_off_grid, input_error
 from rig.model.params import Load, Muscle
 
 #: Per-sample columns, in file order, with their units in the name.
 COLUMNS = ("time_s", "g_N", "f_N", "x_m", "x1_m", "active_N", "stimulus_counts")
+#: The unit of each column (the NWB series' ``unit``).
+COLUMN_UNITS = {"time_s": "s", "g_N": "N", "f_N": "N", "x_m": "m", "x1_m": "m",
+                "active_N": "N", "stimulus_counts": "stimuli"}
 #: Version of the file layout. Files written before it existed (no
 #: ``format_version`` in their meta) have the same layout and load as version 1.
 RECORDING_FORMAT_VERSION = 1
@@ -34,8 +41,6 @@ FORMATS = ("npz", "csv", "nwb")
 #: Meta keys every rig recording carries.
 REQUIRED_META = ("dt_s", "sample_interval_s", "average_steps", "muscle_si", "load_si",
                  "stimulus_times_s")
-#: Sample times must be uniform to this fraction of the interval.
-TIME_UNIFORMITY = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,7 +109,7 @@ class Recording:
         """Provenance plus the parameters (SI) and the stimulus times."""
         out = dict(self.meta)
         out["muscle_si"] = self.muscle.to_si()
-        out["load_si"] = {k: (None if v == float("inf") else v) for k, v in self.load.to_si().items()}
+        out["load_si"] = self.load.to_dict("si")
         out["stimulus_times_s"] = self.stimulus_times_s.tolist()
         return out
 
@@ -122,8 +127,10 @@ class Recording:
             raise ParameterError(f"recording file = {str(path)!r}: unknown format "
                                  f"{suffix!r}; allowed: .npz, .csv, .nwb")
         if suffix == ".nwb":
-            from rig.io.nwb import write_nwb
-            return write_nwb(self, path)
+            return nwb.write_nwb(path, meta=self.full_meta(), columns=self.columns(),
+                                 column_units=COLUMN_UNITS, force="g_N",
+                                 interval_s=self.sample_interval_s,
+                                 stimulus_times_s=self.stimulus_times_s)
         meta_d = self.full_meta()
         meta_d.setdefault("format_version", RECORDING_FORMAT_VERSION)
         meta = json.dumps(meta_d)
@@ -165,26 +172,21 @@ class Recording:
         elif suffix == ".csv":
             meta, cols = _read_csv(path, name)
         elif suffix == ".nwb":
-            from rig.io.nwb import read_nwb
-            return read_nwb(path)
+            meta, cols = nwb.read_rig_nwb(path, COLUMNS, name=name)
         else:
             raise ParameterError(f"{name}: unknown format {path.suffix!r}; allowed: .npz, .csv, "
                                  ".nwb")
-        return _validated(cls, name, meta, cols)
-
-
-def _bad(name: str, what: str) -> ParameterError:
-    return ParameterError(f"{name}: {what}")
+        return validated(cls, name, meta, cols)
 
 
 def _parse_meta(name: str, text: str) -> dict:
     try:
         meta = json.loads(text)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise _bad(name, f"its meta is not valid JSON ({exc.msg if hasattr(exc, 'msg') else exc})"
-                   ) from None
+        why = exc.msg if hasattr(exc, "msg") else exc
+        raise input_error(name, f"its meta is not valid JSON ({why})") from None
     if not isinstance(meta, dict):
-        raise _bad(name, "its meta is not a JSON object")
+        raise input_error(name, "its meta is not a JSON object")
     return meta
 
 
@@ -194,16 +196,17 @@ def _read_npz(path: Path, name: str) -> tuple[dict, dict]:
         with np.load(path, allow_pickle=False) as z:
             keys = set(z.files)
             if "meta" not in keys:
-                raise _bad(name, "is not a rig recording (no 'meta' entry)")
+                raise input_error(name, "is not a rig recording (no 'meta' entry)")
             missing = [c for c in COLUMNS if c not in keys]
             if missing:
-                raise _bad(name, f"lacks the column(s) {', '.join(missing)}")
+                raise input_error(name, f"lacks the column(s) {', '.join(missing)}")
             meta = _parse_meta(name, str(z["meta"]))
             cols = {c: np.asarray(z[c]) for c in COLUMNS}
     except ParameterError:
         raise
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        raise _bad(name, f"is not a readable NPZ file ({type(exc).__name__}: {exc})") from None
+        raise input_error(name, f"is not a readable NPZ file ({type(exc).__name__}: "
+                                f"{exc})") from None
     return meta, cols
 
 
@@ -212,87 +215,111 @@ def _read_csv(path: Path, name: str) -> tuple[dict, dict]:
         with open(path, encoding="utf-8") as fh:
             first = fh.readline()
             if not first.startswith("# meta: "):
-                raise _bad(name, "is not a rig CSV (no '# meta:' first line); a lab recording "
-                           "goes to rig identify")
+                raise input_error(name, "is not a rig CSV (no '# meta:' first line); a lab "
+                                        "recording goes to rig identify")
             meta = _parse_meta(name, first[len("# meta: "):])
             header = fh.readline().strip()
             if header != ",".join(COLUMNS):
-                raise _bad(name, f"has the header {header!r}; expected {','.join(COLUMNS)!r}")
+                raise input_error(name, f"has the header {header!r}; expected "
+                                        f"{','.join(COLUMNS)!r}")
             rows = [line for line in fh if line.strip()]
     except UnicodeDecodeError:
-        raise _bad(name, "is not a text file") from None
+        raise input_error(name, "is not a text file") from None
     except OSError as exc:
-        raise _bad(name, f"cannot be read ({exc.strerror})") from None
+        raise input_error(name, f"cannot be read ({exc.strerror})") from None
     if not rows:
-        raise _bad(name, "has a header but no samples")
+        raise input_error(name, "has a header but no samples")
     table = np.empty((len(rows), len(COLUMNS)))
     for i, line in enumerate(rows):
         parts = line.split(",")
         if len(parts) != len(COLUMNS):
-            raise _bad(name, f"row {i + 3} has {len(parts)} fields; expected {len(COLUMNS)}")
+            raise input_error(name, f"row {i + 3} has {len(parts)} fields; expected {len(COLUMNS)}")
         try:
             table[i] = [float(p) for p in parts]
         except ValueError:
-            raise _bad(name, f"row {i + 3} holds a value that is not a number") from None
+            raise input_error(name, f"row {i + 3} holds a value that is not a number") from None
     return meta, {c: table[:, i] for i, c in enumerate(COLUMNS)}
 
 
-def _validated(cls, name: str, meta: dict, cols: dict) -> "Recording":
+def validated(cls, name: str, meta: dict, cols: dict) -> "Recording":
+    """A recording from a file's meta and columns, after every check :meth:`Recording.load` names.
+
+    Parameters
+    ----------
+    cls : type
+        :class:`Recording` (or a subclass).
+    name : str
+        The file as messages name it (``recording file 'r.npz'``).
+    meta : dict
+        The file's meta (``muscle_si``, ``load_si`` and ``stimulus_times_s``
+        are taken out of it).
+    cols : dict of numpy.ndarray
+        The columns of :data:`COLUMNS`.
+
+    Returns
+    -------
+    Recording
+
+    Raises
+    ------
+    ParameterError
+        Naming the file and what is wrong.
+    """
     version = meta.get("format_version", RECORDING_FORMAT_VERSION)
     if not isinstance(version, int) or version > RECORDING_FORMAT_VERSION or version < 1:
-        raise _bad(name, f"has format_version {version!r}; this rig reads 1 to "
-                   f"{RECORDING_FORMAT_VERSION}")
+        raise input_error(name, f"has format_version {version!r}; this rig reads 1 to "
+                                f"{RECORDING_FORMAT_VERSION}")
     missing = [k for k in REQUIRED_META if k not in meta]
     if missing:
-        raise _bad(name, f"its meta lacks {', '.join(missing)}")
+        raise input_error(name, f"its meta lacks {', '.join(missing)}")
     n = None
     for c in COLUMNS:
         a = cols[c]
         if a.ndim != 1 or not np.issubdtype(a.dtype, np.number):
-            raise _bad(name, f"column {c} is not a 1-D numeric array")
+            raise input_error(name, f"column {c} is not a 1-D numeric array")
         if n is None:
             n = a.size
         elif a.size != n:
-            raise _bad(name, f"column {c} has {a.size} samples; time_s has {n}")
+            raise input_error(name, f"column {c} has {a.size} samples; time_s has {n}")
         if not np.all(np.isfinite(a)):
             k = int(np.argmax(~np.isfinite(a)))
-            raise _bad(name, f"column {c} has a NaN or infinite sample (row {k})")
+            raise input_error(name, f"column {c} has a NaN or infinite sample (row {k})")
     if n == 0:
-        raise _bad(name, "has no samples")
+        raise input_error(name, "has no samples")
     counts = cols["stimulus_counts"]
     if np.any(counts < 0) or np.any(counts != np.round(counts)):
-        raise _bad(name, "stimulus_counts must be integers >= 0")
+        raise input_error(name, "stimulus_counts must be integers >= 0")
     cols["stimulus_counts"] = counts.astype(np.int64)
     try:
         interval = float(meta["sample_interval_s"])
         dt = float(meta["dt_s"])
         avg = int(meta["average_steps"])
     except (TypeError, ValueError):
-        raise _bad(name, "sample_interval_s, dt_s and average_steps must be numbers") from None
+        raise input_error(name, "sample_interval_s, dt_s and average_steps must be "
+                                "numbers") from None
     if not (interval > 0 and np.isfinite(interval) and dt > 0 and avg >= 1
             and abs(avg * dt - interval) <= 1e-9 * interval):
-        raise _bad(name, f"sample_interval_s = {interval!r} s must equal average_steps * dt_s "
-                   f"({avg!r} * {dt!r} s) and be > 0")
+        raise input_error(name, f"sample_interval_s = {interval!r} s must equal average_steps "
+                                f"* dt_s ({avg!r} * {dt!r} s) and be > 0")
     t = cols["time_s"]
-    expected = np.arange(n) * interval
-    if np.max(np.abs(t - expected)) > TIME_UNIFORMITY * interval + 1e-12 * abs(t[-1]):
-        k = int(np.argmax(np.abs(t - expected) > TIME_UNIFORMITY * interval))
-        raise _bad(name, f"time_s is not uniform at row {k} ({t[k]!r} s; expected "
-                   f"{expected[k]!r} s for {interval!r} s steps from 0)")
+    k = first_off_grid(t, 0.0, interval)
+    if k is not None:
+        raise input_error(name, f"time_s is not uniform at row {k} ({float(t[k])!r} s; "
+                                f"expected {k * interval!r} s for {interval!r} s steps from "
+                                f"0, within {TIME_UNIFORMITY:g} of a step)")
     try:
         muscle = Muscle(**meta.pop("muscle_si"))
-        load_si = meta.pop("load_si")
-        load = Load(**{k: (float("inf") if v is None else v) for k, v in load_si.items()})
+        load = Load.from_dict(meta.pop("load_si"))
     except (TypeError, AttributeError) as exc:
-        raise _bad(name, f"its meta has bad muscle_si/load_si ({exc})") from None
+        raise input_error(name, f"its meta has bad muscle_si/load_si ({exc})") from None
     except ParameterError as exc:
-        raise _bad(name, f"its meta has a bad parameter ({exc})") from None
+        raise input_error(name, f"its meta has a bad parameter ({exc})") from None
     stim = np.asarray(meta.pop("stimulus_times_s"), dtype=float)
     if stim.ndim != 1 or not np.all(np.isfinite(stim)):
-        raise _bad(name, "stimulus_times_s must be a list of finite times in s")
+        raise input_error(name, "stimulus_times_s must be a list of finite times in s")
     if int(counts.sum()) != stim.size:
-        raise _bad(name, f"stimulus_counts sum to {int(counts.sum())} but stimulus_times_s "
-                   f"lists {stim.size} stimuli")
+        raise input_error(name, f"stimulus_counts sum to {int(counts.sum())} but "
+                                f"stimulus_times_s lists {stim.size} stimuli")
     return cls(stimulus_times_s=stim, muscle=muscle, load=load, meta=meta, **cols)
 
 

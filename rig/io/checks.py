@@ -1,0 +1,215 @@
+"""What every reader of recordings checks, and how it says so.
+
+Each reader (rig NPZ/CSV/NWB files in :mod:`rig.io.recording`, a lab's CSV
+and NWB files and arrays in :mod:`rig.io.inputs`) refuses a malformed input
+with one :class:`~rig.errors.ParameterError` line that names the input first
+(:func:`input_error`), and holds sample times to one rule
+(:data:`TIME_UNIFORMITY`, :func:`first_off_grid`).
+
+Examples
+--------
+>>> import numpy as np
+>>> t = 12.5 + np.arange(1000) * 1e-3          # a lab clock need not start at 0
+>>> start, interval = sample_grid(t)
+>>> round(interval, 12), first_off_grid(t, start, interval) is None
+(0.001, True)
+>>> t[400] += 1e-6                               # a 1 us jitter at 1 kHz
+>>> int(first_off_grid(t, start, interval))
+400
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rig.errors import ParameterError
+from rig.model.params import Load
+
+__all__ = ["MIN_SAMPLES", "TIME_UNIFORMITY", "checked_samples", "first_off_grid", "input_error",
+           "load_for", "sample_grid", "usable_load"]
+
+#: Fewest samples a recording to identify from may have.
+MIN_SAMPLES = 64
+
+#: Sample times must lie on a uniform grid ``start + k * interval`` to this
+#: fraction of the interval (1 ns at 1 kHz): a gap, a repeated sample or jitter
+#: is an error, the round-off of a written time is not.
+TIME_UNIFORMITY = 1e-6
+#: Round-off allowed on top, as a fraction of the largest time (a time written
+#: with 17 digits, or ``k * interval`` summed in float64, is off by ~1e-16 of it).
+TIME_ROUND_OFF = 1e-12
+
+
+def input_error(where, what: str) -> ParameterError:
+    """The error of a malformed input: ``"{where}: {what}"``, one line.
+
+    Parameters
+    ----------
+    where : str or os.PathLike
+        The input as the user named it (a path, ``recording file 'r.npz'``,
+        or an argument of :meth:`rig.io.inputs.InputRecording.from_arrays`).
+    what : str
+        What is wrong, and what is allowed.
+
+    Returns
+    -------
+    ParameterError
+        To be raised by the caller.
+
+    Examples
+    --------
+    >>> str(input_error("x.csv", "has no stimuli"))
+    'x.csv: has no stimuli'
+    """
+    return ParameterError(f"{where}: {what}")
+
+
+def sample_grid(t) -> tuple[float, float]:
+    """The uniform grid through the first and the last sample time.
+
+    Parameters
+    ----------
+    t : array_like
+        Sample times, s (at least 2).
+
+    Returns
+    -------
+    start_s, interval_s : float
+        ``t[0]`` and ``(t[-1] - t[0]) / (len(t) - 1)``, s: the interval that
+        does not depend on any one sample. ``interval_s <= 0`` when time does
+        not increase.
+    """
+    t = np.asarray(t, dtype=float)
+    return float(t[0]), float((t[-1] - t[0]) / (t.size - 1))
+
+
+def first_off_grid(t, start_s: float, interval_s: float) -> int | None:
+    """Index of the first sample time off the grid ``start + k * interval``.
+
+    The one time-uniformity rule of the rig's readers: sample k must lie
+    within ``TIME_UNIFORMITY * interval`` (plus ``TIME_ROUND_OFF`` of the
+    largest time, for round-off) of ``start_s + k * interval_s``.
+
+    Parameters
+    ----------
+    t : array_like
+        Sample times, s.
+    start_s, interval_s : float
+        The grid, s: the one a file states (a rig recording: from 0, its
+        ``sample_interval_s``), or :func:`sample_grid`'s.
+
+    Returns
+    -------
+    int or None
+        The first index off the grid, or None when every sample is on it.
+    """
+    t = np.asarray(t, dtype=float)
+    if t.size == 0:
+        return None
+    dev = np.abs(t - (start_s + np.arange(t.size) * interval_s))
+    tol = TIME_UNIFORMITY * abs(interval_s) + TIME_ROUND_OFF * max(abs(start_s),
+                                                                   float(np.max(np.abs(t))))
+    bad = ~(dev <= tol)                                # NaN is off the grid too
+    return int(np.argmax(bad)) if bad.any() else None
+
+
+def checked_samples(where, force_N, stimulus_times_s, *, force_label: str,
+                    stimuli_label: str, at: str = "row", base: int = 1):
+    """The force and stimulus times of one input, after the checks every input passes.
+
+    Parameters
+    ----------
+    where : str or os.PathLike
+        The input, first in every message (a file, or a name for arrays).
+    force_N, stimulus_times_s : array_like
+        Force per sample (N) and stimulus times (s).
+    force_label, stimuli_label : str
+        How messages name them (``"force series"``, ``"force_N"``).
+    at, base : str, int
+        How messages count samples: ``"row"`` from 1 (files), ``"index"``
+        from 0 (arrays).
+
+    Returns
+    -------
+    force_N, stimulus_times_s : numpy.ndarray
+        Contiguous float64 copies.
+
+    Raises
+    ------
+    ParameterError
+        ``{where}: ...``: not 1-D numbers, fewer than :data:`MIN_SAMPLES`
+        samples, a NaN or infinite sample, no stimuli, a non-finite stimulus
+        time.
+    """
+    force = _numbers(where, force_N, force_label, "forces in N")
+    if force.size < MIN_SAMPLES:
+        raise input_error(where, f"{force_label} has {force.size} samples; at least "
+                                 f"{MIN_SAMPLES} are needed")
+    bad = ~np.isfinite(force)
+    if bad.any():
+        raise input_error(where, f"{force_label} has a NaN or infinite sample "
+                                 f"({at} {int(np.argmax(bad)) + base})")
+    times = _numbers(where, stimulus_times_s, stimuli_label, "times in s")
+    if times.size == 0:
+        raise input_error(where, f"has no stimuli ({stimuli_label} is empty)")
+    bad = ~np.isfinite(times)
+    if bad.any():
+        raise input_error(where, f"{stimuli_label} has a NaN or infinite time "
+                                 f"({at} {int(np.argmax(bad)) + base})")
+    return force, times
+
+
+def _numbers(where, values, label: str, what: str) -> np.ndarray:
+    try:
+        a = np.array(values, dtype=float)
+    except (TypeError, ValueError):
+        raise input_error(where, f"{label} must be a 1-D array of {what}; got "
+                                 f"{type(values).__name__}") from None
+    if a.ndim != 1:
+        raise input_error(where, f"{label} must be a 1-D array of {what}; got shape {a.shape}")
+    return np.ascontiguousarray(a)
+
+
+def usable_load(where, load: Load) -> Load:
+    """``load`` if a transducer in series reads a force under it (ke > 0 or inf).
+
+    Raises
+    ------
+    ParameterError
+        ``{where}: bad load: ke = 0 N/m ...``: no transducer force (g = -ke x, Eq. 6).
+    """
+    if load.ke == 0.0:
+        raise input_error(where, "bad load: ke = 0 N/m gives no transducer force (g = -ke x, "
+                                 "Eq. 6); allowed: ke > 0 N/m or inf")
+    return load
+
+
+def load_for(where, ke: float | None, M: float | None = None, D: float | None = None) -> Load:
+    """The load given for an input that carries none (a lab CSV, a foreign NWB file).
+
+    Parameters
+    ----------
+    where : str or os.PathLike
+        The input, first in every message.
+    ke, M, D : float or None
+        SI (N/m, kg, N*s/m; ke ``math.inf``: isometric); M and D default to 0.
+
+    Returns
+    -------
+    Load
+
+    Raises
+    ------
+    ParameterError
+        ``{where}: ...``: no ke, a value out of range, or ke = 0.
+    """
+    if ke is None:
+        raise input_error(where, "a lab recording carries no load; give ke (--ke, or 'ke' in "
+                                 "the manifest table; 'inf' for isometric)")
+    M = 0.0 if M is None else M
+    D = 0.0 if D is None else D
+    try:
+        load = Load(ke=ke, M=M, D=D)
+    except ParameterError as exc:
+        raise input_error(where, f"bad load: {exc}") from None
+    return usable_load(where, load)

@@ -1,0 +1,125 @@
+"""TOML manifests of recordings to identify from: the codec, no file read but the TOML.
+
+A manifest holds one ``[[recording]]`` table per recording::
+
+    [[recording]]
+    file = "data/ke66.csv"       # relative to the manifest
+    ke = "647.24N/m"             # a number: the paper's unit (g/mm); a string may carry
+    M = 300                      # an SI suffix; "inf" is isometric (M, D default 0)
+
+    [[recording]]
+    file = "data/session.nwb"
+    force_series = "force"       # NWB files with several candidates
+    stimulus_events = "stim"
+
+:func:`read_manifest` returns the tables as :class:`ManifestEntry` objects
+(values in SI); :func:`rig.io.inputs.load_inputs` reads the files they name.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from rig.errors import ParameterError
+from rig.io.checks import input_error
+from rig.model import units
+
+__all__ = ["TABLE_KEYS", "ManifestEntry", "read_manifest"]
+
+#: The kind of quantity of each load key (rig.model.units.parse_quantity).
+LOAD_KINDS = {"ke": "stiffness", "M": "mass", "D": "viscosity"}
+#: Keys a ``[[recording]]`` table may hold.
+TABLE_KEYS = frozenset({"file", "ke", "M", "D", "force_series", "stimulus_events"})
+
+
+@dataclass(frozen=True)
+class ManifestEntry:
+    """One ``[[recording]]`` table.
+
+    Attributes
+    ----------
+    file : pathlib.Path
+        The recording, relative to the manifest's folder.
+    ke, M, D : float or None
+        The load, SI (N/m, kg, N*s/m); None where the table and the
+        defaults give none (a table with ``ke`` takes no defaults for M, D).
+    force_series, stimulus_events : str or None
+        NWB names, from the table or the defaults.
+    """
+
+    file: Path
+    ke: float | None
+    M: float | None
+    D: float | None
+    force_series: str | None
+    stimulus_events: str | None
+
+
+def read_manifest(path, defaults: dict) -> list[ManifestEntry]:
+    """The ``[[recording]]`` tables of a TOML manifest.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The manifest.
+    defaults : dict
+        ``ke``, ``M``, ``D`` (SI or None) for the tables without ``ke``, and
+        ``force_series``, ``stimulus_events`` for the tables without them.
+
+    Returns
+    -------
+    list of ManifestEntry
+
+    Raises
+    ------
+    ParameterError
+        Naming the manifest (and the table): missing, not TOML, unknown keys,
+        no tables, no ``file``, a load value that is not a quantity.
+    """
+    p = Path(path)
+    try:
+        with open(p, "rb") as fh:
+            doc = tomllib.load(fh)
+    except FileNotFoundError:
+        raise input_error(p, "does not exist") from None
+    except IsADirectoryError:
+        raise input_error(p, "is a folder, not a file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise input_error(p, f"is not valid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise input_error(p, "is not a text file") from None
+    tables = doc.get("recording")
+    extra = set(doc) - {"recording"}
+    if extra:
+        raise input_error(p, f"has unknown top-level keys {sorted(extra)}; expected "
+                             "[[recording]] tables")
+    if not isinstance(tables, list) or not tables or not all(isinstance(t, dict) for t in tables):
+        raise input_error(p, "has no [[recording]] tables")
+    out = []
+    for i, tab in enumerate(tables, 1):
+        where = f"{p}: [[recording]] {i}"
+        unknown = set(tab) - TABLE_KEYS
+        if unknown:
+            raise ParameterError(f"{where} has unknown keys {sorted(unknown)}; allowed: "
+                                 f"{sorted(TABLE_KEYS)}")
+        if not isinstance(tab.get("file"), str) or not tab["file"]:
+            raise ParameterError(f"{where} needs file = \"...\" (a path relative to the manifest)")
+        vals = {}
+        for key, kind in LOAD_KINDS.items():
+            if key in tab:
+                v = tab[key]
+                if isinstance(v, bool) or not isinstance(v, (int, float, str)):
+                    raise ParameterError(f"{where}: {key} = {v!r} must be a number or a string")
+                try:
+                    vals[key] = units.parse_quantity(str(v), kind, name=key)
+                except ParameterError as exc:
+                    raise ParameterError(f"{where}: {exc}") from None
+            else:
+                vals[key] = defaults[key] if "ke" not in tab else None
+        out.append(ManifestEntry(
+            file=p.parent / tab["file"], ke=vals["ke"], M=vals["M"], D=vals["D"],
+            force_series=tab.get("force_series", defaults["force_series"]),
+            stimulus_events=tab.get("stimulus_events", defaults["stimulus_events"])))
+    return out
