@@ -1,7 +1,14 @@
 """The io layer: recordings and the files they come in.
 
-* :mod:`.recording` - :class:`~rig.io.recording.Recording` (NPZ, CSV);
-* :mod:`.nwb` - NWB files (optional extra ``[nwb]``);
-* :mod:`.inputs` - ``rig identify``'s inputs: rig files, lab CSVs, TOML manifests;
-* :mod:`.lab_nwb` - NWB files from a lab, read as identify inputs.
+Bottom to top (each imports only those before it):
+
+* :mod:`.checks` - what every reader checks: one time-uniformity rule, the
+  samples and stimuli of an input, its load, and the one-line error form;
+* :mod:`.nwb` - the NWB codec, writing and reading plain arrays and meta
+  (optional extra ``[nwb]``);
+* :mod:`.manifest` - the TOML manifests of ``rig identify``;
+* :mod:`.recording` - :class:`~rig.io.recording.Recording` (NPZ, CSV, NWB);
+* :mod:`.inputs` - ``rig identify``'s inputs: arrays
+  (:meth:`~rig.io.inputs.InputRecording.from_arrays`), rig files, lab CSVs,
+  NWB files, manifests.
 """
