@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rig.model import units
+from rig.model.params import Load
 
 __all__ = ["Estimate", "FORMAT_VERSION", "IdentifyResult", "MethodResult", "RecordingEstimate"]
 
@@ -101,13 +102,9 @@ class RecordingEstimate:
 
     def to_dict(self) -> dict:
         """The ``per_recording`` entry of the JSON (paper units)."""
-        iso = math.isinf(self.ke)
         return {
             "file": self.file,
-            "isometric": iso,
-            "ke_g_per_mm": None if iso else units.stiffness_from_si(self.ke),
-            "M_g": units.mass_from_si(self.M),
-            "D_g_s_per_mm": units.viscosity_from_si(self.D),
+            **Load(ke=self.ke, M=self.M, D=self.D).to_dict("paper_named"),
             "rates_per_s": [r.to_dict() for r in reversed(self.rates)],   # fastest first
             "alpha_per_s": self.alpha.to_dict(),
             "beta_per_s": self.beta.to_dict(),

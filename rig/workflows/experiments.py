@@ -65,10 +65,8 @@ def load_label(load: Load) -> str:
 
 def parameters_dict(muscle: Muscle, load: Load) -> dict:
     """Muscle and load in SI and in the paper's units, JSON-ready (inf -> null)."""
-    def clean(d: dict) -> dict:
-        return {k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in d.items()}
     return {"muscle_si": muscle.to_si(), "muscle_paper_units": muscle.to_paper_units(),
-            "load_si": clean(load.to_si()), "load_paper_units": clean(load.to_paper_units())}
+            "load_si": load.to_dict("si"), "load_paper_units": load.to_dict("paper")}
 
 
 # --------------------------------------------------------------------------- twitch

@@ -116,10 +116,6 @@ def regress_cases(quick: bool = False) -> list[RegressCase]:
 
 # --------------------------------------------------------------------------- results
 
-def _clean(d: dict) -> dict:
-    return {k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in d.items()}
-
-
 def _num(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
@@ -153,7 +149,7 @@ class CellResult:
     def to_dict(self) -> dict:
         """The cell's JSON object (SI; ke null when isometric)."""
         return {"case": self.case, "muscle_si": self.muscle.to_si(),
-                "load_si": _clean(self.load.to_si()), "integrator": self.integrator,
+                "load_si": self.load.to_dict("si"), "integrator": self.integrator,
                 "dt_s": self.dt_s, "duration_s": self.duration_s,
                 "node_mass_m1_kg": self.node_mass_m1_kg, "node_mass_m2_kg": self.node_mass_m2_kg,
                 "max_rel_error_discrete": _num(self.max_rel_error_discrete),
