@@ -1,0 +1,114 @@
+"""InputRecording.from_arrays: arrays checked exactly as a lab file is (rig.io.inputs)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rig import Load, ParameterError
+from rig.io.checks import MIN_SAMPLES
+from rig.io.inputs import InputRecording, read_lab_csv
+
+KE = 647.0          # N/m, about 66 g/mm
+FS = 1000.0         # Hz
+
+
+def _force(n=200):
+    return 1e-3 * np.sin(np.arange(n) / 7.0)          # N, any finite signal
+
+
+def test_good_arrays():
+    rec = InputRecording.from_arrays(_force(), FS, [0.01, 0.05, 0.05], Load(ke=KE),
+                                     name="cell 3", meta={"animal": "cat 7"})
+    assert rec.source == "arrays" and rec.file == "cell 3" and rec.meta == {"animal": "cat 7"}
+    assert rec.interval_s == 1.0 / FS and rec.n_samples == 200       # Hz in, s inside
+    assert rec.average_steps == 1 and rec.step_s is None and rec.truth is None
+    np.testing.assert_array_equal(rec.stimulus_times_s, [0.01, 0.05, 0.05])
+    assert rec.force_N.dtype == np.float64 and rec.force_N.flags.c_contiguous
+    # stimuli on the samples: sub-grid 1, placed exactly (10 and 50 samples in)
+    layout, err = rec.layout()
+    assert layout.sub == 1 and err == 0.0 and list(layout.positions) == [10, 50, 50]
+
+
+def test_same_recording_as_the_same_lab_csv(tmp_path):
+    """The arrays of a lab CSV give the InputRecording that the file gives."""
+    n, force = 300, _force(300)
+    counts = np.zeros(n, dtype=int)
+    counts[[20, 90, 90]] += 1
+    with open(tmp_path / "a.csv", "w") as fh:
+        fh.write("time_s,force_N,stimulus\n")
+        for k in range(n):
+            fh.write(f"{k / FS:.9f},{float(force[k])!r},{counts[k]}\n")
+    from_file = read_lab_csv(tmp_path / "a.csv", ke=KE)
+    from_arrays = InputRecording.from_arrays(force, FS, np.repeat(np.arange(n) / FS, counts),
+                                             Load(ke=KE))
+    np.testing.assert_array_equal(from_arrays.force_N, from_file.force_N)    # repr: exact
+    assert from_arrays.load == from_file.load
+    # the file's interval comes from its written times (9 decimals of 1 ms: exact to
+    # round-off), the arrays' from fs
+    assert from_file.interval_s == pytest.approx(from_arrays.interval_s, rel=1e-12)
+    np.testing.assert_allclose(from_arrays.stimulus_times_s, from_file.stimulus_times_s,
+                               rtol=1e-12)
+
+
+BAD = {
+    "force not 1-D": ({"force_N": np.zeros((2, 100))},
+                      "arrays: force_N must be a 1-D array of forces in N; got shape (2, 100)"),
+    "force not numbers": ({"force_N": ["a"] * 100}, "force_N must be a 1-D array"),
+    "too few samples": ({"force_N": np.zeros(MIN_SAMPLES - 1)},
+                        f"force_N has {MIN_SAMPLES - 1} samples; at least {MIN_SAMPLES} are "
+                        "needed"),
+    "NaN force": ({"force_N": np.r_[np.zeros(70), np.nan, np.zeros(29)]},
+                  "force_N has a NaN or infinite sample (index 70)"),
+    "infinite force": ({"force_N": np.r_[np.inf, np.zeros(99)]},
+                       "force_N has a NaN or infinite sample (index 0)"),
+    "zero rate": ({"fs_hz": 0.0}, "fs_hz = 0 Hz is out of range; allowed: > 0 and finite Hz"),
+    "negative rate": ({"fs_hz": -1000.0}, "fs_hz = -1000 Hz is out of range"),
+    "infinite rate": ({"fs_hz": math.inf}, "fs_hz = inf Hz is out of range"),
+    "NaN rate": ({"fs_hz": math.nan}, "fs_hz = nan Hz is out of range"),
+    "rate not a number": ({"fs_hz": "1kHz"}, "fs_hz = '1kHz' is not a number"),
+    "rate a bool": ({"fs_hz": True}, "fs_hz = True Hz is out of range"),
+    "no stimuli": ({"stimulus_times_s": []}, "has no stimuli (stimulus_times_s is empty)"),
+    "NaN stimulus": ({"stimulus_times_s": [0.01, math.nan]},
+                     "stimulus_times_s has a NaN or infinite time (index 1)"),
+    "stimuli not 1-D": ({"stimulus_times_s": [[0.01], [0.02]]},
+                        "stimulus_times_s must be a 1-D array of times in s"),
+    "load not a Load": ({"load": KE}, "load = 647.0 must be a rig.Load"),
+    "ke = 0": ({"load": Load(ke=0.0)}, "bad load: ke = 0 N/m gives no transducer force"),
+}
+
+
+@pytest.mark.parametrize("label", sorted(BAD))
+def test_bad_arrays_are_refused_naming_the_argument(label):
+    changes, match = BAD[label]
+    args = {"force_N": _force(), "fs_hz": FS, "stimulus_times_s": [0.01], "load": Load(ke=KE)}
+    args.update(changes)
+    with pytest.raises(ParameterError) as exc:
+        InputRecording.from_arrays(**args)
+    msg = str(exc.value)
+    assert msg.startswith("arrays: ") and "\n" not in msg, msg      # one line, named first
+    assert match in msg, msg
+
+
+def test_bad_arrays_say_what_the_same_bad_file_says(tmp_path):
+    """One check for files and arrays: the same refusal, the label aside."""
+    force = _force(100)
+    force[30] = math.nan
+    with open(tmp_path / "nan.csv", "w") as fh:
+        fh.write("time_s,force_N,stimulus\n")
+        fh.writelines(f"{k / FS:.9f},{float(force[k])!r},{int(k == 5)}\n" for k in range(100))
+    with pytest.raises(ParameterError, match=r"nan\.csv: column force_N has a NaN or infinite "
+                                             r"sample \(row 31\)"):
+        read_lab_csv(tmp_path / "nan.csv", ke=KE)
+    with pytest.raises(ParameterError, match=r"^arrays: force_N has a NaN or infinite sample "
+                                             r"\(index 30\)$"):
+        InputRecording.from_arrays(force, FS, [0.005], Load(ke=KE))
+    force[30] = 0.0
+    with open(tmp_path / "good.csv", "w") as fh:
+        fh.write("time_s,force_N,stimulus\n")
+        fh.writelines(f"{k / FS:.9f},{float(force[k])!r},{int(k == 5)}\n" for k in range(100))
+    zero = "bad load: ke = 0 N/m gives no transducer force"
+    with pytest.raises(ParameterError, match=r"good\.csv: " + zero):
+        read_lab_csv(tmp_path / "good.csv", ke=0.0)
+    with pytest.raises(ParameterError, match="^arrays: " + zero):
+        InputRecording.from_arrays(force, FS, [0.005], Load(ke=0.0))
