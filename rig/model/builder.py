@@ -5,6 +5,11 @@ There is one physics file, ``models/muscle.xml``; this module loads it as an
 node masses (see :func:`node_masses`) and compiles it. The isometric condition
 (ke -> inf) clamps the load: its slider is deleted, so x = 0 exactly and the
 series spring acts on x1 alone.
+
+The nonlinear variants (:class:`rig.model.nonlinearity.Nonlinearity`) are
+written in the same way, into the same elements, only when switched on
+(:func:`apply_nonlinearity`): with every variant off the spec, the compiled
+model and every trace are today's, bit for bit.
 """
 
 from __future__ import annotations
@@ -15,9 +20,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
+from rig.model import units
 from rig.model.compat import set_tendon_damping, set_tendon_stiffness
 from rig.errors import ParameterError, check_range
+from rig.model.nonlinearity import LINEAR, Nonlinearity
 from rig.model.params import Load, Muscle
 
 #: Folder of the MJCF files: rig/models, a link to the top-level models/ that wheels
@@ -91,7 +99,8 @@ class NodeMasses:
 
 
 def node_masses(muscle: Muscle, load: Load, dt: float,
-                integrator: str = "implicitfast") -> NodeMasses:
+                integrator: str = "implicitfast", *,
+                series_stiffness: float | None = None) -> NodeMasses:
     """Masses of the two nodes for a timestep and integrator.
 
     Implicit tendon damping (``implicitfast``, ``implicit``): each node gets
@@ -122,6 +131,11 @@ def node_masses(muscle: Muscle, load: Load, dt: float,
         Timestep, s.
     integrator : str
         A key of ``ALL_INTEGRATORS`` (default ``"implicitfast"``).
+    series_stiffness : float, optional
+        Stiffness of the series spring in node 2's rule, N/m (default ki).
+        A stiffening series spring (``--ki2``/``--ki3``) passes its largest
+        tangent stiffness, so that the undamped load node, whose springs are
+        explicit, keeps omega*dt <= 1 there (see rig.engines.base.build_condition).
     """
     check_integrator(integrator)
     scale = (dt / NODE_OMEGA_DT) ** 2
@@ -131,7 +145,8 @@ def node_masses(muscle: Muscle, load: Load, dt: float,
         m1 += NODE_DAMPING_FACTOR * muscle.B * dt
     if load.is_isometric:
         return NodeMasses(m1=m1, m2=math.nan)
-    m2 = (muscle.ki + load.ke) * scale
+    ks = muscle.ki if series_stiffness is None else max(muscle.ki, float(series_stiffness))
+    m2 = (ks + load.ke) * scale
     if explicit:
         m2 += NODE_DAMPING_FACTOR * load.D * dt
     return NodeMasses(m1=m1, m2=max(load.M, m2))
@@ -153,6 +168,8 @@ class RigModel:
         Integrator name (a key of ``ALL_INTEGRATORS``).
     masses : NodeMasses
         The node masses used.
+    nonlinearity : Nonlinearity
+        The variants built in (default: none, the linear model).
     """
 
     model: mujoco.MjModel
@@ -161,6 +178,7 @@ class RigModel:
     dt: float
     integrator: str
     masses: NodeMasses
+    nonlinearity: Nonlinearity = LINEAR
 
     @property
     def isometric(self) -> bool:
@@ -176,6 +194,15 @@ class RigModel:
         u = 1/(1 - exp(-beta*dt)) for one step adds 1 (one stimulus, force C).
         """
         return 1.0 / -math.expm1(-self.muscle.beta * self.dt)
+
+    def initial_activation(self, n_stimuli: int) -> float:
+        """Active state at t = 0 holding ``n_stimuli`` stimuli of step 0, impulses.
+
+        MuJoCo clamps ``act`` to ``actrange`` only after a step, and uses a value
+        set by hand as it is; so the rig clamps it here (``--act-max``).
+        """
+        a = float(n_stimuli)
+        return a if a <= self.nonlinearity.act_max else float(self.nonlinearity.act_max)
 
     def sensor_slice(self, name: str) -> slice | None:
         """Slice of ``sensordata`` for a named sensor, or None if absent."""
@@ -197,7 +224,9 @@ def check_dt(dt: float) -> float:
 
 
 def build_spec(muscle: Muscle, load: Load, dt: float = DEFAULT_DT,
-               integrator: str = "implicitfast") -> mujoco.MjSpec:
+               integrator: str = "implicitfast",
+               nonlinearity: Nonlinearity | None = None, *,
+               series_stiffness: float | None = None) -> mujoco.MjSpec:
     """Load ``models/muscle.xml`` and write the parameters into it.
 
     Parameters
@@ -210,6 +239,9 @@ def build_spec(muscle: Muscle, load: Load, dt: float = DEFAULT_DT,
         ``"implicitfast"`` (default), ``"implicit"``, or ``"euler"``/``"rk4"``
         (``ALL_INTEGRATORS``; the last two with heavier nodes, see
         :func:`node_masses`).
+    nonlinearity : Nonlinearity, optional
+        Variants to build in (:func:`apply_nonlinearity`); None or all off:
+        the linear model.
 
     Returns
     -------
@@ -224,7 +256,7 @@ def build_spec(muscle: Muscle, load: Load, dt: float = DEFAULT_DT,
     spec = mujoco.MjSpec.from_file(str(MUSCLE_XML))
     spec.option.timestep = dt
     spec.option.integrator = ALL_INTEGRATORS[integrator]
-    masses = node_masses(muscle, load, dt, integrator)
+    masses = node_masses(muscle, load, dt, integrator, series_stiffness=series_stiffness)
 
     set_tendon_stiffness(spec.tendon("kp_parallel"), muscle.kp)
     set_tendon_damping(spec.tendon("B_dashpot"), muscle.B)
@@ -248,13 +280,136 @@ def build_spec(muscle: Muscle, load: Load, dt: float = DEFAULT_DT,
         set_tendon_stiffness(spec.tendon("ke_external"), load.ke)
         set_tendon_damping(spec.tendon("D_external"), load.D)
         spec.body("load").mass = masses.m2
+    if nonlinearity is not None and not nonlinearity.is_linear:
+        apply_nonlinearity(spec, muscle, load, nonlinearity, dt)
     return spec
 
 
 def build(muscle: Muscle, load: Load, dt: float = DEFAULT_DT,
-          integrator: str = "implicitfast") -> RigModel:
-    """Build and compile the rig's model (see :func:`build_spec`)."""
-    spec = build_spec(muscle, load, dt, integrator)
+          integrator: str = "implicitfast",
+          nonlinearity: Nonlinearity | None = None, *,
+          series_stiffness: float | None = None) -> RigModel:
+    """Build and compile the rig's model (see :func:`build_spec`; ``series_stiffness``:
+    :func:`node_masses`)."""
+    if (nonlinearity is None or nonlinearity.is_linear) and series_stiffness is None:
+        spec = build_spec(muscle, load, dt, integrator)     # the linear model, as ever
+    else:
+        spec = build_spec(muscle, load, dt, integrator, nonlinearity,
+                          series_stiffness=series_stiffness)
     model = spec.compile()
     return RigModel(model=model, muscle=muscle, load=load, dt=dt, integrator=integrator,
-                    masses=node_masses(muscle, load, dt, integrator))
+                    masses=node_masses(muscle, load, dt, integrator,
+                                       series_stiffness=series_stiffness),
+                    nonlinearity=LINEAR if nonlinearity is None else nonlinearity)
+
+
+# --------------------------------------------------------------------------- variants
+
+#: Friction's soft constraint: time constant in steps (MuJoCo's floor is 2 dt,
+#: "refsafe"), damping ratio 1, and an impedance near 1. Under a load below the
+#: friction the load creeps at v = F/c with c = imp/(1-imp) * m * 2/(dmax*tc)
+#: (docs/nonlinear-variants.md): 1e4 * m/dt here, 1e6 times MuJoCo's defaults
+#: (solref 0.02 1, solimp 0.9 0.95), which creep 0.26 mm/s per g at 40 g.
+FRICTION_TIMECONST_STEPS = 2.0
+FRICTION_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+#: Upper end of the force range that keeps the force-velocity actuator from pushing, N.
+FV_FORCE_MAX_N = 1e10
+
+
+def friction_solref(dt: float) -> list[float]:
+    """``solref_friction`` of the load slider at timestep dt: [tc = 2 dt s, damping ratio 1]."""
+    return [FRICTION_TIMECONST_STEPS * dt, 1.0]
+
+
+def apply_nonlinearity(spec: mujoco.MjSpec, muscle: Muscle, load: Load,
+                       nonlinearity: Nonlinearity, dt: float) -> None:
+    """Write the active variants into a spec of the rig (see rig.model.nonlinearity).
+
+    Only the variants switched on touch the spec. The tendon polynomials are
+    ``stiffness``/``damping`` = [linear, quadratic, cubic] (MuJoCo >= 3.7.0);
+    force-velocity is an affine gain [C, 0, -C/vmax] on the actuator's velocity
+    (gear -1: the shortening speed u = -x1') with ``forcerange`` [0, ...] so
+    the muscle never pushes; saturation is ``actrange`` [0, N]; friction is the
+    load slider's ``frictionloss`` with :func:`friction_solref` and
+    :data:`FRICTION_SOLIMP`.
+
+    Raises
+    ------
+    ParameterError
+        Friction without a moving load mass, or polynomials on MuJoCo < 3.7.0.
+    """
+    nl = nonlinearity
+    nl.check_load(load)
+    nl.check_mujoco(mujoco.__version__)
+    for tendon, attr, lin, b, c in (("ki_series", "stiffness", muscle.ki, nl.ki2, nl.ki3),
+                                    ("kp_parallel", "stiffness", muscle.kp, nl.kp2, nl.kp3),
+                                    ("B_dashpot", "damping", muscle.B, nl.B2, nl.B3)):
+        if b != 0.0 or c != 0.0:
+            coef = getattr(spec.tendon(tendon), attr)
+            if np.ndim(coef) == 0 or np.size(coef) < 3:
+                raise ParameterError(f"{nl.options(nl.polynomial)}: this MuJoCo "
+                                     f"({mujoco.__version__}) has no polynomial tendon {attr}; "
+                                     "allowed: MuJoCo >= 3.7.0")
+            coef[0], coef[1], coef[2] = lin, b, c
+    act = spec.actuator("active_state")
+    if math.isfinite(nl.fv_vmax):
+        act.gaintype = mujoco.mjtGain.mjGAIN_AFFINE
+        act.gainprm[2] = -muscle.C / nl.fv_vmax    # gain = C - (C/vmax) * u, N per impulse
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = [0.0, FV_FORCE_MAX_N]
+    if math.isfinite(nl.act_max):
+        act.actlimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.actrange = [0.0, nl.act_max]
+    if nl.friction > 0.0:
+        joint = spec.joint("x")
+        joint.frictionloss = nl.friction
+        joint.solref_friction = friction_solref(dt)
+        joint.solimp_friction = list(FRICTION_SOLIMP)
+
+
+def friction_creep(nonlinearity: Nonlinearity, muscle: Muscle, load: Load,
+                   dt: float = DEFAULT_DT, *, probe_steps: int = 200) -> dict | None:
+    """How fast a load held by friction still creeps, predicted and measured.
+
+    MuJoCo's friction is a soft constraint: below the friction force the load
+    moves as if through a damper c = D*B, D = imp/((1-imp)/m), B = 2/(dmax*tc)
+    (``mj_makeImpedance``; tc the time constant). The probe measures it: one
+    slider of the load node's mass, the same friction, solref and solimp,
+    pushed by half the friction force for ``probe_steps`` steps.
+
+    Returns
+    -------
+    dict or None
+        None without friction; else ``load_mass_g``, ``friction_g``,
+        ``stick_viscosity_N_s_per_m`` (c), ``creep_mm_per_s_per_g`` (1/c in
+        mm/s per g of sub-threshold force, predicted), ``measured_creep_mm_per_s_per_g``,
+        ``solref_friction`` and ``solimp_friction``.
+    """
+    if nonlinearity.friction == 0.0:
+        return None
+    nonlinearity.check_load(load)
+    m = node_masses(muscle, load, dt).m2
+    solref = friction_solref(dt)
+    imp, dmax = FRICTION_SOLIMP[0], FRICTION_SOLIMP[1]
+    tc = max(solref[0], 2.0 * dt)                      # MuJoCo's refsafe floor
+    c = imp / (1.0 - imp) * m * 2.0 / (dmax * tc)
+    spec = mujoco.MjSpec()
+    spec.option.timestep = dt
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    body = spec.worldbody.add_body(name="load", mass=m, inertia=[1e-12] * 3)
+    body.add_joint(name="x", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1.0, 0.0, 0.0],
+                   frictionloss=nonlinearity.friction, solref_friction=solref,
+                   solimp_friction=list(FRICTION_SOLIMP))
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    push = 0.5 * nonlinearity.friction
+    data.qfrc_applied[0] = push
+    for _ in range(probe_steps):
+        mujoco.mj_step(model, data)
+    per_g = 1e3 * units.GRAM_FORCE_N                   # (m/s per N) -> (mm/s per g)
+    return {"load_mass_g": units.mass_from_si(load.M), "node_mass_kg": m,
+            "friction_g": units.force_from_si(nonlinearity.friction),
+            "stick_viscosity_N_s_per_m": c, "creep_mm_per_s_per_g": per_g / c,
+            "measured_creep_mm_per_s_per_g": per_g * float(data.qvel[0]) / push,
+            "solref_friction": solref, "solimp_friction": list(FRICTION_SOLIMP)}

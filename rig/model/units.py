@@ -96,6 +96,20 @@ QUANTITIES = {
     "mass": ("g", "kg", GRAM_MASS_KG, ("kg",), ("g",)),
     "rate": ("1/s", "1/s", 1.0, ("1/s", "/s", "hz"), ()),
     "time": ("s", "s", 1.0, ("s",), ()),
+    # Coefficients of the nonlinear variants (rig.model.nonlinearity): g/mm^n = 9.80665e-3 N
+    # per (1e-3 m)^n, g*s^n/mm^n likewise; mm/s = 1e-3 m/s; a count of impulses.
+    "stiffness2": ("g/mm^2", "N/m^2", GRAM_FORCE_N / 1e-6, ("n/m^2", "n/m2", "n/m\u00b2"),
+                   ("g/mm^2", "g/mm2", "g/mm\u00b2")),
+    "stiffness3": ("g/mm^3", "N/m^3", GRAM_FORCE_N / 1e-9, ("n/m^3", "n/m3", "n/m\u00b3"),
+                   ("g/mm^3", "g/mm3", "g/mm\u00b3")),
+    "viscosity2": ("g*s^2/mm^2", "N*s^2/m^2", GRAM_FORCE_N / 1e-6,
+                   ("n*s^2/m^2", "ns^2/m^2", "ns2/m2", "n\u00b7s\u00b2/m\u00b2"),
+                   ("g*s^2/mm^2", "gs^2/mm^2", "gs2/mm2", "g\u00b7s\u00b2/mm\u00b2")),
+    "viscosity3": ("g*s^3/mm^3", "N*s^3/m^3", GRAM_FORCE_N / 1e-9,
+                   ("n*s^3/m^3", "ns^3/m^3", "ns3/m3", "n\u00b7s\u00b3/m\u00b3"),
+                   ("g*s^3/mm^3", "gs^3/mm^3", "gs3/mm3", "g\u00b7s\u00b3/mm\u00b3")),
+    "velocity": ("mm/s", "m/s", 1e-3, ("m/s",), ("mm/s",)),
+    "count": ("impulses", "impulses", 1.0, ("impulses", "impulse"), ()),
 }
 
 _NUM = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?inf(?:inity)?|[+-]?nan)"
