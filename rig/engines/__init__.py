@@ -14,7 +14,7 @@ from __future__ import annotations
 import importlib
 from collections.abc import Sequence
 
-from rig.engines.base import DIVERGENCE_LIMIT_M, Condition, ProgressFn
+from rig.engines.base import DIVERGENCE_LIMIT_M, Condition, ProgressFn, check_variants
 from rig.errors import ParameterError
 from rig.io.recording import Recording
 
@@ -83,6 +83,7 @@ def simulate(conditions: Sequence[Condition] | Condition, *, nthread: int | None
                 or c.average_steps < 1:
             raise ParameterError(f"average_steps = {c.average_steps!r} is out of range; "
                                  "allowed: an integer >= 1")
+        check_variants(c, engine)
     mod_name, fn_name, hint = ENGINES[engine]
     try:
         mod = importlib.import_module(mod_name)

@@ -13,8 +13,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from rig.errors import ParameterError
 from rig.io.recording import RECORDING_FORMAT_VERSION, Recording
 from rig.model.builder import DEFAULT_DT
+from rig.model.nonlinearity import LINEAR, Nonlinearity
 from rig.model.params import Load, Muscle
 from rig.model.stimulus import StimulusTrain
 from rig.version import __version__
@@ -46,6 +48,9 @@ class Condition:
         Log the mean of each block of this many steps (1: every step). The
         stimulus counts are summed over the same blocks, so a frequency
         response of the averaged signals is unbiased (rig.analysis.spectra).
+    nonlinearity : Nonlinearity
+        Nonlinear variants of the muscle and load (rig.model.nonlinearity);
+        default all off, the linear model.
     """
 
     muscle: Muscle
@@ -55,6 +60,73 @@ class Condition:
     integrator: str = "implicitfast"
     name: str = ""
     average_steps: int = 1
+    nonlinearity: Nonlinearity = LINEAR
+
+
+def check_variants(cond: Condition, engine: str = "mujoco") -> None:
+    """Refuse, before a run, variants the engine or the condition cannot carry (exit 2).
+
+    ``lti`` is exact for the linear model only; ``mjx`` ignores tendon
+    polynomials; friction needs a moving load mass; polynomials need MuJoCo
+    >= 3.7.0; and a polynomial that loses its sign within the range the linear
+    model reaches for this train (rig.theory.reference.linear_ranges) is
+    refused: an element that softens toward its root stretches at least as far
+    as the linear one. The run's own range is checked after it (exit 3).
+    """
+    nl = getattr(cond, "nonlinearity", LINEAR)
+    if nl.is_linear:
+        return
+    if engine == "lti":
+        raise ParameterError(f"{nl.options()} with --engine lti: the lti engine is the exact map "
+                             "of the linear model only; allowed: --engine mujoco")
+    if engine == "mjx" and nl.polynomial:
+        raise ParameterError(f"{nl.options(nl.polynomial)} with --engine mjx: MJX (mujoco-mjx "
+                             "3.17) silently ignores tendon polynomial stiffness and damping; "
+                             "allowed: --engine mujoco")
+    nl.check_load(cond.load)
+    nl.check_mujoco(mujoco.__version__)
+    if nl.polynomial:
+        from rig.theory.reference import linear_ranges
+        stim = cond.stimulus
+        nl.check_ranges(cond.muscle, linear_ranges(cond.muscle, cond.load,
+                                                   stim.quantized_times(cond.dt),
+                                                   stim.n_steps(cond.dt) * cond.dt),
+                        before_run=True)
+
+
+#: Margin on the linear model's series extension when sizing the load node for --ki2/--ki3.
+SERIES_REACH_MARGIN = 1.5
+
+
+def build_condition(cond: Condition):
+    """The compiled rig of one condition (rig.model.builder.build), variants included.
+
+    A stiffening series spring (``--ki2``/``--ki3``) on a light load makes the
+    undamped load node stiffer than its mass was sized for; node 2 is then
+    sized by the spring's largest tangent stiffness over the linear model's
+    series extension for this train, times SERIES_REACH_MARGIN (an over-estimate
+    for a stiffening spring, so on the stable side).
+    """
+    from rig.model.builder import build
+    from rig.model.nonlinearity import max_tangent
+    nl = getattr(cond, "nonlinearity", LINEAR)
+    ks = None
+    if (nl.ki2 or nl.ki3) and not cond.load.is_isometric:
+        from rig.theory.reference import linear_ranges
+        stim = cond.stimulus
+        lo, hi = linear_ranges(cond.muscle, cond.load, stim.quantized_times(cond.dt),
+                               stim.n_steps(cond.dt) * cond.dt)["x2"]
+        ks = max_tangent(cond.muscle.ki, nl.ki2, nl.ki3, SERIES_REACH_MARGIN * lo,
+                         SERIES_REACH_MARGIN * hi)
+    return build(cond.muscle, cond.load, cond.dt, cond.integrator, nl, series_stiffness=ks)
+
+
+def logged_ranges(x1: np.ndarray, x: np.ndarray, interval_s: float, isometric: bool) -> dict:
+    """Ranges of x2, x1 (m) and x1' (m/s, from successive samples) a run reached."""
+    x2 = -x1 if isometric else x - x1
+    v1 = np.diff(x1) / interval_s if x1.size > 1 else np.zeros(1)
+    return {k: (float(np.min(v)), float(np.max(v))) for k, v in
+            (("x2", x2), ("x1", x1), ("v1", v1))}
 
 
 def recording_from_logs(cond: Condition, masses, binned: np.ndarray, x1, x, act, *,
@@ -66,7 +138,13 @@ def recording_from_logs(cond: Condition, masses, binned: np.ndarray, x1, x, act,
     ``binned`` the stimuli per sample, rig.model.stimulus.stimulus_counts.
     """
     muscle, load = cond.muscle, cond.load
+    nl = getattr(cond, "nonlinearity", LINEAR)
     f = muscle.ki * (x - x1)                      # Eq. (20): f = ki*x2
+    if nl.ki2 or nl.ki3:
+        f = nl.series_force(muscle.ki, x - x1)    # the series spring's own law
+    if not nl.is_linear and x1.size:
+        nl.check_ranges(muscle, logged_ranges(x1, x, cond.dt * cond.average_steps,
+                                              load.is_isometric), before_run=False)
     g = f.copy() if load.is_isometric else -load.ke * x   # Eq. (6)
     avg = cond.average_steps
     m = binned.size
@@ -79,6 +157,7 @@ def recording_from_logs(cond: Condition, masses, binned: np.ndarray, x1, x, act,
         "node_mass_m1_kg": masses.m1,
         "node_mass_m2_kg": None if load.is_isometric else masses.m2,
         "average_steps": avg, "sample_interval_s": cond.dt * avg,
+        "nonlinearity": nl.to_dict(),
     }
     return Recording(time_s=np.arange(m) * cond.dt * avg, g_N=g, f_N=f, x_m=x, x1_m=x1,
                      active_N=act, stimulus_counts=binned,

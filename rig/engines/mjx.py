@@ -42,10 +42,10 @@ import mujoco
 import numpy as np
 
 from rig.errors import DivergenceError, ParameterError
-from rig.model.builder import RigModel, build
+from rig.model.builder import RigModel
 from rig.io.recording import Recording
 from rig.model.stimulus import stimulus_counts
-from rig.engines.base import DIVERGENCE_LIMIT_M
+from rig.engines.base import DIVERGENCE_LIMIT_M, build_condition
 
 #: Integrators MJX implements (MuJoCo's ``implicit`` and ``discrete`` are absent).
 MJX_INTEGRATORS = ("implicitfast", "euler", "rk4")
@@ -147,7 +147,7 @@ def simulate_mjx(conditions: Sequence, *, progress: ProgressFn | None = None,
 
 def _simulate_all(jax, mjx, conditions: list, progress: ProgressFn | None,
                   chunk_steps: int) -> list[Recording]:
-    rigs = [build(c.muscle, c.load, c.dt, c.integrator) for c in conditions]
+    rigs = [build_condition(c) for c in conditions]
     models = [_put_model(mjx, c, r) for c, r in zip(conditions, rigs)]
     steps = [c.stimulus.n_steps(c.dt) for c in conditions]
     groups: dict[tuple, list[int]] = {}
@@ -184,12 +184,23 @@ def _check_condition(c) -> None:
 
 def _put_model(mjx, cond, rig: RigModel):
     m = rig.model
-    if m.nu != 1 or m.actuator_gaintype[0] != mujoco.mjtGain.mjGAIN_FIXED \
+    gains = (mujoco.mjtGain.mjGAIN_FIXED, mujoco.mjtGain.mjGAIN_AFFINE)
+    if m.nu != 1 or m.actuator_gaintype[0] not in gains \
             or m.actuator_biastype[0] != mujoco.mjtBias.mjBIAS_NONE:
         raise ParameterError(
-            f"condition {cond.name or '(unnamed)'}: the mjx engine logs the active force as "
-            "gain*act and needs the rig's one actuator with a fixed gain and no bias; "
+            f"condition {cond.name or '(unnamed)'}: the mjx engine logs the active force of "
+            "the rig's one actuator with a fixed or affine gain and no bias; "
             "use engine 'mujoco'")
+    # MJX (3.17) silently ignores polynomial stiffness/damping: refuse rather than mislead.
+    if any(np.any(getattr(m, k)) for k in ("tendon_stiffnesspoly", "tendon_dampingpoly",
+                                           "jnt_stiffnesspoly", "dof_dampingpoly")
+           if hasattr(m, k)):
+        raise ParameterError(
+            f"condition {cond.name or '(unnamed)'}: the mjx engine ignores tendon polynomial "
+            "stiffness and damping (--ki2 ... --B3); use engine 'mujoco'")
+    if m.actuator_gaintype[0] == mujoco.mjtGain.mjGAIN_AFFINE and cond.integrator == "rk4":
+        raise ParameterError(f"condition {cond.name or '(unnamed)'}: --fv-vmax with the rk4 "
+                             "integrator on the mjx engine is not supported; use implicitfast")
     try:
         return mjx.put_model(rig.model)
     except NotImplementedError as exc:
@@ -218,9 +229,10 @@ def _batch(jax, models):
     return leaves, tuple(axes), treedef
 
 
-def _runner(treedef, axes, qadr: tuple, avg: int, sharded: bool, unroll: int):
+def _runner(treedef, axes, qadr: tuple, avg: int, sharded: bool, unroll: int,
+            affine: bool = False):
     """The jitted chunk function for one group layout (cached: compiles once)."""
-    key = (treedef, axes, qadr, avg, sharded, unroll)
+    key = (treedef, axes, qadr, avg, sharded, unroll, affine)
     if key in _RUNNERS:
         return _RUNNERS[key]
     jax, jnp, mjx = _import_mjx()
@@ -237,6 +249,8 @@ def _runner(treedef, axes, qadr: tuple, avg: int, sharded: bool, unroll: int):
             # bias); read from the data after the step it would be RK4's last stage.
             force = m.actuator_gainprm[0, 0] * d.act[0]
             new = mjx.step(m, d.replace(ctrl=jnp.reshape(u, (1,))))
+            if affine:      # gain C - (C/vmax) u: MuJoCo's own actuator_force at t_k
+                force = new.actuator_force[0]
             # a few index fields come back int64 under x64: keep the carry's dtypes
             d = jax.tree_util.tree_map(lambda v, old: v.astype(old.dtype), new, d)
             y = jnp.stack([x1, x, force])
@@ -283,7 +297,8 @@ def _simulate_group(conds, rigs, models, nstep, avg, chunk_steps, progress):
     # broadcast over the conditions on the host; act(0) holds the stimuli of step 0.
     d0 = mjx.put_data(model, mujoco.MjData(model))
     d = jax.tree_util.tree_map(lambda v: np.array(np.broadcast_to(np.asarray(v), (nbp,) + np.shape(v))), d0)
-    d = d.replace(act=np.array([np.count_nonzero(k == 0) for k in idx] + [0] * pad,
+    d = d.replace(act=np.array([r.initial_activation(np.count_nonzero(k == 0))
+                                for r, k in zip(rigs, idx)] + [0] * pad,
                                dtype=float)[:, None])
     # Inputs placed as the outputs come back (committed, same sharding), so that
     # the second chunk hits the first chunk's compiled program.
@@ -297,7 +312,8 @@ def _simulate_group(conds, rigs, models, nstep, avg, chunk_steps, progress):
     leaves = [jax.device_put(v, split if a == 0 else whole) for v, a in zip(leaves, axes)]
     d = jax.device_put(d, split)
     unroll = SCAN_UNROLL if nbp * nstep >= UNROLL_MIN_WORK else 1
-    run = _runner(treedef, axes, qadr, avg, sharded, unroll)
+    affine = any(r.model.actuator_gaintype[0] == mujoco.mjtGain.mjGAIN_AFFINE for r in rigs)
+    run = _runner(treedef, axes, qadr, avg, sharded, unroll, affine)
 
     logs = np.empty((3, nbp, nout))
     start = 0

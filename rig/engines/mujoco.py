@@ -27,11 +27,12 @@ from rig.engines.base import (
     DIVERGENCE_LIMIT_M,
     Condition,
     ProgressFn,
+    build_condition,
     recording_from_logs,
 )
 from rig.errors import DivergenceError, ParameterError
 from rig.io.recording import Recording
-from rig.model.builder import RigModel, build
+from rig.model.builder import RigModel
 from rig.model.stimulus import stimulus_counts
 
 #: Steps per rollout call: bounds memory (state + sensors ~ 80 bytes a step)
@@ -151,7 +152,7 @@ def _simulate_all(conditions: list[Condition], nthread: int | None, progress: Pr
     nthread = default_threads() if nthread is None else int(nthread)
     if nthread < 1:
         raise ParameterError(f"threads = {nthread} is out of range; allowed: >= 1")
-    rigs = [build(c.muscle, c.load, c.dt, c.integrator) for c in conditions]
+    rigs = [build_condition(c) for c in conditions]
     steps = [c.stimulus.n_steps(c.dt) for c in conditions]
     total = sum(steps)
     done = [0] * len(conditions)
@@ -209,7 +210,7 @@ def _simulate_condition(cond: Condition, rig: RigModel, chunk_steps: int, report
     idx = cond.stimulus.step_indices(dt)
     chunk = max(avg, (chunk_steps // avg) * avg)
     data = mujoco.MjData(model)
-    state0 = _initial_state(rig, float(np.count_nonzero(idx == 0)))[None, :]
+    state0 = _initial_state(rig, rig.initial_activation(np.count_nonzero(idx == 0)))[None, :]
     s1, sx, sa = (rig.sensor_slice("length_x1"), rig.sensor_slice("length_x"),
                   rig.sensor_slice("active_force"))
     nout = nstep // avg

@@ -292,6 +292,10 @@ def _check_condition(c) -> None:
                              "allowed: an integer >= 1")
     check_dt(c.dt)
     _check_integrator(c.integrator)
+    nl = getattr(c, "nonlinearity", None)
+    if nl is not None and not nl.is_linear:
+        raise ParameterError(f"{nl.options()} with --engine lti: the lti engine is the exact "
+                             "map of the linear model only; allowed: --engine mujoco")
 
 
 def _simulate_one(cond, nstep: int, chunk_blocks: int, progress) -> Recording:
