@@ -248,6 +248,7 @@ class IdentifyTask(CommandTask):
         self.spec = spec
         self.name = "identify"
         self.n_streams = len(spec.recordings) + 1
+        self._truths: dict[int, dict] = {}       # per point: the same muscle for every seed
         self.headline = tuple(spec.report.get("results") or (
             "parameters.ki_g_per_mm.value", "parameters.kp_g_per_mm.value",
             "parameters.B_g_s_per_mm.value", "parameters.C_g.value",
@@ -284,15 +285,16 @@ class IdentifyTask(CommandTask):
         return " && ".join(parts)
 
     def columns(self, cell) -> dict:
-        return self._truth(json.dumps(cell.options, sort_keys=True))
+        if cell.point not in self._truths:
+            self._truths[cell.point] = self._truth(cell.options)
+        return self._truths[cell.point]
 
-    @functools.lru_cache(maxsize=4096)
-    def _truth(self, options_json: str) -> dict:
+    def _truth(self, options: dict) -> dict:
         """The muscle the recordings simulate, in identify's names and units."""
         from rig.cli import options as o
         from rig.model import units
         from rig.theory.closed_form import k_effective
-        args = _parser().parse_args(self.response_argv(json.loads(options_json), 0, 0))
+        args = _parser().parse_args(self.response_argv(options, 0, 0))
         m = o.muscle_from_args(args)
         p = m.to_paper_units()
         return {"truth.ki_g_per_mm": p["ki"], "truth.kp_g_per_mm": p["kp"],
