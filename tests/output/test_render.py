@@ -32,6 +32,15 @@ W, H, FPS, SLOWMO, MAG = 320, 240, 20.0, 4.0, 10.0
 DURATION = 0.25  # s simulated -> 0.25 * 20 * 4 = 20 frames
 
 
+@pytest.fixture(autouse=True)
+def _ffmpeg_reader_without_preexec_fn(monkeypatch):
+    # imageio-ffmpeg starts its reader with preexec_fn=os.setpgrp, i.e. Python code in the
+    # forked child; with JAX loaded (tests/engines/test_mjx.py) that forks a multithreaded
+    # process ("os.fork() was called ... JAX is multithreaded"). Without it, subprocess is a
+    # plain fork+exec in C. (The rig's own ffmpeg writer never sets preexec_fn.)
+    monkeypatch.setenv("IMAGEIO_FFMPEG_NO_PREVENT_SIGINT", "1")
+
+
 @pytest.fixture(scope="module")
 def mass_twitch():
     # 300 g mass: the load oscillates (paper's Fig. 3), so x changes sign of slope often.
@@ -180,7 +189,7 @@ def test_cli_twitch_and_recording(tmp_path, mass_twitch, capsys):
 def test_no_traceback_at_exit_with_unclosed_renderer():
     import subprocess
     import sys
-    code = ("from rig import render as R\n"
+    code = ("from rig.output import render as R\n"
             "r = R.SceneRenderer(64, 48); r.render(0.0, 0.0)\n")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
