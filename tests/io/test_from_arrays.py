@@ -112,3 +112,25 @@ def test_bad_arrays_say_what_the_same_bad_file_says(tmp_path):
         read_lab_csv(tmp_path / "good.csv", ke=0.0)
     with pytest.raises(ParameterError, match="^arrays: " + zero):
         InputRecording.from_arrays(force, FS, [0.005], Load(ke=0.0))
+
+
+def test_identify_from_arrays_finds_the_muscle():
+    """A notebook's path: arrays in, rig.identify, the muscle that made them out."""
+    from rig import Muscle
+    from rig.identify import identify, synthetic_recording
+    truth = Muscle.from_paper_units(ki=380, kp=103, B=6.4, C=999, beta=13.08)   # Table 1
+    recs = []
+    for ke in (20.0, 66.0, math.inf):                        # g/mm: two springs, isometric
+        s = synthetic_recording(truth, Load.from_paper_units(ke=ke), duration_s=16.0, seed=1,
+                                noise_fraction=0.01)
+        recs.append(InputRecording.from_arrays(s.force_N, 1.0 / s.interval_s,
+                                               s.stimulus_times_s, s.load, name=f"ke {ke:g}"))
+    d = identify(recs).to_dict()
+    assert [r["file"] for r in d["per_recording"]] == ["ke 20", "ke 66", "ke inf"]
+    got = {k: d["parameters"][f"{k}_{u}"]["value"] for k, u in
+           (("ki", "g_per_mm"), ("kp", "g_per_mm"), ("B", "g_s_per_mm"), ("C", "g"))}
+    # 1 % white noise on 16 s records at three loads: this draw lands within 0.03 % of
+    # the truth; 1 % leaves room for another noise draw or a change of the fit's stopping
+    for k, v in got.items():
+        assert v == pytest.approx(truth.to_paper_units()[k], rel=1e-2), k
+    assert d["parameters"]["beta_per_s"]["value"] == pytest.approx(13.08, rel=1e-2)
