@@ -116,6 +116,33 @@ def periodic_condition(muscle: Muscle, load: Load, *, periods: int, realisations
     return cond, design
 
 
+def stepped_gain(muscle: Muscle, load: Load, *, dt: float, integrator: str, period_s: float):
+    """The frequency response of the stepped linear model at the period's lines, N*s/impulse.
+
+    The aliases that fold onto a line lie up to the step grid's Nyquist
+    frequency (25 kHz at dt = 2e-5 s), where the integrator and the node masses
+    (rig.theory.discrete_map) shape the response, not Eq. (7); the closed form
+    predicts the floor at dt = 2e-5 s to a few per cent (tests/analysis/test_bla.py)
+    but underestimates it about 3.5x in power at dt = 1e-4 s. So the floor uses the
+    exact step map: its twitch over one period (it has died out by then: T is
+    at least the default tail), whose DFT times dt is the response at every line
+    k/T up to the step grid's Nyquist frequency.
+
+    Returns
+    -------
+    callable
+        ``gain_at(f_hz)`` for f on the lines k/T (any k; periodic in 1/dt).
+    """
+    from rig.theory.discrete_map import map_twitch_fast, step_matrices
+    n = int(round(period_s / dt))
+    G = np.fft.fft(map_twitch_fast(step_matrices(muscle, load, dt, integrator), n)) * dt
+
+    def gain_at(f):
+        return G[np.rint(np.asarray(f, dtype=float) * period_s).astype(np.int64) % n]
+
+    return gain_at
+
+
 def periodic_response_result(rec: Recording, bins_per_band: int = RESPONSE_BINS_PER_BAND, *,
                              floor: bool = True) -> PeriodicResponseResult:
     """BLA, noise and distortion of a periodic recording (its meta ``periodic`` says where).
@@ -128,8 +155,8 @@ def periodic_response_result(rec: Recording, bins_per_band: int = RESPONSE_BINS_
         Lines per band.
     floor : bool
         Put the aliasing floor of the block-averaged force, predicted from
-        the closed form of the recording's (linear) muscle and load
-        (rig.analysis.bla.aliasing_floor), into the detection rule.
+        the recording's linear muscle and load as stepped (:func:`stepped_gain`,
+        rig.analysis.bla.aliasing_floor), into the detection rule.
     """
     if "periodic" not in rec.meta:
         raise ParameterError("the recording has no periodic layout (meta 'periodic'); "
@@ -144,8 +171,13 @@ def periodic_response_result(rec: Recording, bins_per_band: int = RESPONSE_BINS_
     def gain_at(f):
         return cf.G(muscle, load, 2j * np.pi * np.asarray(f))
 
-    fl = (bla.aliasing_floor(sp.frequency_hz, gain_at, sample_interval_s=1.0 / fs, step_s=dt,
-                             average_steps=avg) if floor else None)
+    fl = None
+    if floor:
+        model = stepped_gain(muscle, load, dt=dt, integrator=rec.meta.get("integrator",
+                                                                          "implicitfast"),
+                             period_s=lay.period_s)
+        fl = bla.aliasing_floor(sp.frequency_hz, model, sample_interval_s=1.0 / fs, step_s=dt,
+                                average_steps=avg)
     est = bla.best_linear_approximation(sp, bins_per_band=bins_per_band, floor_gain=fl)
     glo, ghi, ph = est.gain_interval()
     fr = FrequencyResponse(frequency_hz=est.frequency_hz, H=est.G, coherence=est.coherence,
