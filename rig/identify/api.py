@@ -40,7 +40,7 @@ from rig.analysis.lpm import local_polynomial_response, min_bins
 from rig.analysis.response import FrequencyResponse
 from rig.theory.sampled import second_order_state_space, stimulus_dft
 from rig.io.inputs import InputRecording
-from rig.identify.joint import NAMES
+from rig.identify.fixed import NAMES, check_fix
 from rig.identify.method import method_result
 from rig.identify.paper import paper_way
 from rig.identify.result import IdentifyResult
@@ -96,21 +96,7 @@ def _check_args(inputs, method, delay, fix, seed, nthread):
         if not (0.0 <= d < MAX_DELAY_S):
             raise ParameterError(f"delay = {d:g} s is out of range; allowed: 0 <= delay < "
                                  f"{MAX_DELAY_S:g} s")
-    fix = dict(fix or {})
-    units_of = {"ki": "N/m", "kp": "N/m", "B": "N*s/m", "C": "N", "beta": "1/s"}
-    for k, v in fix.items():
-        if k not in NAMES:
-            raise ParameterError(f"fix: {k!r} is not a muscle parameter; allowed: "
-                                 f"{', '.join(NAMES)}")
-        try:
-            v = float(v)
-        except (TypeError, ValueError):
-            raise ParameterError(f"fix {k} = {v!r} is not a number") from None
-        low_ok = v >= 0.0 if k == "kp" else v > 0.0
-        if not (math.isfinite(v) and low_ok):
-            raise ParameterError(f"fix {k} = {v:g} {units_of[k]} is out of range; allowed: "
-                                 f"{'>=' if k == 'kp' else '>'} 0 and finite {units_of[k]}")
-        fix[k] = v
+    fix = check_fix(fix)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ParameterError(f"seed = {seed!r} is out of range; allowed: an integer >= 0")
     if nthread is not None and (not isinstance(nthread, (int, np.integer)) or nthread < 1):
@@ -212,7 +198,9 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
     delay : "auto" or float
         ``"auto"`` fits one pure delay per recording; a number (s) holds it.
     fix : dict, optional
-        Parameters held, ``{"beta": 13.05, ...}`` in SI (ki, kp, B, C, beta).
+        Parameters held (ki, kp, B, C, beta; not all five): ``{"beta": 13.05}``
+        in SI, or strings as ``--fix`` takes them, ``{"ki": "380"}`` in g/mm
+        (:func:`rig.identify.fixed.check_fix`).
     seed : int
         Seeds the bootstrap of the rates' intervals: same inputs and seed,
         same result dictionary.

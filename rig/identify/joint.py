@@ -35,12 +35,11 @@ from rig.theory import closed_form as cf
 from rig.analysis.fitting import assign_rates_by_constancy
 from rig.model.params import Load, Muscle
 from rig.identify.core import Prepared, projected_residual, solve
+from rig.identify.fixed import NAMES
 from rig.theory.sampled import muscle_state_space
 
 __all__ = ["JointFit", "NAMES", "fit_joint", "initial_muscle"]
 
-#: The muscle parameters, in order.
-NAMES = ("ki", "kp", "B", "C", "beta")
 #: Singular values below this fraction of the largest count as zero (scaled
 #: Jacobian columns; cond(J^T J) above 1/RANK_TOL**2 = 1e14).
 RANK_TOL = 1e-7

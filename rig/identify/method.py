@@ -18,7 +18,8 @@ from rig.model import units
 from rig.model.params import Muscle, preset
 from rig.identify.core import reweight
 from rig.theory.sampled import muscle_state_space
-from rig.identify.joint import NAMES, fit_joint, initial_muscle
+from rig.identify.fixed import NAMES
+from rig.identify.joint import fit_joint, initial_muscle
 from rig.identify.result import Estimate, MethodResult, RecordingEstimate
 from rig.identify.single import RecordingFit
 

@@ -68,7 +68,8 @@ from rig.model.params import Muscle, preset
 from rig.io.inputs import InputRecording
 from rig.identify.result import PARAMETER_KEYS, clean
 from rig.identify.sysid_ident import RANK_TOL, estimates, linearise, scaled, structural
-from rig.identify.sysid_model import NAMES, Problem, import_sysid
+from rig.identify.fixed import NAMES, check_fix
+from rig.identify.sysid_model import Problem, import_sysid
 from rig.identify.sysid_plan import DEFAULT_MAX_STEP_S, half_step, plan_recordings
 
 __all__ = ["DEFAULT_MAX_ITER", "SysidResult", "identify_sysid"]
@@ -134,25 +135,6 @@ class SysidResult:
                       "parameters_si": self.parameters_dict(si=True), "diagnostics": diag})
 
 
-def _check_fix(fix) -> dict:
-    fixed = {}
-    for name, value in dict(fix or {}).items():
-        if name not in NAMES:
-            raise ParameterError(f"fix: {name!r} is not a muscle parameter; allowed: "
-                                 f"{', '.join(NAMES)}")
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            v = math.nan
-        if not (math.isfinite(v) and (v > 0.0 or (name == "kp" and v == 0.0))):
-            raise ParameterError(f"fix: {name} = {value!r} (SI) is out of range; allowed: a "
-                                 "finite value > 0 (kp: >= 0)")
-        fixed[name] = v
-    if len(fixed) == len(NAMES):
-        raise ParameterError("fix holds all five parameters; nothing is left to fit")
-    return fixed
-
-
 def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
                    max_iter: int = DEFAULT_MAX_ITER, seed: int = 0, progress=None,
                    start: Muscle | None = None, threads: int | None = None,
@@ -166,7 +148,8 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
         The recordings (each under its own load), e.g. from
         :func:`rig.identify.load_inputs` or :func:`rig.identify.synthetic_recording`.
     fix : dict, optional
-        name -> SI value held (any of ki, kp, B, C, beta).
+        name -> value held (any of ki, kp, B, C, beta; not all five): a number
+        in SI, or a string as ``--fix`` takes it (:func:`rig.identify.fixed.check_fix`).
     dt : float, optional
         Simulation step, s (up to 1e-3); must divide every sample interval.
         Default: per recording, the interval over the smallest whole number
@@ -228,7 +211,7 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
         raise ParameterError("inputs: give at least one rig.identify.InputRecording")
     if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
         raise ParameterError(f"max_iter = {max_iter!r} is out of range; allowed: an integer >= 1")
-    fixed = _check_fix(fix)
+    fixed = check_fix(fix)
     m0 = (start if start is not None else preset("table1")).replace(**fixed)
     plans = plan_recordings(inputs, dt, max_step_s, extrapolate, delay_s=delay_s)
     fit = _fit(sysid, inputs, plans, fixed, m0, max_iter, threads, progress, delay_s)

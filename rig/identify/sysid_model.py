@@ -49,13 +49,12 @@ from rig.model.compat import set_tendon_stiffness
 from rig.errors import ParameterError
 from rig.model.builder import build_spec
 from rig.model.params import Muscle
+from rig.identify.fixed import NAMES
 from rig.identify.sysid_plan import Plan
 
 __all__ = ["INTEGRATOR", "NAMES", "Problem", "SYSID_HINT", "fitting_spec", "import_sysid",
            "muscle_from_x"]
 
-#: The muscle parameters, in order.
-NAMES = ("ki", "kp", "B", "C", "beta")
 #: The rig's integrator (implicit tendon damping: the light dashpot node is stable).
 INTEGRATOR = "implicitfast"
 #: How to get mujoco.sysid.
