@@ -61,9 +61,17 @@ class SweepProgress:
             self.tty = False
         self.last = -1e9
         self.last_pct = -1
+        self.first: tuple[float, int] | None = None
 
     def line(self, p) -> str:
-        rate = p.ran / p.elapsed_s if p.elapsed_s > 0 and p.ran else 0.0
+        # the rate since the first cell of this run finished: start-up (the workers'
+        # imports) is not a cell's cost and would spoil the ETA
+        now = time.perf_counter()
+        if p.ran and self.first is None:
+            self.first = (now, p.ran)
+        rate = 0.0
+        if self.first is not None and p.ran > self.first[1] and now > self.first[0]:
+            rate = (p.ran - self.first[1]) / (now - self.first[0])
         left = p.todo - p.ran
         eta = f", ETA {left / rate:.0f} s" if rate > 0 and left else ""
         return (f"sweep: {p.committed}/{p.total} cells, {p.failed} failed, "
@@ -73,6 +81,7 @@ class SweepProgress:
         if not self.enabled or self.stream is None:
             return
         now = time.perf_counter()
+        text = self.line(p)
         pct = int(100 * p.committed / max(1, p.total))
         finished = p.committed >= p.total
         if not (self.tty or finished or pct >= self.last_pct + 10 or now - self.last >= 30):
@@ -80,7 +89,7 @@ class SweepProgress:
         self.last, self.last_pct = now, pct
         try:
             end = "\n" if (finished or not self.tty) else ""
-            self.stream.write(("\r" if self.tty else "") + self.line(p) + end)
+            self.stream.write(("\r" if self.tty else "") + text + end)
             self.stream.flush()
         except (OSError, ValueError):
             self.enabled = False

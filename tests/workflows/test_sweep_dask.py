@@ -153,6 +153,25 @@ def test_sigkill_of_the_client_then_resume_gives_the_same_table(reference, spec_
     assert not any(n.name.startswith(".rig") for n in out.iterdir())
 
 
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_mid_sweep_keeps_the_committed_cells(spec_file, tmp_path, sig, code):
+    out = tmp_path / "signalled"
+    p = subprocess.Popen([str(BIN / "rig"), "sweep", str(spec_file), "--out", str(out),
+                          "--workers", "2", "--quiet"], env=_env(), start_new_session=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        _wait_for_cells(out, 2, p)
+        p.send_signal(sig)
+        stdout, err = p.communicate(timeout=WAIT_S)
+    finally:
+        _kill_group(p)
+    assert p.returncode == code, err.decode()[-2000:]
+    assert stdout == b"" and b"Traceback" not in err
+    names = sorted(n.name for n in out.iterdir())
+    assert names == ["cells"]                   # no table, no lock, no staging
+    assert len(list((out / "cells").glob("[0-9]*.json"))) >= 2
+
+
 @pytest.fixture(scope="module")
 def dask_cluster(tmp_path_factory):
     """`dask scheduler` and two `dask worker` processes (no nanny: a killed one stays dead)."""
