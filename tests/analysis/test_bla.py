@@ -278,3 +278,107 @@ def test_estimator_refuses_a_design_it_cannot_split():
         bla.best_linear_approximation(sp, bins_per_band=32)
     with pytest.raises(ParameterError, match="form = 'mean'"):
         bla.best_linear_approximation(sp, form="mean")
+
+
+# --------------------------------------------------------------------------- nonlinear variants
+
+#: Strengths in the paper's units (rig.model.nonlinearity): low, moderate, high, about 3, 10
+#: and 30 % of the linear element's force at its typical excursion on this train (x2 ~ 1 mm,
+#: x1 ~ -4 mm, x1' ~ 35 mm/s, active state ~ 1.7 impulses, load force ~ 80 g rms); kp2 < 0
+#: stiffens the shortened parallel spring; vmax stays above the run's 204 mm/s shortening.
+VARIANTS = {"ki2": [2.2, 7.0, 22.0], "ki3": [2.2, 7.0, 22.0], "kp2": [-0.7, -2.2, -7.0],
+            "kp3": [0.17, 0.56, 1.7], "B2": [0.0035, 0.012, 0.035],
+            "B3": [1e-4, 3.3e-4, 1e-3], "fv_vmax": [2000.0, 700.0, 300.0],
+            "act_max": [5.0, 3.5, 2.5], "friction": [1.0, 3.0, 10.0]}
+#: MuJoCo runs at dt = 1e-4 s (a tenth of a block): 5x fewer steps than the default, and the
+#: step's error in the linear part repeats in every realisation, so it moves the BLA, not the
+#: distortion; the detection rule's floor is that of the stepped model (linearity.stepped_gain).
+DT_V, AVG_V, TV = 1e-4, 10, 2.0
+INERTIAL = Load(ke=KE66, M=0.3)          # friction needs a moving load mass: 300 g
+
+
+def periodic_runs(load, nonlinearities, seed=3):
+    """MuJoCo recordings (with their layout) of one periodic design under several variants."""
+    from dataclasses import replace
+
+    pairs = [periodic_condition(MUSCLE, load, periods=P, realisations=M, duration_s=TV,
+                                dt=DT_V, seed=seed, nonlinearity=nl) for nl in nonlinearities]
+    recs = simulate([c for c, _ in pairs], engine="mujoco", nthread=2)
+    return [replace(r, meta={**r.meta, "periodic": d.layout.to_meta()})
+            for r, (_, d) in zip(recs, pairs)], pairs[0][1]
+
+
+def distortion_level(res):
+    """Median over 0.5-50 Hz of one realisation's distortion std relative to the BLA gain."""
+    b = res.bla
+    sel = (b.frequency_hz >= 0.5) & (b.frequency_hz <= 50.0)
+    return float(np.median(np.sqrt(b.distortion_var[sel]) / b.gain[sel]))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(VARIANTS))
+def test_each_variant_is_detected_and_its_distortion_grows_with_strength(name):
+    from rig.model.nonlinearity import Nonlinearity
+    from rig.workflows.linearity import periodic_response_result
+
+    load = INERTIAL if name == "friction" else LOAD
+    nls = [Nonlinearity()] + [Nonlinearity.from_paper_units(**{name: s})
+                              for s in VARIANTS[name]]
+    recs, _ = periodic_runs(load, nls)
+    clean = [periodic_response_result(r) for r in recs]
+    noisy = [periodic_response_result(add_noise(r, 0.01, 3)) for r in recs]
+    # strength 0 (every variant off: today's model) shows no distortion, with or without noise
+    assert not clean[0].nonlinear_distortion["detected"], clean[0].nonlinear_distortion
+    assert not noisy[0].nonlinear_distortion["detected"], noisy[0].nonlinear_distortion
+    # a moderate strength is found under 1 % noise
+    assert noisy[2].nonlinear_distortion["detected"], noisy[2].nonlinear_distortion
+    # and the noise-free level grows with the strength: monotone over the three
+    levels = [distortion_level(r) for r in clean]
+    assert levels[0] < levels[1] < levels[2] < levels[3], levels
+    # the linear run sits on the aliasing floor, orders below the weakest variant
+    assert levels[0] < 0.1 * levels[1], levels
+
+
+@pytest.mark.slow
+def test_distortion_level_matches_the_independent_ode_on_the_same_trains():
+    """The reported distortion variance against rig.theory.reference on the same periodic trains.
+
+    The ODE solution (no MuJoCo, no node masses, no timestep) is sampled at the
+    step times of each realisation's measured period, block-averaged as the rig
+    logs it, and its realisation-to-realisation scatter about its own BLA is
+    computed here with a plain loop: that variance must lie in the rig's
+    reported 95 % interval.
+    """
+    from rig.model.nonlinearity import Nonlinearity
+    from rig.theory.reference import solve_reference
+    from rig.workflows.linearity import periodic_response_result
+
+    nl = Nonlinearity.from_paper_units(kp3=0.56)
+    (rec,), design = periodic_runs(LOAD, [nl])
+    est = periodic_response_result(rec).bla
+    n = design.layout.samples_per_period
+    steps = n * AVG_V
+    k = np.arange(1, est.G.size * NB + 1)
+    f = k / TV
+    boxcar = np.exp(2j * np.pi * np.outer(f, np.arange(AVG_V) * DT_V)).mean(axis=1)
+    U, Y = [], []
+    for tm in design.period_times_s:               # transient period, then one measured
+        t_eval = TV + np.arange(steps) * DT_V
+        ref = solve_reference(MUSCLE, LOAD, np.concatenate([tm, tm + TV]), t_eval, nl)
+        y = ref.g_N.reshape(n, AVG_V).mean(axis=1)
+        Y.append(np.fft.rfft(y)[k] / (1.0 / (DT_V * AVG_V)) / boxcar)
+        U.append(np.array([np.exp(-2j * np.pi * fk * tm).sum() for fk in f]))
+    U, Y = np.array(U), np.array(Y)
+    dev_var = np.zeros(f.size)
+    for j in range(f.size):                        # per line: scatter about the line's BLA
+        g = np.vdot(U[:, j], Y[:, j]) / np.vdot(U[:, j], U[:, j]).real
+        dev_var[j] = sum(abs(Y[m, j] - g * U[m, j]) ** 2 for m in range(M)) / (M - 1)
+    ubar = (np.abs(U) ** 2).reshape(M, -1, NB).mean(axis=(0, 2))
+    ref_var = dev_var.reshape(-1, NB).mean(axis=1) / ubar
+    sel = (est.frequency_hz >= 0.5) & (est.frequency_hz <= 50.0)
+    lo, hi = (c[sel] for c in est.distortion_var_ci)
+    assert np.all((lo <= ref_var[sel]) & (ref_var[sel] <= hi))
+    # the same trains give the same realisations: beyond the interval, the two agree to the
+    # rig's integration error of the nonlinear part at dt = 1e-4 s (measured 1.4 %, 2.1 % at
+    # most; 5 % allowed)
+    assert np.median(np.abs(ref_var[sel] / est.distortion_var[sel] - 1.0)) < 0.05
