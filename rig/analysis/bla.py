@@ -12,6 +12,7 @@ the period (f_k = k/T):
 * ``Y_mp(k)`` the DFT of the output over period p (N*s, the continuous
   transform, divided by the block mean's boxcar as in
   rig.analysis.spectra.estimate_frequency_response_full_record);
+  (both from rig.analysis.line_spectra, re-exported here);
 * ``Ybar_m = mean_p Y_mp`` and its noise variance ``s2_m = sum_p |Y_mp -
   Ybar_m|^2 / (P (P-1))`` (the period-to-period spread, 2(P-1) dof).
 
@@ -81,12 +82,19 @@ test ``min p <= alpha/n``), ``band_hz`` the span of the rejected bands.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats
 
+from rig.analysis.line_spectra import (
+    PeriodicSpectra,
+    aliasing_floor,
+    period_times_from_record,
+    periodic_spectra,
+    spectra_from_records,
+    train_spectrum,
+)
 from rig.errors import ParameterError
 
 __all__ = [
@@ -95,8 +103,10 @@ __all__ = [
     "aliasing_floor",
     "best_linear_approximation",
     "detect_nonlinear_distortion",
+    "difference_interval",
     "period_times_from_record",
     "periodic_spectra",
+    "spectra_from_records",
     "train_spectrum",
 ]
 
@@ -104,179 +114,6 @@ __all__ = [
 ALPHA = 0.05
 #: Bands tested by default, Hz (the paper's range; rig.workflows.experiments.BAND_HZ).
 TEST_BAND_HZ = (0.5, 50.0)
-#: Two stimulus trains are the same period's if their times agree to this
-#: fraction of the sample interval.
-PERIOD_TOLERANCE = 1e-6
-
-
-def train_spectrum(times_s, frequency_hz) -> np.ndarray:
-    """Fourier transform of a stimulus train, ``sum_i exp(-2j pi f t_i)`` (impulses)."""
-    t = np.asarray(times_s, dtype=float).ravel()
-    f = np.asarray(frequency_hz, dtype=float).ravel()
-    out = np.zeros(f.size, dtype=complex)
-    for a in range(0, f.size, 512):                  # chunks bound the memory
-        out[a:a + 512] = np.exp(-2j * np.pi * np.outer(f[a:a + 512], t)).sum(axis=1)
-    return out
-
-
-def _boxcar(f, average_steps: int, step_s: float | None) -> np.ndarray:
-    if average_steps <= 1:
-        return np.ones_like(f, dtype=complex)
-    if step_s is None:
-        raise ParameterError("step_s is needed when average_steps > 1")
-    j = np.arange(int(average_steps))
-    return np.exp(2j * np.pi * np.outer(f, j * step_s)).mean(axis=1)
-
-
-@dataclass(frozen=True, eq=False)
-class PeriodicSpectra:
-    """Line spectra of a periodic experiment.
-
-    Attributes
-    ----------
-    frequency_hz : numpy.ndarray
-        Lines k/T, Hz, k = 1 .. K, shape (K,).
-    U : numpy.ndarray
-        Input spectrum per realisation, impulses, shape (M, K).
-    Y : numpy.ndarray
-        Output spectrum per realisation and measured period, N*s, shape (M, P, K).
-    period_s : float
-        T, s.
-    """
-
-    frequency_hz: np.ndarray
-    U: np.ndarray
-    Y: np.ndarray
-    period_s: float
-
-
-def period_times_from_record(stimulus_times_s, layout, fs: float) -> list[np.ndarray]:
-    """Per realisation, the stimulus times within a period, checked to repeat.
-
-    Parameters
-    ----------
-    stimulus_times_s : array_like
-        Every stimulus of the record, s from its first sample.
-    layout : rig.model.periodic.PeriodicLayout
-        Where the realisations and periods are.
-    fs : float
-        Sampling rate, Hz.
-
-    Raises
-    ------
-    ParameterError
-        If a measured period's stimuli differ from the realisation's first
-        measured period (the record is not periodic).
-    """
-    t = np.sort(np.asarray(stimulus_times_s, dtype=float).ravel())
-    out = []
-    tol = PERIOD_TOLERANCE / fs
-    for m in range(layout.realisations):
-        ref = None
-        for p in range(layout.transient_periods, layout.periods_per_realisation):
-            s = layout.segment(m, p)
-            t0, t1 = s.start / fs, s.stop / fs
-            rel = t[(t >= t0 - tol) & (t < t1 - tol)] - t0
-            if ref is None:
-                ref = rel
-            elif rel.size != ref.size or (rel.size and np.max(np.abs(rel - ref)) > 1e3 * tol):
-                raise ParameterError(
-                    f"realisation {m + 1}, period {p - layout.transient_periods + 1}: its "
-                    f"stimuli differ from the realisation's first period ({rel.size} vs "
-                    f"{ref.size} stimuli); allowed: the same train repeated in every period")
-        out.append(np.clip(ref, 0.0, None))
-    return out
-
-
-def periodic_spectra(y, layout, period_times_s, fs: float, *, average_steps: int = 1,
-                     step_s: float | None = None, f_max_hz: float = 200.0) -> PeriodicSpectra:
-    """Input and output line spectra of every measured period.
-
-    Parameters
-    ----------
-    y : array_like
-        Output over the whole record (N), sampled at ``fs`` from t = 0.
-    layout : rig.model.periodic.PeriodicLayout
-        The design's layout (``y`` has ``layout.n_samples`` samples).
-    period_times_s : sequence of array_like
-        Per realisation, its stimulus times within one period, s
-        (:func:`period_times_from_record`, or the design's own).
-    fs : float
-        Sampling rate, Hz.
-    average_steps, step_s : int, float
-        Block mean of the samples (rig recordings): steps per sample and the
-        step, s; the boxcar is divided out.
-    f_max_hz : float
-        Highest line kept, Hz.
-
-    Returns
-    -------
-    PeriodicSpectra
-    """
-    if layout.periods < 2 or layout.realisations < 2:
-        raise ParameterError(
-            f"periods = {layout.periods}, realisations = {layout.realisations}; allowed: "
-            "periods >= 2 (noise from their spread) and realisations >= 2 (distortion)")
-    seg = layout.split(y)                             # (M, P, N)
-    n = layout.samples_per_period
-    T = n / fs
-    K = int(min(f_max_hz, fs / 2.0 * (1 - 1e-12)) * T)
-    if K < 1:
-        raise ParameterError(f"the period {T:g} s holds no line below {f_max_hz:g} Hz")
-    f = np.arange(1, K + 1) / T
-    Y = np.fft.rfft(seg, axis=-1)[..., 1:K + 1] / fs
-    Y = Y / _boxcar(f, average_steps, step_s)
-    if len(period_times_s) != layout.realisations:
-        raise ParameterError(f"{len(period_times_s)} period trains for "
-                             f"{layout.realisations} realisations")
-    U = np.stack([train_spectrum(tm, f) for tm in period_times_s])
-    if np.any(np.all(np.abs(U) == 0.0, axis=1)):
-        raise ParameterError("a realisation has no stimulus; allowed: trains with stimuli")
-    return PeriodicSpectra(frequency_hz=f, U=U, Y=Y, period_s=T)
-
-
-def aliasing_floor(frequency_hz, gain_at, *, sample_interval_s: float, step_s: float,
-                   average_steps: int) -> np.ndarray:
-    """Spread that block averaging's aliasing puts on one realisation's response, N*s/impulse.
-
-    The logged force is the mean of ``average_steps`` steps, a boxcar ``b``
-    then sampling at ``fa = 1/sample_interval_s``: the line at f receives
-    ``sum_l b(f + l fa) G(f + l fa) U(f + l fa)``; after division by
-    ``b(f)`` the terms ``l != 0`` remain. A Poisson train's lines are
-    uncorrelated with mean power ``rate*T`` each, so those terms scatter a
-    realisation's response like noise that repeats every period, with
-    standard deviation ``sqrt(sum_{l != 0} |b(f_l)/b(f)|^2 |G(f_l)|^2)``,
-    ``f_l = f + l fa`` over the step grid's band ``|f_l| < 1/(2 step_s)``.
-
-    Parameters
-    ----------
-    frequency_hz : array_like
-        Frequencies, Hz.
-    gain_at : callable
-        ``gain_at(f_hz) -> complex`` frequency response, N*s/impulse (e.g.
-        the closed form, Eq. 7).
-    sample_interval_s, step_s : float
-        Logged sample interval and simulation step, s.
-    average_steps : int
-        Steps per logged sample.
-    """
-    f = np.asarray(frequency_hz, dtype=float)
-    fa, fs = 1.0 / sample_interval_s, 1.0 / step_s
-    n_alias = int(math.floor(fs / (2.0 * fa))) + 1
-    b0 = np.abs(_boxcar(f, average_steps, step_s))
-    total = np.zeros_like(f)
-    for sign in (1, -1):
-        for l in range(1, n_alias + 1):
-            fl = f + sign * l * fa
-            ok = np.abs(fl) < fs / 2.0
-            if not ok.any():
-                continue
-            bl = np.abs(_boxcar(np.abs(fl), average_steps, step_s))
-            g = np.abs(np.asarray(gain_at(np.abs(fl)), dtype=complex))
-            total += np.where(ok, (bl / b0) ** 2 * g ** 2, 0.0)
-    return np.sqrt(total)
-
-
 def difference_interval(s1: np.ndarray, nu1: float, s2: np.ndarray, nu2: float,
                         level: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
     """Interval on ``sigma1^2 - sigma2^2`` from independent ``s_i ~ sigma_i^2 chi2_nu_i / nu_i``.

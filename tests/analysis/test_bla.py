@@ -60,9 +60,9 @@ def predicted_floor_sq(f):
     """
     f = np.asarray(f, dtype=float)
     total = np.zeros_like(f)
-    for l in range(-int(0.5 / DT / FS) - 1, int(0.5 / DT / FS) + 2):
-        fl = f + l * FS
-        if l == 0:
+    for j in range(-int(0.5 / DT / FS) - 1, int(0.5 / DT / FS) + 2):
+        fl = f + j * FS
+        if j == 0:
             continue
         ok = np.abs(fl) < 0.5 / DT
         g = np.abs(cf.G(MUSCLE, LOAD, 2j * np.pi * np.abs(fl)))
