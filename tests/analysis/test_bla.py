@@ -382,3 +382,77 @@ def test_distortion_level_matches_the_independent_ode_on_the_same_trains():
     # rig's integration error of the nonlinear part at dt = 1e-4 s (measured 1.4 %, 2.1 % at
     # most; 5 % allowed)
     assert np.median(np.abs(ref_var[sel] / est.distortion_var[sel] - 1.0)) < 0.05
+
+
+# --------------------------------------------------------------------------- a lab's files
+
+LAB_FS, LAB_T, LAB_P, LAB_M = 1000.0, 2.0, 2, 4
+
+
+def lab_realisations(tmp_path, *, saturate: bool, seed: int = 21):
+    """One CSV per realisation from an independent generator (no rig code).
+
+    A two-rate low-pass (Eq. 7's form, rates 13 and 34 1/s) sampled by impulse
+    invariance and driven by stimulus counts on the 1 kHz sample grid (a
+    Bernoulli lattice train at 20/s, not rig.model.periodic), one leading
+    period and LAB_P periods of the same train; optionally a saturating
+    transducer y_s tanh(y/y_s) (y_s = 2 rms); 1 % white noise; the clock of
+    each file starts at 12.5 s (a lab's clock need not start at 0).
+    """
+    from scipy import signal
+
+    rng = np.random.default_rng(seed)
+    r1, r2, g0 = 13.0, 34.0, 0.3
+    p1, p2 = np.exp(-r1 / LAB_FS), np.exp(-r2 / LAB_FS)
+    k = g0 * r1 * r2 / (r2 - r1)
+    b, a = [0.0, k * (p1 - p2)], [1.0, -(p1 + p2), p1 * p2]
+    n = int(LAB_T * LAB_FS)
+    paths = []
+    for m in range(LAB_M):
+        counts = np.tile((rng.random(n) < 20.0 / LAB_FS).astype(int), LAB_P + 1)
+        y = signal.lfilter(b, a, counts.astype(float))
+        if saturate:
+            ys = 2.0 * np.std(y)
+            y = ys * np.tanh(y / ys)
+        y = y + 0.01 * np.std(y) * rng.standard_normal(y.size)
+        t = 12.5 + np.arange(y.size) / LAB_FS
+        rows = "\n".join(f"{t[i]:.6f},{y[i]:.9f},{counts[i]}" for i in range(y.size))
+        p = tmp_path / f"{'sat' if saturate else 'lin'}-{m}.csv"
+        p.write_text(f"# realisation {m + 1}, periodic design\ntime_s,force_N,stimulus\n"
+                     + rows + "\n")
+        paths.append(p)
+    return paths
+
+
+@pytest.mark.slow
+def test_lab_csv_files_give_the_rig_s_verdicts(tmp_path, linear):
+    from rig.io.inputs import read_lab_csv
+    from rig.model.nonlinearity import Nonlinearity
+    from rig.workflows.linearity import periodic_response_result
+
+    verdicts = {}
+    for saturate in (False, True):
+        recs = [read_lab_csv(p, ke=KE66) for p in lab_realisations(tmp_path, saturate=saturate)]
+        sp = bla.spectra_from_records([(r.force_N, r.stimulus_times_s) for r in recs],
+                                      1.0 / recs[0].interval_s, LAB_T, LAB_P)
+        verdicts[saturate] = bla.detect_nonlinear_distortion(
+            bla.best_linear_approximation(sp))["detected"]
+    # the rig's own recordings (1 % noise): linear, and with a saturating active state
+    (sat,), _ = periodic_runs(LOAD, [Nonlinearity.from_paper_units(act_max=3.5)])
+    rig_sat = periodic_response_result(add_noise(sat, 0.01, 3)).nonlinear_distortion
+    from dataclasses import replace
+
+    rec, design = linear
+    rec = replace(rec, meta={**rec.meta, "periodic": design.layout.to_meta()})
+    lin = periodic_response_result(add_noise(rec, 0.01, 3)).nonlinear_distortion
+    assert verdicts == {False: lin["detected"], True: rig_sat["detected"]}
+    assert verdicts == {False: False, True: True}
+
+
+def test_a_lab_record_too_short_for_its_periods_is_refused(tmp_path):
+    y = np.zeros(6000)
+    with pytest.raises(ParameterError, match="realisation 2 has 4000 samples; one transient"):
+        bla.spectra_from_records([(y, [0.1, 2.1, 4.1]), (y[:4000], [0.1, 2.1])], 1000.0,
+                                 2.0, 2)
+    with pytest.raises(ParameterError, match="allowed: >= 2"):
+        bla.spectra_from_records([(y, [0.1])], 1000.0, 2.0, 2)
