@@ -184,8 +184,9 @@ def _check_condition(c) -> None:
 
 def _put_model(mjx, cond, rig: RigModel):
     m = rig.model
-    gains = (mujoco.mjtGain.mjGAIN_FIXED, mujoco.mjtGain.mjGAIN_AFFINE)
-    if m.nu != 1 or m.actuator_gaintype[0] not in gains \
+    # as ints: `enum == numpy.int32` is False in mujoco's bindings, so `in` would never match
+    gains = (int(mujoco.mjtGain.mjGAIN_FIXED), int(mujoco.mjtGain.mjGAIN_AFFINE))
+    if m.nu != 1 or int(m.actuator_gaintype[0]) not in gains \
             or m.actuator_biastype[0] != mujoco.mjtBias.mjBIAS_NONE:
         raise ParameterError(
             f"condition {cond.name or '(unnamed)'}: the mjx engine logs the active force of "
