@@ -153,12 +153,19 @@ def test_no_process_wide_side_effect_in_the_code():
             if func in ("matplotlib.use", "jax.config.update"):
                 bad.append(f"{where}:{node.lineno} {func}")
         for node in tree.body:                     # module level: runs at import
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue                           # a function body runs when called
             for call, func in _calls(node):
                 if func.endswith("set_mju_user_warning"):
                     bad.append(f"{where}:{call.lineno} {func} at import")
         if not mod.startswith("rig.cli"):
-            for node in ast.walk(tree):
-                if isinstance(node, (ast.Assign, ast.AugAssign)) and "MUJOCO_GL" in ast.unparse(node) \
-                        and "environ" in ast.unparse(node):
+            for node in ast.walk(tree):            # a write, not a read such as environ.get
+                targets = (node.targets if isinstance(node, ast.Assign) else
+                           [node.target] if isinstance(node, ast.AugAssign) else [])
+                writes = [ast.unparse(t) for t in targets]
+                if isinstance(node, ast.Call) and ast.unparse(node.func).endswith(
+                        ("environ.update", "environ.setdefault", "putenv")):
+                    writes.append(ast.unparse(node))
+                if any("MUJOCO_GL" in w and ("environ" in w or "putenv" in w) for w in writes):
                     bad.append(f"{where}:{node.lineno} sets MUJOCO_GL")
     assert not bad, "process-wide side effects:\n" + "\n".join(bad)
