@@ -1,17 +1,25 @@
 """One method's answer: the joint fit, the parameters and the per-recording estimates.
 
 :func:`method_result` takes the per-recording analyses of :mod:`.api` and,
-for one method (``"freq"`` or ``"time"``), decides what the loads can
-determine (one elastic load: only its rates and G0, unless ``fix`` supplies
-beta, or ki, kp and B), starts and runs the joint fit of :mod:`.joint`, and
-assembles the :class:`~rig.identify.result.MethodResult` with every value
-that cannot be given replaced by its reason.
+for one method (``"freq"`` or ``"time"``), puts together what these
+functions give, each doing one job:
+
+* :func:`joint_answer` decides what the loads can determine (one elastic
+  load: only its rates and G0, unless ``fix`` supplies beta, or ki, kp and
+  B), starts and runs the joint fit of :mod:`.joint`;
+* :func:`parameters` turns it into the five parameters and k (Eq. 16);
+* :func:`per_recording` gives each recording's rates, alpha, beta and G0;
+* :func:`loads_used` and :func:`diagnostics` describe the fit;
+* :func:`verdict` says whether there is an answer, and why not.
+
+Every value that cannot be given is replaced by its reason. Nothing here
+changes its inputs: the reweighted preparations of a refit are new objects.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 from rig.theory import closed_form as cf
 from rig.model import units
@@ -19,11 +27,12 @@ from rig.model.params import Muscle, preset
 from rig.identify.core import reweight
 from rig.theory.sampled import muscle_state_space
 from rig.identify.fixed import NAMES
-from rig.identify.joint import fit_joint, initial_muscle
+from rig.identify.joint import JointFit, fit_joint, initial_muscle
 from rig.identify.result import Estimate, MethodResult, RecordingEstimate
 from rig.identify.single import RecordingFit
 
-__all__ = ["MIN_SNR", "method_result"]
+__all__ = ["JointAnswer", "MIN_SNR", "diagnostics", "joint_answer", "loads_used", "method_result",
+           "parameters", "per_recording", "verdict"]
 
 #: A recording whose response is not told from noise: the mean over the
 #: coherence band of ``|H|**2 / var(H)`` is below this. For a force that
@@ -55,61 +64,100 @@ def _start_for_masses(analyses, method, fixed, delays0, auto):
     return best.muscle
 
 
-def method_result(method, analyses, fixed, auto, seed, start=None) -> MethodResult:
-    """The answer of ``method`` from the per-recording analyses (see module doc).
+def _start_from_rates(method, el, el_kes, fixed):
+    """Starting muscle from the per-recording Eq. (8) fits (None: they cannot give one)."""
+    can_alpha = {"ki", "kp", "B"} <= set(fixed)
+    if not (el and (len(el_kes) >= 2 or "beta" in fixed or can_alpha)):
+        return None
+    fx = dict(fixed)
+    if len(el_kes) < 2 and "beta" not in fixed:        # beta from alpha(ki, kp, B)
+        probe = Muscle(C=1.0, beta=1.0, **{k: fixed[k] for k in ("ki", "kp", "B")})
+        r = el[0].fits[method].rates
+        al = cf.alpha(probe, el[0].rec.load.ke)
+        fx["beta"] = max((r[0].value, r[1].value), key=lambda v: abs(math.log(v / al)))
+    return initial_muscle([(a.fits[method].rates[0].value, a.fits[method].rates[1].value)
+                           for a in el], [a.fits[method].G0.value for a in el],
+                          [a.rec.load for a in el], fx)
+
+
+def _mass_weighted(method, analyses, joint):
+    """The frequency method's preparations, loads with mass reweighted by the joint fit.
+
+    Loads with mass or damping had no per-recording fit to weight them
+    (:func:`rig.identify.core.reweight`); returns new objects, one per recording.
+    """
+    out = []
+    for a, (d, _) in zip(analyses, joint.delays):
+        pr = a.preps[method]
+        if a.fits[method] is None:
+            pr = reweight(pr, muscle_state_space(joint.muscle, a.rec.load), d, 1e-300)
+        out.append(pr)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class JointAnswer:
+    """Result of :func:`joint_answer`.
+
+    Attributes
+    ----------
+    joint : JointFit or None
+        The joint fit (None: the loads cannot determine the muscle).
+    reason : str or None
+        Why there is no joint fit.
+    messages : tuple of str
+        What went wrong in the joint fit (not converged, degenerate).
+    """
+
+    joint: JointFit | None
+    reason: str | None
+    messages: tuple
+
+
+def joint_answer(method, analyses, fixed, auto, start=None) -> JointAnswer:
+    """Decide what the loads determine, start and run the joint fit (see module doc).
 
     ``fixed``: name -> SI value held; ``auto``: fit the delays; ``start``: a
     starting muscle (the other method's answer), else one from the
-    per-recording fits.
+    per-recording fits (or preset shapes where loads have mass).
     """
     loads = [a.rec.load for a in analyses]
     el = [a for a in analyses if a.fits[method] is not None]
     el_kes = {a.rec.load.ke for a in el}
     masses = [a for a in analyses if a.fits[method] is None]
-    msgs = []
-    joint = None
-    reason = None
     can_alpha = {"ki", "kp", "B"} <= set(fixed)
     if not masses and len(el_kes) == 1 and "beta" not in fixed and not can_alpha:
-        reason = ("one load: Eq. (8) gives G0 and two rates, not which rate is beta (it is "
-                  "symmetric in them) nor ki, kp, B, C; give a recording under a second load "
-                  "or fix beta")
-    else:
-        delays0 = [(a.fits[method].delay.value if a.fits[method] is not None
-                    else a.guess["delay_s"]) for a in analyses]
-        m0 = start
-        if m0 is None and el and (len(el_kes) >= 2 or "beta" in fixed or can_alpha):
-            fx = dict(fixed)
-            if len(el_kes) < 2 and "beta" not in fixed:        # beta from alpha(ki, kp, B)
-                probe = Muscle(C=1.0, beta=1.0, **{k: fixed[k] for k in ("ki", "kp", "B")})
-                r = el[0].fits[method].rates
-                al = cf.alpha(probe, el[0].rec.load.ke)
-                fx["beta"] = max((r[0].value, r[1].value), key=lambda v: abs(math.log(v / al)))
-            m0 = initial_muscle([(a.fits[method].rates[0].value, a.fits[method].rates[1].value)
-                                 for a in el], [a.fits[method].G0.value for a in el],
-                                [a.rec.load for a in el], fx)
-        if m0 is None:
-            m0 = _start_for_masses(analyses, method, fixed, delays0, auto)
-        joint = fit_joint([a.preps[method] for a in analyses], loads, m0, fixed, delays0,
-                          delay_free=auto, n_states=[a.n_states for a in analyses])
-        if method == "freq" and masses and joint.success and not joint.unidentified:
-            # loads with mass or damping had no per-recording fit to weight them
-            for a, (d, _) in zip(analyses, joint.delays):
-                if a.fits[method] is None:
-                    a.preps[method] = reweight(a.preps[method],
-                                               muscle_state_space(joint.muscle, a.rec.load), d,
-                                               1e-300)
-            joint = fit_joint([a.preps[method] for a in analyses], loads, joint.muscle, fixed,
-                              [d for d, _ in joint.delays], delay_free=auto,
-                              n_states=[a.n_states for a in analyses])
-        if not joint.success:
-            msgs.append(f"joint fit did not converge: {joint.message}")
-        elif joint.unidentified and (masses or len(el_kes) >= 2):
-            # these loads determine every parameter: a degenerate end point is a failed fit
-            msgs.append("joint fit ended where the model is degenerate (cond(J^T J) = "
-                        f"{joint.cond:.3g}) although these loads determine every parameter: "
-                        "no answer (a start far from the muscle?)")
-            joint = replace(joint, success=False)
+        return JointAnswer(None, "one load: Eq. (8) gives G0 and two rates, not which rate is "
+                                 "beta (it is symmetric in them) nor ki, kp, B, C; give a "
+                                 "recording under a second load or fix beta", ())
+    msgs = []
+    delays0 = [(a.fits[method].delay.value if a.fits[method] is not None
+                else a.guess["delay_s"]) for a in analyses]
+    m0 = start
+    if m0 is None:
+        m0 = _start_from_rates(method, el, el_kes, fixed)
+    if m0 is None:
+        m0 = _start_for_masses(analyses, method, fixed, delays0, auto)
+    n_states = [a.n_states for a in analyses]
+    joint = fit_joint([a.preps[method] for a in analyses], loads, m0, fixed, delays0,
+                      delay_free=auto, n_states=n_states)
+    if method == "freq" and masses and joint.success and not joint.unidentified:
+        joint = fit_joint(_mass_weighted(method, analyses, joint), loads, joint.muscle, fixed,
+                          [d for d, _ in joint.delays], delay_free=auto, n_states=n_states)
+    if not joint.success:
+        msgs.append(f"joint fit did not converge: {joint.message}")
+    elif joint.unidentified and (masses or len(el_kes) >= 2):
+        # these loads determine every parameter: a degenerate end point is a failed fit
+        msgs.append("joint fit ended where the model is degenerate (cond(J^T J) = "
+                    f"{joint.cond:.3g}) although these loads determine every parameter: "
+                    "no answer (a start far from the muscle?)")
+        joint = replace(joint, success=False)
+    return JointAnswer(joint, None, tuple(msgs))
+
+
+def parameters(answer: JointAnswer, fixed) -> dict:
+    """ki, kp, B, C, beta and k (Eq. 16) as Estimates (SI), each with its reason if null."""
+    joint, reason = answer.joint, answer.reason
     params = {}
     for name in NAMES:
         if name in fixed:
@@ -135,50 +183,75 @@ def method_result(method, analyses, fixed, auto, seed, start=None) -> MethodResu
     else:
         params["k"] = Estimate.null("k (Eq. 16) needs ki and kp: "
                                     + (params["ki"].reason or params["kp"].reason or ""))
-    beta_ref = params["beta"].value
-    joint_ok = joint is not None and joint.success and not joint.unidentified
-    per = []
-    for a in analyses:
-        ld = a.rec.load
-        fit: RecordingFit | None = a.fits[method]
-        if fit is not None:
-            rates = tuple(_iv(r.value, r.ci95) for r in fit.rates)
-            G0 = _iv(fit.G0.value, fit.G0.ci95)
-            if beta_ref is not None:
-                ib = min((0, 1), key=lambda j: abs(math.log(rates[j].value / beta_ref)))
-                beta_e, alpha_e = rates[ib], rates[1 - ib]
-            else:
-                why = ("one elastic recording cannot tell alpha from beta (Eq. 8 is symmetric "
-                       "in its rates); give a second load or fix beta")
-                alpha_e = beta_e = Estimate.null(why)
+    return params
+
+
+def _recording_estimate(a, fit: RecordingFit | None, beta_ref, joint, joint_ok):
+    ld = a.rec.load
+    if fit is not None:
+        rates = tuple(_iv(r.value, r.ci95) for r in fit.rates)
+        G0 = _iv(fit.G0.value, fit.G0.ci95)
+        if beta_ref is not None:
+            ib = min((0, 1), key=lambda j: abs(math.log(rates[j].value / beta_ref)))
+            beta_e, alpha_e = rates[ib], rates[1 - ib]
         else:
-            why = "Eq. (8)'s two rates describe an elastic load; this load has mass or damping"
-            rates = (Estimate.null(why), Estimate.null(why))
-            alpha_e = Estimate.null(why + " (Eq. 9 does not apply)")
-            if joint_ok:
-                beta_e = _iv(joint.muscle.beta, joint.ci["beta"], None)
-                v, ci = joint.derived(lambda m, ld=ld: float(abs(cf.G(m, ld, 0.0))))
-                G0 = Estimate(v, ci, "from the joint fit at this load (Eq. 13)")
-            else:
-                beta_e = Estimate.null("needs the joint fit")
-                G0 = Estimate.null("a load with mass or damping: G0 comes from the joint fit, "
-                                   "which gave no answer")
-        per.append(RecordingEstimate(file=a.rec.file, ke=ld.ke, M=ld.M, D=ld.D, rates=rates,
-                                     alpha=alpha_e, beta=beta_e, G0=G0,
-                                     coherence_mean=a.coherence_mean, sign=a.sign))
+            why = ("one elastic recording cannot tell alpha from beta (Eq. 8 is symmetric "
+                   "in its rates); give a second load or fix beta")
+            alpha_e = beta_e = Estimate.null(why)
+    else:
+        why = "Eq. (8)'s two rates describe an elastic load; this load has mass or damping"
+        rates = (Estimate.null(why), Estimate.null(why))
+        alpha_e = Estimate.null(why + " (Eq. 9 does not apply)")
+        if joint_ok:
+            beta_e = _iv(joint.muscle.beta, joint.ci["beta"], None)
+            v, ci = joint.derived(lambda m, ld=ld: float(abs(cf.G(m, ld, 0.0))))
+            G0 = Estimate(v, ci, "from the joint fit at this load (Eq. 13)")
+        else:
+            beta_e = Estimate.null("needs the joint fit")
+            G0 = Estimate.null("a load with mass or damping: G0 comes from the joint fit, "
+                               "which gave no answer")
+    return RecordingEstimate(file=a.rec.file, ke=ld.ke, M=ld.M, D=ld.D, rates=rates,
+                             alpha=alpha_e, beta=beta_e, G0=G0,
+                             coherence_mean=a.coherence_mean, sign=a.sign)
+
+
+def per_recording(method, analyses, params: dict, answer: JointAnswer) -> tuple:
+    """Each recording's rates, alpha and beta (told apart by the joint or fixed beta), G0."""
+    joint = answer.joint
+    joint_ok = joint is not None and joint.success and not joint.unidentified
+    beta_ref = params["beta"].value
+    return tuple(_recording_estimate(a, a.fits[method], beta_ref, joint, joint_ok)
+                 for a in analyses)
+
+
+def loads_used(analyses, answer: JointAnswer, fixed) -> dict:
+    """The ``loads_used`` entry of the JSON: which recordings, how many loads, why it works."""
+    loads = [a.rec.load for a in analyses]
+    n_loads = len({(ld.ke, ld.M, ld.D) for ld in loads})
     kes_g = sorted({a.rec.load.ke for a in analyses})
-    loads_used = {
+    return {
         "recordings": [a.rec.file for a in analyses],
-        "distinct_loads": len({(ld.ke, ld.M, ld.D) for ld in loads}),
-        "reason": (reason if joint is None else
+        "distinct_loads": n_loads,
+        "reason": (answer.reason if answer.joint is None else
                    f"beta is the rate the loads share: the exact model (Eq. 7 at each load) "
                    f"was fitted to all {len(analyses)} recordings at once, under "
-                   f"{len({(ld.ke, ld.M, ld.D) for ld in loads})} distinct loads"
+                   f"{n_loads} distinct loads"
                    + ("" if not fixed else f", with {', '.join(sorted(fixed))} held fixed")
                    + "; two distinct loads determine all five parameters"),
         "ke_g_per_mm": [None if math.isinf(k) else units.stiffness_from_si(k) for k in kes_g],
     }
-    diag = {"per_recording": [], "messages": msgs}
+
+
+def _silent(analyses) -> list:
+    """The recordings whose response is not told from noise (:data:`MIN_SNR`)."""
+    return [a for a in analyses if a.snr_mean < MIN_SNR]
+
+
+def diagnostics(method, analyses, answer: JointAnswer) -> dict:
+    """The method's ``diagnostics``: per recording, messages (why no answer) and the joint fit."""
+    joint = answer.joint
+    msgs = list(answer.messages)
+    per = []
     for a, dl in zip(analyses, (joint.delays if joint is not None else [None] * len(analyses))):
         f = a.fits[method]
         d = {"file": a.rec.file, "sign": a.sign, "guess_delay_s": a.guess["delay_s"],
@@ -197,24 +270,46 @@ def method_result(method, analyses, fixed, auto, seed, start=None) -> MethodResu
         if dl is not None:
             d["joint_delay_s"] = dl[0]
             d["joint_delay_ci95_s"] = None if dl[1] is None else list(dl[1])
-        diag["per_recording"].append(d)
+        per.append(d)
+    for a in _silent(analyses):
+        msgs.append(f"{a.rec.file}: the response is not told from noise (coherence "
+                    f"{a.coherence_mean:.2f}; mean |H|^2/var(H) {a.snr_mean:.2f} < "
+                    f"{MIN_SNR:g}): the force does not follow the stimuli")
+    diag = {"per_recording": per, "messages": msgs}
     if joint is not None:
         diag["joint"] = {"converged": joint.success, "message": joint.message,
                          "nfev": joint.nfev, "residual_variance": joint.s2, "dof": joint.dof,
                          "cond_JtJ": joint.cond, "singular_values": list(joint.singular_values),
                          "free": list(joint.free), "fixed": list(joint.fixed),
                          "unidentified": dict(joint.unidentified)}
-    silent = [a for a in analyses if a.snr_mean < MIN_SNR]
-    for a in silent:
-        msgs.append(f"{a.rec.file}: the response is not told from noise (coherence "
-                    f"{a.coherence_mean:.2f}; mean |H|^2/var(H) {a.snr_mean:.2f} < "
-                    f"{MIN_SNR:g}): the force does not follow the stimuli")
+    return diag
+
+
+def verdict(method, analyses, answer: JointAnswer, params: dict, messages) -> tuple:
+    """``(ok, parameters)``: every fit converged and every recording responds; else no answer.
+
+    Without an answer every parameter not held is null, the reason naming ``messages``.
+    """
+    joint = answer.joint
     ok = (all(a.fits[method] is None or a.fits[method].success for a in analyses)
-          and (joint is None or joint.success) and not silent)
-    if not ok:
-        why = "no answer: " + ("; ".join(msgs) or "a fit failed")
-        for name in list(params):
-            if not params[name].fixed:
-                params[name] = Estimate.null(why)
-    return MethodResult(name=method, ok=ok, parameters=params, per_recording=tuple(per),
-                        loads_used=loads_used, diagnostics=diag)
+          and (joint is None or joint.success) and not _silent(analyses))
+    if ok:
+        return True, params
+    why = "no answer: " + ("; ".join(messages) or "a fit failed")
+    return False, {name: (e if e.fixed else Estimate.null(why)) for name, e in params.items()}
+
+
+def method_result(method, analyses, fixed, auto, seed, start=None) -> MethodResult:
+    """The answer of ``method`` from the per-recording analyses (see module doc).
+
+    ``fixed``: name -> SI value held; ``auto``: fit the delays; ``seed``: not
+    used here (the per-recording bootstrap took it); ``start``: a starting
+    muscle (the other method's answer), else one from the per-recording fits.
+    """
+    answer = joint_answer(method, analyses, fixed, auto, start)
+    params = parameters(answer, fixed)
+    per = per_recording(method, analyses, params, answer)
+    diag = diagnostics(method, analyses, answer)
+    ok, params = verdict(method, analyses, answer, params, diag["messages"])
+    return MethodResult(name=method, ok=ok, parameters=params, per_recording=per,
+                        loads_used=loads_used(analyses, answer, fixed), diagnostics=diag)
