@@ -15,7 +15,8 @@ import importlib
 from collections.abc import Sequence
 
 from rig.engines.base import DIVERGENCE_LIMIT_M, Condition, ProgressFn, check_variants
-from rig.errors import ParameterError
+from rig.errors import DivergenceError, ParameterError
+from rig.model.nonlinearity import VARIANTS
 from rig.io.recording import Recording
 
 #: Engines :func:`simulate` can dispatch to: module, function, install hint.
@@ -90,12 +91,23 @@ def simulate(conditions: Sequence[Condition] | Condition, *, nthread: int | None
     except ImportError as exc:
         raise ParameterError(f"engine = {engine!r} is not available ({exc}); "
                              + (f"install it with {hint}" if hint else "")) from None
+    kwargs = {}
     if engine == "mujoco":
         kwargs = {"nthread": nthread}
         if chunk_steps is not None:
             kwargs["chunk_steps"] = chunk_steps
-        return mod.simulate_mujoco(conditions, progress=progress, **kwargs)
-    return getattr(mod, fn_name)(conditions, progress=progress)
+    try:
+        return getattr(mod, fn_name)(conditions, progress=progress, **kwargs)
+    except DivergenceError as exc:
+        variants = sorted({v for c in conditions for v in c.nonlinearity.active})
+        if not variants or any(VARIANTS[v][0] in str(exc) for v in variants):
+            raise                                    # none on, or named already
+        opts = ", ".join(VARIANTS[v][0] for v in variants)
+        lost = {k: v for c in conditions for k, v in c.nonlinearity.sign_limits(c.muscle).items()}
+        why = "".join(f"; {k} loses its force's sign from {v}" for k, v in lost.items())
+        raise DivergenceError(f"{exc} (variants on: {opts}{why}; a term that loses its sign "
+                              "runs the state away, a stiff one raises the nodes' accelerations "
+                              "and frequencies: a smaller variant, or a smaller --dt)") from None
 
 
 def simulate_one(condition: Condition, **kwargs) -> Recording:

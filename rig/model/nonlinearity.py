@@ -293,6 +293,24 @@ class Nonlinearity:
                           "force-velocity law C*a*(1 - u/vmax) would push; allowed: "
                           "a larger --fv-vmax")
 
+    def sign_limits(self, muscle, reach: float = 1.0) -> dict:
+        """Where each polynomial element first loses its sign within +-reach (m, or m/s).
+
+        Returns ``{"--kp2": "x1 = -1.25 mm", ...}`` for the elements that do, for
+        messages after a run ran away.
+        """
+        out = {}
+        for name, lin, sym, unit in (("ki", muscle.ki, "x2", "mm"), ("kp", muscle.kp, "x1", "mm"),
+                                     ("B", muscle.B, "x1'", "mm/s")):
+            b, c = getattr(self, name + "2"), getattr(self, name + "3")
+            if b == 0.0 and c == 0.0:
+                continue
+            z = sign_loss(lin, b, c, -reach, reach, odd=name == "B")
+            if z is not None:
+                opts = self.options([k for k in (name + "2", name + "3") if getattr(self, k)])
+                out[opts] = f"{sym} = {1e3 * z:.4g} {unit}"
+        return out
+
     # ------------------------------------------------------------------ description
 
     def to_paper_units(self) -> dict:

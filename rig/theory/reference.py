@@ -44,7 +44,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
-from scipy.signal import fftconvolve
 
 from rig.errors import ParameterError
 from rig.model.nonlinearity import Nonlinearity
@@ -312,6 +311,12 @@ def linear_ranges(muscle: Muscle, load: Load, stimulus_times_s, duration_s: floa
     out = {}
     for key, num in (("x1", num_x1), ("x2", num_x2), ("v1", np.polymul(num_x1, [1.0, 0.0]))):
         kernel = fast_impulse_response((num, den), grid_s, n)
-        y = fftconvolve(counts, kernel)[:n] if t.size else np.zeros(n)
+        y = _convolve(counts, kernel, n) if t.size else np.zeros(n)
         out[key] = (float(min(0.0, y.min())), float(max(0.0, y.max())))
     return out
+
+
+def _convolve(counts: np.ndarray, kernel: np.ndarray, n: int) -> np.ndarray:
+    """First n samples of counts * kernel (linear convolution by FFT)."""
+    nfft = 1 << int(2 * n - 1).bit_length()
+    return np.fft.irfft(np.fft.rfft(counts, nfft) * np.fft.rfft(kernel, nfft), nfft)[:n]
