@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from rig.errors import ParameterError
 from rig.model.builder import DEFAULT_DT
+from rig.model.nonlinearity import VARIANTS, Nonlinearity
 from rig.model.params import PRESETS, Load, Muscle, preset
 from rig.model.units import QUANTITIES, parse_quantity
 
@@ -80,7 +81,10 @@ LOAD = {
 }
 DT = Quantity("--dt", "time", "timestep", high=DT_MAX_S)
 UNIT_HELP = {"stiffness": "g/mm, or N/m", "viscosity": "g*s/mm, or Ns/m",
-             "force": "g weight, or N", "rate": "1/s", "mass": "grams, or kg", "time": "s"}
+             "force": "g weight, or N", "rate": "1/s", "mass": "grams, or kg", "time": "s",
+             "stiffness2": "g/mm^2, or N/m^2", "stiffness3": "g/mm^3, or N/m^3",
+             "viscosity2": "g*s^2/mm^2, or N*s^2/m^2", "viscosity3": "g*s^3/mm^3, or N*s^3/m^3",
+             "velocity": "mm/s, or m/s", "count": "impulses"}
 
 
 class Parser(argparse.ArgumentParser):
@@ -98,14 +102,27 @@ class Parser(argparse.ArgumentParser):
 
 # --------------------------------------------------------------------------- adding options
 
-def add_muscle_options(p: argparse.ArgumentParser) -> None:
-    """--muscle and --ki ... --beta."""
+def add_muscle_options(p: argparse.ArgumentParser, *, variants: bool = True) -> None:
+    """--muscle and --ki ... --beta, and (``variants``) the nonlinear variants --ki2 ... --friction."""
     g = p.add_argument_group("muscle (bare numbers in the paper's units)")
     g.add_argument("--muscle", default="plantaris", choices=sorted(PRESETS),
                    help="preset muscle (default: plantaris, the paper's Figs. 2-3)")
     for name, q in MUSCLE.items():
         g.add_argument(q.option, dest=name, metavar="VALUE",
                        help=f"{q.text} ({UNIT_HELP[q.kind]}); overrides the preset")
+    if variants:
+        add_variant_options(p)
+
+
+def add_variant_options(p: argparse.ArgumentParser) -> None:
+    """--ki2 --ki3 --kp2 --kp3 --B2 --B3 --fv-vmax --act-max --friction (rig.model.nonlinearity)."""
+    g = p.add_argument_group(
+        "nonlinear variants of the muscle and load (each off by default; bare numbers in the "
+        "paper's units; MuJoCo's laws: docs/nonlinear-variants.md)")
+    for name, (option, kind, off, text) in VARIANTS.items():
+        default = "inf" if off == math.inf else "0"
+        g.add_argument(option, dest=name, metavar="VALUE", default=None,
+                       help=f"{text} ({UNIT_HELP[kind]}; default {default} = off)")
 
 
 def add_load_options(p: argparse.ArgumentParser, ke_default: str = "66") -> None:
@@ -122,10 +139,11 @@ def add_load_options(p: argparse.ArgumentParser, ke_default: str = "66") -> None
 
 def add_muscle_load_options(p: argparse.ArgumentParser, *, load: bool = True,
                             ke_default: str = "66") -> None:
-    """Add --muscle, --ki ... --beta and (optionally) --ke --M --D to a parser."""
-    add_muscle_options(p)
+    """Add --muscle, --ki ... --beta, (optionally) --ke --M --D, and the variants to a parser."""
+    add_muscle_options(p, variants=False)
     if load:
         add_load_options(p, ke_default)
+    add_variant_options(p)
 
 
 def add_dt_option(g, *, auto: bool = True) -> None:
@@ -203,6 +221,11 @@ def muscle_from_args(args) -> Muscle:
                if getattr(args, name, None) is not None}
     m = preset(args.muscle)
     return m.replace(**changes) if changes else m
+
+
+def nonlinearity_from_args(args) -> Nonlinearity:
+    """The variants from --ki2 ... --friction (SI; all off when none is given)."""
+    return Nonlinearity.parse({name: getattr(args, name, None) for name in VARIANTS})
 
 
 def load_from_args(args) -> Load:

@@ -106,9 +106,10 @@ def condition_from_args(args, duration_s: float):
     from rig.engines import Condition
     from rig.model.stimulus import poisson_train, regular_train, single_stimulus
     muscle, load = o.muscle_from_args(args), o.load_from_args(args)
+    nl = o.nonlinearity_from_args(args)
     kw = o.sim_kwargs(args)
     kw["dt"], _ = resolve_dt(args, muscle, load, kw["dt"], kw["integrator"],
-                             duration_s=duration_s)
+                             duration_s=duration_s, nonlinearity=nl)
     engine = kw.pop("engine")
     rate = o.quantity_option(args, "--rate", "rate", high=o.RATE_MAX_HZ)
     seed = o.int_option(args, "--seed", low=0, high=2 ** 63 - 1)
@@ -117,7 +118,7 @@ def condition_from_args(args, duration_s: float):
     else:
         train = (regular_train(rate, duration_s) if args.train == "regular"
                  else poisson_train(rate, duration_s, seed=seed))
-    cond = Condition(muscle, load, train, name=args.train or "twitch", **kw)
+    cond = Condition(muscle, load, train, name=args.train or "twitch", nonlinearity=nl, **kw)
     check_condition(cond, args)
     return cond, engine
 

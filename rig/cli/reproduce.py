@@ -39,6 +39,7 @@ def run(args) -> int:
     from rig.model.limits import check_engine_limits
     from rig.output.reproduce import write_figures, write_report
     muscle = o.muscle_from_args(args)
+    nl = o.nonlinearity_from_args(args)
     kw = o.sim_kwargs(args)
     if kw["integrator"] not in ("implicitfast", "implicit"):
         raise o.ParameterError(f"--integrator = {kw['integrator']!r} is not allowed; allowed: "
@@ -49,7 +50,7 @@ def run(args) -> int:
     loads = [ld for group in rp.protocol_loads(protocol).values() for ld in group]
     check_size(protocol.duration_s + 10.0, 1e-3, rate_hz=protocol.rate_hz,
                n_conditions=len(loads))   # responses are logged at 1 ms whatever the step
-    chosen = _chosen_dt(args, muscle, kw["dt"], kw["integrator"])
+    chosen = _chosen_dt(args, muscle, kw["dt"], kw["integrator"], nl)
     predicted = []
     for ld in loads:
         dt, err = chosen(ld)
@@ -60,12 +61,15 @@ def run(args) -> int:
     with output_set(args.out, command="rig reproduce") as out:
         res = rp.run_reproduction(muscle, protocol, seed=seed, nthread=nthread,
                                   progress=progress_for(args, f"reproduce ({protocol.name})"),
-                                  **kw)
+                                  nonlinearity=nl, **kw)
+        errs = [p["predicted_max_rel_error"] for p in predicted]
         res = {"format_version": FORMAT_VERSION, **res,
                "predicted_max_rel_error": {
-                   "worst": max(p["predicted_max_rel_error"] for p in predicted),
+                   "worst": None if None in errs else max(errs),
                    "per_condition": predicted},
                "max_error": o.percent_option(args, "--max-error")}
+        if not nl.is_linear:
+            res["nonlinearity"] = _variants_dict(nl, muscle, loads, chosen)
         files = [out.write_json("results.json", res)]
         files += out.adopt([write_report(res, out.staging)])
         files += out.adopt(write_figures(res, out.staging))
@@ -84,7 +88,7 @@ def run(args) -> int:
             lines += [f"wrote {f}" for f in files]
             emit("\n".join(lines))
         out.commit()
-    if not res["all_passed"]:
+    if not res["all_passed"] and nl.is_linear:   # a variant's muscle is not the linear "truth"
         failed = [k for k, v in (res.get("checks") or {}).items()
                   if isinstance(v, dict) and v.get("passed") is False]
         raise CheckFailed("a reproduction check failed" + (f": {', '.join(failed)}" if failed else "")
@@ -92,15 +96,35 @@ def run(args) -> int:
     return 0
 
 
-def _chosen_dt(args, muscle, dt, integrator: str):
+def _chosen_dt(args, muscle, dt, integrator: str, nl=None):
     """``load -> (dt_s, predicted error)``: --dt auto per load, or the fixed --dt checked
-    against --max-error (rig.cli.run.resolve_dt), cached per load."""
+    against --max-error (rig.cli.run.resolve_dt), cached per load (None with a variant)."""
     from rig.cli.run import resolve_dt
     cache: dict = {}
 
     def chosen(load):
         key = (load.ke, load.M, load.D)
         if key not in cache:
-            cache[key] = resolve_dt(args, muscle, load, dt, integrator)
+            cache[key] = resolve_dt(args, muscle, load, dt, integrator,
+                                    nonlinearity=None if nl is None else nl.for_load(load))
         return cache[key]
     return chosen
+
+
+def _variants_dict(nl, muscle, loads, chosen) -> dict:
+    """The variants of the run; friction's creep per load mass (friction acts on M > 0 only)."""
+    from rig.model.builder import friction_creep
+    from rig.theory.predict import nonlinear_reason
+    d = {**nl.to_dict(), "predicted_max_rel_error_reason": nonlinear_reason(nl),
+         "checks_note": "the checks compare the estimates with the linear muscle's parameters, "
+                        "which a nonlinear muscle does not have: they are reported, and a "
+                        "failed one does not make the command exit 1"}
+    if nl.friction:
+        seen, creep = set(), []
+        for ld in loads:
+            if ld.M > 0 and not ld.is_isometric and ld.M not in seen:
+                seen.add(ld.M)
+                creep.append(friction_creep(nl, muscle, ld, chosen(ld)[0]))
+        d["friction_creep"] = creep
+        d["friction_applies_to"] = "loads with a mass (M > 0): the pulley moves only with one"
+    return d

@@ -45,15 +45,21 @@ def run(args) -> int:
     noise_seed = (None if args.noise_seed is None
                   else o.int_option(args, "--noise-seed", low=0, high=2 ** 63 - 1))
     fmt = recording_format(args)
-    kw["dt"], predicted = resolve_dt(args, muscle, load, kw["dt"], kw["integrator"])
+    nl = o.nonlinearity_from_args(args)
+    kw["dt"], predicted = resolve_dt(args, muscle, load, kw["dt"], kw["integrator"],
+                                     nonlinearity=nl)
     engine = kw.pop("engine")
     check_limits(muscle, load, kw["dt"], kw["integrator"])
     design = o.periodic_option(args)
+    if design is not None and not nl.is_linear:
+        raise o.ParameterError(f"{nl.options()} with --periods: the periodic design runs the "
+                               "linear model only for now; allowed: leave the variants off")
     if design is not None:
         return run_periodic(args, muscle, load, kw, design, engine=engine, noise=noise,
                             noise_seed=noise_seed, nthread=nthread, predicted=predicted, fmt=fmt)
     check_size(kw["duration_s"] + (kw["tail_s"] or 0.0), kw["dt"],
                average_steps=analysis_average_steps(kw["dt"]), rate_hz=kw["rate_hz"])
+    kw["nonlinearity"] = nl
     check_condition(response_condition(muscle, load, **kw), args)
     with output_set(args.out, command="rig response") as out:
         res = run_response(muscle, load, nthread=nthread, engine=engine, noise_fraction=noise,
@@ -62,6 +68,9 @@ def run(args) -> int:
         d = {"format_version": FORMAT_VERSION, **res.to_dict(),
              "predicted_max_rel_error": predicted,
              "max_error": o.percent_option(args, "--max-error")}
+        if predicted is None:
+            from rig.theory.predict import nonlinear_reason
+            d["predicted_max_rel_error_reason"] = nonlinear_reason(nl)
         if out.staging is not None:
             d["files"] = [str(out.final(n)) for n in ("response.json", "response.png",
                                                       f"response.{fmt}")]

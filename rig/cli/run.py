@@ -24,7 +24,9 @@ def check_size(duration_s: float, dt: float, *, average_steps: int = 1, rate_hz:
 
 
 def check_condition(cond, args=None) -> None:
-    """Preflight of one Condition: the engine's limits, then its size (exit 2)."""
+    """Preflight of one Condition: its variants, the engine's limits, then its size (exit 2)."""
+    from rig.engines.base import check_variants
+    check_variants(cond, getattr(args, "engine", "mujoco"))
     check_limits(cond.muscle, cond.load, cond.dt, cond.integrator)
     check_size(cond.stimulus.duration_s, cond.dt, average_steps=cond.average_steps,
                rate_hz=(cond.stimulus.times_s.size / cond.stimulus.duration_s))
@@ -39,22 +41,39 @@ def check_limits(muscle, load, dt: float, integrator: str = "implicitfast") -> N
     check_engine_limits(muscle, load, dt, names=OPTION_NAMES, integrator=integrator)
 
 
-def resolve_dt(args, muscle, load, dt, integrator: str, *, duration_s: float = 1.0):
+def resolve_dt(args, muscle, load, dt, integrator: str, *, duration_s: float = 1.0,
+               nonlinearity=None):
     """The timestep of one condition and its predicted twitch error (rig.theory.predict).
 
     ``dt = "auto"``: the largest step on the grid 1e-3/n s whose predicted error
     (the exact map against the paper's massless Eq. 7) is within --max-error. A
     given dt whose predicted error exceeds --max-error is refused (exit 2),
-    naming the largest step that would do.
+    naming the largest step that would do. With a nonlinear variant there is no
+    prediction: the error is None (rig.theory.predict.nonlinear_reason) and
+    ``--dt auto`` is refused (exit 2).
 
     Returns
     -------
     (dt_s, predicted_max_rel_error)
     """
     from rig.errors import ParameterError
-    from rig.theory.predict import auto_dt, node_mass_alters_load, predicted_max_rel_error
+    from rig.theory.predict import (
+        auto_dt,
+        node_mass_alters_load,
+        nonlinear_reason,
+        predicted_max_rel_error,
+    )
     from rig.cli.options import percent_option
     max_err = percent_option(args, "--max-error")
+    if nonlinear_reason(nonlinearity):
+        if dt == "auto":
+            raise ParameterError(
+                f"--dt = {args.dt!r} is not available with {nonlinearity.options()}: it chooses "
+                "dt by the linear model's predicted twitch error, which a variant does not "
+                "have; allowed: a fixed --dt (the default 2e-05 s keeps the variants within "
+                "0.5 % of an independent solution, docs/nonlinear-variants.md)")
+        check_limits(muscle, load, dt, integrator)
+        return dt, None
     duration_s = min(duration_s, 1.0) if duration_s > 0 else 1.0
 
     def largest():

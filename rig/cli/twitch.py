@@ -29,11 +29,14 @@ def register(sub) -> None:
 def run(args) -> int:
     from rig.workflows.experiments import run_twitch, twitch_condition
     from rig.output.plots import plot_twitch
+    from rig.theory.predict import nonlinear_reason
     muscle, load = o.muscle_from_args(args), o.load_from_args(args)
+    nl = o.nonlinearity_from_args(args)
     kw = o.sim_kwargs(args)
     duration = o.time_option(args, "--duration")
     kw["dt"], predicted = resolve_dt(args, muscle, load, kw["dt"], kw["integrator"],
-                                     duration_s=duration)
+                                     duration_s=duration, nonlinearity=nl)
+    kw["nonlinearity"] = nl
     engine = kw.pop("engine")
     every = o.int_option(args, "--every", low=1)
     nthread = o.threads_option(args)
@@ -45,6 +48,8 @@ def run(args) -> int:
         d = {"format_version": FORMAT_VERSION, **res.to_dict(every=every),
              "predicted_max_rel_error": predicted,
              "max_error": o.percent_option(args, "--max-error")}
+        if nonlinear_reason(nl):
+            d["predicted_max_rel_error_reason"] = nonlinear_reason(nl)
         if out.staging is not None:
             d["files"] = [str(out.final(n)) for n in ("twitch.json", "twitch.png", f"twitch.{fmt}")]
             out.write_json("twitch.json", d)
@@ -60,6 +65,12 @@ def run(args) -> int:
                      f"{'none' if per is None else f'{1e3 * per:.2f} ms'}; max error vs closed "
                      f"form {100 * d['max_rel_error']:.3f} % of peak (vs the node-mass network "
                      f"{100 * d['max_rel_error_network']:.3f} %)"]
+            if not nl.is_linear:
+                lines = [f"twitch, {d['load']}, {nl.options()} on: peak "
+                         f"{d['peak_force_N']:.5g} N at {1e3 * d['time_to_peak_s']:.2f} ms; "
+                         f"oscillation period {'none' if per is None else f'{1e3 * per:.2f} ms'}"
+                         f"; differs from the linear closed form (Eq. 7) by "
+                         f"{100 * d['max_rel_error']:.3f} % of its peak"]
             lines += [f"wrote {f}" for f in d.get("files", [])]
             emit("\n".join(lines))
         if out.staging is not None:

@@ -26,6 +26,13 @@ def run(args) -> int:
     from rig.workflows.verify import run_verify, verify_loads
     from rig.cli.run import OPTION_NAMES
     muscle = o.muscle_from_args(args)
+    nl = o.nonlinearity_from_args(args)
+    if not nl.is_linear:
+        raise o.ParameterError(
+            f"{nl.options()}: rig verify holds the engine to the closed form of the linear "
+            "model, and a variant has none; allowed: no variant here (rig twitch, response, "
+            "reproduce and render run them; tests/theory/test_reference.py checks them against "
+            "an independent solution)")
     kw = {**o.sim_kwargs(args), **o.train_kwargs(args)}
     nthread = o.threads_option(args)
     loads = verify_loads()

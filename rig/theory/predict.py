@@ -49,6 +49,19 @@ GRID_DIVISORS = (1, 2, 4, 5, 8, 10, 20, 25, 40, 50, 100)
 LOAD_MASS_TOLERANCE = 0.01
 
 
+def nonlinear_reason(nonlinearity) -> str | None:
+    """Why there is no predicted error for a run with variants (None for the linear model).
+
+    The prediction is the exact map of the *linear* update against Eq. (7);
+    no closed form exists for a variant, so ``predicted_max_rel_error`` is null
+    and ``--dt auto`` (which chooses dt by this prediction) is refused.
+    """
+    if nonlinearity is None or nonlinearity.is_linear:
+        return None
+    return (f"no prediction with {nonlinearity.options()}: predicted_max_rel_error is the exact "
+            "map of the linear model against Eq. (7), and a variant has no closed form")
+
+
 def n_steps(duration_s: float, dt: float) -> int:
     """Steps of a record, as rig.model.stimulus.StimulusTrain.n_steps: max(1, round(duration/dt))."""
     return max(1, int(round(duration_s / dt)))

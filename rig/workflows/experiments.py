@@ -15,7 +15,8 @@ import numpy as np
 
 from rig.theory import closed_form as cf
 from rig.analysis.fitting import SecondOrderFit, fit_second_order
-from rig.model.builder import DEFAULT_DT
+from rig.model.builder import DEFAULT_DT, friction_creep
+from rig.model.nonlinearity import LINEAR, Nonlinearity
 from rig.model.params import Load, Muscle
 from rig.io.recording import Recording
 from rig.engines import Condition, ProgressFn, simulate
@@ -67,6 +68,23 @@ def parameters_dict(muscle: Muscle, load: Load) -> dict:
     """Muscle and load in SI and in the paper's units, JSON-ready (inf -> null)."""
     return {"muscle_si": muscle.to_si(), "muscle_paper_units": muscle.to_paper_units(),
             "load_si": load.to_dict("si"), "load_paper_units": load.to_dict("paper")}
+
+
+def nonlinearity_dict(rec: Recording) -> dict:
+    """The variants of a run, JSON-ready (rig.model.nonlinearity), with the friction creep.
+
+    The closed-form columns beside a run are the linear model's (Eqs. 7, 8):
+    with a variant on, their difference is the variant's effect, not an error.
+    A run with friction also reports how fast the held load creeps
+    (rig.model.builder.friction_creep), per load mass.
+    """
+    nl = Nonlinearity.from_dict(rec.meta.get("nonlinearity"))
+    d = nl.to_dict()
+    if nl.friction:
+        d["friction_creep"] = [friction_creep(nl, rec.muscle, rec.load, rec.meta["dt_s"])]
+    if not nl.is_linear:
+        d["closed_form_is_linear"] = True
+    return d
 
 
 # --------------------------------------------------------------------------- twitch
@@ -127,6 +145,7 @@ class TwitchResult:
             "peak_force_closed_form_N": float(np.max(np.abs(self.force_closed_form_N))),
             "load": load_label(r.load),
             **parameters_dict(r.muscle, r.load),
+            "nonlinearity": nonlinearity_dict(r),
             "provenance": {**{k: r.meta[k] for k in ("dt_s", "integrator", "mujoco_version",
                                                      "rig_version", "node_mass_m1_kg",
                                                      "node_mass_m2_kg")},
@@ -158,10 +177,11 @@ def twitch_result(rec: Recording) -> TwitchResult:
 
 def twitch_condition(muscle: Muscle, load: Load, *, dt: float = DEFAULT_DT,
                      duration_s: float = TWITCH_DURATION_S, integrator: str = "implicitfast",
-                     name: str = "twitch") -> Condition:
-    """The Condition of a twitch: one stimulus at t = 0."""
+                     name: str = "twitch",
+                     nonlinearity: Nonlinearity | None = None) -> Condition:
+    """The Condition of a twitch: one stimulus at t = 0 (``nonlinearity``: the variants)."""
     return Condition(muscle, load, single_stimulus(duration_s), dt=dt, integrator=integrator,
-                     name=name)
+                     name=name, nonlinearity=LINEAR if nonlinearity is None else nonlinearity)
 
 
 def run_twitches(muscle: Muscle, loads: list[Load], **kwargs) -> list[TwitchResult]:
@@ -241,6 +261,7 @@ class ResponseResult:
             **self.errors(),
             "load": load_label(r.load),
             **parameters_dict(r.muscle, r.load),
+            "nonlinearity": nonlinearity_dict(r),
             "provenance": {**{k: r.meta[k] for k in ("dt_s", "integrator", "mujoco_version",
                                                      "rig_version", "seed", "stimulus",
                                                      "node_mass_m1_kg", "node_mass_m2_kg",
@@ -269,17 +290,20 @@ def response_condition(muscle: Muscle, load: Load, *, dt: float = DEFAULT_DT,
                        duration_s: float = RESPONSE_DURATION_S,
                        rate_hz: float = RESPONSE_RATE_HZ, seed: int = 0,
                        tail_s: float | None = None,
-                       integrator: str = "implicitfast", name: str = "response") -> Condition:
+                       integrator: str = "implicitfast", name: str = "response",
+                       nonlinearity: Nonlinearity | None = None) -> Condition:
     """The Condition of a random-train experiment, logged at ANALYSIS_INTERVAL_S.
 
     The Poisson train lasts ``duration_s``; the record goes on for ``tail_s``
     of silence (default :func:`default_tail_s`) so that every response is complete.
+    ``nonlinearity``: the variants (default none).
     """
     if tail_s is None:
         tail_s = default_tail_s(muscle, load)
     avg = analysis_average_steps(dt)
     return Condition(muscle, load, poisson_train(rate_hz, duration_s, seed, tail_s), dt=dt,
-                     integrator=integrator, name=name, average_steps=avg)
+                     integrator=integrator, name=name, average_steps=avg,
+                     nonlinearity=LINEAR if nonlinearity is None else nonlinearity)
 
 
 def check_tail(rec: Recording) -> None:
@@ -295,6 +319,15 @@ def check_tail(rec: Recording) -> None:
     tail = np.max(np.abs(y[-n_check:])) / max(np.max(np.abs(y)), 1e-300)
     if tail > TAIL_TOLERANCE:
         need = default_tail_s(rec.muscle, rec.load)
+        nl = Nonlinearity.from_dict(rec.meta.get("nonlinearity"))
+        if not nl.is_linear and silence >= need * (1.0 - 1e-9):
+            # a variant may leave the load held (friction) or slow the decay: not the step
+            raise ParameterError(
+                f"the force is still {100 * tail:.2g} % of its peak {silence:.4g} s after the "
+                f"last stimulus with {nl.options()} on (friction can hold the load displaced): "
+                "the full-record estimator needs a record that ends at rest; allowed: a "
+                "smaller variant, or an estimator that copes with a record not at rest "
+                "(rig identify's local-polynomial method)")
         if silence >= need * (1.0 - 1e-9):
             # the tail is long enough for the model's slowest mode: the step is to blame
             dt = rec.meta.get("dt_s")

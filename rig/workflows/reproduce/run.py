@@ -10,6 +10,7 @@ from rig.workflows.experiments import (
     twitch_result,
 )
 from rig.model.builder import DEFAULT_DT
+from rig.model.nonlinearity import LINEAR, Nonlinearity
 from rig.model.params import Muscle
 from rig.engines import ProgressFn, simulate
 from rig.workflows.reproduce.analysis import analyse
@@ -19,7 +20,7 @@ from rig.workflows.reproduce.protocol import DEFAULT, Protocol, check_protocol, 
 def run_reproduction(muscle: Muscle, protocol: Protocol = DEFAULT, *, seed: int = 0,
                      dt: float = DEFAULT_DT, integrator: str = "implicitfast",
                      nthread: int | None = None, progress: ProgressFn | None = None,
-                     engine: str = "mujoco") -> dict:
+                     engine: str = "mujoco", nonlinearity: Nonlinearity | None = None) -> dict:
     """Simulate the whole protocol in one parallel call and analyse it.
 
     Parameters
@@ -42,6 +43,9 @@ def run_reproduction(muscle: Muscle, protocol: Protocol = DEFAULT, *, seed: int 
     engine : {"mujoco", "lti", "mjx"}
         What steps the model (:func:`rig.engines.mujoco.simulate`); recorded in the
         results' ``protocol``.
+    nonlinearity : Nonlinearity, optional
+        Variants of the simulated muscle and load (default none); friction acts
+        only on the loads with a mass (Nonlinearity.for_load).
 
     Returns
     -------
@@ -51,18 +55,21 @@ def run_reproduction(muscle: Muscle, protocol: Protocol = DEFAULT, *, seed: int 
     check_protocol(protocol)
     loads = protocol_loads(protocol)
     step = dt if callable(dt) else (lambda ld: dt)
+    nl = LINEAR if nonlinearity is None else nonlinearity
     conds, tags = [], []
     i = 0
     for group in ("sweep", "fig4", "partridge"):
         for ld in loads[group]:
             conds.append(response_condition(muscle, ld, dt=step(ld), duration_s=protocol.duration_s,
                                             rate_hz=protocol.rate_hz, seed=seed + i,
-                                            integrator=integrator, name=f"{group} {i}"))
+                                            integrator=integrator, name=f"{group} {i}",
+                                            nonlinearity=nl.for_load(ld)))
             tags.append(group)
             i += 1
     for ld in loads["fig4"]:
         conds.append(twitch_condition(muscle, ld, dt=step(ld), duration_s=protocol.twitch_duration_s,
-                                      integrator=integrator, name="twitch"))
+                                      integrator=integrator, name="twitch",
+                                      nonlinearity=nl.for_load(ld)))
         tags.append("twitch")
     recs = simulate(conds, nthread=nthread, progress=progress, engine=engine)
     by = {g: [r for r, t in zip(recs, tags) if t == g]
@@ -74,6 +81,7 @@ def run_reproduction(muscle: Muscle, protocol: Protocol = DEFAULT, *, seed: int 
     res = analyse(muscle, protocol, sweep, fig4, by["partridge"], twitches,
                   seed=seed, dt=min(dts), integrator=integrator, engine=engine)
     res["protocol"]["dt_mode"] = "auto" if callable(dt) else "fixed"
+    res["protocol"]["nonlinearity"] = nl.to_dict()
     res["protocol"]["dt_s_per_condition"] = [{"condition": c.name, "load": load_label(c.load),
                                               "dt_s": c.dt} for c in conds]
     return res
