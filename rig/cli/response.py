@@ -51,10 +51,8 @@ def run(args) -> int:
     engine = kw.pop("engine")
     check_limits(muscle, load, kw["dt"], kw["integrator"])
     design = o.periodic_option(args)
-    if design is not None and not nl.is_linear:
-        raise o.ParameterError(f"{nl.options()} with --periods: the periodic design runs the "
-                               "linear model only for now; allowed: leave the variants off")
     if design is not None:
+        kw["nonlinearity"] = nl               # the meter's point: variants welcome
         return run_periodic(args, muscle, load, kw, design, engine=engine, noise=noise,
                             noise_seed=noise_seed, nthread=nthread, predicted=predicted, fmt=fmt)
     check_size(kw["duration_s"] + (kw["tail_s"] or 0.0), kw["dt"],
@@ -112,6 +110,9 @@ def run_periodic(args, muscle, load, kw, design, *, engine, noise, noise_seed, n
         d = {"format_version": FORMAT_VERSION, **res.to_dict(),
              "predicted_max_rel_error": predicted,
              "max_error": o.percent_option(args, "--max-error")}
+        if predicted is None:
+            from rig.theory.predict import nonlinear_reason
+            d["predicted_max_rel_error_reason"] = nonlinear_reason(kw["nonlinearity"])
         names = ("response.json", "response.png", "bla.png", f"response.{fmt}")
         if out.staging is not None:
             d["files"] = [str(out.final(n)) for n in names]

@@ -83,3 +83,22 @@ def test_periodic_bad_input_is_exit_2_before_work(capsys, tmp_path, argv, messag
                  "--quiet"]) == 2
     assert re.search(message, capsys.readouterr().err)
     assert not (tmp_path / "o").exists()
+
+
+def test_a_variant_under_the_periodic_design_is_detected(capsys):
+    out = run_json(capsys, "response", "--duration", "2", "--periods", "2", "--realisations",
+                   "3", "--dt", "1e-4", "--kp3", "0.56", "--noise", "1%")
+    nd = out["nonlinear_distortion"]
+    assert nd["detected"] is True and nd["band_hz"][0] < nd["band_hz"][1]
+    assert out["nonlinearity"]["active"] == ["kp3"]
+    assert out["predicted_max_rel_error"] is None and out["predicted_max_rel_error_reason"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (("--engine", "lti", "--kp3", "0.56"), "--kp3 with --engine lti"),
+    (("--friction", "2"), "--friction"),
+])
+def test_periodic_variant_refusals_are_exit_2(capsys, argv, message):
+    assert main(["response", "--duration", "2", "--periods", "2", "--realisations", "2",
+                 *argv, "--quiet"]) == 2
+    assert message in capsys.readouterr().err
