@@ -40,11 +40,8 @@ from rig.engines import simulate
 from rig.model.nonlinearity import Nonlinearity
 from rig.model.params import Load, preset
 from rig.workflows.experiments import add_noise
-from rig.workflows.linearity import (
-    periodic_condition,
-    periodic_response_result,
-    stepped_gain,
-)
+from rig.theory.aliasing import stepped_gain
+from rig.workflows.linearity import periodic_condition, periodic_response_result
 
 KE66 = 66 * 9.80665e-3 / 1e-3
 MUSCLE = preset("plantaris")

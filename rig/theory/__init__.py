@@ -4,5 +4,6 @@
 * :mod:`.discrete_map` - the exact discrete map of MuJoCo's update;
 * :mod:`.discrete_stability` - where that map is stable;
 * :mod:`.predict` - predicted twitch error and automatic dt;
-* :mod:`.sampled` - the sampled (block-averaged) model that ``rig identify`` fits.
+* :mod:`.sampled` - the sampled (block-averaged) model that ``rig identify`` fits;
+* :mod:`.aliasing` - the aliasing floor of the block-averaged force (the meter's).
 """

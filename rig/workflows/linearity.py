@@ -27,6 +27,7 @@ from rig.model.builder import DEFAULT_DT
 from rig.model.params import Load, Muscle
 from rig.model.periodic import PeriodicLayout, periodic_poisson_design
 from rig.theory import closed_form as cf
+from rig.theory.aliasing import stepped_gain
 from rig.workflows.experiments import (
     BAND_HZ,
     RESPONSE_BINS_PER_BAND,
@@ -116,33 +117,6 @@ def periodic_condition(muscle: Muscle, load: Load, *, periods: int, realisations
     return cond, design
 
 
-def stepped_gain(muscle: Muscle, load: Load, *, dt: float, integrator: str, period_s: float):
-    """The frequency response of the stepped linear model at the period's lines, N*s/impulse.
-
-    The aliases that fold onto a line lie up to the step grid's Nyquist
-    frequency (25 kHz at dt = 2e-5 s), where the integrator and the node masses
-    (rig.theory.discrete_map) shape the response, not Eq. (7); the closed form
-    predicts the floor at dt = 2e-5 s to a few per cent (tests/analysis/test_bla.py)
-    but underestimates it about 3.5x in power at dt = 1e-4 s. So the floor uses the
-    exact step map: its twitch over one period (it has died out by then: T is
-    at least the default tail), whose DFT times dt is the response at every line
-    k/T up to the step grid's Nyquist frequency.
-
-    Returns
-    -------
-    callable
-        ``gain_at(f_hz)`` for f on the lines k/T (any k; periodic in 1/dt).
-    """
-    from rig.theory.discrete_map import map_twitch_fast, step_matrices
-    n = int(round(period_s / dt))
-    G = np.fft.fft(map_twitch_fast(step_matrices(muscle, load, dt, integrator), n)) * dt
-
-    def gain_at(f):
-        return G[np.rint(np.asarray(f, dtype=float) * period_s).astype(np.int64) % n]
-
-    return gain_at
-
-
 def periodic_response_result(rec: Recording, bins_per_band: int = RESPONSE_BINS_PER_BAND, *,
                              floor: bool = True) -> PeriodicResponseResult:
     """BLA, noise and distortion of a periodic recording (its meta ``periodic`` says where).
@@ -155,7 +129,8 @@ def periodic_response_result(rec: Recording, bins_per_band: int = RESPONSE_BINS_
         Lines per band.
     floor : bool
         Put the aliasing floor of the block-averaged force, predicted from
-        the recording's linear muscle and load as stepped (:func:`stepped_gain`,
+        the recording's linear muscle and load as stepped
+        (rig.theory.aliasing.stepped_gain,
         rig.analysis.bla.aliasing_floor), into the detection rule.
     """
     if "periodic" not in rec.meta:
