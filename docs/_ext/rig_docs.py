@@ -17,7 +17,14 @@ so refreshing a table is: rerun the command, copy its JSON here, add the
    nothing else), so the reference cannot drift from the public API without
    failing the ``-W`` build.
 
-3. Docstrings write absolute values and norms as plain text (``|x|``,
+3. autosummary's one-line summaries stop at the first ". "; "Fig. 1" and
+   "Eq. (7)" are the paper's abbreviations, not sentence ends.
+
+4. ``{rig-layers}``: the package's layers and modules, each with the first
+   line of its docstring (read with ``ast``, nothing imported), so the module
+   map in the API reference follows the tree.
+
+5. Docstrings write absolute values and norms as plain text (``|x|``,
    ``|Im p|``), which reStructuredText would read as substitutions; outside
    literals, roles and doctest lines such bars are escaped before numpydoc
    and autodoc see them, so the docstrings stay readable in ``help()``.
@@ -396,6 +403,54 @@ def check_api_listing(app, env) -> None:
                        location="api")
 
 
+# ----------------------------------------------------------------------------- module map
+
+#: The layers, lowest first: imports only go down (tests/test_architecture.py).
+LAYERS = ("errors", "version", "model", "analysis", "theory", "io", "engines", "identify",
+          "workflows", "output", "cli")
+
+
+def _first_line(path: Path) -> str:
+    import ast
+    doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
+    line = doc.strip().splitlines()[0] if doc.strip() else ""
+    # RST roles read as Markdown code: :class:`~a.b.C` -> `C`, ``x`` -> `x`
+    line = re.sub(r":[a-z:]+:`~?([^`]+)`", lambda m: f"`{m.group(1).rsplit('.', 1)[-1]}`"
+                  if m.group(0).count("~") else f"`{m.group(1)}`", line)
+    return line.replace("``", "`")
+
+
+class RigLayers(SphinxDirective):
+    """``{rig-layers}``: a table layer | module | first docstring line."""
+
+    has_content = False
+
+    def run(self) -> list[nodes.Node]:
+        pkg = ROOT / "rig"
+        rows = []
+        for layer in LAYERS:
+            f = pkg / f"{layer}.py"
+            if f.is_file():
+                rows.append([f"`rig.{layer}`", "", _first_line(f)])
+                continue
+            d = pkg / layer
+            if not (d / "__init__.py").is_file():
+                continue
+            rows.append([f"`rig.{layer}`", "", _first_line(d / "__init__.py")])
+            for m in sorted(d.iterdir()):
+                if m.name.startswith("_") or m.name == "__pycache__":
+                    continue
+                if m.suffix == ".py":
+                    rows.append(["", f"`{m.stem}`", _first_line(m)])
+                elif (m / "__init__.py").is_file():
+                    rows.append(["", f"`{m.name}/`", _first_line(m / "__init__.py")])
+            self.env.note_dependency(str(d / "__init__.py"))
+        lines = table(["layer", "module", "what it does (its docstring's first line)"], rows)
+        container = nodes.container(classes=["rig-layers"])
+        self.state.nested_parse(StringList(lines), self.content_offset, container)
+        return [container]
+
+
 # ----------------------------------------------------------------------------- |x| in docstrings
 
 _LITERAL = re.compile(r"(``.*?``|:[a-z:]+:`[^`]*`|`[^`]*`_?)")
@@ -413,7 +468,11 @@ def escape_bars(app, what, name, obj, options, lines: list[str]) -> None:
 
 
 def setup(app):
+    import sphinx.ext.autosummary as autosummary
+    autosummary.WELL_KNOWN_ABBREVIATIONS = (*autosummary.WELL_KNOWN_ABBREVIATIONS,
+                                            "Fig.", "Figs.", "Eq.", "Eqs.")
     app.add_directive("rig-table", RigTable)
+    app.add_directive("rig-layers", RigLayers)
     app.connect("env-check-consistency", check_api_listing)
     # before numpydoc's own handler (priority 500), so its sections see escaped text
     app.connect("autodoc-process-docstring", escape_bars, priority=400)
