@@ -22,12 +22,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-import numpy as np  # noqa: E402
-from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-import rig  # noqa: E402
-from rig.model.units import force_from_si  # noqa: E402  (N -> g weight, the one converter)
+import rig
+from rig.model.units import force_from_si  # N -> g weight, the one converter
 
 KE_G_PER_MM, M_G = 66.0, 300.0
 DURATION_S = 0.4

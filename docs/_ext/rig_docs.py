@@ -5,7 +5,9 @@
     ```{rig-table} engines
     ```
 
-and gets the table built from ``docs/data/engines.json``, followed by a line
+and gets the table built from ``docs/data/engines.json`` (by a renderer below
+that knows the benchmark's keys, or, for a file with a ``table`` key of
+``columns`` and ``rows``, as it stands), followed by a line
 naming the file, the command that produced it, the date, the commit and the
 machine (every data file carries a ``source`` block with those keys). The
 JSON files keep the keys of the benchmark or command that writes them
@@ -314,6 +316,27 @@ def render_reproduce(d: dict) -> list[str]:
     return lines
 
 
+def render_generic(d: dict) -> list[str]:
+    """A file with ``"table": {"columns": [...], "rows": [[...], ...], "caption": "..."}``.
+
+    For a new table that needs no arithmetic: numbers are printed to 4
+    significant digits, ``null`` as a dash, strings as they are (Markdown).
+    """
+    t = d["table"]
+
+    def cell(v):
+        if v is None:
+            return "–"
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            return str(v)
+        return g(v, 4)
+
+    lines = table([str(c) for c in t["columns"]], [[cell(v) for v in r] for r in t["rows"]])
+    if t.get("caption"):
+        lines += ["", t["caption"]]
+    return lines
+
+
 RENDERERS: dict[str, Callable[[dict], list[str]]] = {
     "verify": render_verify,
     "engines": render_engines,
@@ -347,12 +370,14 @@ class RigTable(SphinxDirective):
     def run(self) -> list[nodes.Node]:
         name = self.arguments[0]
         path = DATA / f"{name}.json"
-        if name not in RENDERERS:
-            raise self.error(f"rig-table: no renderer for {name!r}; known: {', '.join(RENDERERS)}")
         if not path.is_file():
             raise self.error(f"rig-table: {path.relative_to(ROOT)} is missing")
         self.env.note_dependency(str(path))
         doc = json.loads(path.read_text())
+        render = RENDERERS.get(name, render_generic if "table" in doc else None)
+        if render is None:
+            raise self.error(f"rig-table: no renderer for {name!r} (known: "
+                             f"{', '.join(RENDERERS)}) and no 'table' key in its JSON")
         src = doc.get("source") or {}
         missing = [k for k in SOURCE_KEYS if not src.get(k)]
         if missing:
@@ -361,7 +386,7 @@ class RigTable(SphinxDirective):
         if name == "regress":
             self.env.note_dependency(str(ROOT / doc["baseline"]))
         try:
-            lines = RENDERERS[name](doc)
+            lines = render(doc)
         except (KeyError, TypeError, ValueError) as exc:
             raise self.error(f"rig-table: {path.relative_to(ROOT)} lacks or mangles a key the "
                              f"table needs: {type(exc).__name__}: {exc}") from None
