@@ -8,18 +8,27 @@ handled) stays cheap.
 __version__ = "0.2.0"
 
 _EXPORTS = {
+    "Condition": ("rig.engines", "Condition"),
     "DivergenceError": ("rig.errors", "DivergenceError"),
+    "FrequencyResponse": ("rig.analysis.response", "FrequencyResponse"),
+    "IdentifyResult": ("rig.identify.result", "IdentifyResult"),
+    "InputRecording": ("rig.io.inputs", "InputRecording"),
     "Load": ("rig.model.params", "Load"),
     "Muscle": ("rig.model.params", "Muscle"),
     "ParameterError": ("rig.errors", "ParameterError"),
     "Recording": ("rig.io.recording", "Recording"),
     "RigError": ("rig.errors", "RigError"),
     "closed_form": ("rig.theory.closed_form", None),
+    "fit_eq8": ("rig.analysis.api", "fit_eq8"),
+    "frequency_response": ("rig.analysis.api", "frequency_response"),
+    "identify": ("rig.identify", None),          # the package, callable: rig.identify(inputs)
     "poisson_train": ("rig.model.stimulus", "poisson_train"),
     "preset": ("rig.model.params", "preset"),
     "regular_train": ("rig.model.stimulus", "regular_train"),
+    "simulate": ("rig.engines", "simulate"),
     "single_stimulus": ("rig.model.stimulus", "single_stimulus"),
     "sweep": ("rig.cli.sweep", "sweep"),
+    "twitch": ("rig.workflows.experiments", "run_twitch"),
 }
 
 __all__ = sorted(_EXPORTS)

@@ -1,32 +1,53 @@
-"""``rig identify``: a muscle's parameters from recordings, with honest 95 % intervals.
+"""Identification: a muscle's parameters from recordings, with honest 95 % intervals.
 
-Public names, one per line; the modules hold the rest:
+``rig.identify(inputs, ...)`` calls :func:`rig.identify.api.identify` (the
+package itself is callable, so that ``rig.identify`` is the function whether
+or not ``rig.identify``'s modules were imported first); ``rig identify`` is
+the command over it. Public names, one per line; the modules hold the rest:
 
-* :mod:`.inputs` - rig NPZ/CSV, lab CSV, TOML manifests -> InputRecording
-* :mod:`.nwb` - NWB files (optional extra [nwb])
-* :mod:`.engine` - the exact sampled model response (DFT domain)
+* :mod:`.api` - :func:`identify` (the per-recording stage) and :func:`as_input`
+* :mod:`.fixed` - the parameters and the one check of ``fix``
 * :mod:`.core` - the weighted transient-free residual, Levenberg-Marquardt
-* :mod:`.spectral` - local polynomial frequency response, coherence, noise
 * :mod:`.single` - per-recording Eq. (8) fit (rates, G0, delay, sign)
 * :mod:`.joint` - the exact joint fit across loads (ki, kp, B, C, beta, k)
-* :mod:`.paper` - the paper's straight lines (Figs. 2-3)
-* :mod:`.api` - :func:`identify` (per-recording stage)
 * :mod:`.method` - one method's answer (identifiability, joint fit, estimates)
+* :mod:`.paper` - the paper's straight lines (Figs. 2-3) beside it
 * :mod:`.result` - the result dataclasses and the JSON
-* :mod:`.report` - identify.json, report.md and figures
 * :mod:`.synthetic` - lab-like recordings from the exact model
+* :mod:`.sysid`, :mod:`.sysid_model`, :mod:`.sysid_plan`, :mod:`.sysid_ident` -
+  the rig's MuJoCo model in the loop (extra ``[sysid]``)
+
+Below it: the inputs (:mod:`rig.io.inputs`, :mod:`rig.io.lab_nwb`), the local
+polynomial spectrum (:mod:`rig.analysis.lpm`), the exact sampled model
+(:mod:`rig.theory.sampled`); above it, the report (:mod:`rig.output.identify_report`).
 """
 
-from rig.identify.api import identify
-from rig.io.inputs import InputRecording
-from rig.io.inputs import load_inputs
-from rig.identify.result import IdentifyResult
-from rig.identify.synthetic import synthetic_recording
+import sys as _sys
+import types as _types
+
+from rig.identify.api import as_input as as_input
+from rig.identify.api import identify as identify
+from rig.identify.result import IdentifyResult as IdentifyResult
+from rig.identify.synthetic import synthetic_recording as synthetic_recording
+from rig.io.inputs import InputRecording as InputRecording
+from rig.io.inputs import load_inputs as load_inputs
 
 __all__ = [
     "IdentifyResult",
     "InputRecording",
+    "as_input",
     "identify",
     "load_inputs",
     "synthetic_recording",
 ]
+
+
+class _CallablePackage(_types.ModuleType):
+    """``rig.identify`` is the package and, called, :func:`rig.identify.api.identify`."""
+
+    def __call__(self, inputs, **kwargs):
+        """``rig.identify(inputs, ...)``: :func:`rig.identify.api.identify` (its parameters)."""
+        return identify(inputs, **kwargs)
+
+
+_sys.modules[__name__].__class__ = _CallablePackage

@@ -40,13 +40,14 @@ from rig.analysis.lpm import local_polynomial_response, min_bins
 from rig.analysis.response import FrequencyResponse
 from rig.theory.sampled import second_order_state_space, stimulus_dft
 from rig.io.inputs import InputRecording
+from rig.io.recording import Recording
 from rig.identify.fixed import NAMES, check_fix
 from rig.identify.method import method_result
 from rig.identify.paper import paper_way
 from rig.identify.result import IdentifyResult
 from rig.identify.single import DELAY_GRID_MAX_S, fit_second_order_exact, initial_guess
 
-__all__ = ["DEFAULT_F_MAX_HZ", "Analysis", "identify"]
+__all__ = ["DEFAULT_F_MAX_HZ", "Analysis", "as_input", "identify"]
 
 #: Upper edge of the frequency method's band, Hz (and of the spectrum).
 DEFAULT_F_MAX_HZ = 100.0
@@ -75,14 +76,62 @@ class Analysis:
     skipped_samples: int = 0
 
 
+def as_input(item, index: int = 0) -> InputRecording:
+    """An input to identify from: an InputRecording as it is, a rig Recording converted.
+
+    A :class:`rig.Recording` (a simulation) becomes what ``rig identify`` makes
+    of its file (:func:`rig.io.inputs.load_inputs`): the transducer force
+    ``g_N``, its stimuli and load, the block averaging of its samples
+    (``average_steps``, ``dt_s``); its muscle is kept as ``truth`` and never
+    read by a fit. It is named by its condition's name, else
+    ``"recording <index>"``.
+
+    Raises
+    ------
+    ParameterError
+        Anything else, or a recording under ke = 0 (no transducer force) or
+        without stimuli.
+
+    Examples
+    --------
+    >>> import rig
+    >>> cond = rig.Condition(rig.preset("plantaris"), rig.Load.isometric(),
+    ...                      rig.poisson_train(20.0, 1.0, seed=0), average_steps=50)
+    >>> inp = as_input(rig.simulate(cond, engine="lti"))
+    >>> inp.source, inp.interval_s, inp.average_steps
+    ('rig', 0.001, 50)
+    """
+    if isinstance(item, InputRecording):
+        return item
+    if not isinstance(item, Recording):
+        raise ParameterError(f"inputs[{index}] is a {type(item).__name__}; allowed: "
+                             "rig.InputRecording (rig.identify.load_inputs, "
+                             "InputRecording.from_arrays) or rig.Recording")
+    meta = dict(item.meta)
+    name = str(meta.get("name") or f"recording {index}")
+    if item.load.ke == 0.0:
+        raise ParameterError(f"{name}: was recorded with ke = 0 N/m: no transducer force to "
+                             "identify from")
+    if item.stimulus_times_s.size == 0:
+        raise ParameterError(f"{name}: has no stimuli")
+    return InputRecording(file=name, force_N=np.asarray(item.g_N, dtype=float),
+                          interval_s=float(item.sample_interval_s),
+                          stimulus_times_s=np.asarray(item.stimulus_times_s, dtype=float),
+                          load=item.load, average_steps=int(meta.get("average_steps", 1)),
+                          step_s=float(meta.get("dt_s", item.sample_interval_s)), source="rig",
+                          truth=item.muscle, meta=meta)
+
+
 def _check_args(inputs, method, delay, fix, seed, nthread):
     if method not in ("freq", "time", "both"):
         raise ParameterError(f"method = {method!r} is not allowed; allowed: 'freq', 'time', "
                              "'both'")
-    inputs = list(inputs)
-    if not inputs or not all(isinstance(r, InputRecording) for r in inputs):
+    if isinstance(inputs, (InputRecording, Recording)):
+        inputs = [inputs]
+    inputs = [as_input(r, i) for i, r in enumerate(inputs)]
+    if not inputs:
         raise ParameterError("inputs must be a non-empty list of InputRecording "
-                             "(rig.identify.load_inputs)")
+                             "(rig.identify.load_inputs) or Recording")
     if isinstance(delay, str):
         if delay != "auto":
             raise ParameterError(f"delay = {delay!r} is not allowed; allowed: 'auto' or a "
@@ -191,8 +240,10 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
 
     Parameters
     ----------
-    inputs : list of InputRecording
-        From :func:`rig.identify.load_inputs`.
+    inputs : list of InputRecording or Recording
+        From :func:`rig.identify.load_inputs`, :meth:`InputRecording.from_arrays`,
+        or simulations (:func:`rig.simulate`; see :func:`as_input`). One
+        recording may be given alone.
     method : {"freq", "time", "both"}
         ``both`` runs the two; ``parameters`` then holds the frequency answer.
     delay : "auto" or float
@@ -216,7 +267,9 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
     -------
     IdentifyResult
         ``ok`` False (the CLI's exit 1) when a fit did not converge or the
-        coherence is too low everywhere; ``to_dict()`` is the JSON.
+        coherence is too low everywhere; ``muscle`` the answer as a Muscle
+        (None when a parameter is not identified, the reason in
+        ``parameters``); ``to_dict()`` is the JSON.
 
     Raises
     ------

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rig.model import units
-from rig.model.params import Load
+from rig.model.params import Load, Muscle
 
 __all__ = ["Estimate", "FORMAT_VERSION", "IdentifyResult", "MethodResult", "RecordingEstimate"]
 
@@ -145,6 +145,10 @@ class MethodResult:
 class IdentifyResult:
     """Result of :func:`rig.identify.identify`.
 
+    :attr:`muscle` is the answer as a Muscle (None, with the reasons in
+    :attr:`parameters`, when the recordings do not determine every
+    parameter); :meth:`to_dict` is the JSON of ``rig identify --json``.
+
     Attributes
     ----------
     ok : bool
@@ -176,6 +180,24 @@ class IdentifyResult:
     def primary(self) -> MethodResult:
         """The method whose answer fills ``parameters`` (freq unless only time ran)."""
         return self.methods["freq"] if "freq" in self.methods else self.methods["time"]
+
+    @property
+    def parameters(self) -> dict:
+        """The answer's ki, kp, B, C, beta and k: name -> :class:`Estimate` (SI), with reasons."""
+        return self.primary.parameters
+
+    @property
+    def muscle(self) -> Muscle | None:
+        """The answer as a :class:`rig.Muscle` (SI), or None.
+
+        None when any of ki, kp, B, C, beta has no value: the reason is in
+        :attr:`parameters` (``parameters["ki"].reason``). With ``method="both"``
+        it is the frequency method's answer, as ``parameters`` is.
+        """
+        vals = {n: self.parameters[n].value for n in ("ki", "kp", "B", "C", "beta")}
+        if any(v is None for v in vals.values()):
+            return None
+        return Muscle(**vals)
 
     def to_dict(self) -> dict:
         """The JSON of ``rig identify --json`` (see module doc)."""

@@ -195,7 +195,32 @@ def run_twitches(muscle: Muscle, loads: list[Load], **kwargs) -> list[TwitchResu
 
 
 def run_twitch(muscle: Muscle, load: Load, **kwargs) -> TwitchResult:
-    """Simulate one twitch and compare it with the closed form."""
+    """Simulate one twitch and compare it with the closed form (``rig.twitch``).
+
+    Parameters
+    ----------
+    muscle : Muscle
+        The muscle (SI).
+    load : Load
+        The load (SI; :meth:`Load.from_paper_units` for g/mm, grams).
+    **kwargs
+        ``dt`` (s), ``duration_s`` (s, default :data:`TWITCH_DURATION_S`),
+        ``integrator`` and ``name`` of :func:`twitch_condition`; ``engine``,
+        ``nthread`` and ``progress`` of :func:`rig.engines.simulate`.
+
+    Returns
+    -------
+    TwitchResult
+        The recording, Eq. (7) at its times, peak, time to peak and period.
+
+    Examples
+    --------
+    >>> import rig
+    >>> tw = rig.twitch(rig.preset("plantaris"), rig.Load.from_paper_units(ke=66, M=300),
+    ...                 duration_s=0.5)
+    >>> tw.max_rel_error < 1e-3                # MuJoCo against Eq. (7), of the peak
+    True
+    """
     return run_twitches(muscle, [load], **kwargs)[0]
 
 
