@@ -104,6 +104,7 @@ __all__ = [
     "best_linear_approximation",
     "detect_nonlinear_distortion",
     "difference_interval",
+    "holm_reject",
     "period_times_from_record",
     "periodic_spectra",
     "spectra_from_records",
@@ -378,6 +379,30 @@ def best_linear_approximation(spectra: PeriodicSpectra, *, bins_per_band: int = 
         bins_per_band=nb, form=form)
 
 
+def holm_reject(p_values, alpha: float = ALPHA) -> np.ndarray:
+    """Holm's step-down procedure: which hypotheses are rejected at family-wise ``alpha``.
+
+    Sort the n p-values ascending; reject the i-th smallest (i = 1 .. n) while
+    ``p_(i) <= alpha / (n - i + 1)``; stop at the first that is not.
+
+    Examples
+    --------
+    >>> holm_reject([0.01, 0.04, 0.03, 0.2], 0.05).tolist()
+    [True, False, False, False]
+    >>> holm_reject([0.001, 0.013, 0.02], 0.05).tolist()
+    [True, True, True]
+    """
+    p = np.asarray(p_values, dtype=float)
+    n = p.size
+    reject = np.zeros(n, dtype=bool)
+    for i, j in enumerate(np.argsort(p, kind="stable")):
+        if p[j] <= alpha / (n - i):
+            reject[j] = True
+        else:
+            break
+    return reject
+
+
 def detect_nonlinear_distortion(est: BLAEstimate, *, alpha: float = ALPHA,
                                 band_hz=TEST_BAND_HZ) -> dict:
     """The family-wise detection rule (module docstring): Holm over the bands tested.
@@ -412,14 +437,7 @@ def detect_nonlinear_distortion(est: BLAEstimate, *, alpha: float = ALPHA,
         return {"detected": False, "band_hz": None, "max_ratio_db": None, "method": method,
                 "alpha": alpha, "bands_tested": 0, "bands_detected": 0, "min_p_value": None}
     p = est.p_value[idx]
-    order = np.argsort(p, kind="stable")
-    reject = np.zeros(n, dtype=bool)
-    for i, j in enumerate(order):
-        if p[j] <= alpha / (n - i):
-            reject[j] = True
-        else:
-            break
-    rej = idx[reject]
+    rej = idx[holm_reject(p, alpha)]
     with np.errstate(divide="ignore", invalid="ignore"):
         dnr = est.distortion_var[idx] / (est.noise_var[idx] + est.floor_var[idx])
     pos = dnr[np.isfinite(dnr) & (dnr > 0)]
