@@ -263,6 +263,7 @@ class Nonlinearity:
             rig.theory.reference.linear_ranges; after it: the recording's).
         before_run : bool
             True: raise ParameterError (exit 2); False: DivergenceError (exit 3).
+            The vmax check is made after a run only.
         """
         err = ParameterError if before_run else DivergenceError
         when = ("the linear model of this run reaches" if before_run
@@ -284,7 +285,9 @@ class Nonlinearity:
                     f"{unit}: a spring would push the wrong way, a dashpot inject energy; allowed: "
                     "coefficients with z*f(z) >= 0 over the range (for f = a z + b z^2 + "
                     "c z^3 everywhere: c >= 0 and b^2 <= 4 a c)")
-        if math.isfinite(self.fv_vmax) and "v1" in ranges:
+        # Before a run the speed is not known: the law itself holds the muscle's own
+        # shortening below vmax (the linear model's speed says nothing about it).
+        if math.isfinite(self.fv_vmax) and "v1" in ranges and not before_run:
             u = -ranges["v1"][0]
             if u > self.fv_vmax * (1.0 + VMAX_TOLERANCE):
                 vmax = units.length_from_si(self.fv_vmax)

@@ -305,3 +305,25 @@ def test_sign_loss_roots_by_hand(a, b, c, lo, hi, odd, want):
 def test_max_tangent_by_hand():
     assert max_tangent(10.0, 2.0, 3.0, -1.0, 2.0) == pytest.approx(10 + 8 + 36)   # 2*2*2, 3*3*4
     assert max_tangent(10.0, 0.0, -3.0, -1.0, 2.0) == pytest.approx(10.0)          # at 0
+
+
+# --------------------------------------------------------------------------- mjx
+
+@pytest.mark.slow
+@pytest.mark.parametrize("values, load", [
+    ({"friction": 10.0}, INERTIAL),
+    ({"fv_vmax": 40.0}, ELASTIC),
+    ({"act_max": 0.7}, Load.isometric()),
+    ({"fv_vmax": 40.0, "act_max": 1.5, "friction": 3.0}, INERTIAL),
+])
+def test_mjx_runs_the_non_polynomial_variants_as_c_mujoco(values, load):
+    pytest.importorskip("mujoco.mjx")
+    from rig.engines.mjx import simulate_mjx
+    cond = Condition(MUSCLE, load, regular_train(40.0, 0.1),
+                     nonlinearity=Nonlinearity.from_paper_units(**values))
+    c_rec, x_rec = simulate(cond), simulate_mjx([cond])[0]
+    for key in ("g_N", "x1_m", "active_N"):
+        a, b = getattr(c_rec, key), getattr(x_rec, key)
+        # the same float64 update in another order: round-off (measured <= 4e-16 on the
+        # note's cases; 1e-12 as tests/engines/test_mjx.py), a wrong law would be >= 1e-6
+        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a)), key
