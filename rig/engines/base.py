@@ -51,6 +51,15 @@ class Condition:
     nonlinearity : Nonlinearity
         Nonlinear variants of the muscle and load (rig.model.nonlinearity);
         default all off, the linear model.
+
+    Examples
+    --------
+    >>> import rig
+    >>> cond = rig.Condition(rig.preset("plantaris"), rig.Load.from_paper_units(ke=66),
+    ...                      rig.poisson_train(20.0, 2.0, seed=0), average_steps=50)
+    >>> rec = rig.simulate(cond, engine="lti")          # one Condition in, one Recording out
+    >>> rec.sample_interval_s, rec.g_N.size             # 50 steps of 2e-5 s per sample
+    (0.001, 2000)
     """
 
     muscle: Muscle

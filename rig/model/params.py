@@ -320,10 +320,27 @@ PRESETS = {
 def preset(name: str) -> Muscle:
     """Return a named muscle (``plantaris`` or ``table1``).
 
+    Parameters
+    ----------
+    name : str
+        ``"plantaris"`` (the paper's Figs. 2-3 muscle) or ``"table1"`` (the
+        means of its Table 1); beta from a 5 Hz isometric natural frequency.
+
+    Returns
+    -------
+    Muscle
+        SI units.
+
     Raises
     ------
     ParameterError
         For an unknown name.
+
+    Examples
+    --------
+    >>> p = preset("plantaris").to_paper_units()
+    >>> p["ki"], p["kp"], p["B"], p["C"]
+    (220.0, 90.0, 4.1, 300.0)
     """
     try:
         return PRESETS[name]

@@ -165,7 +165,26 @@ def poisson_train(rate_hz: float, duration_s: float, seed: int = 0,
 
 
 def regular_train(rate_hz: float, duration_s: float, start_s: float = 0.0) -> StimulusTrain:
-    """A regular train at ``rate_hz`` starting at ``start_s`` (s)."""
+    """A regular train at ``rate_hz`` starting at ``start_s`` (s).
+
+    Parameters
+    ----------
+    rate_hz : float
+        Stimuli per second, Hz.
+    duration_s : float
+        Record length, s (stimuli at or after it are left out).
+    start_s : float
+        First stimulus, s.
+
+    Returns
+    -------
+    StimulusTrain
+
+    Examples
+    --------
+    >>> regular_train(4.0, 1.0).times_s
+    array([0.  , 0.25, 0.5 , 0.75])
+    """
     rate = _check_rate(rate_hz)
     duration = check_range("duration", duration_s, "s", low=0.0)
     start = check_range("start", start_s, "s", low=0.0, low_inclusive=True)
@@ -175,7 +194,25 @@ def regular_train(rate_hz: float, duration_s: float, start_s: float = 0.0) -> St
 
 
 def single_stimulus(duration_s: float, at_s: float = 0.0) -> StimulusTrain:
-    """One stimulus at ``at_s`` (s): a twitch record of ``duration_s`` (s)."""
+    """One stimulus at ``at_s`` (s): a twitch record of ``duration_s`` (s).
+
+    Parameters
+    ----------
+    duration_s : float
+        Record length, s.
+    at_s : float
+        The stimulus, s (0 <= at_s < duration_s).
+
+    Returns
+    -------
+    StimulusTrain
+
+    Examples
+    --------
+    >>> tr = single_stimulus(0.5, at_s=0.1)
+    >>> tr.times_s, tr.duration_s
+    (array([0.1]), 0.5)
+    """
     duration = check_range("duration", duration_s, "s", low=0.0)
     at = check_range("at", at_s, "s", low=0.0, low_inclusive=True)
     if at >= duration:
