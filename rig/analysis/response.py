@@ -65,6 +65,16 @@ class FrequencyResponse:
     dof : float
         Real degrees of freedom of ``noise_var`` (local polynomial; nan
         otherwise).
+
+    Examples
+    --------
+    >>> f = np.array([1.0, 2.0, 4.0])
+    >>> fr = FrequencyResponse(f, np.array([1j, -1.0, -1j]), np.ones(3), 8.0,
+    ...                        np.ones(3), np.ones(3), np.zeros(3))
+    >>> fr.phase_deg, fr.method
+    (array([ 90., 180., -90.]), 'welch')
+    >>> fr.band(1.5, 4.0).frequency_hz
+    array([2., 4.])
     """
 
     frequency_hz: np.ndarray

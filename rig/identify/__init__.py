@@ -20,6 +20,19 @@ the command over it. Public names, one per line; the modules hold the rest:
 Below it: the inputs (:mod:`rig.io.inputs`, :mod:`rig.io.lab_nwb`), the local
 polynomial spectrum (:mod:`rig.analysis.lpm`), the exact sampled model
 (:mod:`rig.theory.sampled`); above it, the report (:mod:`rig.output.identify_report`).
+
+Examples
+--------
+Two 8 s lab-like recordings (5 % noise) under a spring and the clamp:
+
+>>> import rig
+>>> from rig.identify import synthetic_recording
+>>> truth = rig.Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
+>>> recs = [synthetic_recording(truth, ld, duration_s=8, seed=i, noise_fraction=0.05)
+...         for i, ld in enumerate([rig.Load.from_paper_units(ke=30), rig.Load.isometric()])]
+>>> res = rig.identify(recs)
+>>> round(res.muscle.to_paper_units()["beta"])
+40
 """
 
 import sys as _sys

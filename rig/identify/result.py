@@ -166,6 +166,20 @@ class IdentifyResult:
         Per-recording spectra and fits, for figures (not in the JSON).
     timing_s : dict
         Wall times, s (not in the JSON, which must not change between runs).
+
+    Examples
+    --------
+    One load cannot tell alpha from beta: no Muscle, and the reason says why.
+
+    >>> import rig
+    >>> from rig.identify import synthetic_recording
+    >>> rec = synthetic_recording(rig.preset("table1"), rig.Load.from_paper_units(ke=30),
+    ...                           duration_s=8, noise_fraction=0.05)
+    >>> res = rig.identify([rec])
+    >>> res.ok, res.muscle, res.parameters["ki"].reason[:9]
+    (True, None, 'one load:')
+    >>> res.to_dict()["per_recording"][0]["rates_per_s"][0]["value"] > 0
+    True
     """
 
     ok: bool
