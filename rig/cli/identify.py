@@ -52,6 +52,10 @@ def register(sub) -> None:
                         "suffix), e.g. --fix beta=13.05; repeatable")
     f.add_argument("--seed", default="0", metavar="N",
                    help="seed of the resampling behind the intervals (default 0)")
+    f.add_argument("--linear-band", default="full", choices=("full", "auto"),
+                   help="full (default): fit the whole band; auto: where a periodic-design "
+                        "recording shows nonlinear distortion, fit it only on the longest "
+                        "run of bands where the distortion is below the noise")
     o.add_output_options(p.add_argument_group("output"),
                          out_help="write identify.json, report.md and the figures here")
     p.set_defaults(func=run)
@@ -123,7 +127,7 @@ def run(args) -> int:
     with output_set(args.out, command="rig identify") as out:
         res = identify(inputs, method="freq" if args.method == "sysid" else args.method,
                        delay=delay, fix=fixed, seed=seed, nthread=nthread,
-                       progress=progress_for(args, "identify"))
+                       progress=progress_for(args, "identify"), linear_band=args.linear_band)
         d = res.to_dict()
         ok = res.ok
         if args.method == "sysid":

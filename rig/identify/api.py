@@ -39,9 +39,11 @@ from rig.identify.core import Prepared, reweight
 from rig.analysis.lpm import local_polynomial_response, min_bins
 from rig.analysis.response import FrequencyResponse
 from rig.theory.sampled import second_order_state_space, stimulus_dft
-from rig.io.inputs import InputRecording
+from rig.io.inputs import InputRecording, check_for_identify
 from rig.io.recording import Recording
 from rig.identify.fixed import NAMES, check_fix
+from rig.identify.linearity import LINEAR_BANDS, band_prepared, meter
+from rig.identify.shared_beta import shared_beta
 from rig.identify.method import method_result
 from rig.identify.paper import paper_way
 from rig.identify.result import IdentifyResult
@@ -132,6 +134,7 @@ def _check_args(inputs, method, delay, fix, seed, nthread):
     if not inputs:
         raise ParameterError("inputs must be a non-empty list of InputRecording "
                              "(rig.identify.load_inputs) or Recording")
+    check_for_identify(inputs)      # something to identify from, and each recording once
     if isinstance(delay, str):
         if delay != "auto":
             raise ParameterError(f"delay = {delay!r} is not allowed; allowed: 'auto' or a "
@@ -153,7 +156,8 @@ def _check_args(inputs, method, delay, fix, seed, nthread):
     return inputs, fix
 
 
-def _analyse(i: int, rec: InputRecording, methods, delay, f_max_hz: float, seed: int) -> Analysis:
+def _analyse(i: int, rec: InputRecording, methods, delay, f_max_hz: float, seed: int,
+             band_hz=None) -> Analysis:
     auto = delay == "auto"
     dt = rec.interval_s
     # A response to a stimulus given within one delay before the first sample
@@ -202,6 +206,8 @@ def _analyse(i: int, rec: InputRecording, methods, delay, f_max_hz: float, seed:
                 sc[-1] = math.sqrt(1.0 / N)
                 n_real -= 1
             preps[m] = Prepared(layout, bt, Yfull[bt], sc, n_real)
+    if band_hz is not None:           # linear_band="auto": the meter's band (.linearity)
+        preps = {m: band_prepared(pr, T, band_hz) for m, pr in preps.items()}
     fits = {}
     el = rec.load.is_elastic or rec.load.is_isometric
     start = guess
@@ -235,7 +241,7 @@ def _analyse(i: int, rec: InputRecording, methods, delay, f_max_hz: float, seed:
 
 def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = None,
              seed: int = 0, nthread: int | None = None, progress=None,
-             f_max_hz: float = DEFAULT_F_MAX_HZ) -> IdentifyResult:
+             f_max_hz: float = DEFAULT_F_MAX_HZ, linear_band: str = "full") -> IdentifyResult:
     """Identify the muscle's parameters from recordings (see module doc).
 
     Parameters
@@ -262,6 +268,12 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
         ``progress(done, total)`` after each stage.
     f_max_hz : float
         Upper edge of the spectrum and of the frequency method's band, Hz.
+    linear_band : {"full", "auto"}
+        ``"auto"``: where a recording of the periodic design shows nonlinear
+        distortion (rig.identify.linearity), fit it only on the longest run of
+        bands where the distortion is below the noise; ``"full"``: the whole
+        band. Either way each periodic recording reports its
+        ``nonlinear_distortion`` in ``diagnostics.recordings``.
 
     Returns
     -------
@@ -288,6 +300,12 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
     (True, 40)
     """
     inputs, fixed = _check_args(inputs, method, delay, fix, seed, nthread)
+    if linear_band not in LINEAR_BANDS:
+        raise ParameterError(f"linear_band = {linear_band!r} is not allowed; allowed: "
+                             + ", ".join(repr(b) for b in LINEAR_BANDS))
+    distortion = meter(inputs)
+    bands = [(d or {}).get("linear_band_hz") if linear_band == "auto" else None
+             for d in distortion]
     methods = METHODS if method == "both" else (method,)
     t0 = time.perf_counter()
     total = len(inputs) + len(methods) + 1
@@ -301,7 +319,7 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
     workers = nthread or max(1, min(len(inputs), os.cpu_count() or 1))
 
     def job(item):
-        out = _analyse(item[0], item[1], methods, delay, f_max_hz, seed)
+        out = _analyse(item[0], item[1], methods, delay, f_max_hz, seed, bands[item[0]])
         return out
 
     if workers > 1 and len(inputs) > 1:
@@ -346,6 +364,18 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
                             "stimuli": int(a.rec.stimulus_times_s.size),
                             "average_steps": int(a.rec.average_steps)} for a in analyses],
             "messages": [m for r in results.values() for m in r.diagnostics["messages"]]}
+    for entry, d, b in zip(diag["recordings"], distortion, bands):
+        if d is not None:
+            entry["nonlinear_distortion"] = d
+            entry["fit_band_hz"] = b
+    diag["messages"] += sorted({d["message"] for d in distortion if d and d.get("message")})
+    diag["linear_band"] = linear_band
+    first = results[methods[0]]
+    diag["shared_beta"] = shared_beta(
+        analyses, fixed, delay_free=delay == "auto", method=methods[0],
+        start=(Muscle(**{n: first.parameters[n].value for n in NAMES})
+               if first.ok and all(first.parameters[n].value is not None for n in NAMES)
+               else None))
     timing["total_s"] = time.perf_counter() - t0
     return IdentifyResult(ok=ok, method=method, methods=results, paper_way=pw,
                           diagnostics=diag, analyses=tuple(analyses), timing_s=timing)

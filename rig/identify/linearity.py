@@ -31,9 +31,11 @@ import numpy as np
 
 from rig.analysis import bla
 from rig.errors import ParameterError
+from rig.identify.core import Prepared
 from rig.model.periodic import PeriodicLayout
 
-__all__ = ["LINEAR_BANDS", "experiments", "linear_band", "meter", "periodic_fields"]
+__all__ = ["LINEAR_BANDS", "band_prepared", "experiments", "linear_band", "meter",
+           "periodic_fields"]
 
 #: Values of identify's ``linear_band``: the whole band, or the meter's choice.
 LINEAR_BANDS = ("full", "auto")
@@ -108,6 +110,25 @@ def linear_band(est, detection: dict, band_hz=bla.TEST_BAND_HZ) -> list[float] |
     if not best:
         return None
     return [float(est.band_lo_hz[best[0]]), float(est.band_hi_hz[best[-1]])]
+
+
+def band_prepared(pr: Prepared, record_s: float, band_hz) -> Prepared:
+    """A prepared recording restricted to the bins in ``band_hz`` = [lo, hi] Hz.
+
+    The fit then sees only those bins (their weights unchanged); ``n_real``
+    counts their real and imaginary parts.
+
+    Raises
+    ------
+    ParameterError
+        If the band holds no bin of the record.
+    """
+    f = pr.bins / record_s
+    keep = (f >= band_hz[0]) & (f <= band_hz[1])
+    if not keep.any():
+        raise ParameterError(f"the linear band {band_hz[0]:g}-{band_hz[1]:g} Hz holds no bin "
+                             f"of a {record_s:g} s record")
+    return Prepared(pr.layout, pr.bins[keep], pr.Y[keep], pr.scale[keep], 2 * int(keep.sum()))
 
 
 def _floor(rec, period_s: float):
