@@ -14,8 +14,15 @@ Two measurements, one run (about 10 minutes on the project's 2 cores):
   design seeds x four noise seeds each (noise 1 %): the fraction detected
   and the median distortion level (one realisation's distortion std relative
   to the BLA gain, 0.5-50 Hz, noise-free).
+* **One beta for all loads** (``diagnostics.shared_beta`` of ``rig identify``):
+  two lab-like recordings (rig.identify.synthetic_recording: the exact sampled
+  model, no step error; ke 30 g/mm and isometric, 8 s each at 1 kHz, 5 %
+  noise, independent across recordings) of one muscle, seeds 0 .. N-1: the
+  p-values' Kolmogorov-Smirnov distance from uniform; and with beta 10 %
+  higher under the isometric load, the fraction rejected at 5 %.
 
-Usage: python scripts/bench_meter.py [--seeds 200] [--out docs/data/bench_meter.json]
+Usage: python scripts/bench_meter.py [--seeds 150] [--beta-seeds 100]
+       [--out docs/data/bench_meter.json]
 """
 
 from __future__ import annotations
@@ -36,9 +43,10 @@ from scipy import stats
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from rig.analysis import bla
+from rig.identify import identify, synthetic_recording
 from rig.engines import simulate
 from rig.model.nonlinearity import Nonlinearity
-from rig.model.params import Load, preset
+from rig.model.params import Load, Muscle, preset
 from rig.workflows.experiments import add_noise
 from rig.theory.aliasing import stepped_gain
 from rig.workflows.linearity import periodic_condition, periodic_response_result
@@ -131,9 +139,43 @@ def power() -> dict:
     return out
 
 
+BETA = {"muscle_paper_units": {"ki": 500.0, "kp": 200.0, "B": 9.0, "C": 1000.0,
+                               "beta": 40.0},
+        "loads": ["ke=30 g/mm", "isometric"], "duration_s": 8.0, "fs_hz": 1000.0,
+        "noise": 0.05, "beta_step_isometric": 1.10, "power_seeds": 20}
+
+
+def shared_beta(n_seeds: int) -> dict:
+    mu = Muscle.from_paper_units(**BETA["muscle_paper_units"])
+    loads = [Load.from_paper_units(ke=30.0), Load.isometric()]
+
+    def p_value(seed, step):
+        recs = [synthetic_recording(mu.replace(beta=mu.beta * (step if ld.is_isometric else 1)),
+                                    ld, duration_s=BETA["duration_s"], seed=1000 * seed + i,
+                                    noise_fraction=BETA["noise"])
+                for i, ld in enumerate(loads)]
+        return identify(recs, seed=seed, nthread=1).to_dict()["diagnostics"]["shared_beta"][
+            "p_value"]
+
+    ps = [p_value(s, 1.0) for s in range(n_seeds)]
+    ok = [p for p in ps if p is not None]
+    ks = stats.kstest(ok, "uniform")
+    pw = [p_value(10_000 + s, BETA["beta_step_isometric"]) for s in range(BETA["power_seeds"])]
+    hits = sum(1 for p in pw if p is not None and p < 0.05)
+    return {"settings": BETA, "seeds": list(range(n_seeds)), "n": n_seeds,
+            "not_tested": n_seeds - len(ok), "ks_statistic": float(ks.statistic),
+            "ks_p_value": float(ks.pvalue), "rejected_at_0.05": int(sum(p < 0.05 for p in ok)),
+            "rejection_rate": float(np.mean(np.array(ok) < 0.05)),
+            "rejection_ci95": clopper_pearson(int(sum(p < 0.05 for p in ok)), len(ok)),
+            "power_beta_step": {"seeds": [10_000 + s for s in range(BETA["power_seeds"])],
+                                "rejected": hits, "n": len(pw),
+                                "power_ci95": clopper_pearson(hits, len(pw))}}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=200, help="false-alarm seeds (>= 100)")
+    ap.add_argument("--seeds", type=int, default=150, help="false-alarm seeds (>= 100)")
+    ap.add_argument("--beta-seeds", type=int, default=100, help="shared-beta seeds (>= 100)")
     ap.add_argument("--out", default="docs/data/bench_meter.json")
     args = ap.parse_args()
     t0 = time.time()
@@ -142,6 +184,9 @@ def main() -> int:
     t_fa = time.time() - t0
     print(f"false alarms: {fa['detected']}/{fa['n']} in {t_fa:.0f} s", file=sys.stderr)
     pw = power()
+    t_pw = time.time() - t0 - t_fa
+    sb = shared_beta(args.beta_seeds)
+    print(f"shared beta: KS p {sb['ks_p_value']:.3g}", file=sys.stderr)
     wall = time.time() - t0
     try:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
@@ -155,10 +200,11 @@ def main() -> int:
                                "start (shared with other work)"},
          "false_alarm": {"settings": FA, **fa},
          "power": {"settings": POWER, "variants": pw},
+         "shared_beta": sb,
          "rule": "Holm step-down over the bands centred in 0.5-50 Hz, family-wise alpha "
                  "0.05, per band F test of the realisation-to-realisation variance against "
                  "the period-to-period one plus the aliasing floor (rig.analysis.bla)",
-         "wall_s": {"false_alarm": t_fa, "total": wall}}
+         "wall_s": {"false_alarm": t_fa, "power": t_pw, "total": wall}}
     path = Path(args.out)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
