@@ -20,9 +20,9 @@ load = rig.Load.from_paper_units(ke=20)
 train = rig.poisson_train(20.0, 16.0, seed=1, tail_s=2.0)   # 2 s of silence: ends at rest
 rec = rig.simulate(rig.Condition(muscle, load, train, average_steps=50), engine="lti")
 
-resp = rig.frequency_response(rec)
+resp = rig.frequency_response(rec)          # method="auto": this record is at rest at both ends
 fit = rig.fit_eq8(resp)
-print(fit)
+print(f"estimator: {resp.method}, {resp.frequency_hz.size} frequencies")
 
 cf = rig.closed_form
 alpha, G0 = cf.alpha(muscle, load.ke), cf.G0(muscle, load.ke)
