@@ -68,7 +68,8 @@ sphinx_gallery_conf = {
 }
 
 html_theme = "alabaster"
-html_static_path = ["_static"]
+# docs/_static/twitch.png (scripts/docs.sh draws it) is an image of index.md, copied
+# like any other; no static path is needed, so a bare sphinx-build only misses the image.
 html_title = f"Virtual Muscle Rig {release}"
 html_theme_options = {
     "description": "Bawa, Mannard & Stein (1976) as a MuJoCo model",
