@@ -378,7 +378,9 @@ class RigTable(SphinxDirective):
         if render is None:
             raise self.error(f"rig-table: no renderer for {name!r} (known: "
                              f"{', '.join(RENDERERS)}) and no 'table' key in its JSON")
-        src = doc.get("source") or {}
+        # a "source" block, or the same keys at the top level of the file
+        src = doc.get("source") or {k: doc[k] for k in (*SOURCE_KEYS, "commit", "note")
+                                     if isinstance(doc.get(k), str)}
         missing = [k for k in SOURCE_KEYS if not src.get(k)]
         if missing:
             raise self.error(f"rig-table: {path.relative_to(ROOT)} has no source "
