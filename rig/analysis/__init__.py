@@ -2,10 +2,16 @@
 
 Plain functions on arrays (SI units); nothing here simulates.
 
+* :mod:`.api` - :func:`rig.frequency_response` and :func:`rig.fit_eq8`;
+* :mod:`.response` - the one frequency-response type every estimator returns;
 * :mod:`.spectra` - frequency responses (Welch H1, full record);
-* :mod:`.fitting` - Eq. (8) second-order fits, straight lines;
+* :mod:`.lpm` - the local polynomial method (records not at rest; rig identify's);
+* :mod:`.decimation` - block means and the anti-alias filter;
+* :mod:`.eq8` - the Eq. (8) form, its linear start and its rates (one order);
+* :mod:`.fitting` - Eq. (8) second-order fits;
+* :mod:`.paper_way` - the paper's method: rate assignment, the straight lines of
+  Figs. 2-3 (Eqs. 10-11, 15) and the exact Eq. (9) fit;
 * :mod:`.features` - robust twitch features (peak, time to peak, period);
-* :mod:`.paper_way` - the paper's straight-line method (Eqs. 10-11);
 * :mod:`.line_spectra` - line spectra of a periodic experiment;
 * :mod:`.bla` - the best linear approximation, noise and nonlinear distortion.
 """

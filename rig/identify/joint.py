@@ -32,7 +32,7 @@ import numpy as np
 from scipy import optimize, stats
 
 from rig.theory import closed_form as cf
-from rig.analysis.fitting import assign_rates_by_constancy
+from rig.analysis.paper_way import assign_rates_by_constancy
 from rig.model.params import Load, Muscle
 from rig.identify.core import Prepared, projected_residual, solve
 from rig.identify.fixed import NAMES
@@ -125,7 +125,7 @@ def initial_muscle(rates, G0s, loads, fixed: dict) -> Muscle | None:
     """Starting muscle from per-recording Eq. (8) fits (elastic and isometric loads).
 
     beta is told from alpha in every pair by constancy across the loads
-    (:func:`rig.analysis.fitting.assign_rates_by_constancy`), or by nearness to a
+    (:func:`rig.analysis.paper_way.assign_rates_by_constancy`), or by nearness to a
     fixed beta; then ``log alpha`` (Eq. 9), ``log beta`` and ``log G0``
     (Eq. 13) of all recordings are fitted by the closed form over the free
     parameters from a few starting scales (the rates fix only ratios k/B;

@@ -22,8 +22,7 @@ import numpy as np
 from scipy import stats
 
 from rig.model import units
-from rig.analysis.fitting import assign_rates_by_constancy, fit_line
-from rig.analysis.paper_way import fit_eq9, paper_line_method
+from rig.analysis.paper_way import assign_rates_by_constancy, fit_eq9, fit_line, paper_line_method
 
 __all__ = ["WEAK_KE_MAX_G_PER_MM", "paper_way"]
 

@@ -35,8 +35,8 @@ import numpy as np
 from rig.theory import closed_form as cf
 from rig.model import units
 from rig.workflows.experiments import ResponseResult
-from rig.analysis.fitting import LineFit, assign_rates_by_constancy, fit_line
-from rig.analysis.paper_way import fit_eq9, paper_line_method
+from rig.analysis.paper_way import (LineFit, assign_rates_by_constancy, fit_eq9, fit_line,
+                                    paper_line_method)
 from rig.model.params import Muscle
 from rig.workflows.reproduce.common import rel as _rel
 from rig.workflows.reproduce.common import truth as _truth
