@@ -23,6 +23,8 @@ from rig.analysis.fitting import (
 )
 from rig.analysis.spectra import estimate_frequency_response, stimulus_rate_signal
 
+from conftest import impulse_invariant
+
 F_GRID = np.arange(1, 401) / 8.0          # 0.125 .. 50 Hz, the 8 s-segment grid
 
 
@@ -93,20 +95,13 @@ def test_fit_standard_errors_match_monte_carlo():
 
 
 # --------------------------------------------------------------------------- from H1
-def _impulse_invariant(r1, r2, g0, fs):
-    dt = 1.0 / fs
-    p1, p2 = np.exp(-r1 * dt), np.exp(-r2 * dt)
-    k = g0 * r1 * r2 / (r2 - r1)
-    return np.array([0.0, k * (p1 - p2)]), np.array([1.0, -(p1 + p2), p1 * p2])
-
-
 @pytest.mark.parametrize("noise_n, use_coherence", [(0.0, False), (0.03, True)])
 def test_fit_from_h1_estimate(noise_n, use_coherence):
     # The synthetic system of test_spectra: 120 s of a 20/s Poisson train at 1 kHz.
     fs, G0, alpha, beta = 1000.0, 0.05, 35.0, 13.0
     rng = np.random.default_rng(12)
     counts = rng.poisson(20.0 / fs, 120_000)
-    b, a = _impulse_invariant(alpha, beta, G0, fs)
+    b, a = impulse_invariant(alpha, beta, G0, fs)
     y = signal.lfilter(b, a, counts.astype(float)) + noise_n * rng.standard_normal(counts.size)
     fr = estimate_frequency_response(stimulus_rate_signal(counts, 1 / fs), y, fs)
     w = coherence_weights(fr.coherence) if use_coherence else None

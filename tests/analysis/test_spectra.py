@@ -32,16 +32,10 @@ from rig.analysis.spectra import (
     stimulus_rate_signal,
 )
 
+from conftest import impulse_invariant  # b, a of the system in the module doc
+
 R1, R2, G0 = 13.0, 35.0, 0.05      # 1/s, 1/s, N*s/impulse
 RATE = 20.0                         # stimulus rate, impulses/s
-
-
-def impulse_invariant(r1, r2, g0, fs):
-    """(b, a) whose impulse response is g(n/fs) of the two-rate system (see module doc)."""
-    dt = 1.0 / fs
-    p1, p2 = np.exp(-r1 * dt), np.exp(-r2 * dt)
-    k = g0 * r1 * r2 / (r2 - r1)
-    return np.array([0.0, k * (p1 - p2)]), np.array([1.0, -(p1 + p2), p1 * p2])
 
 
 def poisson_run(fs, duration_s, seed, noise_n=0.0):

@@ -2,12 +2,13 @@
 
 import json
 
-import numpy as np
 import pytest
 
 from rig import Load, Muscle
 from rig.cli import main
 from rig.identify import synthetic_recording
+
+from conftest import write_lab_csv
 
 #: A muscle that is not a preset (paper units).
 MUSCLE = Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
@@ -16,14 +17,7 @@ MUSCLE = Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
 def lab_csv(path, load, *, seed, noise=0.02, duration=16.0, grams=False, sign=1.0):
     """A lab CSV (time_s, force, stimulus) from the independent exact-model path."""
     r = synthetic_recording(MUSCLE, load, duration_s=duration, seed=seed, noise_fraction=noise)
-    n = r.force_N.size
-    counts = np.bincount(np.round(r.stimulus_times_s / r.interval_s).astype(int), minlength=n)[:n]
-    force = sign * r.force_N / (9.80665e-3 if grams else 1.0)
-    head = "time_s,force_g,stimulus" if grams else "time_s,force_N,stimulus"
-    rows = "\n".join(f"{k * r.interval_s:.9f},{f:.12g},{c}" for k, (f, c) in
-                     enumerate(zip(force, counts)))
-    path.write_text(head + "\n" + rows + "\n")
-    return path
+    return write_lab_csv(path, r, grams=grams, sign=sign, t0_s=0.0, comment=None, fmt="%.12g")
 
 
 @pytest.fixture(scope="module")

@@ -21,6 +21,8 @@ from rig.identify import identify, load_inputs, synthetic_recording
 from rig.output.identify_report import write_outputs
 from rig.io.inputs import InputRecording
 
+from conftest import write_lab_csv
+
 STIFF_FAST = Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
 TABLE1 = Muscle.from_paper_units(ki=380, kp=103, B=6.4, C=999, beta=13.08)
 KEYS = {"ki": "ki_g_per_mm", "kp": "kp_g_per_mm", "B": "B_g_s_per_mm", "C": "C_g",
@@ -107,11 +109,7 @@ def test_noisy_lab_csvs_through_a_manifest(tmp_path):
     toml = []
     for i, (name, ke, ld) in enumerate(loads):
         rec = lab_record(STIFF_FAST, ld, seed=20 + i, noise=0.05, sign=-1 if i == 2 else 1)
-        t = np.arange(rec.n_samples) * rec.interval_s
-        counts = np.bincount(np.round(rec.stimulus_times_s * 1000).astype(int),
-                             minlength=rec.n_samples)
-        np.savetxt(tmp_path / name, np.column_stack([t, rec.force_N, counts]), delimiter=",",
-                   header="time_s,force_N,stimulus", comments="", fmt=["%.6f", "%.10g", "%d"])
+        write_lab_csv(tmp_path / name, rec, t0_s=0.0, comment=None, time_fmt="%.6f", fmt="%.10g")
         toml.append(f'[[recording]]\nfile = "{name}"\nke = "{ke}"\n')
     (tmp_path / "exp.toml").write_text("\n".join(toml))
     recs = load_inputs([tmp_path / "exp.toml"])

@@ -10,21 +10,9 @@ from rig.model import units
 from rig.identify import load_inputs, synthetic_recording
 from rig.io.inputs import read_lab_csv
 
+from conftest import write_lab_csv
+
 MUSCLE = Muscle.from_paper_units(ki=380, kp=103, B=6.4, C=999, beta=13.08)
-
-
-def write_lab_csv(path, rec, *, grams=False, fmt="%.9f"):
-    n = rec.n_samples
-    t = np.arange(n) * rec.interval_s + 12.5            # a lab's clock need not start at 0
-    counts = np.bincount(np.round(rec.stimulus_times_s / rec.interval_s).astype(int),
-                         minlength=n)
-    force = units.force_from_si(rec.force_N) if grams else rec.force_N
-    with open(path, "w") as fh:
-        fh.write("# exported by a lab's acquisition\n")
-        fh.write("time_s,%s,stimulus\n" % ("force_g" if grams else "force_N"))
-        for k in range(n):
-            fh.write(f"{t[k]:.9f},{fmt % force[k]},{counts[k]}\n")
-    return path
 
 
 @pytest.fixture(scope="module")

@@ -17,16 +17,7 @@ from rig.model.params import Load, preset  # noqa: E402
 from rig.model.units import GRAM_FORCE_N  # noqa: E402
 
 
-def _backend_ok() -> str | None:
-    try:
-        with R.SceneRenderer(64, 48):
-            return None
-    except R.RenderError as exc:
-        return str(exc)
-
-
-_REASON = _backend_ok()
-pytestmark = pytest.mark.skipif(_REASON is not None, reason=f"no OpenGL backend: {_REASON}")
+pytestmark = pytest.mark.usefixtures("opengl")       # skips when no backend starts (conftest)
 
 W, H, FPS, SLOWMO, MAG = 320, 240, 20.0, 4.0, 10.0
 DURATION = 0.25  # s simulated -> 0.25 * 20 * 4 = 20 frames

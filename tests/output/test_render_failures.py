@@ -23,16 +23,7 @@ from rig.workflows.experiments import run_twitch  # noqa: E402
 from rig.model.params import Load, preset  # noqa: E402
 
 
-def _backend_ok() -> str | None:
-    try:
-        with R.SceneRenderer(64, 48):
-            return None
-    except R.RenderError as exc:
-        return str(exc)
-
-
-_REASON = _backend_ok()
-pytestmark = pytest.mark.skipif(_REASON is not None, reason=f"no OpenGL backend: {_REASON}")
+pytestmark = pytest.mark.usefixtures("opengl")       # skips when no backend starts (conftest)
 
 REPO = Path(__file__).resolve().parents[2]
 #: Small, fast video: 160x120, one frame per 1/(10*2) s = 50 ms of simulated time.

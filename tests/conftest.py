@@ -1,0 +1,103 @@
+"""Helpers and fixtures shared by the test modules.
+
+Plain helpers (a lab's CSV writer, the impulse-invariant reference system, the
+OpenGL probe) are imported by the modules that use them,
+``from conftest import write_lab_csv``: ``tests/`` is not a package, so pytest
+puts this folder on ``sys.path`` when it loads this file (the default
+``prepend`` import mode), before any test module is imported. Keep this the
+only ``conftest.py`` outside a package, so that the name stays unambiguous.
+
+The ``opengl`` fixture skips a test when no OpenGL backend starts here; a
+module that renders asks for it with
+``pytestmark = pytest.mark.usefixtures("opengl")``.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+
+
+def write_lab_csv(path, rec, *, grams=False, sign=1.0, t0_s=12.5,
+                  comment="exported by a lab's acquisition", time_fmt="%.9f", fmt="%.9f"):
+    """Write a recording as a lab's acquisition exports it, for ``rig identify``.
+
+    Columns ``time_s``, ``force_N`` (``force_g`` with ``grams``) and ``stimulus``
+    (stimuli counted on the sample of their time), under an optional ``#``
+    comment line; the clock starts at ``t0_s`` (a lab's clock need not start at 0).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file to write.
+    rec : object
+        Anything with ``force_N`` (N, one per sample), ``interval_s`` (s) and
+        ``stimulus_times_s`` (s, on the sample clock): a rig ``Recording``, an
+        ``InputRecording`` or ``rig.identify.synthetic_recording``'s result.
+    grams : bool
+        Write the force in grams weight (column ``force_g``).
+    sign : float
+        Transducer sign (-1: an inverted transducer).
+    t0_s : float
+        Time of the first sample, s.
+    comment : str or None
+        The first line's text after ``#``; None: no comment line.
+    time_fmt, fmt : str
+        printf formats of the time and force columns.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    from rig.model import units
+
+    force = np.asarray(rec.force_N, dtype=float)
+    n = force.size
+    t = np.arange(n) * rec.interval_s + t0_s
+    counts = np.bincount(np.round(np.asarray(rec.stimulus_times_s) / rec.interval_s).astype(int),
+                         minlength=n)[:n]
+    force = sign * (units.force_from_si(force) if grams else force)
+    lines = [] if comment is None else [f"# {comment}"]
+    lines.append("time_s,%s,stimulus" % ("force_g" if grams else "force_N"))
+    lines += [f"{time_fmt % t[k]},{fmt % force[k]},{counts[k]}" for k in range(n)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def impulse_invariant(r1, r2, g0, fs):
+    """(b, a) of the two-rate low-pass sampled by impulse invariance.
+
+    The impulse response is sampled exactly, h[n] = g(n/fs), with
+    g(t) = G0 r1 r2 (exp(-r1 t) - exp(-r2 t)) / (r2 - r1) (Eq. 7's form with rates
+    r1, r2 in 1/s and static gain G0 in N*s/impulse): b = [0, K (p1 - p2)],
+    a = [1, -(p1 + p2), p1 p2], p_i = exp(-r_i/fs), K = G0 r1 r2 / (r2 - r1).
+    Driven with counts per sample, ``freqz(b, a) / fs`` is its exact frequency
+    response in N*s per impulse.
+    """
+    dt = 1.0 / fs
+    p1, p2 = np.exp(-r1 * dt), np.exp(-r2 * dt)
+    k = g0 * r1 * r2 / (r2 - r1)
+    return np.array([0.0, k * (p1 - p2)]), np.array([1.0, -(p1 + p2), p1 * p2])
+
+
+@functools.cache
+def opengl_unavailable() -> str | None:
+    """Why no OpenGL backend starts here (None: one does); probed once per session."""
+    from rig.output import render
+
+    try:
+        with render.SceneRenderer(64, 48):
+            return None
+    except render.RenderError as exc:
+        return str(exc)
+
+
+@pytest.fixture(scope="session")
+def opengl():
+    """Skip unless an OpenGL backend starts (OSMesa: ``apt-get install -y libosmesa6``)."""
+    reason = opengl_unavailable()
+    if reason is not None:
+        pytest.skip(f"no OpenGL backend: {reason}")
