@@ -276,6 +276,7 @@ def test_InputRecording(two_loads):
         rig.InputRecording.from_arrays(r.g_N, r.sample_rate_hz, r.stimulus_times_s, 66.0)
 
 
+@pytest.mark.slow
 def test_IdentifyResult(two_loads):
     one = rig.identify(two_loads[:1])                # one load: Eq. (8) is symmetric
     assert isinstance(one, rig.IdentifyResult)

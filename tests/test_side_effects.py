@@ -83,6 +83,7 @@ print(json.dumps({"before": before, "after_import": after_import, "after_calls":
 """
 
 
+@pytest.mark.slow
 def test_import_and_calls_leave_the_session_as_it_was():
     # MUJOCO_GL unset: the case in which importing rig.output.render used to set it
     env = {k: v for k, v in os.environ.items()

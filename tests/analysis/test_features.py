@@ -99,6 +99,7 @@ def engine_period_s(m: Muscle, ld: Load, dt: float) -> float:
 
 # --------------------------------------------------------------------------- closed form
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mname", MUSCLES)
 @pytest.mark.parametrize("lname", OSCILLATING)
 def test_closed_form_period_is_the_poles(mname, lname):
@@ -110,6 +111,7 @@ def test_closed_form_period_is_the_poles(mname, lname):
                                                           rel=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mname", MUSCLES)
 @pytest.mark.parametrize("lname", list(OSCILLATING) + list(NOT_OSCILLATING))
 def test_closed_form_peak_and_time_to_peak(mname, lname):
@@ -190,6 +192,7 @@ def engine():
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dt", DTS)
 @pytest.mark.parametrize("mname", MUSCLES)
 @pytest.mark.parametrize("lname", OSCILLATING)
@@ -209,6 +212,7 @@ def test_engine_period(engine, mname, lname, dt):
     assert got == pytest.approx(cf.oscillation_period_s(m, ld), rel=abs(pair) * dt / 2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dt", DTS)
 @pytest.mark.parametrize("mname", MUSCLES)
 @pytest.mark.parametrize("lname", NOT_OSCILLATING)
@@ -224,6 +228,7 @@ def test_engine_no_period(engine, mname, lname, dt):
         assert ring > 1e-3 * np.max(np.abs(y))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dt", DTS)
 @pytest.mark.parametrize("mname", MUSCLES)
 @pytest.mark.parametrize("lname", list(OSCILLATING) + list(NOT_OSCILLATING))

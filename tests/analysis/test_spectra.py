@@ -191,6 +191,7 @@ def fine_run():
     return fs, u, y, ba
 
 
+@pytest.mark.slow
 def test_block_average_both_signals_keeps_H(fine_run):
     fs, u, y, ba = fine_run
     m = 50                                                     # 50 kHz -> 1 kHz
@@ -221,6 +222,7 @@ def test_block_average_both_signals_keeps_H(fine_run):
     assert err.mean() < 0.01 and err.max() < 0.06
 
 
+@pytest.mark.slow
 def test_antialias_decimate_matches_fine_rate(fine_run):
     fs, u, y, _ = fine_run
     m = 50

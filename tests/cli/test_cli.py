@@ -44,6 +44,7 @@ def test_isometric_and_si_suffixes(capsys):
     assert out["muscle_si"]["ki"] == 2157.0 and out["muscle_si"]["C"] == 2.94
 
 
+@pytest.mark.slow
 def test_response_json_contract(capsys, tmp_path):
     out = run_json(capsys, "response", "--ke", "66", "--duration", "32", "--out", str(tmp_path))
     assert RESPONSE_KEYS <= out.keys()
@@ -56,11 +57,13 @@ def test_response_json_contract(capsys, tmp_path):
                                                           "response.png"]
 
 
+@pytest.mark.slow
 def test_response_with_mass_has_no_second_order_fit(capsys):
     out = run_json(capsys, "response", "--ke", "66", "--M", "300", "--duration", "8")
     assert out["alpha_fit_per_s"] is None and out["G0_fit"] is None
 
 
+@pytest.mark.slow
 def test_verify_json_contract(capsys):
     # a short train is enough for the contract (the default run is in test_engine.py)
     proc = main(["verify", "--duration", "8", "--json", "--quiet"])
@@ -72,6 +75,7 @@ def test_verify_json_contract(capsys):
                 "passed"} <= c.keys()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv,match", [
     (["twitch", "--ki", "-3"], "--ki = '-3' is out of range; allowed: > 0 g/mm"),
     (["twitch", "--ke", "fast"], "--ke = 'fast' is not a number"),
@@ -114,6 +118,7 @@ def test_out_is_a_file_not_a_folder(tmp_path, capsys):
     assert "--out" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_help_documents_every_option():
     proc = subprocess.run([sys.executable, "-m", "rig.cli", "twitch", "--help"],
                           capture_output=True, text=True)

@@ -48,6 +48,7 @@ def _leftovers(folder):
 
 # --------------------------------------------------------------------------- signals
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_mid_simulation_leaves_nothing(tmp_path, sig, code):
     out = tmp_path / "out"
@@ -104,6 +105,7 @@ def test_disk_full_while_writing_is_exit_1_and_leaves_nothing(tmp_path, monkeypa
     assert _leftovers(out) == ["keep.txt"]
 
 
+@pytest.mark.slow
 def test_stale_staging_of_a_killed_run_is_removed(tmp_path):
     out = tmp_path / "out"
     p = subprocess.Popen([*RIG, *LONG, "--out", str(out)], stderr=subprocess.PIPE,
@@ -119,6 +121,7 @@ def test_stale_staging_of_a_killed_run_is_removed(tmp_path):
 
 # --------------------------------------------------------------------------- locks
 
+@pytest.mark.slow
 def test_second_run_into_a_locked_folder_is_refused(tmp_path):
     out = tmp_path / "out"
     p = subprocess.Popen([*RIG, *LONG, "--out", str(out)], stderr=subprocess.PIPE,
@@ -160,6 +163,7 @@ def _shell(cmd, tmp_path):
                           cwd=tmp_path, timeout=120)
 
 
+@pytest.mark.slow
 def test_closed_stdout_is_exit_1_and_leaves_no_files(tmp_path):
     py = f"{sys.executable} -m rig.cli"
     r = _shell(f"{py} twitch --duration 0.05 --json --quiet --out o >&-", tmp_path)
@@ -168,6 +172,7 @@ def test_closed_stdout_is_exit_1_and_leaves_no_files(tmp_path):
     assert _leftovers(tmp_path / "o") == []
 
 
+@pytest.mark.slow
 def test_broken_stdout_pipe_is_141_quietly(tmp_path):
     py = f"{sys.executable} -m rig.cli"
     r = _shell(f"{py} twitch --duration 0.5 --every 1 --json --quiet | head -c 10; "
@@ -176,6 +181,7 @@ def test_broken_stdout_pipe_is_141_quietly(tmp_path):
     assert r.stderr == ""
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("redirect", ["2>&-", "2> >(head -c 1 > /dev/null)"])
 def test_unusable_stderr_drops_progress_and_the_run_goes_on(tmp_path, redirect):
     py = f"{sys.executable} -m rig.cli"
@@ -233,6 +239,7 @@ def test_no_mujoco_log_in_the_working_folder(tmp_path, monkeypatch):
 
 # --------------------------------------------------------------------------- long records
 
+@pytest.mark.slow
 def test_long_response_runs_with_bounded_memory(tmp_path):
     # 600 s at dt 1e-4 (6e6 steps; predicted twitch error 0.64 %, so --max-error 1%): the
     # tail check judges the silent tail, memory stays small

@@ -20,6 +20,7 @@ from rig.workflows.experiments import add_noise, noise_seed_sequence
 BASELINE = "tests/baselines/regress-mujoco-4.0.1.json"
 
 
+@pytest.mark.slow
 def test_reproduce_exits_1_when_a_check_fails(tmp_path, monkeypatch, capsys):
     from rig.workflows.reproduce import analysis
 
@@ -115,6 +116,7 @@ def test_noise_is_independent_across_loads_and_common_across_muscles():
     assert noise_seed_sequence(7, ke20).entropy != noise_seed_sequence(8, ke20).entropy
 
 
+@pytest.mark.slow
 def test_cli_noise_streams_of_two_loads_are_uncorrelated(tmp_path):
     """The reviewers' case: rig response --ke 20 / --ke inf with one --seed."""
     from rig.io.recording import Recording

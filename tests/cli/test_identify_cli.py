@@ -30,6 +30,7 @@ def lab(tmp_path_factory):
     return d
 
 
+@pytest.mark.slow
 def test_manifest_gives_all_five_parameters_with_intervals(lab, tmp_path, capsys):
     assert main(["identify", str(lab / "exp.toml"), "--json", "--out", str(tmp_path / "o"),
                  "--quiet"]) == 0
@@ -47,6 +48,7 @@ def test_manifest_gives_all_five_parameters_with_intervals(lab, tmp_path, capsys
     assert {"identify.json", "report.md", "fig2.png", "fig3.png"} <= set(files)
 
 
+@pytest.mark.slow
 def test_same_seed_same_json(lab, capsys):
     outs = []
     for _ in range(2):
@@ -111,6 +113,7 @@ def test_malformed_lab_csvs_are_exit_2(tmp_path, capsys):
         assert len(err) == 1 and name in err[0], (name, err)
 
 
+@pytest.mark.slow
 def test_delay_is_parsed_in_ms_and_s(lab, capsys):
     for value in ("2ms", "0.002s", "0.002"):
         assert main(["identify", str(lab / "exp.toml"), "--delay", value, "--json",
@@ -118,6 +121,7 @@ def test_delay_is_parsed_in_ms_and_s(lab, capsys):
         capsys.readouterr()
 
 
+@pytest.mark.slow
 def test_method_sysid_fills_parameters_from_mujoco_in_the_loop(tmp_path, capsys):
     # three loads, 2 s each, 1 % noise: the rig's MuJoCo model through mujoco.sysid
     for name, ld, seed in (("a.csv", Load.from_paper_units(ke=50), 1),

@@ -15,6 +15,7 @@ def baseline(tmp_path_factory):
     return d
 
 
+@pytest.mark.slow
 def test_quick_run_writes_its_outputs_and_a_baseline(baseline):
     assert sorted(p.name for p in (baseline / "out").iterdir()) == [
         "convergence.png", "regress.json", "regress.md"]
@@ -25,12 +26,14 @@ def test_quick_run_writes_its_outputs_and_a_baseline(baseline):
     assert json.loads((baseline / "base.json").read_text())["cells"]
 
 
+@pytest.mark.slow
 def test_an_unchanged_engine_matches_its_baseline(baseline, capsys):
     assert main(["regress", "--quick", "--integrators", "implicitfast,euler", "--baseline",
                  str(baseline / "base.json"), "--json", "--quiet"]) == 0
     assert json.loads(capsys.readouterr().out)["baseline"]["problems"] == []
 
 
+@pytest.mark.slow
 def test_a_moved_figure_fails_against_the_baseline(baseline, tmp_path, capsys):
     base = json.loads((baseline / "base.json").read_text())
     cell = next(c for c in base["cells"] if c["skipped"] is None)
@@ -42,6 +45,7 @@ def test_a_moved_figure_fails_against_the_baseline(baseline, tmp_path, capsys):
     assert cell["case"] in err and "baseline" in err
 
 
+@pytest.mark.slow
 def test_lti_is_held_to_the_map_and_to_mujoco_in_every_cell(capsys):
     assert main(["regress", "--quick", "--engine", "lti", "--integrators", "implicitfast,rk4",
                  "--json", "--quiet"]) == 0

@@ -38,10 +38,12 @@ def report():
     return run_verify()
 
 
+@pytest.mark.slow
 def test_verify_matrix_passes_at_default_settings(report):
     assert report.passed, report.table()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", [n for n, _ in verify_loads()])
 def test_each_case_within_tolerance(report, name):
     case = next(c for c in report.cases if c.name == name).to_dict()
@@ -53,6 +55,7 @@ def test_each_case_within_tolerance(report, name):
     assert case["max_phase_error_deg"] <= PHASE_TOLERANCE_DEG
 
 
+@pytest.mark.slow
 def test_elastic_fit_recovers_alpha_and_beta(report):
     for case in report.cases:
         load = case.response.recording.load
@@ -66,6 +69,7 @@ def test_elastic_fit_recovers_alpha_and_beta(report):
         assert fit.G0 == pytest.approx(cf.G0(MUSCLE, load.ke), rel=5e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("load", [L(ke=66.0), L(ke=66.0, M=300.0), Load.isometric(),
                                   L(ke=1000.0)], ids=["elastic", "mass", "isometric", "stiff"])
 def test_twitch_converges_at_first_order(load):
@@ -123,6 +127,7 @@ def test_recorded_forces_follow_eqs_6_and_20():
     assert np.max(np.abs(rec.f_N - f_cf)) <= 5e-3 * np.max(np.abs(f_cf))
 
 
+@pytest.mark.slow
 def test_same_seed_same_recording_and_threads_do_not_matter():
     conds = [Condition(MUSCLE, L(ke=66.0), poisson_train(20.0, 2.0, seed=s), name=str(s))
              for s in (1, 1, 2)]
@@ -164,6 +169,7 @@ def test_massless_limit_of_network_is_the_paper():
                                rtol=1e-12)   # same polynomial algebra: round-off
 
 
+@pytest.mark.slow
 def test_verify_fails_when_the_engine_is_wrong(monkeypatch):
     """The check can fail: a 3 % error in the simulated series spring is caught."""
     original = rm.build_spec
@@ -180,6 +186,7 @@ def test_verify_fails_when_the_engine_is_wrong(monkeypatch):
     assert rep.cases[0].to_dict()["max_gain_rel_error"] > GAIN_TOLERANCE
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integrator", ["implicitfast", "implicit"])
 def test_both_supported_integrators_meet_the_twitch_tolerance(integrator):
     res = run_twitches(MUSCLE, [L(ke=220.0), L(ke=66.0, M=40.0)], integrator=integrator,

@@ -63,6 +63,7 @@ def worst_rel(a, b) -> float:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dt", [1e-3, 1e-4, 2e-5, 1e-5])
 def test_lti_equals_mujoco_at_round_off(dt):
     """Twitches and short trains, every integrator lti offers, log every step and every 7th."""
@@ -85,6 +86,7 @@ def test_lti_equals_mujoco_at_round_off(dt):
         np.testing.assert_array_equal(a.stimulus_times_s, b.stimulus_times_s)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mu, ld, dt, seconds", [
     (PLANTARIS, L(ke=66.0), 2e-5, 4.0),
     (STIFF, L(ke=3000.0, M=20.0), 2e-4, 64.0),
@@ -111,6 +113,7 @@ def test_repeated_pole_alpha_equals_beta(ld):
     assert worst_rel(simulate([c])[0], simulate_lti([c])[0]) <= KEEPS_DIGITS  # round-off
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mu, ld", [
     (PLANTARIS, L(ke=66.0)), (STIFF, Load.isometric()), (TABLE1, L(ke=66.0, M=1500.0)),
     (PLANTARIS, L(ke=66.0, D=1.0))], ids=["elastic", "stiff isometric", "heavy", "damped"])
@@ -154,6 +157,7 @@ def test_long_record_memory_is_bounded():
     assert wall < 10.0, wall     # ~0.1 s unloaded; generous for a shared 2-core machine
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("avg", [1, 7, 50, 64, 100])
 def test_chunk_size_does_not_change_a_bit(avg):
     times = np.array([0.0, 0.0, 0.013, 0.013, 0.25, 0.2501, 0.77])   # repeats on one step

@@ -71,6 +71,7 @@ def twitches():
     return dict(zip([c.name for c in conds], zip(simulate(conds), recs)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(TWITCHES))
 def test_twitch_equals_c_engine_to_round_off(twitches, name):
     ref, rec = twitches[name]
@@ -81,6 +82,7 @@ def test_twitch_equals_c_engine_to_round_off(twitches, name):
     assert max(errs.values()) <= ROUND_OFF, errs
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["elastic ke=66", "stiff fast isometric"])
 def test_twitch_is_the_papers_twitch(twitches, name):
     # Guards the comparison above (not two equal wrong answers): the peak is
@@ -92,6 +94,7 @@ def test_twitch_is_the_papers_twitch(twitches, name):
     assert np.max(np.abs(rec.g_N)) == pytest.approx(peak, rel=5e-3)
 
 
+@pytest.mark.slow
 def test_meta_matches_the_c_engine_except_the_engine(twitches):
     ref, rec = twitches["inertial ke=66 M=300g"]
     assert rec.meta["engine"] == "mjx" and ref.meta["engine"] == "mujoco"
@@ -101,6 +104,7 @@ def test_meta_matches_the_c_engine_except_the_engine(twitches):
     assert rec.muscle == ref.muscle and rec.load == ref.load
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(TRAINS))
 def test_train_equals_c_engine_to_round_off(twitches, name):
     """Poisson trains: many stimuli, the response to each on top of the others."""
@@ -111,6 +115,7 @@ def test_train_equals_c_engine_to_round_off(twitches, name):
     assert max(errs.values()) <= ROUND_OFF, errs
 
 
+@pytest.mark.slow
 def test_rk4_with_block_averaging_equals_c_engine_to_round_off():
     """RK4 (explicit tendon damping, heavier nodes) on a train logged as means of 10 steps."""
     cond = Condition(STIFF_FAST, L(ke=220.0, M=20.0), poisson_train(60.0, 0.2, seed=4),
@@ -123,6 +128,7 @@ def test_rk4_with_block_averaging_equals_c_engine_to_round_off():
     assert max(errs.values()) <= ROUND_OFF, errs
 
 
+@pytest.mark.slow
 def test_divergence_is_reported(monkeypatch):
     # omega*dt = 10 > 2: the explicit spring of a too-light node is unstable.
     # The elastic twitches of the fixture, so that its compiled program is reused.
@@ -157,6 +163,7 @@ def test_bad_average_steps_is_refused():
         mjx_engine.simulate_mjx([cond])
 
 
+@pytest.mark.slow
 def test_json_on_stdout_stays_clean_with_the_mjx_engine(tmp_path):
     # mujoco.mjx prints import warnings on stdout; the rig's JSON must stay parseable
     import json

@@ -99,6 +99,7 @@ def test_unlisted_stimulus_just_before_the_record():
     check_within(d, truth_paper(TABLE1), 1e-6)           # noise-free: as exact as above
 
 
+@pytest.mark.slow
 def test_noisy_lab_csvs_through_a_manifest(tmp_path):
     """5 % noise, lab CSVs on disk, a TOML manifest; both methods; intervals contain the
     truth (to 4 sigma: a broken interval or a biased estimate fails, chance does not)."""
@@ -154,6 +155,7 @@ def test_one_elastic_recording_gives_rates_and_G0_only():
     assert "not identifiable" in d2["parameters"]["ki_g_per_mm"]["reason"]
 
 
+@pytest.mark.slow
 def test_mass_and_damped_loads_through_eq7():
     """Eq. (7) with known M and D: a mass load, a damped load and the isometric."""
     loads = [Load.from_paper_units(ke=66, M=300), Load.from_paper_units(ke=66, D=1.0),
@@ -168,6 +170,7 @@ def test_mass_and_damped_loads_through_eq7():
         units.force_from_si(cf.G0(TABLE1, units.stiffness_to_si(66))), rel=0.01)
 
 
+@pytest.mark.slow
 def test_rig_recordings_from_mujoco(tmp_path):
     """Block-averaged MuJoCo recordings (rig files); the stored truth is not used."""
     from rig.engines import Condition, simulate
@@ -189,6 +192,7 @@ def test_rig_recordings_from_mujoco(tmp_path):
     assert json.dumps(d2) == json.dumps(d)
 
 
+@pytest.mark.slow
 def test_same_seed_same_dict_and_outputs(tmp_path):
     recs = [synthetic_recording(TABLE1, ld, duration_s=8, seed=i, noise_fraction=0.05,
                                 name=f"s{i}")
@@ -235,6 +239,7 @@ def test_bad_arguments():
         identify([synthetic_recording(TABLE1, Load.isometric(), duration_s=0.2)])
 
 
+@pytest.mark.slow
 def test_rate_and_gain_intervals_cover():
     """A small seeded Monte Carlo of one 8 s record at 5 % noise: the 95 % intervals of
     G0 and of both rates cover the truth in at least 34 of 40 trials (binomial: a true

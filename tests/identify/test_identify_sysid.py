@@ -66,6 +66,7 @@ def test_the_fitted_model_is_the_rigs_model(load, average_steps):
     assert np.max(np.abs(got - rec.g_N)) <= 1e-12 * np.max(np.abs(rec.g_N))
 
 
+@pytest.mark.slow
 def test_three_loads_noise_free_recover_every_parameter():
     recs = records(signs=[1, -1, 1])
     out = identify_sysid(recs, threads=2)
@@ -94,6 +95,7 @@ def test_three_loads_noise_free_recover_every_parameter():
     assert doc["diagnostics"]["dt_s"] == DT
 
 
+@pytest.mark.slow
 def test_intervals_cover_the_truth_at_5_percent_noise():
     """Plain model, bias-corrected: the bias left (~0.3 %) is well inside the ~1.5 % intervals.
 
@@ -117,6 +119,7 @@ def test_intervals_cover_the_truth_at_5_percent_noise():
     assert covered >= 10
 
 
+@pytest.mark.slow
 def test_one_spring_is_rank_deficient_and_gives_no_parameters():
     seen = []
     out = identify_sysid(records(loads=LOADS[:1]), threads=2, extrapolate=False,
@@ -148,6 +151,7 @@ def test_a_mass_load_has_a_second_muscle_with_the_same_response():
     assert np.max(np.abs(cf.G(other, load, s) / cf.G(STIFF, load, s) - 1)) < 1e-12
 
 
+@pytest.mark.slow
 def test_one_mass_load_is_regular_but_not_unique():
     load = Load.from_paper_units(ke=66, M=300)
     out = identify_sysid(records(loads=(load,)), threads=2, extrapolate=False)
@@ -188,6 +192,7 @@ def test_fix_makes_one_spring_enough_for_beta_and_C():
     assert out.diagnostics["free"] == ["C", "beta"]
 
 
+@pytest.mark.slow
 def test_same_inputs_same_answer():
     recs = records(loads=LOADS[1:], seconds=0.5)
     a = identify_sysid(recs, threads=2, extrapolate=False).to_dict()

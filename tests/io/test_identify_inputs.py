@@ -169,6 +169,7 @@ def test_missing_and_unknown_files(tmp_path):
         load_inputs([tmp_path / "d.csv"], ke=1.0)
 
 
+@pytest.mark.slow
 def test_nwb_without_the_extra_or_unreadable(tmp_path):
     """Without pynwb an NWB input is a clear error naming the extra; with it, garbage is."""
     p = _lab(tmp_path, "not hdf5", "f.nwb")

@@ -17,6 +17,7 @@ def rec():
                                            duration_s=4.0, seed=2))
 
 
+@pytest.mark.slow
 def test_round_trip_is_lossless(tmp_path, rec):
     back = Recording.load(rec.save(tmp_path / "r.nwb"))
     for c in ("time_s", "g_N", "f_N", "x_m", "x1_m", "active_N", "stimulus_counts"):
@@ -25,6 +26,7 @@ def test_round_trip_is_lossless(tmp_path, rec):
     assert back.load == rec.load and back.muscle == rec.muscle
 
 
+@pytest.mark.slow
 def test_response_format_nwb_then_identify_needs_no_load(tmp_path, capsys):
     assert main(["response", "--ke", "20", "--duration", "16", "--noise", "2%", "--format", "nwb",
                  "--out", str(tmp_path / "r"), "--quiet"]) == 0

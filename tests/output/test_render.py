@@ -46,6 +46,7 @@ def video(tmp_path_factory, mass_twitch):
     return out, opts
 
 
+@pytest.mark.slow
 def test_mp4_decodes_with_frame_count_size_fps(video):
     out, opts = video
     reader = imageio.get_reader(str(out))
@@ -78,6 +79,7 @@ def _tag_centroid(frame: np.ndarray, hs: int) -> np.ndarray:
     return np.array([cols.mean(), rows.mean()])
 
 
+@pytest.mark.slow
 def test_load_marker_moves_in_proportion_to_displacement(mass_twitch):
     opts = R.RenderOptions(width=W, height=H, fps=FPS, magnify=MAG, slowmo=SLOWMO)
     plan = R.plan_frames(mass_twitch, opts)
@@ -163,6 +165,7 @@ def test_failure_leaves_no_partial_file(tmp_path, mass_twitch, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_cli_twitch_and_recording(tmp_path, mass_twitch, capsys):
     rec = mass_twitch.save(tmp_path / "r.npz")
     out = tmp_path / "r.gif"

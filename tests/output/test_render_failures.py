@@ -51,6 +51,7 @@ def _run(code: str, env: dict | None = None, timeout: float = 120) -> subprocess
 
 # --------------------------------------------------------------------------- all or nothing
 
+@pytest.mark.slow
 @pytest.mark.parametrize("exc", [RuntimeError("disk full"), KeyboardInterrupt(), SystemExit(143)])
 @pytest.mark.parametrize("suffix", [".mp4", ".gif"])
 def test_failure_mid_render_leaves_nothing_and_closes_contexts(tmp_path, twitch, monkeypatch,
@@ -104,6 +105,7 @@ def test_writes_exactly_the_given_path_with_normal_mode(tmp_path, twitch):
     assert out.stat().st_mode & 0o777 == 0o666 & ~0o027
 
 
+@pytest.mark.slow
 def test_parallel_workers_give_the_same_video(tmp_path, twitch):
     # 8 frames, 2 spawned workers: same pixels as serial, so the same (lossless) gif bytes.
     opts = dataclasses.replace(SMALL, slowmo=4)
@@ -151,6 +153,7 @@ _WRITE_FULL = """
 """
 
 
+@pytest.mark.slow
 def test_full_file_is_a_write_error_and_leaves_nothing(tmp_path):
     # RLIMIT_FSIZE stands for a full disk: ffmpeg dies (SIGXFSZ), Pillow gets EFBIG.
     p = subprocess.run([sys.executable, "-c", textwrap.dedent(_WRITE_FULL), str(tmp_path)],
@@ -189,6 +192,7 @@ _SIGNALLED = """
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
 def test_signal_mid_render_leaves_nothing(tmp_path, sig):
     p = subprocess.Popen([sys.executable, "-c", textwrap.dedent(_SIGNALLED), str(tmp_path), sig],
@@ -282,6 +286,7 @@ def test_bad_mujoco_gl_is_a_one_line_render_error(tmp_path, twitch, monkeypatch,
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("value", ["osmesa", " OSMesa ", "glfw", "disable", ""])
 def test_mujoco_gl_values_that_mujoco_accepts_render(monkeypatch, value):
     monkeypatch.setenv("MUJOCO_GL", value)

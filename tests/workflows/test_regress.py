@@ -29,6 +29,7 @@ def quick():
     return rg.run_regress(quick=True, nthread=2)
 
 
+@pytest.mark.slow
 def test_quick_matrix_passes(quick):
     d = quick.to_dict()
     assert d["passed"] is True
@@ -47,6 +48,7 @@ def test_quick_matrix_passes(quick):
     json.dumps(d, allow_nan=False)                  # strict JSON: no inf/nan
 
 
+@pytest.mark.slow
 def test_error_figures_are_consistent(quick):
     # map - Eq.7 = (map - network) + (network - Eq.7): the triangle inequality bounds
     # |continuous - integrator| by the idealisation error of the node masses
@@ -64,6 +66,7 @@ def test_error_figures_are_consistent(quick):
             assert c.max_rel_error_integrator == by[(case, "implicitfast", dt)].max_rel_error_integrator
 
 
+@pytest.mark.slow
 def test_observed_orders(quick):
     orders = {(o.case, o.integrator): o.observed_order for o in quick.orders}
     assert len(orders) == 16 and all(v is not None for v in orders.values())
@@ -136,6 +139,7 @@ def test_an_engine_off_by_1e9_fails():
     assert all(1e-10 < c.max_rel_error_discrete < 1e-8 for c in rep.cells)
 
 
+@pytest.mark.slow
 def test_baseline_round_trip_and_perturbations(quick, tmp_path):
     path = ro.save_baseline(quick, tmp_path / "baseline.json")
     base = ro.load_baseline(path)
@@ -157,6 +161,7 @@ def test_baseline_round_trip_and_perturbations(quick, tmp_path):
                for p in ro.compare_baseline(quick, missing))
 
 
+@pytest.mark.slow
 def test_baseline_catches_round_off_beyond_tolerance(quick):
     base = quick.to_dict()
     bad = copy.copy(quick.cells[0])
@@ -167,6 +172,7 @@ def test_baseline_catches_round_off_beyond_tolerance(quick):
     assert len(problems) == 1 and "max_rel_error_discrete = 2e-10 > 1e-10" in problems[0]
 
 
+@pytest.mark.slow
 def test_table_and_plot(quick, tmp_path):
     md = ro.markdown_table(quick)
     assert md.count("\n| plantaris") + md.count("\n| stiff") == len(quick.cells) + len(quick.orders)

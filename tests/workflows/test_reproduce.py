@@ -41,6 +41,7 @@ def run(tmp_path_factory):
     return json.loads((d / "results.json").read_text()), d
 
 
+@pytest.mark.slow
 def test_files_written(run):
     res, d = run
     for name in ("results.json", "report.md", "fig2.png", "fig3.png", "fig4.png", "fig5.png",
@@ -50,6 +51,7 @@ def test_files_written(run):
     assert "![Fig. 2](fig2.png)" in text and "| quantity |" in text
 
 
+@pytest.mark.slow
 def test_contract_keys(run):
     res, _ = run
     need = {"fig2": ("ke_g_per_mm", "alpha_per_s", "slope_per_s_per_g_per_mm", "intercept_per_s",
@@ -69,6 +71,7 @@ def test_contract_keys(run):
     assert isinstance(res["fig2"]["alpha_per_s"], list)
 
 
+@pytest.mark.slow
 def test_truth_keys_in_paper_units(run):
     res, d = run
     tr = res["truth"]
@@ -85,6 +88,7 @@ def test_truth_keys_in_paper_units(run):
             in text)
 
 
+@pytest.mark.slow
 def test_alpha_matches_eq9(run):
     res, _ = run
     f2 = res["fig2"]
@@ -95,6 +99,7 @@ def test_alpha_matches_eq9(run):
     assert f2["alpha_isometric_per_s"] == pytest.approx(cf.alpha_isometric(MUSCLE), rel=0.01)
 
 
+@pytest.mark.slow
 def test_exact_fit_recovers_truth(run):
     res, _ = run
     ex, tr = res["fig2_exact"], MUSCLE.to_paper_units()
@@ -104,6 +109,7 @@ def test_exact_fit_recovers_truth(run):
     assert ex["ki_g_per_mm"] == pytest.approx(tr["ki"], rel=0.03)
 
 
+@pytest.mark.slow
 def test_paper_way_is_biased_high(run):
     """The Eq. (10) line through exact Eq. (9) alphas over the same springs gives the
     golden biased values; the rig reproduces that bias (it is algebra, not noise)."""
@@ -121,6 +127,7 @@ def test_paper_way_is_biased_high(run):
     assert B > 1.1 * MUSCLE.to_paper_units()["B"]            # the bias is large (> 10 %)
 
 
+@pytest.mark.slow
 def test_fig3_k_and_C(run):
     res, _ = run
     k = units.stiffness_from_si(cf.k_effective(MUSCLE))       # Eq. (16)
@@ -129,6 +136,7 @@ def test_fig3_k_and_C(run):
     assert res["fig3"]["C_g"] == pytest.approx(MUSCLE.to_paper_units()["C"], rel=0.05)
 
 
+@pytest.mark.slow
 def test_fig4_peaks_and_fig5_periods(run):
     res, _ = run
     for m in rp.FIG4_MASSES_G:
@@ -150,6 +158,7 @@ def test_fig4_peaks_and_fig5_periods(run):
             1e3 * per, rel=float(np.max(np.abs(p[p.imag > 0]))) * dt / 2)
 
 
+@pytest.mark.slow
 def test_partridge(run):
     res, _ = run
     p = res["partridge"]
@@ -194,6 +203,7 @@ def partridge_recs():
     return {name: [r for r, k in zip(recs, keys) if k == name] for name in spec}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, muscle", [("table1", TABLE1), ("stiff", STIFF)])
 def test_partridge_band_from_recordings_beyond_the_preset(partridge_recs, name, muscle):
     recs = partridge_recs[name]
@@ -208,6 +218,7 @@ def test_partridge_band_from_recordings_beyond_the_preset(partridge_recs, name, 
         assert wrong[k] == p[k], k
 
 
+@pytest.mark.slow
 def test_partridge_band_not_settled_is_said(partridge_recs):
     rec = partridge_recs["unsettled"][0]
     eG, eF = _estimate(rec, rec.g_N), _estimate(rec, rec.f_N)
