@@ -25,8 +25,17 @@ Public names are re-exported here, one per line.
 
 Examples
 --------
->>> from rig.output.render import RenderOptions, render_video           # doctest: +SKIP
->>> render_video(recording, "twitch.mp4", RenderOptions(width=320, height=240))
+The options change the picture only; the caption states them:
+
+>>> from rig.output.render import RenderOptions, render_video
+>>> opts = RenderOptions(width=320, height=240, magnify=10, slowmo=4)
+>>> opts.caption()
+'motion x10, 1/4 speed'
+
+Writing the video needs an OpenGL backend and a Recording (``rig.simulate``):
+
+>>> render_video(recording, "twitch.mp4", opts)  # doctest: +SKIP
+PosixPath('twitch.mp4')
 """
 
 # backend first: it imports mujoco before rig.model does, turning GL failures into RenderError.
