@@ -145,7 +145,7 @@ def run_case(label: str, conds: list[Condition], repeats: int, mjx, threads2: bo
         try:
             t_cold, _ = timed(lambda: fn(conds), 1)
             t, got = timed(lambda: fn(conds), repeats)
-        except Exception as exc:          # an optional engine: report, do not abort the bench
+        except Exception as exc:  # noqa: BLE001 - an optional engine: report, do not abort
             rows.append({**base, "engine": "mjx", "skipped": f"{type(exc).__name__}: {exc}"})
         else:
             wg, wa = worst_rel(ref, got)

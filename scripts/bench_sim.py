@@ -99,8 +99,9 @@ def main() -> int:
            "dt_s": conds[0].dt, "total_steps": steps, "cpu_count": os.cpu_count(),
            "mujoco_version": mujoco.__version__}
     for nt in (1, 2):
-        res[f"raw_rollout_{nt}thread_steps_per_s"] = steps / best(lambda: raw_rollout(conds, nt), a.repeats)
-        res[f"driver_{nt}thread_steps_per_s"] = steps / best(lambda: driver(conds, nt), a.repeats)
+        res[f"raw_rollout_{nt}thread_steps_per_s"] = steps / best(lambda nt=nt: raw_rollout(conds, nt),
+                                                                  a.repeats)
+        res[f"driver_{nt}thread_steps_per_s"] = steps / best(lambda nt=nt: driver(conds, nt), a.repeats)
     nloop = 100_000
     res["python_loop_steps_per_s"] = nloop / best(lambda: python_loop(conds[0], nloop), a.repeats)
     for nt in (1, 2):

@@ -119,7 +119,7 @@ def _traces() -> tuple[dict, dict]:
                            name=name) for name, (m, ld) in TWITCHES.items()]
         try:
             recs = simulate(conds)
-        except Exception as exc:              # a version that cannot run this integrator
+        except Exception as exc:  # noqa: BLE001 - a version that cannot run this integrator
             hashes[integ] = {"error": f"{type(exc).__name__}: {exc}"}
             continue
         hashes[integ] = {}
