@@ -358,7 +358,7 @@ class Problem:
         x = np.array([math.log(getattr(muscle, n)) for n in self.free])
         pd = self._parameter_dict(x, 1.0)
         out = []
-        for seq, plan in zip(self.sequences, self.plans):
+        for seq, _plan in zip(self.sequences, self.plans):
             model = self._build(pd, seq.spec)
             traj = self._rollout(models=[model], datas=[mujoco.MjData(model)],
                                  control_signal=[seq.control[0]],
