@@ -2,8 +2,13 @@
 
 Bottom to top (each imports only those before it):
 
-* :mod:`.checks` - what every reader checks: one time-uniformity rule, the
-  samples and stimuli of an input, its load, and the one-line error form;
+* :mod:`.checks` - what every reader checks: one time-uniformity rule, a
+  regular file, a plausible sample interval, the samples and stimuli of an
+  input, its load, and the one-line error form;
+* :mod:`.identifiable` - what identify refuses that a reader accepts (a flat
+  force, a twitch, an implausible stimulus rate, the same data twice);
+* :mod:`.labcsv` - a lab's CSV and stimulus-events file, read as text;
+* :mod:`.loads` - where each input's load comes from, and the conflicts;
 * :mod:`.nwb` - the NWB codec, writing and reading plain arrays and meta
   (optional extra ``[nwb]``);
 * :mod:`.manifest` - the TOML manifests of ``rig identify``;

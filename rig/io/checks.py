@@ -20,17 +20,27 @@ Examples
 
 from __future__ import annotations
 
+import os
+import stat
+
 import numpy as np
 
 from rig.errors import ParameterError
 from rig.model.params import Load
 
-__all__ = ["MIN_SAMPLES", "TIME_UNIFORMITY", "checked_samples", "first_off_grid", "input_error",
-           "load_for", "sample_grid", "usable_load"]
+__all__ = ["COARSE_CLOCK_S", "MAX_INTERVAL_S", "MIN_SAMPLES", "TIME_UNIFORMITY", "check_interval",
+           "check_overlap", "checked_samples", "first_off_grid", "input_error", "load_for",
+           "regular_file", "sample_grid", "usable_load"]
 
 #: Fewest samples a recording to identify from may have.
 MIN_SAMPLES = 64
-
+#: Longest sample interval of a lab recording, s (100 Hz): a muscle's twitch
+#: rises in ~10-50 ms, and a clock in milliseconds read as seconds gives 1 s.
+MAX_INTERVAL_S = 10e-3
+#: Stimuli counted on samples further apart than this (s) are placed up to half
+#: an interval off: at 2 ms (500 Hz) that biased ki by -0.7 % and 95 % intervals
+#: covered 60 of 72; exact stimulus times avoid it.
+COARSE_CLOCK_S = 1e-3
 #: Sample times must lie on a uniform grid ``start + k * interval`` to this
 #: fraction of the interval (1 ns at 1 kHz): a gap, a repeated sample or jitter
 #: is an error, the round-off of a written time is not.
@@ -62,6 +72,89 @@ def input_error(where, what: str) -> ParameterError:
     'x.csv: has no stimuli'
     """
     return ParameterError(f"{where}: {what}")
+
+
+def regular_file(where, path) -> None:
+    """Refuse anything but an existing regular file, without opening it.
+
+    A FIFO, a device or a socket would block a reader (or never end), so
+    :func:`os.stat` decides before any ``open``.
+
+    Raises
+    ------
+    ParameterError
+        ``{where}: does not exist`` / ``is a folder, not a file`` / ``is not a
+        regular file ...``.
+    """
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise input_error(where, "does not exist") from None
+    except OSError as exc:
+        raise input_error(where, f"cannot be read ({exc.strerror})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise input_error(where, "is a folder, not a file")
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a FIFO (named pipe)" if stat.S_ISFIFO(st.st_mode) else
+                "a socket" if stat.S_ISSOCK(st.st_mode) else "a device")
+        raise input_error(where, f"is {kind}, not a regular file; save the recording to a file "
+                                 "first")
+
+
+def check_interval(where, interval_s: float, label: str) -> float:
+    """``interval_s`` if it is a plausible sample interval (<= :data:`MAX_INTERVAL_S`).
+
+    Parameters
+    ----------
+    where : str or os.PathLike
+        The input, first in the message.
+    interval_s : float
+        Sample interval, s.
+    label : str
+        Where the interval came from (``"time_s"``, ``"fs_hz"``), for the message.
+
+    Raises
+    ------
+    ParameterError
+        A sample interval above 10 ms, with the likely cause (times in ms).
+    """
+    if interval_s > MAX_INTERVAL_S:
+        raise input_error(where, f"{label} gives a sample interval of {interval_s:.6g} s "
+                                 f"({1.0 / interval_s:.6g} Hz); allowed: <= "
+                                 f"{MAX_INTERVAL_S * 1e3:g} ms (>= {1.0 / MAX_INTERVAL_S:g} Hz). "
+                                 "Are the times in milliseconds? Give them in seconds")
+    return interval_s
+
+
+def check_overlap(where, stimulus_times_s, duration_s: float, stimuli_label: str,
+                  force_label: str) -> None:
+    """Refuse stimuli that mostly fall outside the force's record.
+
+    Parameters
+    ----------
+    stimulus_times_s : array_like
+        Stimulus times from the first sample, s.
+    duration_s : float
+        Record length, s: the force spans ``[0, duration_s)``.
+    stimuli_label, force_label : str
+        How the message names them.
+
+    Raises
+    ------
+    ParameterError
+        When fewer than half the stimuli lie within the record: the two
+        clocks do not match (event times in ms, another clock's origin).
+    """
+    t = np.asarray(stimulus_times_s, dtype=float)
+    if t.size == 0:
+        return
+    inside = int(np.count_nonzero((t >= 0.0) & (t < duration_s)))
+    if 2 * inside < t.size:
+        raise input_error(where, f"{stimuli_label} do not overlap the {force_label}: "
+                                 f"{t.size - inside} of {t.size} lie outside its "
+                                 f"{duration_s:.6g} s (they span {t.min():.6g} to "
+                                 f"{t.max():.6g} s from its first sample); are the event "
+                                 "times in ms, or on another clock?")
 
 
 def sample_grid(t) -> tuple[float, float]:
@@ -161,10 +254,15 @@ def checked_samples(where, force_N, stimulus_times_s, *, force_label: str,
 
 def _numbers(where, values, label: str, what: str) -> np.ndarray:
     try:
-        a = np.array(values, dtype=float)
+        raw = np.asarray(values)
+        complex_ = np.iscomplexobj(raw)
+        a = None if complex_ else np.array(raw, dtype=float)
     except (TypeError, ValueError):
         raise input_error(where, f"{label} must be a 1-D array of {what}; got "
                                  f"{type(values).__name__}") from None
+    if a is None:
+        raise input_error(where, f"{label} must be real {what}; got complex values (dtype "
+                                 f"{raw.dtype})")
     if a.ndim != 1:
         raise input_error(where, f"{label} must be a 1-D array of {what}; got shape {a.shape}")
     return np.ascontiguousarray(a)

@@ -16,18 +16,29 @@ Formats
   weight; any column order; ``#`` comment lines before it are skipped), one
   row per sample, uniformly sampled (every time within
   rig.io.checks.TIME_UNIFORMITY of an interval of the grid through the first
-  and the last sample), ``stimulus`` the number of stimuli
-  delivered at that sample's time. The load must be given (``ke``, and
-  ``M``, ``D``, default 0).
+  and the last sample; at most 10 ms apart), ``stimulus`` the number of
+  stimuli delivered at that sample's time, or exact stimulus times instead
+  (a ``stimulus_time_s`` column, or an events file): the rules are in
+  :mod:`rig.io.labcsv`. The load must be given (``ke``, and ``M``, ``D``,
+  default 0).
 * **TOML manifest** (``.toml``): one ``[[recording]]`` table per recording
   with ``file`` (relative to the manifest) and, for files that carry no
   load, ``ke``, ``M``, ``D`` as numbers or strings in the paper's units or
   with an SI suffix (``"20"``, ``"196N/m"``, ``"inf"``), optionally
-  ``force_series`` and ``stimulus_events`` for NWB files.
+  ``force_series`` and ``stimulus_events`` for NWB files and
+  ``stimulus_events_file`` for a lab CSV (rig.io.manifest). Where each
+  input's load comes from, and which contradictions are refused:
+  :mod:`rig.io.loads`.
 * **NWB** (``.nwb``, optional extra ``[nwb]``): the layout read is in
   :mod:`rig.io.nwb`. A rig-written file (``rig twitch/response --format
   nwb``) carries its load, muscle, ``dt_s`` and ``average_steps`` in its rig
   meta; a foreign file needs the load given.
+
+Every input is a regular file (a FIFO or a device is refused before it is
+opened). What cannot be identified from is refused by
+:func:`check_for_identify` (rig.io.identifiable), which
+:func:`rig.identify.identify` runs first: a constant force, too few stimuli,
+an implausible stimulus rate, and the same data given twice.
 """
 
 from __future__ import annotations
@@ -42,21 +53,24 @@ from rig.errors import ParameterError, check_range
 from rig.io.checks import (
     MIN_SAMPLES,
     TIME_UNIFORMITY,
+    check_interval,
+    check_overlap,
     checked_samples,
-    first_off_grid,
     input_error,
-    load_for,
-    sample_grid,
+    regular_file,
     usable_load,
 )
+from rig.io.identifiable import check_for_identify
+from rig.io.labcsv import read_lab_table
+from rig.io.loads import given_load, resolve_load
 from rig.io.manifest import read_manifest
 from rig.io.nwb import read_force_and_stimuli
 from rig.io.recording import Recording
-from rig.model import units
 from rig.model.params import Load, Muscle
 from rig.theory.sampled import StimulusLayout
 
-__all__ = ["MIN_SAMPLES", "InputRecording", "load_inputs", "read_lab_csv", "read_nwb_input"]
+__all__ = ["MIN_SAMPLES", "InputRecording", "check_for_identify", "load_inputs", "read_lab_csv",
+           "read_nwb_input"]
 
 #: Sub-grid for stimulus times that fall between samples (NWB event times): an
 #: event is placed to within interval/(2*ARBITRARY_SUB) (+-8 us at 1 kHz).
@@ -91,6 +105,10 @@ class InputRecording:
         a fit.
     meta : dict
         Whatever else the file said (provenance, ``noise_fraction``).
+    warnings : tuple of str
+        What the reader noticed but accepted (stimuli counted on a coarse
+        clock); ``rig identify`` prints them and adds them to its
+        ``diagnostics.messages``.
     """
 
     file: str
@@ -103,6 +121,7 @@ class InputRecording:
     source: str = "lab-csv"
     truth: Muscle | None = None
     meta: dict = field(default_factory=dict)
+    warnings: tuple = ()
 
     @classmethod
     def from_arrays(cls, force_N, fs_hz: float, stimulus_times_s, load: Load, *,
@@ -161,6 +180,7 @@ class InputRecording:
         if isinstance(fs_hz, bool) or interval == 0.0:
             raise input_error(where, f"fs_hz = {fs_hz!r} Hz is out of range; allowed: > 0 and "
                                      "finite Hz")
+        check_interval(where, interval, f"fs_hz = {fs_hz!r} Hz")
         if not isinstance(load, Load):
             raise input_error(where, f"load = {load!r} must be a rig.Load (e.g. "
                                      "rig.Load.from_paper_units(ke=66), or rig.Load.isometric())")
@@ -210,166 +230,116 @@ class InputRecording:
                               pos - skip * sub, offset, block_steps=block), err
 
 
-def read_lab_csv(path, *, ke=None, M=None, D=None) -> InputRecording:
-    """Read a lab CSV (``time_s,force_N|force_g,stimulus``); the load is given in SI.
+def _given(ke, M, D) -> dict:
+    return {k: (v, f"the {k} given") for k, v in (("ke", ke), ("M", M), ("D", D))
+            if v is not None}
+
+
+def read_lab_csv(path, *, ke=None, M=None, D=None, stimulus_events_file=None,
+                 given: dict | None = None) -> InputRecording:
+    """Read a lab CSV (format: rig.io.labcsv); the load is given in SI.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV.
+    ke, M, D : float, optional
+        The load, SI (N/m, kg, N*s/m; ke ``math.inf``: isometric).
+    stimulus_events_file : str or os.PathLike, optional
+        The exact stimulus times, where the CSV has no stimulus column.
+    given : dict, optional
+        Instead of ``ke``, ``M``, ``D``: rig.io.loads.given_load's values
+        with where each was given (``load_inputs``).
 
     Raises
     ------
     ParameterError
-        Naming the file: missing, empty, header only, wrong columns, values
-        that are not numbers, NaN samples, non-uniform time, stimulus counts
-        that are not whole numbers >= 0, no stimuli, no load.
+        Naming the file: rig.io.labcsv.read_lab_table's refusals, no load.
     """
     p = Path(path)
-    try:
-        with open(p, encoding="utf-8") as fh:
-            lines = fh.read().splitlines()
-    except FileNotFoundError:
-        raise input_error(p, "does not exist") from None
-    except IsADirectoryError:
-        raise input_error(p, "is a folder, not a file") from None
-    except UnicodeDecodeError:
-        raise input_error(p, "is not a text file") from None
-    except OSError as exc:
-        raise input_error(p, f"cannot be read ({exc.strerror})") from None
-    i = 0
-    while i < len(lines) and (not lines[i].strip() or lines[i].lstrip().startswith("#")):
-        i += 1
-    if i == len(lines):
-        raise input_error(p, "is empty (no header 'time_s,force_N,stimulus')")
-    header = [h.strip() for h in lines[i].split(",")]
-    force_col = [h for h in header if h in ("force_N", "force_g")]
-    if sorted(header) not in (sorted(["time_s", "force_N", "stimulus"]),
-                              sorted(["time_s", "force_g", "stimulus"])):
-        raise input_error(p, f"has the columns {','.join(header)!r}; expected time_s, force_N "
-                             "(or force_g) and stimulus")
-    rows = [ln for ln in lines[i + 1:] if ln.strip() and not ln.lstrip().startswith("#")]
-    if not rows:
-        raise input_error(p, "has a header but no samples")
-    if len(rows) < MIN_SAMPLES:
-        raise input_error(p, f"has {len(rows)} samples; at least {MIN_SAMPLES} are needed")
-    try:
-        table = np.array([[float(v) for v in r.split(",")] for r in rows])
-    except ValueError:
-        for k, r in enumerate(rows):
-            try:
-                [float(v) for v in r.split(",")]
-            except ValueError:
-                raise input_error(p, f"row {k + 1} ({r.strip()!r}) holds a value that is not "
-                                     "a number") from None
-        raise
-    if table.ndim != 2 or table.shape[1] != 3:
-        widths = {len(r.split(",")) for r in rows}
-        raise input_error(p, f"has rows with {sorted(widths)} fields; every row needs 3")
-    cols = {h: table[:, j] for j, h in enumerate(header)}
-    for h in header:
-        bad = ~np.isfinite(cols[h])
-        if bad.any():
-            raise input_error(p, f"column {h} has a NaN or infinite sample "
-                                 f"(row {int(np.argmax(bad)) + 1})")
-    t = cols["time_s"]
-    t0, interval = sample_grid(t)
-    if not interval > 0:
-        raise input_error(p, "time_s does not increase")
-    k = first_off_grid(t, t0, interval)
-    if k is not None:
-        raise input_error(p, f"time_s is not uniformly sampled: row {k + 1} is at {t[k]:.9g} "
-                             f"s, {abs(t[k] - t0 - k * interval):.3g} s off the grid of "
-                             f"{interval:.9g} s steps from {t0:.9g} s (allowed: within "
-                             f"{TIME_UNIFORMITY:g} of a step; a gap or jitter is an error)")
-    stim = cols["stimulus"]
-    if np.any(stim < 0) or np.any(stim != np.round(stim)):
-        raise input_error(p, "column stimulus must hold whole numbers of stimuli >= 0")
-    if stim.sum() == 0:
-        raise input_error(p, "has no stimuli (the stimulus column is all 0)")
-    force = cols[force_col[0]]
-    if force_col[0] == "force_g":
-        force = units.force_to_si(force)
-    times = np.repeat(np.arange(t.size) * interval, stim.astype(np.int64))
-    force, times = checked_samples(p, force, times, force_label=f"column {force_col[0]}",
-                                   stimuli_label="column stimulus")
-    return InputRecording(file=str(p), force_N=force, interval_s=float(interval),
-                          stimulus_times_s=times, load=load_for(p, ke, M, D), source="lab-csv",
-                          meta={"time_origin_s": float(t[0]), "force_column": force_col[0]})
+    tab = read_lab_table(p, events_file=stimulus_events_file)
+    load = resolve_load(p, None, _given(ke, M, D) if given is None else given)
+    meta = {"time_origin_s": tab.time_origin_s, "force_column": tab.force_column,
+            "stimulus_times": "exact" if tab.exact_times else "on samples"}
+    return InputRecording(file=str(p), force_N=tab.force_N, interval_s=tab.interval_s,
+                          stimulus_times_s=tab.stimulus_times_s, load=load, source="lab-csv",
+                          meta=meta, warnings=tab.warnings)
 
 
 def read_nwb_input(path, *, ke=None, M=None, D=None, force_series=None,
-                   stimulus_events=None) -> InputRecording:
+                   stimulus_events=None, given: dict | None = None) -> InputRecording:
     """Read one NWB file (layout: rig.io.nwb); the load in SI, or from a rig meta note.
 
     A rig-written file's load, muscle (``truth``), ``dt_s`` and
-    ``average_steps`` come from its rig meta; a load given (``ke`` not None)
-    replaces its load. A foreign file needs ``ke``.
+    ``average_steps`` come from its rig meta, and a load given for it must
+    agree (rig.io.loads). A foreign file needs ``ke``.
 
     Raises
     ------
     ParameterError
         Naming the file: pynwb missing, unreadable, no or several candidate
-        series or events, a bad unit, non-uniform time, NaN samples, no
-        stimuli, no load.
+        series or events, a bad unit or shape, non-uniform time, a sample
+        interval above 10 ms, NaN samples, no stimuli, stimuli that do not
+        overlap the force, no load, a load that contradicts the file's.
     """
     p = Path(path)
+    regular_file(p, p)
     got = read_force_and_stimuli(p, force_series=force_series, stimulus_events=stimulus_events)
     force, st = checked_samples(p, got.force_N, got.stimulus_times_s, force_label="force series",
                                 stimuli_label="stimulus events")
-    meta, truth, avg, step, load = got.meta or {}, None, 1, None, None
+    meta, truth, avg, step, own = got.meta or {}, None, 1, None, None
     if got.meta is not None:
         try:
-            load = Load.from_dict(meta["load_si"])
+            own = Load.from_dict(meta["load_si"])
             truth = Muscle(**meta["muscle_si"]) if "muscle_si" in meta else None
             avg = int(meta.get("average_steps", 1))
             step = float(meta["dt_s"]) if "dt_s" in meta else None
         except (ValueError, KeyError, TypeError, ParameterError) as exc:
             raise input_error(p, f"has a bad rig-meta note ({exc})") from None
-    if load is None or ke is not None:
-        load = load_for(p, ke, M, D)
+    else:
+        check_interval(p, got.interval_s, f"force series {got.series!r}")
+    st = st - got.start_s
+    check_overlap(p, st, force.size * got.interval_s, f"stimulus events {got.events!r}",
+                  f"force series {got.series!r} (from {got.start_s:.9g} s)")
+    load = resolve_load(p, own, _given(ke, M, D) if given is None else given)
     return InputRecording(file=str(p), force_N=force, interval_s=got.interval_s,
-                          stimulus_times_s=st - got.start_s, load=usable_load(p, load),
-                          average_steps=avg, step_s=step, source="nwb", truth=truth, meta=meta)
+                          stimulus_times_s=st, load=load, average_steps=avg, step_s=step,
+                          source="nwb", truth=truth, meta=meta)
 
 
-def _from_rig(p: Path, rec: Recording, ke, M, D) -> InputRecording:
-    if ke is not None:
-        given = load_for(p, ke, M, D)
-        if given.to_si() != rec.load.to_si():
-            raise input_error(p, f"is a rig recording with its own load "
-                                 f"({rec.load.to_paper_units()} in g/mm, g, g*s/mm); a "
-                                 "different load was given for it")
-    if rec.load.ke == 0.0:
-        raise input_error(p, "was recorded with ke = 0 N/m: no transducer force to identify "
-                             "from")
-    if rec.stimulus_times_s.size == 0:
-        raise input_error(p, "has no stimuli")
+def _from_rig(p: Path, rec: Recording, given: dict) -> InputRecording:
+    load = resolve_load(p, rec.load, given)
     meta = dict(rec.meta)
     return InputRecording(file=str(p), force_N=np.asarray(rec.g_N, dtype=float),
                           interval_s=float(rec.sample_interval_s),
                           stimulus_times_s=np.asarray(rec.stimulus_times_s, dtype=float),
-                          load=rec.load, average_steps=int(meta.get("average_steps", 1)),
+                          load=load, average_steps=int(meta.get("average_steps", 1)),
                           step_s=float(meta.get("dt_s", rec.sample_interval_s)), source="rig",
                           truth=rec.muscle, meta=meta)
 
 
 def _is_rig_csv(p: Path) -> bool:
     try:
-        with open(p, encoding="utf-8") as fh:
+        with open(p, encoding="utf-8-sig") as fh:
             return fh.readline().startswith("# meta: ")
     except (OSError, UnicodeDecodeError):
         return False
 
 
-def _read_one(p: Path, *, ke, M, D, force_series, stimulus_events) -> InputRecording:
-    if not p.exists():
-        raise input_error(p, "does not exist")
-    if p.is_dir():
-        raise input_error(p, "is a folder, not a file")
+def _read_one(p: Path, *, given, force_series, stimulus_events,
+              events_file=None) -> InputRecording:
+    regular_file(p, p)
     suffix = p.suffix.lower()
+    if events_file is not None and (suffix != ".csv" or _is_rig_csv(p)):
+        raise input_error(p, "stimulus_events_file is for a lab CSV without a stimulus column; "
+                             "this file carries its own stimuli")
     if suffix == ".npz" or (suffix == ".csv" and _is_rig_csv(p)):
-        return _from_rig(p, Recording.load(p), ke, M, D)
+        return _from_rig(p, Recording.load(p), given)
     if suffix == ".csv":
-        return read_lab_csv(p, ke=ke, M=M, D=D)
+        return read_lab_csv(p, stimulus_events_file=events_file, given=given)
     if suffix == ".nwb":
-        return read_nwb_input(p, ke=ke, M=M, D=D, force_series=force_series,
-                              stimulus_events=stimulus_events)
+        return read_nwb_input(p, force_series=force_series, stimulus_events=stimulus_events,
+                              given=given)
     raise input_error(p, f"unknown format {p.suffix!r}; allowed: .csv, .npz, .nwb, .toml "
                          "(manifest)")
 
@@ -387,7 +357,8 @@ def load_inputs(paths, *, ke: float | None = None, M: float | None = None,
     ke, M, D : float, optional
         The load, SI (N/m, kg, N*s/m; ``math.inf`` isometric), for every
         input that carries none of its own (a lab CSV, a foreign NWB file,
-        a manifest table without ``ke``). A rig file's own load must agree.
+        a manifest table without ``ke``). A rig file's own load, and a
+        manifest table's, must agree (rig.io.loads).
     force_series, stimulus_events : str, optional
         Names of the NWB force TimeSeries and stimulus events, where a file
         holds more than one candidate.
@@ -400,20 +371,26 @@ def load_inputs(paths, *, ke: float | None = None, M: float | None = None,
     ------
     ParameterError
         One line naming the file and the problem.
+
+    Notes
+    -----
+    A well-formed file is read even where there is nothing to identify from
+    (a twitch, a flat force) or it is given twice: :func:`rig.identify.identify`
+    refuses those (:func:`check_for_identify`).
     """
     paths = [paths] if isinstance(paths, (str, os.PathLike)) else list(paths)
     if not paths:
         raise ParameterError("no input given; give at least one recording or manifest")
-    defaults = {"ke": ke, "M": M, "D": D, "force_series": force_series,
-                "stimulus_events": stimulus_events}
+    options = {"ke": ke, "M": M, "D": D}
+    names = {"force_series": force_series, "stimulus_events": stimulus_events}
     out: list[InputRecording] = []
     for path in paths:
         p = Path(path)
         if p.suffix.lower() == ".toml":
-            out.extend(_read_one(e.file, ke=e.ke, M=e.M, D=e.D, force_series=e.force_series,
-                                 stimulus_events=e.stimulus_events)
-                       for e in read_manifest(p, defaults))
+            out.extend(_read_one(e.file, given=given_load(options, e),
+                                 force_series=e.force_series, stimulus_events=e.stimulus_events,
+                                 events_file=e.stimulus_events_file)
+                       for e in read_manifest(p, names))
         else:
-            out.append(_read_one(p, ke=ke, M=M, D=D, force_series=force_series,
-                                 stimulus_events=stimulus_events))
+            out.append(_read_one(p, given=given_load(options, None), **names))
     return out

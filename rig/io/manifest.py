@@ -12,8 +12,16 @@ A manifest holds one ``[[recording]]`` table per recording::
     force_series = "force"       # NWB files with several candidates
     stimulus_events = "stim"
 
+    [[recording]]
+    file = "data/ke20.csv"       # a lab CSV without a stimulus column ...
+    ke = 20
+    stimulus_events_file = "data/ke20_events.csv"   # ... and its exact stimulus times
+
 :func:`read_manifest` returns the tables as :class:`ManifestEntry` objects
 (values in SI); :func:`rig.io.inputs.load_inputs` reads the files they name.
+A table that gives ``ke`` fixes the whole load (M and D default to 0); a
+load option given for every input (``--ke``, ``--M``, ``--D``) fills in what
+a table leaves out and must not contradict what it gives.
 """
 
 from __future__ import annotations
@@ -23,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rig.errors import ParameterError
-from rig.io.checks import input_error
+from rig.io.checks import input_error, regular_file
 from rig.model import units
 
 __all__ = ["TABLE_KEYS", "ManifestEntry", "read_manifest"]
@@ -31,7 +39,8 @@ __all__ = ["TABLE_KEYS", "ManifestEntry", "read_manifest"]
 #: The kind of quantity of each load key (rig.model.units.parse_quantity).
 LOAD_KINDS = {"ke": "stiffness", "M": "mass", "D": "viscosity"}
 #: Keys a ``[[recording]]`` table may hold.
-TABLE_KEYS = frozenset({"file", "ke", "M", "D", "force_series", "stimulus_events"})
+TABLE_KEYS = frozenset({"file", "ke", "M", "D", "force_series", "stimulus_events",
+                        "stimulus_events_file"})
 
 
 @dataclass(frozen=True)
@@ -43,10 +52,15 @@ class ManifestEntry:
     file : pathlib.Path
         The recording, relative to the manifest's folder.
     ke, M, D : float or None
-        The load, SI (N/m, kg, N*s/m); None where the table and the
-        defaults give none (a table with ``ke`` takes no defaults for M, D).
+        The load the table gives, SI (N/m, kg, N*s/m); None where it gives
+        none (a table with ``ke`` has M and D 0 where it leaves them out).
     force_series, stimulus_events : str or None
         NWB names, from the table or the defaults.
+    stimulus_events_file : pathlib.Path or None
+        A lab CSV's exact stimulus times (rig.io.labcsv), relative to the
+        manifest's folder.
+    where : str
+        The table in messages (``"m.toml: [[recording]] 2"``).
     """
 
     file: Path
@@ -55,18 +69,21 @@ class ManifestEntry:
     D: float | None
     force_series: str | None
     stimulus_events: str | None
+    stimulus_events_file: Path | None = None
+    where: str = ""
 
 
-def read_manifest(path, defaults: dict) -> list[ManifestEntry]:
+def read_manifest(path, defaults: dict | None = None) -> list[ManifestEntry]:
     """The ``[[recording]]`` tables of a TOML manifest.
 
     Parameters
     ----------
     path : str or os.PathLike
         The manifest.
-    defaults : dict
-        ``ke``, ``M``, ``D`` (SI or None) for the tables without ``ke``, and
-        ``force_series``, ``stimulus_events`` for the tables without them.
+    defaults : dict, optional
+        ``force_series``, ``stimulus_events`` for the tables without them
+        (the load is not merged here: rig.io.inputs.load_inputs compares the
+        tables' loads with the one given for every input).
 
     Returns
     -------
@@ -79,13 +96,13 @@ def read_manifest(path, defaults: dict) -> list[ManifestEntry]:
         no tables, no ``file``, a load value that is not a quantity.
     """
     p = Path(path)
+    defaults = defaults or {}
+    regular_file(p, p)
     try:
         with open(p, "rb") as fh:
             doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise input_error(p, "does not exist") from None
-    except IsADirectoryError:
-        raise input_error(p, "is a folder, not a file") from None
+    except OSError as exc:
+        raise input_error(p, f"cannot be read ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise input_error(p, f"is not valid TOML ({exc})") from None
     except UnicodeDecodeError:
@@ -117,9 +134,14 @@ def read_manifest(path, defaults: dict) -> list[ManifestEntry]:
                 except ParameterError as exc:
                     raise ParameterError(f"{where}: {exc}") from None
             else:
-                vals[key] = defaults[key] if "ke" not in tab else None
+                vals[key] = 0.0 if "ke" in tab else None
+        ev = tab.get("stimulus_events_file")
+        if ev is not None and (not isinstance(ev, str) or not ev):
+            raise ParameterError(f"{where}: stimulus_events_file = {ev!r} must be a path "
+                                 "relative to the manifest")
         out.append(ManifestEntry(
             file=p.parent / tab["file"], ke=vals["ke"], M=vals["M"], D=vals["D"],
-            force_series=tab.get("force_series", defaults["force_series"]),
-            stimulus_events=tab.get("stimulus_events", defaults["stimulus_events"])))
+            force_series=tab.get("force_series", defaults.get("force_series")),
+            stimulus_events=tab.get("stimulus_events", defaults.get("stimulus_events")),
+            stimulus_events_file=None if ev is None else p.parent / ev, where=where))
     return out

@@ -239,7 +239,17 @@ def read_force_and_stimuli(path, *, force_series: str | None = None,
         fs_name = _pick(p, series, force_series, "force series", "--force-series")
         ev_name = _pick(p, events, stimulus_events, "stimulus events", "--stimulus-events")
         ts = series[fs_name]
-        data = np.asarray(ts.data[:], dtype=float).ravel()
+        raw = np.asarray(ts.data[:])
+        if raw.ndim == 2 and raw.shape[1] == 1:             # one channel as a column
+            raw = raw[:, 0]
+        if raw.ndim != 1:
+            raise input_error(p, f"force series {fs_name!r} has shape {raw.shape}; expected one "
+                                 "channel, shape (n,): store each channel as its own "
+                                 "TimeSeries and choose one with --force-series")
+        if np.iscomplexobj(raw):
+            raise input_error(p, f"force series {fs_name!r} holds complex values ({raw.dtype}); "
+                                 "expected real forces")
+        data = raw.astype(float)
         unit = str(getattr(ts, "unit", "N")).strip().lower()
         data = data * float(getattr(ts, "conversion", 1.0) or 1.0)
         if unit in _GRAMS:
@@ -251,6 +261,9 @@ def read_force_and_stimuli(path, *, force_series: str | None = None,
             interval, t0 = 1.0 / float(ts.rate), float(ts.starting_time or 0.0)
         else:
             tt = np.asarray(ts.timestamps[:], dtype=float)
+            if tt.shape != data.shape:
+                raise input_error(p, f"force series {fs_name!r} has {data.size} samples but "
+                                     f"{tt.size} timestamps")
             t0, interval = sample_grid(tt) if tt.size > 1 else (0.0, 0.0)
             k = first_off_grid(tt, t0, interval)
             if not interval > 0 or k is not None:

@@ -212,7 +212,7 @@ def _read_npz(path: Path, name: str) -> tuple[dict, dict]:
 
 def _read_csv(path: Path, name: str) -> tuple[dict, dict]:
     try:
-        with open(path, encoding="utf-8") as fh:
+        with open(path, encoding="utf-8-sig") as fh:
             first = fh.readline()
             if not first.startswith("# meta: "):
                 raise input_error(name, "is not a rig CSV (no '# meta:' first line); a lab "
@@ -277,6 +277,9 @@ def validated(cls, name: str, meta: dict, cols: dict) -> "Recording":
         a = cols[c]
         if a.ndim != 1 or not np.issubdtype(a.dtype, np.number):
             raise input_error(name, f"column {c} is not a 1-D numeric array")
+        if np.iscomplexobj(a):
+            raise input_error(name, f"column {c} holds complex values ({a.dtype}); a "
+                                    "recording's columns are real numbers")
         if n is None:
             n = a.size
         elif a.size != n:
@@ -320,7 +323,40 @@ def validated(cls, name: str, meta: dict, cols: dict) -> "Recording":
     if int(counts.sum()) != stim.size:
         raise input_error(name, f"stimulus_counts sum to {int(counts.sum())} but "
                                 f"stimulus_times_s lists {stim.size} stimuli")
+    _check_stimuli_on_samples(name, stim, cols["stimulus_counts"], dt, avg)
     return cls(stimulus_times_s=stim, muscle=muscle, load=load, meta=meta, **cols)
+
+
+def _check_stimuli_on_samples(name: str, stim: np.ndarray, counts: np.ndarray, dt: float,
+                              avg: int) -> None:
+    """The stimulus times lie on the step grid and fall in the samples that count them.
+
+    A rig recording's stimuli are simulated on steps of ``dt`` (the nearest
+    step, rig.model.stimulus) and sample k counts those in steps
+    ``[k*avg, (k+1)*avg)``: times shifted against the counts (an edited
+    file, another clock) are refused rather than fitted.
+    """
+    if stim.size == 0:
+        return
+    steps = np.floor(stim / dt + 0.5)
+    off = np.abs(steps * dt - stim) > TIME_UNIFORMITY * dt + 1e-12 * np.abs(stim)
+    if off.any():
+        i = int(np.argmax(off))
+        raise input_error(name, f"stimulus_times_s[{i}] = {float(stim[i])!r} s is not on the "
+                                f"simulation's step grid (dt_s = {dt!r} s)")
+    sample = steps.astype(np.int64) // avg
+    outside = (sample < 0) | (sample >= counts.size)
+    if outside.any():
+        i = int(np.argmax(outside))
+        raise input_error(name, f"stimulus_times_s[{i}] = {float(stim[i])!r} s lies outside the "
+                                f"record (0 to {counts.size * avg * dt!r} s): the times are "
+                                "shifted against the samples")
+    placed = np.bincount(sample, minlength=counts.size)
+    if np.any(placed != counts):
+        k = int(np.argmax(placed != counts))
+        raise input_error(name, f"stimulus_times_s disagree with stimulus_counts at row {k} "
+                                f"({int(placed[k])} stimuli in its time, {int(counts[k])} "
+                                "counted): the times are shifted against the samples")
 
 
 def atomic_write(path: Path, data: bytes) -> None:

@@ -1,0 +1,262 @@
+"""A lab's CSV recording and stimulus-events file, read as text: the rules of the format.
+
+The table (``#`` comment lines and blank lines are skipped; UTF-8, with or
+without a byte-order mark)::
+
+    time_s,force_N,stimulus            # or force_g (grams weight); any column order
+    1712345678.000,0.0123,0            # one row per sample, uniformly sampled
+    1712345678.001,0.0125,1            # stimulus: how many stimuli at this sample
+
+The stimuli are given in one of three ways:
+
+* ``stimulus``: the number of stimuli delivered at each sample's time (whole
+  numbers >= 0). A stimulus between two samples can only be put on one of
+  them; on a clock coarser than :data:`rig.io.checks.COARSE_CLOCK_S` (1 ms)
+  that biases the fit, and the reader warns.
+* ``stimulus_time_s``: exact stimulus times, s, on the clock of ``time_s``:
+  every non-empty cell of the column is one stimulus (in any rows; a repeated
+  time is several stimuli), and the column's other cells are left empty.
+* neither column, and a separate events file named in the manifest
+  (``stimulus_events_file = "x_events.csv"``): a header ``stimulus_time_s``
+  and one time per row, on the clock of ``time_s``.
+
+Every value is a plain decimal number (``1.5``, ``-2e-3``; ``nan`` and ``inf``
+are read so that they can be refused by name); ``1_0`` or ``0x10`` are not
+numbers. Times are read as decimals and the first sample's time is subtracted
+exactly, so an epoch clock (1.7e9 s) keeps the time-uniformity rule
+(rig.io.checks.TIME_UNIFORMITY) at full precision: float64 alone would be
+2.4e-7 s coarse there.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from decimal import Decimal
+from pathlib import Path
+
+import numpy as np
+
+from rig.io.checks import (
+    COARSE_CLOCK_S,
+    MIN_SAMPLES,
+    TIME_UNIFORMITY,
+    check_interval,
+    check_overlap,
+    checked_samples,
+    first_off_grid,
+    input_error,
+    regular_file,
+)
+from rig.io.identifiable import STIMULUS_RATE_HZ, check_rate
+from rig.model import units
+
+__all__ = ["EVENTS_COLUMN", "LabTable", "read_lab_table"]
+
+#: The column (and the events file's header) of exact stimulus times, s.
+EVENTS_COLUMN = "stimulus_time_s"
+_FORCE_COLUMNS = ("force_N", "force_g")
+_KNOWN = ("time_s", *_FORCE_COLUMNS, "stimulus", EVENTS_COLUMN)
+#: A plain decimal number, or nan/inf (refused later by name).
+_NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)",
+                     re.IGNORECASE)
+
+
+@dataclass(frozen=True, eq=False)
+class LabTable:
+    """What a lab CSV holds, in SI units, checked.
+
+    Attributes
+    ----------
+    force_N : numpy.ndarray
+        Force per sample, N.
+    interval_s : float
+        Sample interval, s.
+    stimulus_times_s : numpy.ndarray
+        Stimulus times from the first sample, s.
+    exact_times : bool
+        True when the stimuli were given as times (``stimulus_time_s`` or an
+        events file); False when counted on samples.
+    time_origin_s : float
+        The first sample's time on the file's clock, s.
+    force_column : str
+        ``"force_N"`` or ``"force_g"``.
+    warnings : tuple of str
+        What the reader noticed but accepted (stimuli on a coarse clock).
+    """
+
+    force_N: np.ndarray
+    interval_s: float
+    stimulus_times_s: np.ndarray
+    exact_times: bool
+    time_origin_s: float
+    force_column: str
+    warnings: tuple = field(default_factory=tuple)
+
+
+def _lines(p: Path) -> list[str]:
+    regular_file(p, p)
+    try:
+        with open(p, encoding="utf-8-sig") as fh:
+            return fh.read().splitlines()
+    except UnicodeDecodeError:
+        raise input_error(p, "is not a text file") from None
+    except OSError as exc:
+        raise input_error(p, f"cannot be read ({exc.strerror})") from None
+
+
+def _data_lines(lines, start: int):
+    """(line number from 1, text) of the rows after ``start``, comments and blanks out."""
+    return [(i + 1, ln) for i, ln in enumerate(lines[start:], start)
+            if ln.strip() and not ln.lstrip().startswith("#")]
+
+
+def _header(lines) -> int:
+    i = 0
+    while i < len(lines) and (not lines[i].strip() or lines[i].lstrip().startswith("#")):
+        i += 1
+    return i
+
+
+def _decimal_times(p, texts, label: str, origin: Decimal | None, item: str = "row"):
+    """Float seconds of decimal strings from ``origin`` (default: the first), exactly."""
+    ds = [Decimal(s) for s in texts]
+    for k, d in enumerate(ds):
+        if not d.is_finite():
+            raise input_error(p, f"{label} has a NaN or infinite value ({item} {k + 1})")
+    if origin is None:
+        origin = ds[0] if ds else Decimal(0)
+    return np.array([float(d - origin) for d in ds], dtype=float), origin
+
+
+def read_lab_table(path, *, events_file=None) -> LabTable:
+    """Read a lab CSV (module doc) and, where given, its stimulus-events file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV.
+    events_file : str or os.PathLike, optional
+        A file of exact stimulus times (header ``stimulus_time_s``); the CSV
+        then has no stimulus column.
+
+    Returns
+    -------
+    LabTable
+
+    Raises
+    ------
+    ParameterError
+        Naming the file (and the row and line): not a regular file, not text,
+        empty, wrong or repeated columns, a row with a missing or extra field,
+        a value that is not a plain number, NaN samples, time that does not
+        increase uniformly, a sample interval above 10 ms, stimulus counts that
+        are not whole numbers >= 0, no stimuli, stimuli outside the record.
+    """
+    p = Path(path)
+    lines = _lines(p)
+    i = _header(lines)
+    if i == len(lines):
+        raise input_error(p, "is empty (no header 'time_s,force_N,stimulus')")
+    header = [h.strip() for h in lines[i].split(",")]
+    stim_cols = [h for h in header if h in ("stimulus", EVENTS_COLUMN)]
+    force_col = [h for h in header if h in _FORCE_COLUMNS]
+    want = "no stimulus column" if events_file is not None else "stimulus or stimulus_time_s"
+    if (len(set(header)) != len(header) or any(h not in _KNOWN for h in header)
+            or header.count("time_s") != 1 or len(force_col) != 1
+            or len(stim_cols) != (0 if events_file is not None else 1)):
+        raise input_error(p, f"has the columns {','.join(header)!r}; expected time_s, force_N "
+                             f"(or force_g) and {want}"
+                             + ("" if events_file is not None else
+                                " (or neither, with stimulus_events_file in a manifest)"))
+    rows = _data_lines(lines, i + 1)
+    if not rows:
+        raise input_error(p, "has a header but no samples")
+    if len(rows) < MIN_SAMPLES:
+        raise input_error(p, f"has {len(rows)} samples; at least {MIN_SAMPLES} are needed")
+    ev = header.index(EVENTS_COLUMN) if EVENTS_COLUMN in header else -1
+    cells = [[] for _ in header]
+    for r, (lineno, ln) in enumerate(rows, 1):
+        parts = [v.strip() for v in ln.split(",")]
+        if len(parts) != len(header):
+            raise input_error(p, f"row {r} (line {lineno}) has {len(parts)} field"
+                                 f"{'s' if len(parts) != 1 else ''}; every row needs "
+                                 f"{len(header)} ({','.join(header)})")
+        for j, v in enumerate(parts):
+            if not _NUMBER.fullmatch(v):
+                if j == ev and v == "":
+                    continue
+                what = "is empty (a missing field)" if v == "" else "is not a number"
+                raise input_error(p, f"row {r} (line {lineno}): {header[j]} = {v!r} {what}")
+            cells[j].append(v)
+    col = dict(zip(header, cells))
+    t, origin = _decimal_times(p, col["time_s"], "column time_s", None)
+    force = np.array([float(v) for v in col[force_col[0]]])
+    bad = ~np.isfinite(force)
+    if bad.any():
+        raise input_error(p, f"column {force_col[0]} has a NaN or infinite sample "
+                             f"(row {int(np.argmax(bad)) + 1})")
+    interval = float(t[-1] / (t.size - 1))
+    if not interval > 0:
+        raise input_error(p, "time_s does not increase")
+    k = first_off_grid(t, 0.0, interval)
+    if k is not None:
+        raise input_error(p, f"time_s is not uniformly sampled: row {k + 1} is at "
+                             f"{col['time_s'][k]} s, {abs(t[k] - k * interval):.3g} s off the "
+                             f"grid of {interval:.9g} s steps from {col['time_s'][0]} s "
+                             f"(allowed: within {TIME_UNIFORMITY:g} of a step; a gap or "
+                             "jitter is an error)")
+    check_interval(p, interval, "time_s")
+    warnings: tuple = ()
+    if "stimulus" in col:
+        stim = np.array([float(v) for v in col["stimulus"]])
+        if np.any(~np.isfinite(stim)) or np.any(stim < 0) or np.any(stim != np.round(stim)):
+            raise input_error(p, "column stimulus must hold whole numbers of stimuli >= 0")
+        if stim.sum() == 0:
+            raise input_error(p, "has no stimuli (the stimulus column is all 0)")
+        if stim.sum() > STIMULUS_RATE_HZ[1] * t.size * interval:     # before np.repeat
+            check_rate(p, int(min(stim.sum(), 2 ** 62)), t.size * interval)
+        times = np.repeat(np.arange(t.size) * interval, stim.astype(np.int64))
+        label, exact = "column stimulus", False
+        if interval > COARSE_CLOCK_S * (1 + 1e-9):
+            warnings = (f"{p}: stimuli are counted on samples {interval * 1e3:.6g} ms apart, "
+                        f"so each may sit up to {interval * 500:.6g} ms off its true time "
+                        "(at 2 ms this biased ki by -0.7 % and the 95 % intervals covered 60 "
+                        "of 72); give exact times (a stimulus_time_s column, or "
+                        "stimulus_events_file in a manifest) or sample at >= 1 kHz",)
+    else:
+        if ev >= 0:
+            where, texts, label = p, col[EVENTS_COLUMN], f"column {EVENTS_COLUMN}"
+        else:
+            where, texts, label = _events_file(events_file)
+        times, _ = _decimal_times(where, texts, label, origin, item="stimulus")
+        if times.size == 0:
+            raise input_error(where, f"has no stimuli ({label} is empty)")
+        check_overlap(where, times, t.size * interval, "the stimulus times",
+                      f"force of {p.name} (time_s from {col['time_s'][0]} s)")
+        exact = True
+    force_N = units.force_to_si(force) if force_col[0] == "force_g" else force
+    force_N, times = checked_samples(p, force_N, times, force_label=f"column {force_col[0]}",
+                                     stimuli_label=label)
+    return LabTable(force_N=force_N, interval_s=interval, stimulus_times_s=times,
+                    exact_times=exact, time_origin_s=float(origin),
+                    force_column=force_col[0], warnings=warnings)
+
+
+def _events_file(path):
+    """(where, time strings, label) of a stimulus-events file (module doc)."""
+    p = Path(path)
+    lines = _lines(p)
+    i = _header(lines)
+    if i == len(lines) or lines[i].strip() != EVENTS_COLUMN:
+        raise input_error(p, f"is a stimulus-events file without the header {EVENTS_COLUMN!r} "
+                             "(one column: one stimulus time in s per row, on the clock of "
+                             "the recording's time_s)")
+    texts = []
+    for r, (lineno, ln) in enumerate(_data_lines(lines, i + 1), 1):
+        v = ln.strip()
+        if not _NUMBER.fullmatch(v):
+            raise input_error(p, f"row {r} (line {lineno}): {EVENTS_COLUMN} = {v!r} is not a "
+                                 "number (one time in s per row)")
+        texts.append(v)
+    return p, texts, f"{p.name}"
