@@ -30,8 +30,8 @@ at the edges (:meth:`Nonlinearity.from_paper_units`, rig.model.units).
 Examples
 --------
 >>> nl = Nonlinearity.from_paper_units(kp3=50.0)
->>> nl.active, round(nl.kp3 / 1e6, 3)
-(('kp3',), 490.333)
+>>> nl.active, round(nl.kp3 / 1e6, 4)    # 50 g/mm^3 = 50 * 9.80665e6 N/m^3
+(('kp3',), 490.3325)
 >>> Nonlinearity().is_linear
 True
 """
@@ -39,7 +39,7 @@ True
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -344,7 +344,6 @@ class Nonlinearity:
     def for_load(self, load) -> Nonlinearity:
         """This variant set with friction dropped where the load cannot slide (M = 0 or ke inf)."""
         if self.friction and (load.is_isometric or load.M == 0.0):
-            from dataclasses import replace
             return replace(self, friction=0.0)
         return self
 
