@@ -12,7 +12,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
 
 RIG = Path(__file__).resolve().parents[1] / "rig"
 

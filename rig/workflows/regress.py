@@ -326,7 +326,7 @@ def _map_outputs(runs: list) -> list:
         maps.append(((m1, m2), step_matrices(case.muscle, case.load, cond.dt, integ,
                                              (m1, 0.0 if m2 is None else m2))))
     groups: dict[tuple, list[int]] = {}
-    for i, (case, integ, cond, rec, _) in enumerate(runs):
+    for i, (_, _, cond, _, _) in enumerate(runs):
         counts = cond.stimulus.counts(cond.dt)
         groups.setdefault((maps[i][1].A.shape, counts.tobytes()), []).append(i)
     out: list = [None] * len(runs)

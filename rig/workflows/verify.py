@@ -24,7 +24,6 @@ from rig.workflows.experiments import (
     BAND_HZ,
     RESPONSE_DURATION_S,
     RESPONSE_RATE_HZ,
-    RESPONSE_TAIL_S,
     ResponseResult,
     TwitchResult,
     load_label,

@@ -15,6 +15,7 @@ input in impulses/s, the exact frequency response is freqz(b, a) * dt
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -252,8 +253,8 @@ def test_frequency_response_phase_band_and_dict():
     assert sub.n_averages == 10.0
     d = json.loads(json.dumps(fr.to_dict()))
     assert d["H_imag"] == [0.0, 1.0, -0.0, -1.0]
-    with pytest.raises(Exception):
-        fr.n_averages = 3.0                                     # frozen
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fr.n_averages = 3.0
 
 
 # --------------------------------------------------------------------------- bad inputs

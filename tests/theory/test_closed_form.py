@@ -18,12 +18,12 @@ PLANTARIS = preset("plantaris")
 KE66 = units.stiffness_to_si(66.0)           # Fig. 4-5 external spring, N/m
 
 
-def hand_G(m: Muscle, l: Load, s):
+def hand_G(m: Muscle, ld: Load, s):
     """Eq. (7) written out term by term (independent of the module's polynomials)."""
-    P = (l.M * m.B * s**3 + (l.M * (m.ki + m.kp) + l.D * m.B) * s**2
-         + (l.D * (m.ki + m.kp) + m.B * (m.ki + l.ke)) * s
-         + m.kp * m.ki + m.kp * l.ke + m.ki * l.ke)
-    return l.ke * m.ki * m.C / ((s + m.beta) * P)
+    P = (ld.M * m.B * s**3 + (ld.M * (m.ki + m.kp) + ld.D * m.B) * s**2
+         + (ld.D * (m.ki + m.kp) + m.B * (m.ki + ld.ke)) * s
+         + m.kp * m.ki + m.kp * ld.ke + m.ki * ld.ke)
+    return ld.ke * m.ki * m.C / ((s + m.beta) * P)
 
 
 # ----------------------------------------------------------------- rate constants, Eqs. (9)-(12)

@@ -11,7 +11,6 @@ slopes never settle below 200 Hz).
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
@@ -19,7 +18,6 @@ import pytest
 from rig.theory import closed_form as cf
 from rig.model import units
 from rig.cli import main
-from rig.errors import ParameterError
 from rig.workflows.experiments import response_condition
 from rig.model.params import Load, Muscle, preset
 from rig.workflows import reproduce as rp

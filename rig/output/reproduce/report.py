@@ -56,8 +56,8 @@ def _why_fig45(key: str, f4: dict, f5: dict) -> str:
 
 def report_markdown(res: dict) -> str:
     """The side-by-side report (paper / closed form / rig)."""
-    f2, ex, f3, f4, f5, p, tr = (res["fig2"], res["fig2_exact"], res["fig3"], res["fig4"],
-                                 res["fig5"], res["partridge"], res["truth"])
+    f2, f3, f4, f5, p, tr = (res["fig2"], res["fig3"], res["fig4"], res["fig5"],
+                             res["partridge"], res["truth"])
     pr = res["protocol"]
     L = []
     A = L.append
@@ -66,7 +66,8 @@ def report_markdown(res: dict) -> str:
       f"({_f(pr['springs_g_per_mm'][0])}-{_f(pr['springs_g_per_mm'][-1])} g/mm) plus isometric, "
       f"Poisson trains of {pr['duration_s']:g} s at {pr['rate_hz']:g} impulses/s (seed "
       f"{pr['seed']}) with a {pr['train_tail_s']:.3g} s silent tail, dt = {_dt_text(pr)} "
-      f"({pr['integrator']}, engine {pr.get('engine', 'mujoco')}). Muscle simulated (the truth): ki = {tr['ki']:.4g} g/mm, "
+      f"({pr['integrator']}, engine {pr.get('engine', 'mujoco')}). "
+      f"Muscle simulated (the truth): ki = {tr['ki']:.4g} g/mm, "
       f"kp = {tr['kp']:.4g} g/mm, B = {tr['B']:.4g} g*s/mm, "
       f"C = {tr['C']:.4g} g, beta = {tr['beta']:.4g} 1/s. Every rig number is "
       "estimated from the simulated recordings; the closed form is the paper's algebra on the "
