@@ -39,10 +39,10 @@ import scipy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from rig.engines.lti.rollout import simulate_lti  # noqa: E402
-from rig.model.params import Load, preset  # noqa: E402
-from rig.engines import Condition, simulate  # noqa: E402
-from rig.model.stimulus import poisson_train  # noqa: E402
+from rig.engines.lti.rollout import simulate_lti
+from rig.model.params import Load, preset
+from rig.engines import Condition, simulate
+from rig.model.stimulus import poisson_train
 
 DT = 2e-5
 AVERAGE_STEPS = 50

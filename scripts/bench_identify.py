@@ -28,23 +28,23 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # one BLAS thread per worker
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from multiprocessing import Pool  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import json
+import sys
+import time
+from multiprocessing import Pool
+from pathlib import Path
 
-import numpy as np  # noqa: E402
-from scipy import stats  # noqa: E402
+import numpy as np
+from scipy import stats
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from rig import Load, Muscle  # noqa: E402
-from rig.theory import closed_form as cf  # noqa: E402
-from rig.model import units  # noqa: E402
-from rig.identify import identify, synthetic_recording  # noqa: E402
-from rig.theory.sampled import StimulusLayout, model_dft, muscle_state_space  # noqa: E402
+from rig import Load, Muscle
+from rig.theory import closed_form as cf
+from rig.model import units
+from rig.identify import identify, synthetic_recording
+from rig.theory.sampled import StimulusLayout, model_dft, muscle_state_space
 
 #: Muscles beyond the presets, paper units (g/mm, g*s/mm, g, 1/s).
 MUSCLES = {

@@ -30,10 +30,10 @@ from mujoco import rollout
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from rig.model.builder import build  # noqa: E402
-from rig.model.params import Load, preset  # noqa: E402
-from rig.engines import Condition, simulate  # noqa: E402
-from rig.model.stimulus import poisson_train  # noqa: E402
+from rig.model.builder import build
+from rig.model.params import Load, preset
+from rig.engines import Condition, simulate
+from rig.model.stimulus import poisson_train
 
 
 def conditions(n: int, seconds: float) -> list[Condition]:

@@ -35,10 +35,10 @@ from scipy import stats
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from rig import Load, Muscle  # noqa: E402
-from rig.theory import closed_form as cf  # noqa: E402
-from rig.identify import synthetic_recording  # noqa: E402
-from rig.identify.sysid import identify_sysid  # noqa: E402
+from rig import Load, Muscle
+from rig.theory import closed_form as cf
+from rig.identify import synthetic_recording
+from rig.identify.sysid import identify_sysid
 
 MUSCLE = Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
 TRUTH = {**MUSCLE.to_si(), "k": cf.k_effective(MUSCLE)}

@@ -28,11 +28,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from rig.theory import closed_form as cf  # noqa: E402
-from rig.theory import discrete_map as dm  # noqa: E402
-from rig.model import builder as rm  # noqa: E402
-from rig.theory.discrete_stability import min_stable_node_mass  # noqa: E402
-from rig.model.params import Load, Muscle, preset  # noqa: E402
+from rig.theory import closed_form as cf
+from rig.theory import discrete_map as dm
+from rig.model import builder as rm
+from rig.theory.discrete_stability import min_stable_node_mass
+from rig.model.params import Load, Muscle, preset
 
 STIFF_FAST = Muscle.from_paper_units(ki=500.0, kp=200.0, B=9.0, C=1000.0, beta=40.0)
 

@@ -28,6 +28,6 @@ if _os.path.basename(_sys.argv[0] if _sys.argv else "") in ("rig", "-m"):
         except ValueError:
             pass
 
-from rig.cli.app import build_parser  # noqa: E402,F401
-from rig.cli.app import console  # noqa: E402,F401
-from rig.cli.app import main  # noqa: E402,F401
+from rig.cli.app import build_parser
+from rig.cli.app import console
+from rig.cli.app import main

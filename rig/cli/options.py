@@ -96,7 +96,7 @@ class Parser(argparse.ArgumentParser):
         # '-inf', '-1e400' and '-nan' are values (to be refused with a message), not options.
         self._negative_number_matcher = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
 
-    def error(self, message: str) -> None:  # noqa: D401
+    def error(self, message: str) -> None:
         raise ParameterError(message)
 
 

@@ -10,11 +10,11 @@ import pytest
 
 imageio = pytest.importorskip("imageio.v2")
 
-from rig.output import render as R  # noqa: E402
-from rig.cli import main  # noqa: E402
-from rig.workflows.experiments import run_twitch  # noqa: E402
-from rig.model.params import Load, preset  # noqa: E402
-from rig.model.units import GRAM_FORCE_N  # noqa: E402
+from rig.output import render as R
+from rig.cli import main
+from rig.workflows.experiments import run_twitch
+from rig.model.params import Load, preset
+from rig.model.units import GRAM_FORCE_N
 
 
 pytestmark = pytest.mark.usefixtures("opengl")       # skips when no backend starts (conftest)

@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rig.output import render as R  # noqa: E402
-from rig.errors import DivergenceError, ParameterError, RigError  # noqa: E402
-from rig.workflows.experiments import run_twitch  # noqa: E402
-from rig.model.params import Load, preset  # noqa: E402
+from rig.output import render as R
+from rig.errors import DivergenceError, ParameterError, RigError
+from rig.workflows.experiments import run_twitch
+from rig.model.params import Load, preset
 
 
 pytestmark = pytest.mark.usefixtures("opengl")       # skips when no backend starts (conftest)

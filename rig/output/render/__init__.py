@@ -39,57 +39,57 @@ PosixPath('twitch.mp4')
 """
 
 # backend first: it imports mujoco before rig.model does, turning GL failures into RenderError.
-from rig.output.render.backend import BACKENDS  # noqa: F401
-from rig.output.render.backend import INSTALL_HINT  # noqa: F401
-from rig.output.render.backend import MUJOCO_GL_VALUES  # noqa: F401
-from rig.output.render.backend import RenderError  # noqa: F401
-from rig.output.render.backend import bound_backend  # noqa: F401
-from rig.output.render.backend import check_backend  # noqa: F401
-from rig.output.render.backend import default_backend  # noqa: F401
-from rig.output.render.backend import gl_env  # noqa: F401
-from rig.output.render.backend import make_context  # noqa: F401
-from rig.output.render.backend import osmesa_installed  # noqa: F401
-from rig.output.render.scene import ELEMENT_RGBA  # noqa: F401
-from rig.output.render.scene import KE_BOTTOM_Z  # noqa: F401
-from rig.output.render.scene import KE_TOP_Z  # noqa: F401
-from rig.output.render.scene import KE_X  # noqa: F401
-from rig.output.render.scene import LEGEND  # noqa: F401
-from rig.output.render.scene import LOAD_HALF  # noqa: F401
-from rig.output.render.scene import LOAD_TAG_RGB  # noqa: F401
-from rig.output.render.scene import LOAD_X  # noqa: F401
-from rig.output.render.scene import NODE1_X  # noqa: F401
-from rig.output.render.scene import PULLEY_R  # noqa: F401
-from rig.output.render.scene import PULLEY_X  # noqa: F401
-from rig.output.render.scene import PULLEY_Z  # noqa: F401
-from rig.output.render.scene import ROW_B  # noqa: F401
-from rig.output.render.scene import ROW_CE  # noqa: F401
-from rig.output.render.scene import ROW_KP  # noqa: F401
-from rig.output.render.scene import SCENE_XML  # noqa: F401
-from rig.output.render.scene import SceneRenderer  # noqa: F401
-from rig.output.render.scene import VIEW_BOX  # noqa: F401
-from rig.output.render.options import FORMATS  # noqa: F401
-from rig.output.render.options import RenderOptions  # noqa: F401
-from rig.output.render.options import check_options  # noqa: F401
-from rig.output.render.options import check_output  # noqa: F401
-from rig.output.render.options import frame_count  # noqa: F401
-from rig.output.render.options import offscreen_size  # noqa: F401
-from rig.output.render.encode import VideoWriteError  # noqa: F401
-from rig.output.render.frames import LABELS  # noqa: F401
-from rig.output.render.frames import SCENE_FRACTION  # noqa: F401
-from rig.output.render.frames import SIGNALS  # noqa: F401
-from rig.output.render.frames import TRACE_RGB  # noqa: F401
-from rig.output.render.frames import FramePlan  # noqa: F401
-from rig.output.render.frames import Renderer  # noqa: F401
-from rig.output.render.frames import check_recording  # noqa: F401
-from rig.output.render.frames import frame_times  # noqa: F401
-from rig.output.render.frames import max_magnify  # noqa: F401
-from rig.output.render.frames import plan_frames  # noqa: F401
-from rig.output.render.frames import record_duration_s  # noqa: F401
-from rig.output.render.frames import recording_label  # noqa: F401
-from rig.output.render.frames import scene_height  # noqa: F401
-from rig.output.render.video import default_workers  # noqa: F401
-from rig.output.render.video import iter_frames  # noqa: F401
-from rig.output.render.video import render_video  # noqa: F401
+from rig.output.render.backend import BACKENDS
+from rig.output.render.backend import INSTALL_HINT
+from rig.output.render.backend import MUJOCO_GL_VALUES
+from rig.output.render.backend import RenderError
+from rig.output.render.backend import bound_backend
+from rig.output.render.backend import check_backend
+from rig.output.render.backend import default_backend
+from rig.output.render.backend import gl_env
+from rig.output.render.backend import make_context
+from rig.output.render.backend import osmesa_installed
+from rig.output.render.scene import ELEMENT_RGBA
+from rig.output.render.scene import KE_BOTTOM_Z
+from rig.output.render.scene import KE_TOP_Z
+from rig.output.render.scene import KE_X
+from rig.output.render.scene import LEGEND
+from rig.output.render.scene import LOAD_HALF
+from rig.output.render.scene import LOAD_TAG_RGB
+from rig.output.render.scene import LOAD_X
+from rig.output.render.scene import NODE1_X
+from rig.output.render.scene import PULLEY_R
+from rig.output.render.scene import PULLEY_X
+from rig.output.render.scene import PULLEY_Z
+from rig.output.render.scene import ROW_B
+from rig.output.render.scene import ROW_CE
+from rig.output.render.scene import ROW_KP
+from rig.output.render.scene import SCENE_XML
+from rig.output.render.scene import SceneRenderer
+from rig.output.render.scene import VIEW_BOX
+from rig.output.render.options import FORMATS
+from rig.output.render.options import RenderOptions
+from rig.output.render.options import check_options
+from rig.output.render.options import check_output
+from rig.output.render.options import frame_count
+from rig.output.render.options import offscreen_size
+from rig.output.render.encode import VideoWriteError
+from rig.output.render.frames import LABELS
+from rig.output.render.frames import SCENE_FRACTION
+from rig.output.render.frames import SIGNALS
+from rig.output.render.frames import TRACE_RGB
+from rig.output.render.frames import FramePlan
+from rig.output.render.frames import Renderer
+from rig.output.render.frames import check_recording
+from rig.output.render.frames import frame_times
+from rig.output.render.frames import max_magnify
+from rig.output.render.frames import plan_frames
+from rig.output.render.frames import record_duration_s
+from rig.output.render.frames import recording_label
+from rig.output.render.frames import scene_height
+from rig.output.render.video import default_workers
+from rig.output.render.video import iter_frames
+from rig.output.render.video import render_video
 
 __all__ = [
     "BACKENDS",
