@@ -1,9 +1,10 @@
 """``rig identify``: a muscle's parameters from recordings, with 95 % intervals (issue 9).
 
-A thin layer over :mod:`rig.identify`: inputs are read and validated before any
-work (exit 2 naming the file and the problem), the fit's answer is printed and
-written through the shared output layer, and a fit that cannot give an answer
-exits 1 with its diagnostics in the JSON.
+A thin layer over :mod:`rig.identify`: the ``--out`` lock is taken first, then
+inputs are read and validated before any work (exit 2 naming the file and the
+problem; the readers' warnings go to stderr and ``diagnostics.messages``), the
+fit's answer is printed and written through the shared output layer, and a fit
+that cannot give an answer exits 1 with its diagnostics in the JSON.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import re
 
 from rig.errors import CheckFailed, ParameterError
 from rig.cli import options as o
-from rig.cli.output import dumps, emit, output_set
+from rig.cli.output import Preflighted, dumps, emit, output_set, say
 from rig.cli.run import progress_for
 
 FIXABLE = ("ki", "kp", "B", "C", "beta")
@@ -119,12 +120,23 @@ def run(args) -> int:
     fixed = fix_options(args)
     seed = o.int_option(args, "--seed", low=0, high=2 ** 63 - 1)
     nthread = o.threads_option(args)
-    inputs = load_inputs(args.inputs, **loads, force_series=args.force_series,
-                         stimulus_events=args.stimulus_events)
     if args.method == "sysid" and delay == "auto":
         raise ParameterError("--method sysid needs a given --delay (e.g. --delay 0 or "
                              "--delay 1.5ms); allowed with auto: freq, time, both")
-    with output_set(args.out, command="rig identify") as out:
+
+    def read():
+        return load_inputs(args.inputs, **loads, force_series=args.force_series,
+                           stimulus_events=args.stimulus_events)
+
+    try:
+        outputs = output_set(args.out, command="rig identify")
+    except Preflighted:
+        read()                      # rig sweep's check of a cell reads its inputs too
+        raise
+    with outputs as out:            # the --out lock before the inputs are read
+        inputs = read()
+        for w in (w for r in inputs for w in r.warnings):
+            say(f"warning: {w}")
         res = identify(inputs, method="freq" if args.method == "sysid" else args.method,
                        delay=delay, fix=fixed, seed=seed, nthread=nthread,
                        progress=progress_for(args, "identify"), linear_band=args.linear_band)

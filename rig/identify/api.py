@@ -363,7 +363,8 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
                             "samples": a.rec.n_samples, "interval_s": a.rec.interval_s,
                             "stimuli": int(a.rec.stimulus_times_s.size),
                             "average_steps": int(a.rec.average_steps)} for a in analyses],
-            "messages": [m for r in results.values() for m in r.diagnostics["messages"]]}
+            "messages": [w for r in inputs for w in r.warnings]      # the readers' notes
+                        + [m for r in results.values() for m in r.diagnostics["messages"]]}
     for entry, d, b in zip(diag["recordings"], distortion, bands):
         if d is not None:
             entry["nonlinear_distortion"] = d
