@@ -85,7 +85,7 @@ def test_signal_mid_write_leaves_nothing(tmp_path, monkeypatch, exc, code):
     def interrupted(res, path):
         path.write_bytes(b"half a png")   # something was being written
         raise error()
-    monkeypatch.setattr(rig.plots, "plot_twitch", interrupted)
+    monkeypatch.setattr(rig.output.plots, "plot_twitch", interrupted)
     out = tmp_path / "out"
     assert main(["twitch", "--duration", "0.05", "--out", str(out), "--quiet"]) == code
     assert _leftovers(out) == []
@@ -96,7 +96,7 @@ def test_disk_full_while_writing_is_exit_1_and_leaves_nothing(tmp_path, monkeypa
 
     def full(self, path, format=None):
         raise OSError(errno.ENOSPC, "No space left on device")
-    monkeypatch.setattr(rig.recording.Recording, "save", full)
+    monkeypatch.setattr(rig.io.recording.Recording, "save", full)
     out = tmp_path / "out"
     out.mkdir()
     (out / "keep.txt").write_text("earlier result")
