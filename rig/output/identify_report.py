@@ -4,7 +4,8 @@
 it and moves it into place): ``identify.json`` (the ``--json`` object),
 ``report.md`` (tables and the figures), one ``recording_<i>.png`` per
 recording (gain and phase of the local-polynomial estimate with its 95 %
-band, the recording's own Eq. (8) fit and the joint model), ``fig2.png``
+band, the phase only where it is known, :func:`supported_phase`; the
+recording's own Eq. (8) fit and the joint model), ``fig2.png``
 (alpha against ke with the joint model's Eq. (9) and the paper's line) and
 ``fig3.png`` (``1/(G0 beta)`` against ``1/ke``, Eq. 15). The numbers never
 depend on matplotlib; figures are drawn from the result only.
@@ -22,7 +23,12 @@ from rig.theory import closed_form as cf
 from rig.model import units
 from rig.errors import ParameterError
 
-__all__ = ["render_markdown", "write_outputs"]
+__all__ = ["PHASE_CI_MAX_DEG", "render_markdown", "supported_phase", "write_outputs"]
+
+#: The per-recording figure draws the estimate's phase where its 95 % half-width
+#: is at most this, deg (the half-width is t * sd of the relative error of H, in
+#: radians: 45 deg is a 95 % relative error of 0.79).
+PHASE_CI_MAX_DEG = 45.0
 
 _LABELS = {"ki_g_per_mm": "ki (g/mm)", "kp_g_per_mm": "kp (g/mm)",
            "B_g_s_per_mm": "B (g*s/mm)", "C_g": "C (g)", "beta_per_s": "beta (1/s)",
@@ -110,6 +116,37 @@ def _muscle(result, method):
     return Muscle(**vals)
 
 
+def supported_phase(spectrum) -> tuple[np.ndarray, np.ndarray]:
+    """The estimate's phase where the data support it, unwrapped over those bins only.
+
+    Where noise dominates (low coherence) the phase of ``H`` is uniform on
+    the circle, and unwrapping it over every bin walks off by thousands of
+    degrees. A bin is shown where its 95 % half-width ``phase_ci_deg`` is at
+    most :data:`PHASE_CI_MAX_DEG`, as the gain's interval band shows where the
+    gain is known: there two shown bins differ by the response's own change
+    plus (at 95 %) at most 90 deg of error, under the 180 deg unwrapping needs.
+
+    Parameters
+    ----------
+    spectrum : rig.analysis.response.FrequencyResponse
+        A recording's estimate (``H``, ``phase_ci_deg``).
+
+    Returns
+    -------
+    phase_deg : numpy.ndarray
+        Phase, degrees; NaN where not shown.
+    shown : numpy.ndarray of bool
+        The bins shown.
+    """
+    ci = np.asarray(spectrum.phase_ci_deg, dtype=float)
+    H = np.asarray(spectrum.H)
+    shown = np.isfinite(ci) & (ci <= PHASE_CI_MAX_DEG) & np.isfinite(H)
+    phase = np.full(H.shape, np.nan)
+    if shown.any():
+        phase[shown] = np.degrees(np.unwrap(np.angle(H[shown])))
+    return phase, shown
+
+
 def _figures(result, folder: Path) -> list[str]:
     from rig.output.plots import subplots
 
@@ -125,24 +162,32 @@ def _figures(result, folder: Path) -> list[str]:
                          units.force_from_si(sp.gain_ci_high), color="0.8", lw=0,
                          label="95 % interval")
         ax1.loglog(f, g, color="0.3", lw=0.6, label="estimate (LPM)")
-        ph = np.degrees(np.unwrap(np.angle(sp.H)))
-        ax2.fill_between(f, ph - sp.phase_ci_deg, ph + sp.phase_ci_deg, color="0.8", lw=0)
-        ax2.semilogx(f, ph, color="0.3", lw=0.6)
+        ph, shown = supported_phase(sp)
+        ax2.fill_between(f, ph - sp.phase_ci_deg, ph + sp.phase_ci_deg, where=shown,
+                         color="0.8", lw=0)
+        ax2.semilogx(f, ph, color="0.3", lw=0.6,
+                     label=f"estimate, where its 95 % interval is within ±{PHASE_CI_MAX_DEG:g} deg")
+        curves = [ph[shown]]
         fit = a.fits.get(method)
         if fit is not None:
             Hm = fit.response(f)
             ax1.loglog(f, units.force_from_si(np.abs(Hm)), "C0", lw=1.2, label="Eq. (8) fit")
-            ax2.semilogx(f, np.degrees(np.unwrap(np.angle(Hm))), "C0", lw=1.2)
+            curves.append(np.degrees(np.unwrap(np.angle(Hm))))
+            ax2.semilogx(f, curves[-1], "C0", lw=1.2)
         if muscle is not None:
             jd = result.methods[method].diagnostics["per_recording"][a.index].get(
                 "joint_delay_s", 0.0)
             Hj = cf.G(muscle, a.rec.load, 2j * np.pi * f) * np.exp(-2j * np.pi * f * jd)
             ax1.loglog(f, units.force_from_si(np.abs(Hj)), "C3--", lw=1.0, label="joint model")
-            ax2.semilogx(f, np.degrees(np.unwrap(np.angle(Hj))), "C3--", lw=1.0)
+            curves.append(np.degrees(np.unwrap(np.angle(Hj))))
+            ax2.semilogx(f, curves[-1], "C3--", lw=1.0)
         ok = np.isfinite(g) & (g > 0)
         if ok.any():
             ax1.set_ylim(0.3 * np.percentile(g[ok], 1), 3.0 * g[ok].max())
-            ax2.set_ylim(np.percentile(ph, 1) - 60.0, max(np.percentile(ph, 99), 0.0) + 30.0)
+        every = np.concatenate(curves)
+        every = every[np.isfinite(every)]
+        if every.size:
+            ax2.set_ylim(every.min() - 30.0, max(every.max(), 0.0) + 30.0)
         ax1.set_ylabel("gain (g*s/impulse)")
         ax2.set_ylabel("phase (deg)")
         ax2.set_xlabel("frequency (Hz)")
@@ -151,6 +196,7 @@ def _figures(result, folder: Path) -> list[str]:
                       f"D {ld['D']:.4g} g*s/mm" + (", sign inverted" if a.sign < 0 else ""),
                       fontsize=9)
         ax1.legend(fontsize=8)
+        ax2.legend(fontsize=8, loc="lower left")
         fig.tight_layout()
         name = f"recording_{a.index}.png"
         fig.savefig(folder / name, dpi=110)
