@@ -35,7 +35,7 @@ SWEEP_SET = ("seed", "threads", "json", "out", "quiet", "format")
 #: Muscle options: shared by an identify cell's recordings, never set per recording.
 MUSCLE_OPTIONS = ("muscle", "ki", "kp", "B", "C", "beta")
 #: identify options a SPEC may set in [identify] (the loads come from the recordings).
-IDENTIFY_ALLOWED_EXCLUDED = ("inputs", "ke", "M", "D", "force_series", "stimulus_events")
+IDENTIFY_EXCLUDED = ("inputs", "ke", "M", "D", "force_series", "stimulus_events")
 #: Points checked one by one before any work (beyond: each value alone, then at run time).
 CHECK_POINTS_MAX = 20_000
 CELL_FLAGS = ("--threads", "1", "--quiet")
@@ -315,7 +315,7 @@ class IdentifyTask(CommandTask):
         self._check_names(known, where_of, "rig response")
         ident = _options("identify")
         for k in spec.identify:
-            if k in IDENTIFY_ALLOWED_EXCLUDED or k.replace("-", "_") in IDENTIFY_ALLOWED_EXCLUDED:
+            if k in IDENTIFY_EXCLUDED or k.replace("-", "_") in IDENTIFY_EXCLUDED:
                 raise ParameterError(f"[identify] {k}: the recordings carry their own loads and "
                                      "files; allowed: identify's fit options (method, delay, fix)")
         self._check_names(ident, {k: "[identify]" for k in spec.identify}, "rig identify")

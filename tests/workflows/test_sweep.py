@@ -87,7 +87,9 @@ def test_resume_with_another_spec_names_what_changed(tmp_path, capsys):
     a = parse_spec(__import__("tomllib").loads(GOOD))
     out = tmp_path / "out"
     out.mkdir()
-    CellStore(out, a).start(resume=False)
+    store = CellStore(out, a)
+    store.start(resume=False)
+    store.commit({"cell": 0, "status": "ok"})      # one committed cell: something to keep
     changed = _spec(tmp_path, GOOD.replace('duration = "2"', 'duration = "3"'))
     assert main(["sweep", str(changed), "--out", str(out), "--resume"]) == 2
     err = capsys.readouterr().err
@@ -157,3 +159,33 @@ def test_mean_interval_is_students_t():
     assert r["mean"] == 1.0 and r["hi"] - 1.0 == pytest.approx(12.7062047, rel=1e-7)
     assert mean_ci([3.0])["lo"] is None and mean_ci([])["n"] == 0
     assert math.isclose(mean_ci(np.ones(5))["hi"], 1.0)
+
+
+def test_summary_groups_by_axis_and_counts_coverage_by_hand():
+    import tomllib
+
+    import pandas as pd
+
+    from rig.workflows.sweep import summarise
+    spec = parse_spec(tomllib.loads('task = "identify"\nseeds = 2\n[axes]\nnoise = ["1%", "5%"]\n'
+                                    '[[recording]]\nke = "20"\n'))
+    # cells 0, 1 at 1 %, cells 2, 3 at 5 %; truth 10; intervals that hold it: cells 0, 1, 2
+    df = pd.DataFrame({"cell": [0, 1, 2, 3], "point": [0, 0, 1, 1], "rep": [0, 1, 0, 1],
+                       "noise": ["1%", "1%", "5%", "5%"], "status": ["ok"] * 4,
+                       "error": [None] * 4, "command": ["rig ..."] * 4,
+                       "p.x.value": [10.0, 12.0, 9.0, 13.0],
+                       "p.x.ci95.lo": [9.0, 9.5, 8.0, 11.0],
+                       "p.x.ci95.hi": [11.0, 12.5, 10.5, 14.0],
+                       "truth.x": [10.0] * 4})
+    s = summarise(df, spec, ["p.x.value"])
+    (curve,) = s["curves"]
+    pts = curve["lines"][0]["points"]
+    assert curve["x_labels"] == ["1%", "5%"] and [p["mean"] for p in pts] == [11.0, 11.0]
+    (cov,) = s["coverage"]
+    assert (cov["all"]["hits"], cov["all"]["n_intervals"]) == (3, 4)
+    assert cov["all"]["coverage_ci95"] == list(clopper_pearson(3, 4))
+    # relative errors 0, +0.2, -0.1, +0.3: bias +10 %, RMS sqrt((0.04 + 0.01 + 0.09) / 4)
+    assert cov["all"]["bias_pct"] == pytest.approx(10.0, rel=1e-12)
+    assert cov["all"]["rms_pct"] == pytest.approx(100 * math.sqrt(0.14 / 4), rel=1e-12)
+    by = {r["group"]: r["hits"] for r in cov["by_axis"]["noise"]}
+    assert by == {"1%": 2, "5%": 1}

@@ -75,8 +75,11 @@ class CellStore:
             except (OSError, ValueError) as exc:
                 raise ParameterError(f"{option} {str(self.folder)!r}: {str(meta)!r} cannot be "
                                      f"read ({exc}); remove the folder or choose another") from None
+            n = len(self._committed_names())
+            if n == 0:                 # a sweep stopped before its first cell: nothing to keep
+                atomic_write(meta, (json.dumps(mine, indent=1) + "\n").encode())
+                return set()
             if not resume:
-                n = len(self._committed_names())
                 raise ParameterError(
                     f"{option} {str(self.folder)!r} already holds a sweep ({n} committed "
                     "cell(s)); add --resume to finish it, or choose another folder")

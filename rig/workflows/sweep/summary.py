@@ -100,11 +100,13 @@ def against_axis(df, axis_opts: list[str], all_axis_opts: list[str], column: str
             lines = [(f"{', '.join(others)} = {lab}", (okey == lab).to_numpy())
                      for lab in labels]
     out = []
+    values, keys = ok[column].to_numpy(), okx.to_numpy()
     for label, mask in lines:
-        sub, subx = ok[column][mask], okx[mask]
+        groups: dict = {}
+        for k, v in zip(keys[mask], values[mask]):
+            groups.setdefault(k, []).append(v)
         out.append({"label": label,
-                    "points": [{"x": x, **mean_ci(sub[(subx == x).to_numpy()].tolist())}
-                               for x in xs]})
+                    "points": [{"x": x, **mean_ci(groups.get(x, []))} for x in xs]})
     return {"result": column, "axis": axis_opts, "x_labels": xs,
             "x_numeric": _numeric_x(df, axis_opts, xs), "lines": out}
 
