@@ -44,7 +44,7 @@ an implausible stimulus rate, and the same data given twice.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -69,8 +69,8 @@ from rig.io.recording import Recording
 from rig.model.params import Load, Muscle
 from rig.theory.sampled import StimulusLayout
 
-__all__ = ["MIN_SAMPLES", "InputRecording", "check_for_identify", "load_inputs", "read_lab_csv",
-           "read_nwb_input"]
+__all__ = ["MIN_SAMPLES", "InputRecording", "check_for_identify", "load_inputs",
+           "periodic_design", "read_lab_csv", "read_nwb_input"]
 
 #: Sub-grid for stimulus times that fall between samples (NWB event times): an
 #: event is placed to within interval/(2*ARBITRARY_SUB) (+-8 us at 1 kHz).
@@ -109,6 +109,16 @@ class InputRecording:
         What the reader noticed but accepted (stimuli counted on a coarse
         clock); ``rig identify`` prints them and adds them to its
         ``diagnostics.messages``.
+    period_s, periods : float or None, int or None
+        The periodic design (rig.model.periodic): one leading transient
+        period of ``period_s`` s, then ``periods`` periods of the same train
+        (a rig recording's own from its meta ``periodic``, which also says
+        where each of its realisations is); None: not periodic.
+    realisation : int or None
+        Which realisation a lab's file is (1, 2, ...; one per file).
+    experiment : str or None
+        The experiment a lab's file belongs to (default: files with the same
+        load and ``period_s`` form one; rig.identify.linearity).
     """
 
     file: str
@@ -122,10 +132,17 @@ class InputRecording:
     truth: Muscle | None = None
     meta: dict = field(default_factory=dict)
     warnings: tuple = ()
+    period_s: float | None = None
+    periods: int | None = None
+    realisation: int | None = None
+    experiment: str | None = None
 
     @classmethod
     def from_arrays(cls, force_N, fs_hz: float, stimulus_times_s, load: Load, *,
-                    name: str = "arrays", meta: dict | None = None) -> "InputRecording":
+                    name: str = "arrays", meta: dict | None = None,
+                    period_s: float | None = None, periods: int | None = None,
+                    realisation: int | None = None,
+                    experiment: str | None = None) -> "InputRecording":
         """A recording to identify from, given as arrays: checked exactly as a file is.
 
         Parameters
@@ -146,6 +163,9 @@ class InputRecording:
             The recording in messages and in the output (its ``file``).
         meta : dict, optional
             Anything else to keep with it (provenance).
+        period_s, periods, realisation, experiment : optional
+            The periodic design, as a manifest gives it (see the class's
+            attributes; :func:`periodic_design` checks them).
 
         Returns
         -------
@@ -186,9 +206,12 @@ class InputRecording:
                                      "rig.Load.from_paper_units(ke=66), or rig.Load.isometric())")
         force, times = checked_samples(where, force_N, stimulus_times_s, force_label="force_N",
                                        stimuli_label="stimulus_times_s", at="index", base=0)
+        design = periodic_design(where, float(interval), force.size, period_s=period_s,
+                                 periods=periods, realisation=realisation,
+                                 experiment=experiment)
         return cls(file=where, force_N=force, interval_s=float(interval),
                    stimulus_times_s=times, load=usable_load(where, load), source="arrays",
-                   meta=dict(meta or {}))
+                   meta=dict(meta or {}), **design)
 
     @property
     def n_samples(self) -> int:
@@ -307,15 +330,63 @@ def read_nwb_input(path, *, ke=None, M=None, D=None, force_series=None,
                           source="nwb", truth=truth, meta=meta)
 
 
+def periodic_design(where, interval_s: float, n_samples: int, *, period_s=None, periods=None,
+                    realisation=None, experiment=None) -> dict:
+    """The periodic-design fields of one input, checked (empty when none is given).
+
+    ``period_s`` (s, a whole number of samples) and ``periods`` (>= 2) go
+    together, and the record must hold ``periods + 1`` periods (the first is
+    the transient); ``realisation`` (>= 1) and ``experiment`` (a name) need them.
+
+    Raises
+    ------
+    ParameterError
+        ``{where}: ...`` naming the key, its value and what is allowed.
+    """
+    if period_s is None and periods is None:
+        if realisation is not None or experiment is not None:
+            raise input_error(where, "realisation and experiment belong to the periodic "
+                                     "design; give period_s and periods too")
+        return {}
+    if period_s is None or periods is None:
+        raise input_error(where, "period_s and periods go together (the periodic design: one "
+                                 "transient period, then periods periods of one train)")
+    try:
+        T = check_range("period_s", period_s, "s")
+    except ParameterError as exc:
+        raise input_error(where, str(exc)) from None
+    n = int(round(T / interval_s))
+    if n < 1 or abs(n * interval_s - T) > 1e-9 * T:
+        raise input_error(where, f"period_s = {T:g} s is not a whole number of samples of "
+                                 f"{interval_s:g} s")
+    if isinstance(periods, bool) or not isinstance(periods, (int, np.integer)) or periods < 2:
+        raise input_error(where, f"periods = {periods!r} is out of range; allowed: an integer "
+                                 ">= 2 (the noise is their spread)")
+    if n_samples < (periods + 1) * n:
+        raise input_error(where, f"has {n_samples} samples; one transient period and "
+                                 f"{periods} periods of {T:g} s need {(periods + 1) * n}")
+    if realisation is not None and (isinstance(realisation, bool) or not isinstance(
+            realisation, (int, np.integer)) or realisation < 1):
+        raise input_error(where, f"realisation = {realisation!r} is out of range; allowed: an "
+                                 "integer >= 1")
+    if experiment is not None and (not isinstance(experiment, str) or not experiment):
+        raise input_error(where, f"experiment = {experiment!r} must be a name (a string)")
+    return {"period_s": n * interval_s, "periods": int(periods),
+            "realisation": None if realisation is None else int(realisation),
+            "experiment": experiment}
+
+
 def _from_rig(p: Path, rec: Recording, given: dict) -> InputRecording:
     load = resolve_load(p, rec.load, given)
     meta = dict(rec.meta)
+    lay = meta.get("periodic") if isinstance(meta.get("periodic"), dict) else {}
     return InputRecording(file=str(p), force_N=np.asarray(rec.g_N, dtype=float),
                           interval_s=float(rec.sample_interval_s),
                           stimulus_times_s=np.asarray(rec.stimulus_times_s, dtype=float),
                           load=load, average_steps=int(meta.get("average_steps", 1)),
                           step_s=float(meta.get("dt_s", rec.sample_interval_s)), source="rig",
-                          truth=rec.muscle, meta=meta)
+                          truth=rec.muscle, meta=meta, period_s=lay.get("period_s"),
+                          periods=lay.get("periods"))
 
 
 def _is_rig_csv(p: Path) -> bool:
@@ -342,6 +413,20 @@ def _read_one(p: Path, *, given, force_series, stimulus_events,
                               given=given)
     raise input_error(p, f"unknown format {p.suffix!r}; allowed: .csv, .npz, .nwb, .toml "
                          "(manifest)")
+
+
+def _with_design(rec: InputRecording, e) -> InputRecording:
+    """A manifest table's periodic design on the input it names (checked)."""
+    keys = ("period_s", "periods", "realisation", "experiment")
+    if all(getattr(e, k) is None for k in keys):
+        return rec
+    if rec.period_s is not None:
+        raise input_error(e.where, "is a rig recording with its own periodic design; give "
+                                   "period_s, periods, realisation, experiment only for a "
+                                   "lab's files")
+    design = periodic_design(e.where, rec.interval_s, rec.n_samples,
+                             **{k: getattr(e, k) for k in keys})
+    return replace(rec, **design)
 
 
 def load_inputs(paths, *, ke: float | None = None, M: float | None = None,
@@ -387,9 +472,10 @@ def load_inputs(paths, *, ke: float | None = None, M: float | None = None,
     for path in paths:
         p = Path(path)
         if p.suffix.lower() == ".toml":
-            out.extend(_read_one(e.file, given=given_load(options, e),
-                                 force_series=e.force_series, stimulus_events=e.stimulus_events,
-                                 events_file=e.stimulus_events_file)
+            out.extend(_with_design(_read_one(e.file, given=given_load(options, e),
+                                              force_series=e.force_series,
+                                              stimulus_events=e.stimulus_events,
+                                              events_file=e.stimulus_events_file), e)
                        for e in read_manifest(p, names))
         else:
             out.append(_read_one(p, given=given_load(options, None), **names))

@@ -40,7 +40,8 @@ __all__ = ["TABLE_KEYS", "ManifestEntry", "read_manifest"]
 LOAD_KINDS = {"ke": "stiffness", "M": "mass", "D": "viscosity"}
 #: Keys a ``[[recording]]`` table may hold.
 TABLE_KEYS = frozenset({"file", "ke", "M", "D", "force_series", "stimulus_events",
-                        "stimulus_events_file"})
+                        "stimulus_events_file", "period_s", "periods", "realisation",
+                        "experiment"})
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,16 @@ class ManifestEntry:
         manifest's folder.
     where : str
         The table in messages (``"m.toml: [[recording]] 2"``).
+    period_s, periods : float or None, int or None
+        The periodic design (rig.model.periodic): a file holds one leading
+        transient period of ``period_s`` seconds, then ``periods`` periods of
+        the same train (the meter of rig.identify.linearity).
+    realisation : int or None
+        Which realisation the file is (1, 2, ...), where a lab stores them
+        one per file.
+    experiment : str or None
+        Files with the same load and ``period_s`` form one experiment unless
+        this says otherwise.
     """
 
     file: Path
@@ -71,6 +82,10 @@ class ManifestEntry:
     stimulus_events: str | None
     stimulus_events_file: Path | None = None
     where: str = ""
+    period_s: float | None = None
+    periods: int | None = None
+    realisation: int | None = None
+    experiment: str | None = None
 
 
 def read_manifest(path, defaults: dict | None = None) -> list[ManifestEntry]:
@@ -139,9 +154,36 @@ def read_manifest(path, defaults: dict | None = None) -> list[ManifestEntry]:
         if ev is not None and (not isinstance(ev, str) or not ev):
             raise ParameterError(f"{where}: stimulus_events_file = {ev!r} must be a path "
                                  "relative to the manifest")
+        design = _design(where, tab)
         out.append(ManifestEntry(
+            **design,
             file=p.parent / tab["file"], ke=vals["ke"], M=vals["M"], D=vals["D"],
             force_series=tab.get("force_series", defaults.get("force_series")),
             stimulus_events=tab.get("stimulus_events", defaults.get("stimulus_events")),
             stimulus_events_file=None if ev is None else p.parent / ev, where=where))
+    return out
+
+
+def _design(where: str, tab: dict) -> dict:
+    """The periodic-design keys of one table, typed (ranges: rig.io.inputs.periodic_design)."""
+    out = {}
+    if "period_s" in tab:
+        v = tab["period_s"]
+        if isinstance(v, bool) or not isinstance(v, (int, float, str)):
+            raise ParameterError(f"{where}: period_s = {v!r} must be a number of seconds")
+        try:
+            out["period_s"] = units.parse_quantity(str(v), "time", name="period_s")
+        except ParameterError as exc:
+            raise ParameterError(f"{where}: {exc}") from None
+    for key in ("periods", "realisation"):
+        if key in tab:
+            v = tab[key]
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise ParameterError(f"{where}: {key} = {v!r} must be a whole number")
+            out[key] = v
+    if "experiment" in tab:
+        v = tab["experiment"]
+        if not isinstance(v, str) or not v:
+            raise ParameterError(f"{where}: experiment = {v!r} must be a name (a string)")
+        out["experiment"] = v
     return out

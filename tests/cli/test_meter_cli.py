@@ -102,3 +102,68 @@ def test_periodic_variant_refusals_are_exit_2(capsys, argv, message):
     assert main(["response", "--duration", "2", "--periods", "2", "--realisations", "2",
                  *argv, "--quiet"]) == 2
     assert message in capsys.readouterr().err
+
+
+def write_lab_experiment(folder, *, saturate: bool, seed: int, realisations: int = 4,
+                         period_s: float = 2.0, periods: int = 2, fs: float = 1000.0):
+    """A lab's periodic experiment from an independent generator, one CSV per realisation.
+
+    A two-rate low-pass (rates 13 and 34 1/s, G0 0.3 N*s/impulse) sampled by impulse
+    invariance, driven by a Bernoulli lattice train at 20/s repeated periods + 1 times,
+    optionally a saturating transducer y_s tanh(y/y_s) (y_s = 2 rms), 1 % noise; and the
+    manifest naming them (ke 66 g/mm, period_s, periods, realisation).
+    """
+    from scipy import signal
+
+    rng = np.random.default_rng(seed)
+    p1, p2 = np.exp(-13.0 / fs), np.exp(-34.0 / fs)
+    k = 0.3 * 13.0 * 34.0 / 21.0
+    n = int(period_s * fs)
+    tables = []
+    folder.mkdir()
+    for m in range(realisations):
+        counts = np.tile((rng.random(n) < 20.0 / fs).astype(int), periods + 1)
+        y = signal.lfilter([0.0, k * (p1 - p2)], [1.0, -(p1 + p2), p1 * p2], counts * 1.0)
+        if saturate:
+            y = 2 * np.std(y) * np.tanh(y / (2 * np.std(y)))
+        y = y + 0.01 * np.std(y) * rng.standard_normal(y.size)
+        name = f"r{m + 1}.csv"
+        (folder / name).write_text("time_s,force_N,stimulus\n" + "\n".join(
+            f"{i / fs:.4f},{y[i]:.9f},{counts[i]}" for i in range(y.size)) + "\n")
+        tables.append(f'[[recording]]\nfile = "{name}"\nke = 66\nperiod_s = {period_s}\n'
+                      f"periods = {periods}\nrealisation = {m + 1}\n")
+    (folder / "lab.toml").write_text("\n".join(tables))
+    return folder / "lab.toml"
+
+
+@pytest.mark.slow
+def test_identify_on_a_lab_s_periodic_files_gives_both_verdicts(capsys, tmp_path):
+    verdicts = {}
+    for saturate in (False, True):
+        # seed 6: a pinned seed of a 5 % test (seed 5's linear set is one of the 5 % false
+        # alarms, min p 0.0018 < 0.05/12; the benchmark measures the rate, not this test)
+        manifest = write_lab_experiment(tmp_path / f"sat{saturate}", saturate=saturate,
+                                        seed=6)
+        out = run_json(capsys, "identify", str(manifest), "--linear-band", "auto")
+        recs = out["diagnostics"]["recordings"]
+        nds = [r["nonlinear_distortion"] for r in recs]
+        assert len({(d["experiment"], d["detected"]) for d in nds}) == 1   # one experiment
+        assert nds[0]["realisations"] == 4 and nds[0]["periods"] == 2
+        verdicts[saturate] = nds[0]["detected"]
+        if nds[0]["detected"]:
+            assert any("biased" in m for m in out["diagnostics"]["messages"])
+            assert all(r["fit_band_hz"] == nds[0]["linear_band_hz"] for r in recs)
+        # four recordings under one load: the shared-beta test runs (and has nothing to find)
+        assert out["diagnostics"]["shared_beta"]["verdict"]
+    assert verdicts == {False: False, True: True}
+
+
+def test_identify_refuses_a_manifest_design_it_cannot_use(capsys, tmp_path):
+    manifest = write_lab_experiment(tmp_path / "bad", saturate=False, seed=1, realisations=2)
+    text = manifest.read_text().replace("periods = 2", "periods = 5", 1)
+    manifest.write_text(text)
+    assert main(["identify", str(manifest), "--quiet"]) == 2
+    assert "one transient period and 5 periods of 2 s need 12000" in capsys.readouterr().err
+    manifest.write_text(text.replace("periods = 5", "periods = 2.5", 1))
+    assert main(["identify", str(manifest), "--quiet"]) == 2
+    assert "periods = 2.5 must be a whole number" in capsys.readouterr().err

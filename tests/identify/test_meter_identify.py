@@ -84,8 +84,23 @@ def test_identify_reports_the_response_s_verdict_and_fits_the_linear_band():
 def test_a_lone_realisation_is_reported_not_measured():
     rec = synthetic_recording(MUSCLE, LOADS[0], duration_s=6, seed=1, noise_fraction=0.05)
     from dataclasses import replace
-    if not hasattr(rec, "period_s"):
-        pytest.skip("InputRecording has no periodic fields yet")
     got = meter([replace(rec, period_s=2.0, periods=2)])
     assert got[0]["detected"] is None and "one realisation" in got[0]["reason"]
     assert np.isfinite(rec.force_N).all()
+
+
+def test_from_arrays_takes_the_periodic_design_and_checks_it():
+    from rig.io.inputs import InputRecording
+
+    y = np.zeros(6000)
+    rec = InputRecording.from_arrays(y, 1000.0, [0.1, 2.1, 4.1], LOADS[0], period_s=2.0,
+                                     periods=2, realisation=1, experiment="a")
+    assert (rec.period_s, rec.periods, rec.realisation, rec.experiment) == (2.0, 2, 1, "a")
+    with pytest.raises(ValueError, match="period_s and periods go together"):
+        InputRecording.from_arrays(y, 1000.0, [0.1], LOADS[0], period_s=2.0)
+    with pytest.raises(ValueError, match="one transient period and 3 periods of 2 s need 8000"):
+        InputRecording.from_arrays(y, 1000.0, [0.1], LOADS[0], period_s=2.0, periods=3)
+    with pytest.raises(ValueError, match="period_s = 2.0005 s is not a whole number"):
+        InputRecording.from_arrays(y, 1000.0, [0.1], LOADS[0], period_s=2.0005, periods=2)
+    with pytest.raises(ValueError, match="realisation and experiment belong"):
+        InputRecording.from_arrays(y, 1000.0, [0.1], LOADS[0], realisation=2)
