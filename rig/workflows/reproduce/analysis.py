@@ -98,8 +98,12 @@ def checks(res: dict) -> dict:
 
 def analyse(muscle: Muscle, protocol: Protocol, sweep, fig4, partridge_recs, twitches, *,
             seed: int = 0, dt: float = DEFAULT_DT, integrator: str = "implicitfast",
-            engine: str = "mujoco") -> dict:
-    """All analyses; returns the results dict (see the module docstring)."""
+            engine: str = "mujoco", estimate=None) -> dict:
+    """All analyses; returns the results dict (see the module docstring).
+
+    ``estimate``: the estimator of Partridge's signals (default the full record;
+    see :func:`rig.workflows.reproduce.partridge.analyse_partridge`).
+    """
     truth = _truth(muscle)
     fig2, fig2_exact, rates = analyse_fig2(muscle, protocol, sweep)
     fig3 = analyse_fig3(muscle, sweep, rates, fig2_exact, fig2)
@@ -114,7 +118,7 @@ def analyse(muscle: Muscle, protocol: Protocol, sweep, fig4, partridge_recs, twi
         "table1": _table1(truth, fig2, fig2_exact, fig3),
         "fig4": analyse_fig4(muscle, fig4),
         "fig5": analyse_fig5(twitches),
-        "partridge": analyse_partridge(muscle, protocol, partridge_recs),
+        "partridge": analyse_partridge(muscle, protocol, partridge_recs, estimate=estimate),
     }
     res["checks"] = checks(res)
     res["all_passed"] = all(c["passed"] for c in res["checks"].values())

@@ -149,13 +149,18 @@ def slope_band_hz(frequency_hz, gain_G, gain_F, candidates=SLOPE_F_LO_CANDIDATES
     return SlopeBand(float(candidates[-1]), float(f_hi_hz), False, *spreads[-1])
 
 
-def analyse_partridge(muscle: Muscle, protocol: Protocol, recs) -> dict:
+def analyse_partridge(muscle: Muscle, protocol: Protocol, recs, *, estimate=None) -> dict:
     """Eqs. (18), (19), (21), (22) from the weak-spring, varied-mass recordings.
 
     ``muscle`` (the truth) only gives the closed-form values put beside the
     estimates; the slope band comes from the recordings (:func:`slope_band_hz`).
+    ``estimate(rec, y)``: the estimator of each signal's response (default the
+    full record, one bin per estimate, up to ``SLOPE_F_HI_HZ``; a variant's
+    reproduction passes one that copes with records not at rest,
+    rig.workflows.reproduce.estimate.signal_response).
     """
-    est = [(_estimate(r, r.x_m), _estimate(r, r.f_N), _estimate(r, r.g_N)) for r in recs]
+    est_fn = _estimate if estimate is None else estimate
+    est = [(est_fn(r, r.x_m), est_fn(r, r.f_N), est_fn(r, r.g_N)) for r in recs]
     _, eF_heavy, eG_heavy = est[int(np.argmax(protocol.partridge_masses_g))]
     chosen = slope_band_hz(eG_heavy.frequency_hz, np.abs(eG_heavy.H), np.abs(eF_heavy.H))
     band = chosen.band

@@ -14,6 +14,8 @@ from rig.model.nonlinearity import LINEAR, Nonlinearity
 from rig.model.params import Muscle
 from rig.engines import ProgressFn, simulate
 from rig.workflows.reproduce.analysis import analyse
+from rig.workflows.reproduce.estimate import response_result_any_end, signal_response
+from rig.workflows.reproduce.partridge import SLOPE_F_HI_HZ
 from rig.workflows.reproduce.protocol import DEFAULT, Protocol, check_protocol, protocol_loads
 
 
@@ -74,14 +76,33 @@ def run_reproduction(muscle: Muscle, protocol: Protocol = DEFAULT, *, seed: int 
     recs = simulate(conds, nthread=nthread, progress=progress, engine=engine)
     by = {g: [r for r, t in zip(recs, tags) if t == g]
           for g in ("sweep", "fig4", "partridge", "twitch")}
-    sweep = [response_result(r, protocol.bins_per_band) for r in by["sweep"]]
-    fig4 = [response_result(r, protocol.bins_per_band) for r in by["fig4"]]
+    # The linear rig's records end at rest: the full record, as always. A variant's
+    # need not (friction holds the load): the estimator is chosen per record.
+    respond, part = ((response_result, None) if nl.is_linear else
+                     (response_result_any_end, _partridge_estimate))
+    sweep = [respond(r, protocol.bins_per_band) for r in by["sweep"]]
+    fig4 = [respond(r, protocol.bins_per_band) for r in by["fig4"]]
     twitches = [twitch_result(r) for r in by["twitch"]]
     dts = [c.dt for c in conds]
     res = analyse(muscle, protocol, sweep, fig4, by["partridge"], twitches,
-                  seed=seed, dt=min(dts), integrator=integrator, engine=engine)
+                  seed=seed, dt=min(dts), integrator=integrator, engine=engine, estimate=part)
     res["protocol"]["dt_mode"] = "auto" if callable(dt) else "fixed"
     res["protocol"]["nonlinearity"] = nl.to_dict()
+    if not nl.is_linear:
+        res["protocol"]["estimators"] = _estimators(sweep, fig4)
     res["protocol"]["dt_s_per_condition"] = [{"condition": c.name, "load": load_label(c.load),
                                               "dt_s": c.dt} for c in conds]
     return res
+
+
+def _partridge_estimate(rec, y):
+    """Partridge's signals under a variant: full record or local polynomial, per signal."""
+    return signal_response(rec, y, bins_per_band=1, f_max_hz=SLOPE_F_HI_HZ)
+
+
+def _estimators(sweep, fig4) -> dict:
+    """Which estimator each response of a variant's run used (rig.analysis.response.METHODS)."""
+    return {"rule": "full record when the record starts and ends at rest "
+                    "(rig.analysis.api.record_at_rest), else the local polynomial method",
+            "per_condition": [{"load": load_label(r.recording.load), "method": r.estimate.method}
+                              for r in (*sweep, *fig4)]}
