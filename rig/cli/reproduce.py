@@ -25,6 +25,13 @@ def register(sub) -> None:
     g.add_argument("--seed", default="0", metavar="N", help="seed of the trains (default 0)")
     g.add_argument("--quick", action="store_true",
                    help="shorter protocol (8 s trains, fewer springs and masses) for tests")
+    g.add_argument("--open-questions", action="store_true",
+                   help="also put the paper's open question to the rig: Fig. 4's low-frequency "
+                        "gains against the linear prediction, with each candidate cause "
+                        "(pulley friction, series and parallel stiffening, nonlinear dashpot, "
+                        "force-velocity, saturation) switched on at a few strengths; writes "
+                        "open-questions.md and fig4-candidates.png (about 15 min; with --quick "
+                        "one strength each)")
     o.add_dt_option(g)
     g.add_argument("--integrator", default="implicitfast", help=argparse.SUPPRESS)
     o.add_output_options(g, out_required=True,
@@ -44,6 +51,8 @@ def run(args) -> int:
     if kw["integrator"] not in ("implicitfast", "implicit"):
         raise o.ParameterError(f"--integrator = {kw['integrator']!r} is not allowed; allowed: "
                                "implicitfast, implicit")
+    if args.open_questions:
+        _check_open_questions(nl, kw)
     seed = o.int_option(args, "--seed", low=0, high=2 ** 63 - 1)
     nthread = o.threads_option(args)
     protocol = rp.QUICK if args.quick else rp.DEFAULT
@@ -56,6 +65,12 @@ def run(args) -> int:
         dt, err = chosen(ld)
         check_engine_limits(muscle, ld, dt, names=OPTION_NAMES, integrator=kw["integrator"])
         predicted.append({"load": load_label(ld), "dt_s": dt, "predicted_max_rel_error": err})
+    if args.open_questions:
+        oq_candidates = rp.QUICK_CANDIDATES if args.quick else rp.CANDIDATES
+        oq_protocol = rp.open_questions_protocol(protocol)
+        n_oq = sum(len(c.strengths) for c in oq_candidates) + 1
+        check_size(oq_protocol.duration_s + 10.0, 1e-3, rate_hz=protocol.rate_hz,
+                   n_conditions=n_oq * (len(rp.protocol_loads(protocol)["sweep"]) + 3))
     if kw["dt"] == "auto":
         kw["dt"] = lambda ld: chosen(ld)[0]
     with output_set(args.out, command="rig reproduce") as out:
@@ -70,9 +85,16 @@ def run(args) -> int:
                "max_error": o.percent_option(args, "--max-error")}
         if not nl.is_linear:
             res["nonlinearity"] = _variants_dict(nl, muscle, loads, chosen)
+        if args.open_questions:
+            res["open_questions"] = rp.run_open_questions(
+                muscle, protocol, oq_candidates, seed=seed, nthread=nthread,
+                progress=progress_for(args, f"open questions ({protocol.name})"), **kw)
         files = [out.write_json("results.json", res)]
         files += out.adopt([write_report(res, out.staging)])
         files += out.adopt(write_figures(res, out.staging))
+        if args.open_questions:
+            from rig.output.reproduce.open_questions import write_open_questions
+            files += out.adopt(write_open_questions(res, out.staging))
         out.ready()
         if args.json:
             emit(dumps(res))
@@ -85,6 +107,8 @@ def run(args) -> int:
                      f"{f2['kp_g_per_mm']:.4g}, ki {f2['ki_g_per_mm']:.4g}; Fig. 3 k "
                      f"{f3['k_g_per_mm']:.4g} g/mm, C {f3['C_g']:.4g} g; all checks passed: "
                      f"{res['all_passed']}"]
+            if args.open_questions:
+                lines.append("open questions: " + res["open_questions"]["verdict"]["text"])
             lines += [f"wrote {f}" for f in files]
             emit("\n".join(lines))
         out.commit()
@@ -94,6 +118,22 @@ def run(args) -> int:
         raise CheckFailed("a reproduction check failed" + (f": {', '.join(failed)}" if failed else "")
                           + f" (the outputs are in {args.out!r}; see report.md)")
     return 0
+
+
+def _check_open_questions(nl, kw) -> None:
+    """Refuse, before any work, what --open-questions cannot run (exit 2)."""
+    if not nl.is_linear:
+        raise o.ParameterError(f"{nl.options()} cannot be given with --open-questions: the "
+                               "study switches each candidate on itself; allowed: no variant "
+                               "options with --open-questions")
+    if kw["dt"] == "auto":
+        raise o.ParameterError("--dt auto is not allowed with --open-questions: it chooses the "
+                               "step by the linear model's error, which a variant does not "
+                               "have; allowed: --dt in s (default 2e-05)")
+    if kw["engine"] != "mujoco":
+        raise o.ParameterError(f"--engine = {kw['engine']!r} is not allowed with "
+                               "--open-questions: lti runs the linear model only and mjx "
+                               "ignores the tendon polynomials; allowed: --engine mujoco")
 
 
 def _chosen_dt(args, muscle, dt, integrator: str, nl=None):

@@ -17,6 +17,11 @@ Modules, in the order the data flows:
 * :mod:`.partridge`: Partridge's experiment (Eqs. 18-22), with the
   high-frequency slope band chosen from the recordings;
 * :mod:`.analysis`: all of them, Table 1 and the accuracy checks;
+* :mod:`.estimate`: the estimates of a variant's run (records that need not
+  end at rest);
+* :mod:`.open_questions`, :mod:`.gain_ratio`: the paper's open question
+  (Fig. 4's low-frequency gains under each candidate cause;
+  ``rig reproduce --open-questions``);
 * :mod:`.paper`, :mod:`.common`: the paper's numbers; shared helpers.
 """
 
@@ -60,9 +65,20 @@ from rig.workflows.reproduce.protocol import (
     check_protocol,
     protocol_loads,
 )
+from rig.workflows.reproduce.gain_ratio import LOW_FREQ_BAND_HZ, band_ratio
+from rig.workflows.reproduce.open_questions import (
+    CANDIDATES,
+    OPEN_QUESTIONS_MAX_DURATION_S,
+    QUICK_CANDIDATES,
+    Candidate,
+    open_questions_protocol,
+    run_open_questions,
+)
 from rig.workflows.reproduce.run import run_reproduction
 
 __all__ = [
+    "CANDIDATES", "Candidate", "LOW_FREQ_BAND_HZ", "OPEN_QUESTIONS_MAX_DURATION_S",
+    "QUICK_CANDIDATES", "band_ratio", "open_questions_protocol", "run_open_questions",
     "DEFAULT", "FIG4_KE_G_PER_MM", "FIG4_MASSES_G", "PAPER_FIG2", "PAPER_FIG3",
     "PAPER_FIG4", "PAPER_FIG4_HZ", "PAPER_FIG5_MS", "PAPER_TABLE1", "PARTRIDGE_F_BAND_HZ",
     "PARTRIDGE_X_BAND_HZ", "PEAK_F_MAX_HZ", "PEAK_F_MIN_HZ", "PEAK_MIN_PROMINENCE", "PROTOCOLS",
