@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from rig.errors import OutputError, ParameterError
-from rig.cli.provenance import with_provenance
+from rig.cli.provenance import provenance, with_provenance
 
 LOCK_NAME = ".rig.lock"
 STAGING_PREFIX = ".rig-staging."
@@ -95,6 +95,7 @@ class OutputSet:
         self._lock_fd: int | None = None
         self._lock_path: Path | None = None
         self._names: list[str] = []
+        self._stamped: set[str] = set()      # JSON documents that carry the command line
         self._created_folder = False
 
     # ------------------------------------------------------------------ life cycle
@@ -194,8 +195,25 @@ class OutputSet:
             raise OutputError(f"cannot write {str(self.final(name))!r}: {exc.strerror}") from None
         return self.final(name)
 
+    def _stamp_json(self) -> None:
+        """Add the command line to JSON documents other writers staged (identify.json)."""
+        if provenance() is None:
+            return
+        for n in self._names:
+            p = self.staging / n
+            if not n.endswith(".json") or n in self._stamped:
+                continue
+            try:
+                doc = json.loads(p.read_text())
+            except (OSError, ValueError):
+                continue                  # not a JSON document of ours: left as written
+            if isinstance(doc, dict):
+                self.write_bytes(n, (json.dumps(with_provenance(doc), indent=1) + "\n").encode())
+            self._stamped.add(n)
+
     def write_json(self, name: str, obj) -> Path:
         """Write a JSON document (with the command line in its provenance)."""
+        self._stamped.add(name)
         return self.write_bytes(name, (json.dumps(jsonable(with_provenance(obj)), indent=1,
                                                   allow_nan=False)
                                        + "\n").encode())
@@ -228,6 +246,7 @@ class OutputSet:
         missing = [n for n in self._names if not (self.staging / n).is_file()]
         if missing:
             raise OutputError(f"outputs not written: {', '.join(missing)}")
+        self._stamp_json()
         # Check every target before moving any, so a set is never half replaced.
         for n in self._names:
             target = self.folder / n
