@@ -2,12 +2,12 @@
 
 Usage::
 
-    python scripts/bench_sweep.py [--cells 64] [--duration 2] [--work bench-sweep]
+    python scripts/bench_sweep.py [--cells 64] [--cell-s 2] [--work bench-sweep]
                                   [--json docs/data/bench_sweep.json] [--no-cluster]
 
-A study of ``--cells`` MuJoCo responses (``rig response --duration 2``: about
-2 s of one core each) is run five ways, in one run so that they share the
-machine's state:
+A study of ``--cells`` MuJoCo responses (``rig response``, the record length
+calibrated at the start so that a cell takes about ``--cell-s`` = 2 s of one
+core) is run five ways, in one run so that they share the machine's state:
 
 1. one plain process running every cell (the cells' own code, no Dask);
 2. two plain processes running half the cells each, at once: the machine's
@@ -21,7 +21,8 @@ workers' start-up is left out, the same for every way). Checks: the speed-up
 of 2 workers over 1 is >= 0.9x the plain processes' speed-up; the overhead per
 cell with one worker (work time minus the cells' own time, per cell) is under
 5 % of a cell; the cluster's table is identical to the local one (every column
-but wall time and host) and its rate within 10 % of the local 2-worker rate.
+but wall time and host) and its rate within 10 % of the local 2-worker rate
+(the mean of the local runs just before and just after it).
 Every process started here is killed at the end.
 """
 
@@ -50,6 +51,22 @@ def spec_text(cells: int, duration: str) -> str:
     return (f'title = "bench: {cells} MuJoCo responses of {duration} s"\n'
             f'task = "response"\nseeds = {cells // 2}\n[fixed]\nduration = "{duration}"\n'
             'engine = "mujoco"\n[axes]\nke = ["20", "66"]\n')
+
+
+def calibrate(target_s: float) -> str:
+    """The --duration whose cell takes about ``target_s`` of one core now (cost ~ a + b d)."""
+    from rig.cli.sweep_tasks import run_cell
+
+    def cell(d: float) -> float:
+        argv = ["response", "--duration", repr(d), "--seed", "0", "--threads", "1", "--quiet",
+                "--json"]
+        return min(run_cell({"argv": argv})["wall_s"] for _ in range(2))
+    cell(1.0)                                         # imports, first compile
+    d1, d2 = 2.0, 8.0
+    t1, t2 = cell(d1), cell(d2)
+    b = max((t2 - t1) / (d2 - d1), 1e-6)
+    d = max(0.5, round(2 * (d1 + (target_s - t1) / b)) / 2)
+    return f"{d:g}"
 
 
 def env() -> dict:
@@ -94,6 +111,7 @@ def run_plain(spec: Path, parts: list[tuple[int, int]], work: Path, tag: str) ->
                 p.kill()
     rows = [r for o in outs for r in json.loads(o.read_text())]
     return {"processes": len(parts), "cells": len(rows),
+            "load_average_1min_after": os.getloadavg()[0],
             "work_s": max(r["end"] for r in rows) - min(r["start"] for r in rows),
             "cell_s_mean": sum(r["wall_s"] for r in rows) / len(rows), "rows": rows}
 
@@ -101,6 +119,7 @@ def run_plain(spec: Path, parts: list[tuple[int, int]], work: Path, tag: str) ->
 # --------------------------------------------------------------------------- rig sweep
 
 def run_sweep(spec: Path, out: Path, *extra: str) -> dict:
+    load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
     p = subprocess.run([str(BIN / "rig"), "sweep", str(spec), "--out", str(out), "--json",
                         "--quiet", *extra], env=env(), capture_output=True, text=True,
@@ -117,7 +136,8 @@ def run_sweep(spec: Path, out: Path, *extra: str) -> dict:
     cell_sum = sum(r["wall_s"] for r in recs)
     return {"args": list(extra), "cells": len(recs), "work_s": work, "total_s": total,
             "cell_s_mean": cell_sum / len(recs), "cell_s_sum": cell_sum,
-            "hosts": sorted({r["host"] for r in recs}), "info_wall_s": info["wall_s"]}
+            "hosts": sorted({r["host"] for r in recs}), "info_wall_s": info["wall_s"],
+            "load_average_1min_before_after": [load0, os.getloadavg()[0]]}
 
 
 def table(out: Path):
@@ -171,10 +191,33 @@ def machine() -> dict:
             "cores_available": cores, "load_average_1_5_15": list(os.getloadavg())}
 
 
+RUNS = {"plain_one_process": 1, "plain_two_processes": 2, "sweep_one_worker": 1,
+        "sweep_two_workers": 2, "sweep_two_workers_again": 2, "sweep_cluster": 2}
+
+
+def busy_fractions(doc: dict) -> dict:
+    """Per run, the cells' own time over (processes x work time): how busy each process was.
+
+    Near 1 means the scheduling kept every process running cells; a speed-up short of
+    the plain processes' with busy fractions near 1 comes from slower cells (the
+    machine's other load), not from the sweep.
+    """
+    out = {}
+    for k, n in RUNS.items():
+        r = doc.get(k)
+        if r:
+            out[k] = r["cell_s_mean"] * r["cells"] / (n * r["work_s"])
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cells", type=int, default=64)
-    ap.add_argument("--duration", default="2", help="rig response --duration, s (default 2)")
+    ap.add_argument("--cell-s", type=float, default=2.0,
+                    help="seconds of one core a cell should take (default 2): the record length "
+                         "is calibrated to it at the start")
+    ap.add_argument("--duration", default=None,
+                    help="rig response --duration, s (default: calibrated to --cell-s)")
     ap.add_argument("--work", default="bench-sweep", help="scratch folder (kept)")
     ap.add_argument("--json", default=str(ROOT / "docs" / "data" / "bench_sweep.json"))
     ap.add_argument("--no-cluster", action="store_true")
@@ -189,11 +232,15 @@ def main(argv=None) -> int:
     work = Path(a.work)
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
+    os.environ.update(ONE_THREAD)
+    os.environ.setdefault("MUJOCO_GL", "osmesa")
+    duration = a.duration or calibrate(a.cell_s)
     spec = work / "bench.toml"
-    spec.write_text(spec_text(a.cells, a.duration))
+    spec.write_text(spec_text(a.cells, duration))
     n, half = a.cells, a.cells // 2
     doc = {"command": [Path(sys.executable).name, *sys.argv], "cwd": os.getcwd(),
-           "machine_at_start": machine(), "cells": n, "duration": a.duration,
+           "machine_at_start": machine(), "cells": n, "duration": duration,
+           "duration_calibrated_to_cell_s": None if a.duration else a.cell_s,
            "spec": spec.read_text()}
     t_all = time.perf_counter()
     plain1 = run_plain(spec, [(0, n)], work, "one")
@@ -229,7 +276,12 @@ def main(argv=None) -> int:
             cl = run_sweep(spec, work / "sweep-cluster", "--scheduler", address)
         finally:
             stop(procs)
-        rate_local, rate_cluster = n / sweep2["work_s"], n / cl["work_s"]
+        # the local run again, right after: the machine is shared and its load drifts, so
+        # the cluster is compared with the local runs on either side of it
+        again = run_sweep(spec, work / "sweep-2-again", "--workers", "2")
+        local_work = (sweep2["work_s"] + again["work_s"]) / 2
+        rate_local, rate_cluster = n / local_work, n / cl["work_s"]
+        doc["sweep_two_workers_again"] = again
         doc["sweep_cluster"] = cl
         doc["rate_local_2_workers_cells_per_s"] = rate_local
         doc["rate_cluster_cells_per_s"] = rate_cluster
@@ -237,6 +289,7 @@ def main(argv=None) -> int:
         doc["tables_identical_cluster_vs_local"] = bool(ref.equals(table(work / "sweep-cluster")))
         checks["cluster_table_identical"] = doc["tables_identical_cluster_vs_local"]
         checks["cluster_rate_within_10pct"] = abs(rate_cluster / rate_local - 1) <= 0.10
+    doc["busy_fraction"] = busy_fractions(doc)
     doc["max_rss_of_any_process_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     doc["wall_s_benchmark"] = time.perf_counter() - t_all
     doc["machine_at_end"] = machine()
