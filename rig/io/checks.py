@@ -38,8 +38,10 @@ MIN_SAMPLES = 64
 #: rises in ~10-50 ms, and a clock in milliseconds read as seconds gives 1 s.
 MAX_INTERVAL_S = 10e-3
 #: Stimuli counted on samples further apart than this (s) are placed up to half
-#: an interval off: at 2 ms (500 Hz) that biased ki by -0.7 % and 95 % intervals
-#: covered 60 of 72; exact stimulus times avoid it.
+#: an interval off, and the reader warns: at 2 ms (500 Hz; Table 1 muscle, three
+#: loads, 64 s, 2 % noise, 12 seeds) ki was -1.17 % off and 1 of 60 95 %
+#: intervals covered; with exact times +0.03 % and 57 of 60 (at 1 ms: -0.27 %,
+#: 11 of 30, against 30 of 30).
 COARSE_CLOCK_S = 1e-3
 #: Sample times must lie on a uniform grid ``start + k * interval`` to this
 #: fraction of the interval (1 ns at 1 kHz): a gap, a repeated sample or jitter

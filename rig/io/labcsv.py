@@ -220,10 +220,10 @@ def read_lab_table(path, *, events_file=None) -> LabTable:
         label, exact = "column stimulus", False
         if interval > COARSE_CLOCK_S * (1 + 1e-9):
             warnings = (f"{p}: stimuli are counted on samples {interval * 1e3:.6g} ms apart, "
-                        f"so each may sit up to {interval * 500:.6g} ms off its true time "
-                        "(at 2 ms this biased ki by -0.7 % and the 95 % intervals covered 60 "
-                        "of 72); give exact times (a stimulus_time_s column, or "
-                        "stimulus_events_file in a manifest) or sample at >= 1 kHz",)
+                        f"so each may sit up to {interval * 500:.6g} ms off its true time, "
+                        "which biases the fit (at 2 ms: ki -1.2 % and 1 of 60 95 % intervals "
+                        "covering, on 64 s at 2 % noise); give exact times (a stimulus_time_s "
+                        "column, or stimulus_events_file in a manifest)",)
     else:
         if ev >= 0:
             where, texts, label = p, col[EVENTS_COLUMN], f"column {EVENTS_COLUMN}"

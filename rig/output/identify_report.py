@@ -116,20 +116,25 @@ def _muscle(result, method):
     return Muscle(**vals)
 
 
-def supported_phase(spectrum) -> tuple[np.ndarray, np.ndarray]:
-    """The estimate's phase where the data support it, unwrapped over those bins only.
+def supported_phase(spectrum, reference=None) -> tuple[np.ndarray, np.ndarray]:
+    """The estimate's phase where the data support it, in degrees, never walking off.
 
     Where noise dominates (low coherence) the phase of ``H`` is uniform on
     the circle, and unwrapping it over every bin walks off by thousands of
     degrees. A bin is shown where its 95 % half-width ``phase_ci_deg`` is at
     most :data:`PHASE_CI_MAX_DEG`, as the gain's interval band shows where the
-    gain is known: there two shown bins differ by the response's own change
-    plus (at 95 %) at most 90 deg of error, under the 180 deg unwrapping needs.
+    gain is known. With a ``reference`` (a fitted model's response at the same
+    frequencies) each shown bin is the reference's unwrapped phase plus the
+    estimate's difference from it, wrapped to +-180 deg: one bad bin cannot
+    shift the rest. Without one, the shown bins are unwrapped in order (two
+    of them differ by the response's change plus, at 95 %, at most 90 deg).
 
     Parameters
     ----------
     spectrum : rig.analysis.response.FrequencyResponse
         A recording's estimate (``H``, ``phase_ci_deg``).
+    reference : array_like of complex, optional
+        A model's response at ``spectrum.frequency_hz``.
 
     Returns
     -------
@@ -142,7 +147,13 @@ def supported_phase(spectrum) -> tuple[np.ndarray, np.ndarray]:
     H = np.asarray(spectrum.H)
     shown = np.isfinite(ci) & (ci <= PHASE_CI_MAX_DEG) & np.isfinite(H)
     phase = np.full(H.shape, np.nan)
-    if shown.any():
+    if reference is not None:
+        ref = np.asarray(reference, dtype=complex)
+        shown &= np.isfinite(ref) & (ref != 0)
+        if shown.any():
+            base = np.unwrap(np.angle(ref))
+            phase[shown] = np.degrees(base[shown] + np.angle(H[shown] / ref[shown]))
+    elif shown.any():
         phase[shown] = np.degrees(np.unwrap(np.angle(H[shown])))
     return phase, shown
 
@@ -162,15 +173,15 @@ def _figures(result, folder: Path) -> list[str]:
                          units.force_from_si(sp.gain_ci_high), color="0.8", lw=0,
                          label="95 % interval")
         ax1.loglog(f, g, color="0.3", lw=0.6, label="estimate (LPM)")
-        ph, shown = supported_phase(sp)
+        fit = a.fits.get(method)
+        Hm = fit.response(f) if fit is not None else None
+        ph, shown = supported_phase(sp, Hm)
         ax2.fill_between(f, ph - sp.phase_ci_deg, ph + sp.phase_ci_deg, where=shown,
                          color="0.8", lw=0)
         ax2.semilogx(f, ph, color="0.3", lw=0.6,
                      label=f"estimate, where its 95 % interval is within ±{PHASE_CI_MAX_DEG:g} deg")
         curves = [ph[shown]]
-        fit = a.fits.get(method)
         if fit is not None:
-            Hm = fit.response(f)
             ax1.loglog(f, units.force_from_si(np.abs(Hm)), "C0", lw=1.2, label="Eq. (8) fit")
             curves.append(np.degrees(np.unwrap(np.angle(Hm))))
             ax2.semilogx(f, curves[-1], "C0", lw=1.2)
