@@ -201,3 +201,18 @@ def test_reproduce_with_friction_runs_on_records_not_at_rest(tmp_path):
     methods = {c["load"]: c["method"] for c in res["protocol"]["estimators"]["per_condition"]}
     assert methods["ke=66 g/mm M=40 g"] == "local-polynomial"
     assert methods["ke=5 g/mm"] == "full-record"        # no friction without a mass
+
+
+@pytest.mark.slow
+def test_reproduce_open_questions_writes_its_outputs(tmp_path, monkeypatch):
+    # The quick protocol with one candidate (friction's sweep is shared: 13 more conditions).
+    monkeypatch.setattr(rp, "QUICK_CANDIDATES", (FRICTION,))
+    assert main(["reproduce", "--quick", "--quiet", "--open-questions", "--out",
+                 str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "results.json").read_text())
+    oq = res["open_questions"]
+    assert [r["run"] for r in oq["candidates"]] == ["linear", "linear", "--friction 10",
+                                                    "--friction 10"]
+    assert oq["protocol"]["duration_s"] == rp.QUICK.duration_s      # 8 s: under the 10 s cap
+    for name in ("open-questions.md", "fig4-candidates.png", "report.md", "fig4.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
