@@ -247,12 +247,14 @@ def test_fit_eq8(at_rest):
 def test_identify(two_loads, tmp_path):
     import rig.identify as package                  # the package first: still the function
     assert rig.identify is package and callable(rig.identify)
-    res = rig.identify(two_loads)                   # Recording objects, directly
+    # noise-free simulations: their own step error is all the residual, which no noise
+    # covers (the lack-of-fit test, issue 13): the fit is asked for anyway
+    res = rig.identify(two_loads, allow_misfit=True)    # Recording objects, directly
     assert res.ok
     # the same as reading the saved files, as the command line does
     paths = [r.save(tmp_path / f"r{i}.npz") for i, r in enumerate(two_loads)]
     from rig.identify import load_inputs
-    ref = rig.identify(load_inputs(paths))
+    ref = rig.identify(load_inputs(paths), allow_misfit=True)
     assert json.dumps(res.to_dict()["parameters"]) == json.dumps(ref.to_dict()["parameters"])
     # the rig's node masses and 1 ms block means bound the recovery (tests/identify): 1 %
     for name in ("ki", "kp", "B", "C", "beta"):
@@ -260,8 +262,8 @@ def test_identify(two_loads, tmp_path):
 
 
 def test_identify_fix_as_typed_or_si(two_loads):
-    a = rig.identify(two_loads[:1], fix={"beta": "40"}).to_dict()      # as --fix beta=40
-    b = rig.identify(two_loads[:1], fix={"beta": 40.0}).to_dict()      # SI
+    a = rig.identify(two_loads[:1], fix={"beta": "40"}, allow_misfit=True).to_dict()  # as typed
+    b = rig.identify(two_loads[:1], fix={"beta": 40.0}, allow_misfit=True).to_dict()  # SI
     assert json.dumps(a) == json.dumps(b)
 
 
@@ -270,7 +272,7 @@ def test_InputRecording(two_loads):
     inp = rig.InputRecording.from_arrays(r.g_N, r.sample_rate_hz, r.stimulus_times_s, r.load,
                                          name="iso")
     assert inp.n_samples == r.g_N.size and inp.interval_s == pytest.approx(1e-3, rel=1e-12)
-    res = rig.identify([two_loads[0], inp])         # a Recording and arrays together
+    res = rig.identify([two_loads[0], inp], allow_misfit=True)   # a Recording and arrays
     assert res.ok and res.to_dict()["per_recording"][1]["file"] == "iso"
     with pytest.raises(rig.ParameterError, match="load"):
         rig.InputRecording.from_arrays(r.g_N, r.sample_rate_hz, r.stimulus_times_s, 66.0)
@@ -278,13 +280,13 @@ def test_InputRecording(two_loads):
 
 @pytest.mark.slow
 def test_IdentifyResult(two_loads):
-    one = rig.identify(two_loads[:1])                # one load: Eq. (8) is symmetric
+    one = rig.identify(two_loads[:1], allow_misfit=True)    # one load: Eq. (8) is symmetric
     assert isinstance(one, rig.IdentifyResult)
     assert one.ok and one.muscle is None
     assert "one load" in one.parameters["ki"].reason
     d = json.loads(json.dumps(one.to_dict()))
     assert d["parameters"]["ki_g_per_mm"]["value"] is None
-    both = rig.identify(two_loads, method="both")
+    both = rig.identify(two_loads, method="both", allow_misfit=True)
     freq = both.methods["freq"].parameters
     assert both.muscle is not None
     assert all(getattr(both.muscle, n) == freq[n].value for n in ("ki", "kp", "B", "C", "beta"))

@@ -9,13 +9,23 @@ response (leakage). The local polynomial method (LPM; Pintelon, Schoukens,
 Vandersteen & Barbé 2010, *Mech. Syst. Signal Process.* 24:573-595) removes
 it: around every bin k, over the ``2R + 1`` bins ``k + r``,
 
-    Y(k + r) = (g0 + g1 r + g2 r**2) U(k + r) + (t0 + t1 r + t2 r**2) + V(k + r)
+    Y(k + r) = (g0 + g1 r + g2 r**2) U(k + r) + (t0 + t1 r + t2 r**2) + d D(k + r) + V(k + r)
 
 is fitted by complex least squares. ``g0`` is the response at bin k (H1-like:
 unbiased by output noise), the residual gives the output noise variance with
-``q = 2R + 1 - 6`` complex degrees of freedom, and the standard error of
+``q = 2R + 1 - 7`` complex degrees of freedom, and the standard error of
 ``g0`` follows from the local design. Nothing assumes a silent tail, a
 window or a periodic input.
+
+``D(k) = z_k / (z_k - 1)``, ``z_k = exp(2j pi k / N)``, is the DFT of a
+baseline ramp (a drift linear in time), exactly at every bin k != 0: the
+free response of a pole at z = 1. It falls as 1/k, which a quadratic cannot
+follow within a window near DC, so without it a drift lands in the noise
+estimate there (several hundred times the noise at 0-1 Hz for a ramp of 3
+force standard deviations over 64 s). Where ``D`` is a quadratic to
+round-off within the window (far from DC) it adds nothing; the cubic ``r**3``
+takes its place there, so that ``q`` is the same at every bin.
+(``drift=False``: the design without it, ``q = 2R + 1 - 6``.)
 
 :func:`local_polynomial_response` works on the DFTs (``rig identify`` builds
 ``U`` from its stimulus layout, :func:`rig.theory.sampled.stimulus_dft`);
@@ -46,8 +56,9 @@ from scipy import stats
 from rig.analysis.response import FrequencyResponse
 from rig.errors import ParameterError, check_range
 
-__all__ = ["LPM_DEGREE", "LPM_HALF_WIDTH", "NOISE_HALF_WIDTH", "estimate_frequency_response_lpm",
-           "local_polynomial_response", "min_bins", "moving_mean"]
+__all__ = ["LPM_DEGREE", "LPM_HALF_WIDTH", "NOISE_HALF_WIDTH", "drift_dft",
+           "estimate_frequency_response_lpm", "local_polynomial_response", "min_bins",
+           "moving_mean", "null_noise_ratio"]
 
 #: Half-width of the local window, bins (13 bins: 0.2 Hz in a 64 s record).
 LPM_HALF_WIDTH = 6
@@ -55,6 +66,9 @@ LPM_HALF_WIDTH = 6
 LPM_DEGREE = 2
 #: Half-width of the noise-variance average, bins.
 NOISE_HALF_WIDTH = 32
+#: Below this relative part of D(k + r) outside the window's quadratics, D is
+#: a quadratic to round-off there and the cubic takes its place (module doc).
+DRIFT_MIN_PART = 1e-7
 
 
 def min_bins(half_width: int = LPM_HALF_WIDTH) -> int:
@@ -87,10 +101,109 @@ def moving_mean(x: np.ndarray, half: int) -> np.ndarray:
     return (c[hi] - c[lo]) / (hi - lo)
 
 
+def drift_dft(bins: np.ndarray, n_samples: int) -> np.ndarray:
+    """``z_k / (z_k - 1)``, ``z_k = exp(2j pi k / N)``, at DFT ``bins`` (k != 0).
+
+    A ramp ``x[n] = n`` (n = 0 .. N-1) has the DFT ``sum_n n z_k**-n =
+    -N z_k / (z_k - 1)`` exactly at every bin k != 0, so a baseline drift
+    linear in time adds ``-N * slope * drift_dft`` (slope per sample) to a
+    DFT. Real part 1/2 at every bin, imaginary part ``-cot(pi k / N) / 2``.
+
+    Examples
+    --------
+    >>> N = 1000
+    >>> k = np.arange(1, 6)
+    >>> ramp = np.fft.fft(np.arange(N, dtype=float))[k]
+    >>> bool(np.allclose(ramp, -N * drift_dft(k, N), rtol=1e-12))
+    True
+    """
+    w = np.expm1(2j * np.pi * np.asarray(bins, dtype=float) / int(n_samples))
+    return (1.0 + w) / w
+
+
+def _local_design(U: np.ndarray, bins: np.ndarray, n_samples: int | None, half_width: int,
+                  drift: bool):
+    """The windows' indices, their designs and the complex dof ``q`` (module doc)."""
+    R = int(half_width)
+    nwin = 2 * R + 1
+    K = bins.size
+    start = np.clip(np.arange(K) - R, 0, K - nwin)
+    idx = start[:, None] + np.arange(nwin)[None, :]            # (K, nwin)
+    r = (idx - np.arange(K)[:, None]) / R                      # local offset, scaled
+    Uw = U[idx]
+    poly = [np.ones_like(Uw) * r ** p for p in range(LPM_DEGREE + 1)]
+    cols = [Uw * r ** p for p in range(LPM_DEGREE + 1)] + poly
+    if drift:
+        # D over each window, orthogonal to the window's quadratics; where
+        # nothing is left (D a quadratic to round-off) the cubic instead
+        Pq, _ = np.linalg.qr(np.stack(poly, axis=2))           # (K, nwin, 3)
+        D = drift_dft(bins, n_samples)[idx]
+        cub = np.ones_like(Uw) * r ** (LPM_DEGREE + 1)
+
+        def outside(v):
+            v = v - np.einsum("kwp,kp->kw", Pq, np.einsum("kwp,kw->kp", Pq.conj(), v))
+            return v, np.linalg.norm(v, axis=1)
+
+        Dp, nD = outside(D)
+        Cp, nC = outside(cub)
+        part = nD / np.maximum(np.linalg.norm(D, axis=1), 1e-300)
+        use = (part > DRIFT_MIN_PART)[:, None]
+        cols.append(np.where(use, Dp / np.maximum(nD, 1e-300)[:, None],
+                             Cp / np.maximum(nC, 1e-300)[:, None]))
+    Kmat = np.stack(cols, axis=2)                              # (K, nwin, npar)
+    q = nwin - Kmat.shape[2]
+    return idx, Kmat, q
+
+
+def null_noise_ratio(U: np.ndarray, bins: np.ndarray, noise_var: np.ndarray, *,
+                     n_samples: int, n_draws: int = 32, seed=0,
+                     half_width: int = LPM_HALF_WIDTH, noise_half_width: int = NOISE_HALF_WIDTH,
+                     drift: bool = True) -> np.ndarray:
+    """Per bin, the mean of ``|V(k)|**2 / noise_var_hat(k)`` for noise alone (Monte Carlo).
+
+    ``V(k)`` complex Gaussian with variance ``noise_var`` (a smooth spectrum,
+    N**2 for a force) is put through the local polynomial estimate of
+    :func:`local_polynomial_response` (the same ``U`` and windows), and the
+    ratio of each bin's power to its estimated noise averaged over
+    ``n_draws`` seeded draws. Its mean over a band is the null mean of a
+    lack-of-fit statistic measured against the estimate: not exactly 1, since
+    the estimate is itself random (which raises the ratio, Jensen) and
+    contains bin k's own power (which lowers it); for 13-bin windows and a
+    65-bin average the two nearly cancel (0.99-1.01).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(K,)``, dimensionless.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> bins = np.arange(1, 2001)
+    >>> U = rng.standard_normal(2000) + 1j * rng.standard_normal(2000)
+    >>> m = null_noise_ratio(U, bins, np.ones(2000), n_samples=20000, seed=1)
+    >>> 0.95 < float(m.mean()) < 1.05
+    True
+    """
+    idx, Kmat, q = _local_design(U, bins, n_samples, half_width, drift)
+    Q, _ = np.linalg.qr(Kmat)
+    rng = np.random.default_rng(seed)
+    sd = np.sqrt(np.asarray(noise_var, dtype=float) / 2.0)
+    acc = np.zeros(bins.size)
+    for _ in range(int(n_draws)):
+        V = sd * (rng.standard_normal(bins.size) + 1j * rng.standard_normal(bins.size))
+        Vw = V[idx]
+        res = Vw - np.einsum("kwp,kp->kw", Q, np.einsum("kwp,kw->kp", Q.conj(), Vw))
+        nv = moving_mean(np.sum(np.abs(res) ** 2, axis=1) / q, int(noise_half_width))
+        acc += np.abs(V) ** 2 / np.maximum(nv, 1e-300)
+    return acc / int(n_draws)
+
+
 def local_polynomial_response(Y: np.ndarray, U: np.ndarray, bins: np.ndarray, *,
                               interval_s: float, record_s: float,
                               half_width: int = LPM_HALF_WIDTH,
-                              noise_half_width: int = NOISE_HALF_WIDTH) -> FrequencyResponse:
+                              noise_half_width: int = NOISE_HALF_WIDTH,
+                              drift: bool = True) -> FrequencyResponse:
     """LPM estimate of the response at every bin of a contiguous band (see module doc).
 
     Parameters
@@ -107,6 +220,9 @@ def local_polynomial_response(Y: np.ndarray, U: np.ndarray, bins: np.ndarray, *,
         Record length, s.
     half_width, noise_half_width : int
         ``R`` and ``S`` of the module doc, bins.
+    drift : bool
+        Include the ramp's DFT in the local model of the transient (module
+        doc); the record's ``N`` is ``round(record_s / interval_s)``.
 
     Returns
     -------
@@ -133,22 +249,18 @@ def local_polynomial_response(Y: np.ndarray, U: np.ndarray, bins: np.ndarray, *,
     """
     R = int(half_width)
     nwin = 2 * R + 1
-    npar = 2 * (LPM_DEGREE + 1)
+    npar = 2 * (LPM_DEGREE + 1) + bool(drift)
     K = bins.size
     if K < nwin or nwin <= npar:
         raise ParameterError(f"the frequency band has {K} bins; the local polynomial method "
                              f"needs at least {nwin} (a longer record or a wider band)")
-    start = np.clip(np.arange(K) - R, 0, K - nwin)
-    idx = start[:, None] + np.arange(nwin)[None, :]            # (K, nwin)
-    r = (idx - np.arange(K)[:, None]) / R                      # local offset, scaled
+    n_samples = int(round(float(record_s) / float(interval_s)))
+    idx, Kmat, q = _local_design(U, bins, n_samples, R, drift)
     Uw, Yw = U[idx], Y[idx]
-    cols = [Uw * r ** p for p in range(LPM_DEGREE + 1)] + \
-           [np.ones_like(Uw) * r ** p for p in range(LPM_DEGREE + 1)]
-    Kmat = np.stack(cols, axis=2)                              # (K, nwin, npar)
     Q, Rr = np.linalg.qr(Kmat)
-    theta = np.linalg.solve(Rr, np.einsum("kwp,kw->kp", Q.conj(), Yw)[..., None])[..., 0]
-    res = Yw - np.einsum("kwp,kp->kw", Kmat, theta)
-    q = nwin - npar
+    proj = np.einsum("kwp,kw->kp", Q.conj(), Yw)
+    theta = np.linalg.solve(Rr, proj[..., None])[..., 0]
+    res = Yw - np.einsum("kwp,kp->kw", Q, proj)               # stable: from Q, not theta
     local_var = np.sum(np.abs(res) ** 2, axis=1) / q
     noise_var = moving_mean(local_var, int(noise_half_width))
     Rinv = np.linalg.inv(Rr)

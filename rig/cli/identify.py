@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import re
 
-from rig.errors import CheckFailed, ParameterError
+from rig.errors import CheckFailed, OutputError, ParameterError
 from rig.cli import options as o
 from rig.cli.output import Preflighted, dumps, emit, output_set, say
 from rig.cli.run import progress_for
@@ -55,6 +55,11 @@ def register(sub) -> None:
                         "suffix), e.g. --fix beta=13.05; repeatable")
     f.add_argument("--seed", default="0", metavar="N",
                    help="seed of the resampling behind the intervals (default 0)")
+    f.add_argument("--allow-misfit", action="store_true",
+                   help="when the model does not fit the recordings within their noise (the "
+                        "lack-of-fit test, p < 0.001) or a force is clipped, give the fit "
+                        "anyway with every interval widened by the residual scale (default: "
+                        "no answer, exit 1)")
     f.add_argument("--linear-band", default="full", choices=("full", "auto"),
                    help="full (default): fit the whole band; auto: where a periodic-design "
                         "recording shows nonlinear distortion, fit it only on the longest "
@@ -116,7 +121,6 @@ def fix_options(args) -> dict:
 
 def run(args) -> int:
     from rig.identify import identify, load_inputs
-    from rig.output.identify_report import write_outputs
     loads = load_options(args)
     delay = delay_option(args)
     fixed = fix_options(args)
@@ -141,18 +145,33 @@ def run(args) -> int:
             say(f"warning: {w}")
         res = identify(inputs, method="freq" if args.method == "sysid" else args.method,
                        delay=delay, fix=fixed, seed=seed, nthread=nthread,
-                       progress=progress_for(args, "identify"), linear_band=args.linear_band)
+                       progress=progress_for(args, "identify"), linear_band=args.linear_band,
+                       allow_misfit=args.allow_misfit)
         d = res.to_dict()
         ok = res.ok
         if args.method == "sysid":
             d, ok = _with_sysid(args, inputs, res, d, fixed, seed, nthread, delay)
-        files = out.adopt(write_outputs(res, out.staging)) if out.staging is not None else []
+        files = out.adopt(_write(res, out.staging, args.out)) if out.staging is not None else []
         out.ready()
         emit(dumps(d) if args.json else _summary(d, files))
         out.commit()
     if not ok:
-        raise CheckFailed("the fit could not give an answer; see diagnostics in the JSON")
+        # the first of the answer's own messages (the readers' warnings come before them)
+        own = (d["methods"]["sysid"]["diagnostics"] if args.method == "sysid"
+               else res.primary.diagnostics).get("messages") or []
+        raise CheckFailed("the fit could not give an answer"
+                          + (f" ({own[0]})" if own else "") + "; see diagnostics in the JSON")
     return 0
+
+
+def _write(res, staging, out):
+    """The report and figures into the staging folder; a full disk is exit 1, not a trace."""
+    from rig.output.identify_report import write_outputs
+    try:
+        return write_outputs(res, staging)
+    except OSError as exc:             # PIL's ENOSPC while saving a figure, among others
+        raise OutputError(f"cannot write the identify outputs into {str(out)!r}: "
+                          f"{exc.strerror or exc}; nothing was written") from None
 
 
 def _with_sysid(args, inputs, res, d, fixed, seed, nthread, delay):
@@ -172,7 +191,11 @@ def _with_sysid(args, inputs, res, d, fixed, seed, nthread, delay):
     s = sres.to_dict(timing=False)
     d = {**d, "method": "sysid", "parameters": s["parameters"],
          "parameters_si": s["parameters_si"],
-         "methods": {**d["methods"], "sysid": s}}
+         "methods": {**d["methods"], "sysid": s},
+         # the answer is sysid's: "ok" and the messages say whether it gave one
+         "diagnostics": {**d["diagnostics"], "ok": bool(sres.ok),
+                         "messages": list(d["diagnostics"].get("messages") or [])
+                         + list(s["diagnostics"].get("messages") or [])}}
     return d, bool(sres.ok)
 
 
@@ -180,7 +203,10 @@ def _fmt(e) -> str:
     if not isinstance(e, dict) or e.get("value") is None:
         return "-" if not isinstance(e, dict) else f"- ({e.get('reason', 'not identifiable')})"
     ci = e.get("ci95")
-    return f"{e['value']:.4g}" + ("" if not ci else f" [{ci[0]:.4g}, {ci[1]:.4g}]")
+
+    def b(v):                  # JSON has no infinity: an unbounded end is null
+        return "inf" if v is None else f"{v:.4g}"
+    return f"{e['value']:.4g}" + ("" if not ci else f" [{b(ci[0])}, {b(ci[1])}]")
 
 
 def _summary(d: dict, files) -> str:

@@ -5,7 +5,9 @@ package itself is callable, so that ``rig.identify`` is the function whether
 or not ``rig.identify``'s modules were imported first); ``rig identify`` is
 the command over it. Public names, one per line; the modules hold the rest:
 
-* :mod:`.api` - :func:`identify` (the per-recording stage) and :func:`as_input`
+* :mod:`.api` - :func:`identify` and :func:`as_input`
+* :mod:`.prepare` - the per-recording stage (spectrum, start, Eq. 8 fits)
+* :mod:`.checks` - lack of fit, clipping, delays, shared noise
 * :mod:`.fixed` - the parameters and the one check of ``fix``
 * :mod:`.core` - the weighted transient-free residual, Levenberg-Marquardt
 * :mod:`.single` - per-recording Eq. (8) fit (rates, G0, delay, sign)

@@ -1,6 +1,7 @@
 """``identify``: a muscle's parameters from recordings, with 95 % intervals.
 
-The pipeline, per recording then across recordings:
+The pipeline, per recording then across recordings (steps 1-3 are
+:func:`rig.identify.prepare.analyse`, one recording at a time):
 
 1. **Spectrum** (:mod:`rig.analysis.lpm`): the local polynomial estimate of
    the frequency response, its coherence and the output noise level per bin,
@@ -9,7 +10,8 @@ The pipeline, per recording then across recordings:
    the Eq. (8) form over a grid of delays gives starting values, the delay
    (``delay="auto"``) and the transducer's sign (a negative G0 is reported
    as ``sign = -1`` and the force inverted). The DC offset is never fitted:
-   the DC bin is left out.
+   the DC bin is left out; a ramp of baseline drift is projected out with
+   the transient (:mod:`.core`).
 3. **Per recording** (:mod:`.single`): elastic and isometric loads, Eq. (8)
    exactly, fitted in ``(G0, alpha + beta, alpha beta, delay)``; both rates
    fastest first with seeded bootstrap intervals.
@@ -17,6 +19,10 @@ The pipeline, per recording then across recordings:
    all recordings at once: ki, kp, B, C, beta and k (Eq. 16) with intervals,
    or nulls with the reason where the loads do not determine them.
 5. **Paper's way** (:mod:`.paper`): Figs. 2-3's straight lines, beside it.
+6. **Checks** (:mod:`.checks`): the lack-of-fit test of every fit against the
+   local polynomial noise (no answer below p = 0.001 unless ``allow_misfit``),
+   clipping, implausible delays, and noise shared between recordings (the
+   joint covariance then allows for it).
 
 ``method="freq"`` weights each DFT bin by its measured noise over the band up
 to ``f_max_hz``; ``method="time"`` fits the force trace itself (all bins,
@@ -25,57 +31,31 @@ equal weights: the least-squares fit of the trace, by Parseval's identity).
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
 
 import numpy as np
 
 from rig.errors import ParameterError
 from rig.model.params import Muscle
-from rig.identify.core import Prepared, reweight
-from rig.analysis.lpm import local_polynomial_response, min_bins
-from rig.analysis.response import FrequencyResponse
-from rig.theory.sampled import second_order_state_space, stimulus_dft
 from rig.io.inputs import InputRecording, check_for_identify
 from rig.io.recording import Recording
 from rig.identify.fixed import NAMES, check_fix
-from rig.identify.linearity import LINEAR_BANDS, band_prepared, meter
+from rig.identify.linearity import LINEAR_BANDS, meter
 from rig.identify.shared_beta import shared_beta
 from rig.identify.method import method_result
 from rig.identify.paper import paper_way
 from rig.identify.result import IdentifyResult
-from rig.identify.single import DELAY_GRID_MAX_S, fit_second_order_exact, initial_guess
+from rig.identify.prepare import Analysis, analyse
 
 __all__ = ["DEFAULT_F_MAX_HZ", "Analysis", "as_input", "identify"]
 
 #: Upper edge of the frequency method's band, Hz (and of the spectrum).
 DEFAULT_F_MAX_HZ = 100.0
-#: Band over which ``coherence_mean`` is taken, Hz (the paper's 0.5-50 Hz).
-COHERENCE_BAND_HZ = (0.5, 50.0)
 #: Largest delay accepted as given, s.
 MAX_DELAY_S = 1.0
 METHODS = ("freq", "time")
-
-
-@dataclass(frozen=True, eq=False)
-class Analysis:
-    """One recording's spectrum, preparations and per-method fits (for figures)."""
-
-    index: int
-    rec: InputRecording
-    spectrum: FrequencyResponse
-    sign: int
-    guess: dict
-    coherence_mean: float
-    snr_mean: float
-    preps: dict
-    fits: dict            # method -> RecordingFit or None
-    placement_error_s: float
-    n_states: int
-    skipped_samples: int = 0
 
 
 def as_input(item, index: int = 0) -> InputRecording:
@@ -156,92 +136,10 @@ def _check_args(inputs, method, delay, fix, seed, nthread):
     return inputs, fix
 
 
-def _analyse(i: int, rec: InputRecording, methods, delay, f_max_hz: float, seed: int,
-             band_hz=None) -> Analysis:
-    auto = delay == "auto"
-    dt = rec.interval_s
-    # A response to a stimulus given within one delay before the first sample
-    # (not in the record's list) would arrive inside the record: the samples
-    # up to the largest delay are left out, so that every response the fit
-    # sees comes from a listed stimulus or from the state at its first sample.
-    longest = DELAY_GRID_MAX_S if auto else float(delay)
-    skip = min(int(math.ceil(longest / dt - 1e-9)), rec.n_samples // 10)
-    y = np.asarray(rec.force_N, dtype=float)[skip:]
-    N = y.size
-    T = N * dt
-    layout, place_err = rec.layout(skip)
-    k_hi = min(int(f_max_hz * T), (N - 1) // 2)
-    need = min_bins()
-    if k_hi < need:
-        raise ParameterError(f"{rec.file}: the record is too short ({T:g} s at "
-                             f"{1 / dt:g} Hz) for a frequency response up to {f_max_hz:g} Hz; "
-                             f"allowed: at least {need / f_max_hz:g} s")
-    Yfull = np.fft.rfft(y - y.mean())
-    bins = np.arange(1, k_hi + 1)
-    U = stimulus_dft(layout, bins)
-    sp = local_polynomial_response(Yfull[bins], U, bins, interval_s=dt, record_s=T)
-    guess = initial_guess(sp, dt, delay_s=None if auto else float(delay))
-    sign = -1 if guess["G0"] < 0 else 1
-    if sign < 0:
-        Yfull = -Yfull
-        sp = sp.flipped()
-        guess = dict(guess, G0=-guess["G0"])
-    band = sp.band_mask(*COHERENCE_BAND_HZ)
-    coh = float(np.mean(sp.coherence[band])) if band.any() else float(np.mean(sp.coherence))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z = np.abs(sp.H) ** 2 / sp.H_var
-    snr = float(np.nanmean(z[band] if band.any() else z))
-    floor = 1e-24 * float(np.median(np.abs(Yfull[bins]) ** 2) + 1e-300)
-    floor = max(floor, 1e-300)
-    preps = {}
-    for m in methods:
-        if m == "freq":
-            nv = np.maximum(sp.noise_var, floor)
-            preps[m] = Prepared(layout, bins, Yfull[bins], np.sqrt(2.0 / nv), 2 * bins.size)
-        else:
-            bt = np.arange(1, N // 2 + 1)
-            sc = np.full(bt.size, math.sqrt(2.0 / N))
-            n_real = 2 * bt.size
-            if N % 2 == 0:
-                sc[-1] = math.sqrt(1.0 / N)
-                n_real -= 1
-            preps[m] = Prepared(layout, bt, Yfull[bt], sc, n_real)
-    if band_hz is not None:           # linear_band="auto": the meter's band (.linearity)
-        preps = {m: band_prepared(pr, T, band_hz) for m, pr in preps.items()}
-    fits = {}
-    el = rec.load.is_elastic or rec.load.is_isometric
-    start = guess
-    for k, m in enumerate(methods):
-        fits[m] = fit_second_order_exact(preps[m], start, delay_free=auto,
-                                         seed=[int(seed), i, k]) if el else None
-        if fits[m] is not None and fits[m].success:      # a better start for the next method
-            f = fits[m]
-            start = {"G0": f.G0.value, "q": f.q, "p": f.p, "delay_s": f.delay.value}
-            if m == "freq":
-                # Weights from the exact fit's own residual, then refit (see reweight).
-                preps[m] = reweight(preps[m], second_order_state_space(f.G0.value, f.q, f.p),
-                                    f.delay.value, floor)
-                fits[m] = fit_second_order_exact(preps[m], start, delay_free=auto,
-                                                 seed=[int(seed), i, k])
-    if "time" in preps:
-        # Each recording's own noise level (the time method's weights are equal
-        # within a recording, not across recordings): the trace's residual
-        # variance of its fit, else the local polynomial's (median over bins).
-        f = fits.get("time")
-        s2 = f.s2 if f is not None and f.success else float(np.median(sp.noise_var)) / N
-        pt = preps["time"]
-        preps["time"] = Prepared(pt.layout, pt.bins, pt.Y, pt.scale / math.sqrt(max(s2, 1e-300)),
-                                 pt.n_real)
-    n_states = 2 if el else (3 if rec.load.M == 0.0 else 4)
-    return Analysis(index=i, rec=rec, spectrum=sp, sign=sign, guess=guess,
-                    coherence_mean=coh, snr_mean=snr, preps=preps, fits=fits,
-                    placement_error_s=place_err, skipped_samples=skip,
-                    n_states=n_states)
-
-
 def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = None,
              seed: int = 0, nthread: int | None = None, progress=None,
-             f_max_hz: float = DEFAULT_F_MAX_HZ, linear_band: str = "full") -> IdentifyResult:
+             f_max_hz: float = DEFAULT_F_MAX_HZ, linear_band: str = "full",
+             allow_misfit: bool = False) -> IdentifyResult:
     """Identify the muscle's parameters from recordings (see module doc).
 
     Parameters
@@ -274,12 +172,17 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
         bands where the distortion is below the noise; ``"full"``: the whole
         band. Either way each periodic recording reports its
         ``nonlinear_distortion`` in ``diagnostics.recordings``.
+    allow_misfit : bool
+        A model that does not fit the recordings within their noise (the
+        lack-of-fit test, :mod:`rig.identify.checks`) gives no answer
+        (``ok`` False) unless this is True: then the answer comes with every
+        interval widened by the residual's scale, and a message saying so.
 
     Returns
     -------
     IdentifyResult
-        ``ok`` False (the CLI's exit 1) when a fit did not converge or the
-        coherence is too low everywhere; ``muscle`` the answer as a Muscle
+        ``ok`` False (the CLI's exit 1) when a fit did not converge, the
+        coherence is too low everywhere or the model does not fit; ``muscle`` the answer as a Muscle
         (None when a parameter is not identified, the reason in
         ``parameters``); ``to_dict()`` is the JSON.
 
@@ -319,8 +222,11 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
     workers = nthread or max(1, min(len(inputs), os.cpu_count() or 1))
 
     def job(item):
-        out = _analyse(item[0], item[1], methods, delay, f_max_hz, seed, bands[item[0]])
-        return out
+        # a wild trial overflows: every fit checks its own values, so numpy's warnings
+        # (per thread: errstate does not reach the pool's threads from here) stay quiet
+        with np.errstate(all="ignore"):
+            return analyse(item[0], item[1], methods, delay, f_max_hz, seed,
+                           bands[item[0]])
 
     if workers > 1 and len(inputs) > 1:
         with ThreadPoolExecutor(max_workers=workers) as ex:
@@ -343,12 +249,16 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
         if prev is not None and prev.ok and all(prev.parameters[n].value is not None
                                                 for n in NAMES):
             start = Muscle(**{n: prev.parameters[n].value for n in NAMES})
-        results[m] = method_result(m, analyses, fixed, delay == "auto", seed, start)
+        with np.errstate(all="ignore"):
+            results[m] = method_result(m, analyses, fixed, delay == "auto", seed, start,
+                                       allow_misfit=allow_misfit)
         timing[f"{m}_joint_s"] = time.perf_counter() - tm
         tick()
     src = methods[0]
     el = [a for a in analyses if a.fits[src] is not None]
-    if el:
+    if el and not all(a.fits[src].success for a in el):
+        pw = {"available": False, "reason": "an Eq. (8) fit did not converge"}
+    elif el:
         pw = paper_way([(a.fits[src].rates[0].value, a.fits[src].rates[1].value) for a in el],
                        [a.fits[src].G0.value for a in el], [a.rec.load for a in el])
         pw["from_method"] = src
@@ -363,8 +273,9 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
                             "samples": a.rec.n_samples, "interval_s": a.rec.interval_s,
                             "stimuli": int(a.rec.stimulus_times_s.size),
                             "average_steps": int(a.rec.average_steps)} for a in analyses],
-            "messages": [w for r in inputs for w in r.warnings]      # the readers' notes
-                        + [m for r in results.values() for m in r.diagnostics["messages"]]}
+            "messages": list(dict.fromkeys(                          # once each, in order
+                [w for r in inputs for w in r.warnings]                # the readers' notes
+                + [m for r in results.values() for m in r.diagnostics["messages"]]))}
     for entry, d, b in zip(diag["recordings"], distortion, bands):
         if d is not None:
             entry["nonlinear_distortion"] = d
@@ -372,11 +283,17 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
     diag["messages"] += sorted({d["message"] for d in distortion if d and d.get("message")})
     diag["linear_band"] = linear_band
     first = results[methods[0]]
-    diag["shared_beta"] = shared_beta(
-        analyses, fixed, delay_free=delay == "auto", method=methods[0],
-        start=(Muscle(**{n: first.parameters[n].value for n in NAMES})
-               if first.ok and all(first.parameters[n].value is not None for n in NAMES)
-               else None))
+    diag["lack_of_fit"] = first.diagnostics.get("lack_of_fit")     # the answer's method's
+    diag["allow_misfit"] = bool(allow_misfit)
+    with np.errstate(all="ignore"):
+        diag["shared_beta"] = _shared_beta(analyses, fixed, delay, methods, first)
     timing["total_s"] = time.perf_counter() - t0
     return IdentifyResult(ok=ok, method=method, methods=results, paper_way=pw,
                           diagnostics=diag, analyses=tuple(analyses), timing_s=timing)
+
+
+def _shared_beta(analyses, fixed, delay, methods, first):
+    # from the joint fit even where it is no answer: one beta for every load that does
+    # not fit is what the test is for
+    return shared_beta(analyses, fixed, delay_free=delay == "auto", method=methods[0],
+                       start=first.fit_muscle)

@@ -21,12 +21,27 @@ Jacobian for the muscle parameters, scaled to unit length, are decomposed
 by singular values; a parameter with a component in a direction whose
 singular value is below :data:`RANK_TOL` of the largest is reported as not
 identifiable (with ``cond(J^T J)``), never given a number.
+
+Noise shared between recordings. The covariance above assumes the
+recordings' noise independent. Recordings on one clock (the same number of
+samples, interval and bins) are tested for it: the correlation of their
+weighted residuals, bin by bin (:func:`residual_correlation`). Where it is
+significant the covariance is the sandwich ``M J^T S J M`` (``M =
+(J^T J)^-1``, ``S`` the measured correlation between the pairs' residuals),
+which is what the Gauss-Newton estimate's covariance is under that
+correlation. Shared noise matters where the recordings also share their
+stimulus train (their regressors then line up bin by bin): for plantaris
+under ke 20 g/mm and the clamp, one 16 s train and one noise stream (5 %),
+the independent-noise formula made k's interval 5 times too wide
+(standardised errors spread 0.19 over 30 seeds) and the sandwich 0.95; the
+other parameters 0.55-0.95 without it, 0.82-0.87 with it. Under independent
+trains it changes little, as it should.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy import optimize, stats
@@ -38,7 +53,8 @@ from rig.identify.core import Prepared, projected_residual, solve
 from rig.identify.fixed import NAMES
 from rig.theory.sampled import muscle_state_space
 
-__all__ = ["JointFit", "NAMES", "fit_joint", "initial_muscle"]
+__all__ = ["CORRELATION_ALPHA", "JointFit", "NAMES", "fit_joint", "initial_muscle",
+           "residual_correlation"]
 
 #: Singular values below this fraction of the largest count as zero (scaled
 #: Jacobian columns; cond(J^T J) above 1/RANK_TOL**2 = 1e14).
@@ -47,6 +63,8 @@ RANK_TOL = 1e-7
 NULL_COMPONENT_TOL = 1e-3
 #: The delays are fitted in units of this, s.
 DELAY_UNIT_S = 0.01
+#: Familywise level of the test of residual correlation between recordings.
+CORRELATION_ALPHA = 1e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,6 +118,19 @@ class JointFit:
     nfev: int
     cov: np.ndarray = field(repr=False, default=None)
     t95: float = 1.96
+    correlation: dict = field(default_factory=lambda: {"pairs": [], "significant": False})
+
+    def inflated(self, factor: float) -> "JointFit":
+        """The same fit with every standard error times ``factor`` (>= 1; intervals widened)."""
+        if factor <= 1.0 or self.cov is None:
+            return self
+        cov = self.cov * factor ** 2
+        nr = len(self.delays)
+        free_delays = any(ci is not None for _, ci in self.delays)
+        ci, delays = _intervals(self.muscle, self.free, cov, self.t95,
+                                [d for d, _ in self.delays], free_delays and nr > 0)
+        ci = {n: (ci[n] if self.ci.get(n) is not None else None) for n in NAMES}
+        return replace(self, cov=cov, ci=ci, delays=delays)
 
     def derived(self, func) -> tuple[float, tuple | None]:
         """A positive quantity ``func(muscle)`` with its delta-method 95 % interval."""
@@ -242,7 +273,8 @@ def fit_joint(preps: list[Prepared], loads: list[Load], muscle0: Muscle, fixed: 
     sol = solve(fun, x0, steps, blocks=blocks, max_nfev=max_nfev)
     m = muscle_of(sol.x)
     n_real = sum(p.n_real for p in preps)
-    dof = max(1, n_real - sol.x.size - sum(n_states))
+    # the transient's (one per state) and the drift's coefficients are fitted too
+    dof = max(1, n_real - sol.x.size - sum(n_states) - sum(p.drift_degree for p in preps))
     s2 = float(sol.fun @ sol.fun) / dof
     t = float(stats.t.ppf(0.975, dof))
     J = sol.jac
@@ -262,29 +294,91 @@ def fit_joint(preps: list[Prepared], loads: list[Load], muscle0: Muscle, fixed: 
     ci = {n: None for n in NAMES}
     delays = [(delay_of(sol.x, r), None) for r in range(nr)]
     ok_cov = False
+    corr = residual_correlation(preps, sol.fun, edges)
     if not unident:
         try:
-            cov = s2 * np.linalg.inv(J.T @ J)
+            M = np.linalg.inv(J.T @ J)
+            cov = s2 * M
+            if corr["significant"]:
+                cov = s2 * _sandwich(M, J, edges, corr)
             d = np.diag(cov)
             ok_cov = bool(np.all(np.isfinite(d)) and np.all(d >= 0))
         except np.linalg.LinAlgError:
             cov = None
         if ok_cov:
-            se = np.sqrt(np.diag(cov))
-            for j, name in enumerate(free):
-                v = getattr(m, name)
-                w = t * se[j]
-                # a factor beyond e**50 is no interval at all: report it as unbounded
-                ci[name] = (v * math.exp(-w), v * math.exp(w)) if w < 50.0 else (0.0, math.inf)
-            if delay_free:
-                delays = [(delay_of(sol.x, r),
-                           (delay_of(sol.x, r) - t * se[nf + r] * DELAY_UNIT_S,
-                            delay_of(sol.x, r) + t * se[nf + r] * DELAY_UNIT_S))
-                          for r in range(nr)]
+            ci, delays = _intervals(m, free, cov, t, [delay_of(sol.x, r) for r in range(nr)],
+                                    delay_free)
         else:
             cov = None
     return JointFit(muscle=m, ci=ci, fixed=tuple(n for n in NAMES if n in fixed), free=free,
                     unidentified=unident, delays=delays, cond=cond,
                     singular_values=tuple(float(v) for v in sv), s2=s2, dof=int(dof),
                     success=bool(sol.success and (ok_cov or bool(unident))),
-                    message=sol.message, nfev=sol.nfev, cov=cov, t95=t)
+                    message=sol.message, nfev=sol.nfev, cov=cov, t95=t, correlation=corr)
+
+
+def _intervals(m: Muscle, free, cov, t, delay_values, delay_free):
+    """Wald intervals in log space of the free parameters, and of the delays (linear)."""
+    se = np.sqrt(np.diag(cov))
+    ci = {n: None for n in NAMES}
+    for j, name in enumerate(free):
+        v = getattr(m, name)
+        w = t * se[j]
+        # a factor beyond e**50 is no interval at all: report it as unbounded
+        ci[name] = (v * math.exp(-w), v * math.exp(w)) if w < 50.0 else (0.0, math.inf)
+    nf = len(free)
+    if delay_free:
+        delays = [(d, (d - t * se[nf + r] * DELAY_UNIT_S, d + t * se[nf + r] * DELAY_UNIT_S))
+                  for r, d in enumerate(delay_values)]
+    else:
+        delays = [(d, None) for d in delay_values]
+    return ci, delays
+
+
+def residual_correlation(preps, residual: np.ndarray, edges) -> dict:
+    """Correlation of the weighted residuals between recordings on one clock (module doc).
+
+    Two recordings with the same number of samples, interval and fitted bins
+    have residuals bin by bin; under independent noise the correlation ``c``
+    of their weighted residuals (each real residual of unit variance) is
+    about normal with variance ``1 / n`` (n real residuals), ``z = c sqrt(n)``.
+    A pair whose two-sided p-value is below :data:`CORRELATION_ALPHA` divided
+    by the number of pairs (Bonferroni) is significant.
+
+    Returns
+    -------
+    dict
+        ``pairs`` (``recordings`` [i, j], ``correlation``, ``z``, ``p_value``,
+        ``n_real``, ``significant``), ``significant``, ``alpha``; JSON-ready.
+    """
+    pairs = []
+    for i in range(len(preps)):
+        for j in range(i + 1, len(preps)):
+            a, b = preps[i], preps[j]
+            if (a.layout.n_samples != b.layout.n_samples or a.layout.interval_s != b.layout.interval_s
+                    or a.bins.size != b.bins.size or not np.array_equal(a.bins, b.bins)):
+                continue
+            ra, rb = residual[edges[i]:edges[i + 1]], residual[edges[j]:edges[j + 1]]
+            den = math.sqrt(float(ra @ ra) * float(rb @ rb))
+            c = float(ra @ rb) / den if den > 0 else 0.0
+            z = c * math.sqrt(ra.size)
+            pairs.append({"recordings": [i, j], "correlation": c, "z": z,
+                          "p_value": float(2.0 * stats.norm.sf(abs(z))), "n_real": int(ra.size)})
+    level = CORRELATION_ALPHA / max(len(pairs), 1)
+    for pr in pairs:
+        pr["significant"] = pr["p_value"] < level
+    return {"pairs": pairs, "significant": any(pr["significant"] for pr in pairs),
+            "alpha": CORRELATION_ALPHA}
+
+
+def _sandwich(M: np.ndarray, J: np.ndarray, edges, corr: dict) -> np.ndarray:
+    """``M (J^T S J) M`` with ``S`` the residuals' correlation (unit variances, ``c`` I per
+    significant pair): the Gauss-Newton covariance when the noise is shared."""
+    A = J.T @ J
+    for pr in corr["pairs"]:
+        if pr["significant"]:
+            i, j = pr["recordings"]
+            Ji, Jj = J[edges[i]:edges[i + 1]], J[edges[j]:edges[j + 1]]
+            X = Ji.T @ Jj
+            A = A + pr["correlation"] * (X + X.T)
+    return M @ A @ M

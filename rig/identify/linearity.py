@@ -128,7 +128,7 @@ def band_prepared(pr: Prepared, record_s: float, band_hz) -> Prepared:
     if not keep.any():
         raise ParameterError(f"the linear band {band_hz[0]:g}-{band_hz[1]:g} Hz holds no bin "
                              f"of a {record_s:g} s record")
-    return Prepared(pr.layout, pr.bins[keep], pr.Y[keep], pr.scale[keep], 2 * int(keep.sum()))
+    return pr.subset(keep)
 
 
 def _floor(rec, period_s: float):

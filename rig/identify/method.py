@@ -10,7 +10,13 @@ functions give, each doing one job:
 * :func:`parameters` turns it into the five parameters and k (Eq. 16);
 * :func:`per_recording` gives each recording's rates, alpha, beta and G0;
 * :func:`loads_used` and :func:`diagnostics` describe the fit;
+* :func:`rig.identify.checks.check_fit` tests it (lack of fit, delays,
+  shared noise);
 * :func:`verdict` says whether there is an answer, and why not.
+
+An interval beyond a factor e**50 either way (``[0, inf)``) is no interval:
+the parameter is reported null with that reason, like one the loads do not
+determine, and where the loads determine every parameter there is no answer.
 
 Every value that cannot be given is replaced by its reason. Nothing here
 changes its inputs: the reweighted preparations of a refit are new objects.
@@ -24,6 +30,7 @@ from dataclasses import dataclass, replace
 from rig.theory import closed_form as cf
 from rig.model import units
 from rig.model.params import Muscle, preset
+from rig.identify.checks import LACK_OF_FIT_ALPHA, check_fit, joint_lack_of_fit
 from rig.identify.core import reweight
 from rig.theory.sampled import muscle_state_space
 from rig.identify.fixed import NAMES
@@ -43,7 +50,16 @@ __all__ = ["JointAnswer", "MIN_SNR", "diagnostics", "joint_answer", "loads_used"
 MIN_SNR = 2.0
 
 
+#: Why an estimate with an unbounded interval is given no value.
+UNBOUNDED = ("not determined by these recordings: its 95 % interval is unbounded (wider than "
+             "a factor e**50 either way)")
+
+
 def _iv(v, ci, reason=None) -> Estimate:
+    if ci is not None and not (math.isfinite(ci[0]) and math.isfinite(ci[1]) and ci[0] > 0.0):
+        return Estimate.null(UNBOUNDED)
+    if not math.isfinite(v):
+        return Estimate.null("the fit gave a value that is not finite")
     return Estimate(float(v), None if ci is None else (float(ci[0]), float(ci[1])), reason)
 
 
@@ -141,16 +157,27 @@ def joint_answer(method, analyses, fixed, auto, start=None) -> JointAnswer:
     n_states = [a.n_states for a in analyses]
     joint = fit_joint([a.preps[method] for a in analyses], loads, m0, fixed, delays0,
                       delay_free=auto, n_states=n_states)
-    if method == "freq" and masses and joint.success and not joint.unidentified:
+    if (method == "freq" and masses and joint.success and not joint.unidentified
+            and not joint_lack_of_fit(analyses, joint, auto).rejects(LACK_OF_FIT_ALPHA)):
+        # reweighted by the joint model's residual only where that model fits
         joint = fit_joint(_mass_weighted(method, analyses, joint), loads, joint.muscle, fixed,
                           [d for d, _ in joint.delays], delay_free=auto, n_states=n_states)
+    unbounded = [n for n in joint.free if joint.ci.get(n) is not None
+                 and not math.isfinite(joint.ci[n][1])]
+    if joint.success and unbounded:
+        joint = replace(joint, unidentified={**joint.unidentified,
+                                             **{n: UNBOUNDED for n in unbounded}})
     if not joint.success:
         msgs.append(f"joint fit did not converge: {joint.message}")
     elif joint.unidentified and (masses or len(el_kes) >= 2):
         # these loads determine every parameter: a degenerate end point is a failed fit
-        msgs.append("joint fit ended where the model is degenerate (cond(J^T J) = "
-                    f"{joint.cond:.3g}) although these loads determine every parameter: "
-                    "no answer (a start far from the muscle?)")
+        if unbounded:
+            msgs.append(f"joint fit: the 95 % interval of {', '.join(unbounded)} is unbounded "
+                        "although these loads determine every parameter: no answer")
+        else:
+            msgs.append("joint fit ended where the model is degenerate (cond(J^T J) = "
+                        f"{joint.cond:.3g}) although these loads determine every parameter: "
+                        "no answer (a start far from the muscle?)")
         joint = replace(joint, success=False)
     return JointAnswer(joint, None, tuple(msgs))
 
@@ -191,7 +218,10 @@ def _recording_estimate(a, fit: RecordingFit | None, beta_ref, joint, joint_ok):
     if fit is not None:
         rates = tuple(_iv(r.value, r.ci95) for r in fit.rates)
         G0 = _iv(fit.G0.value, fit.G0.ci95)
-        if beta_ref is not None:
+        if any(r.value is None for r in rates):
+            why = next(r.reason for r in rates if r.value is None)
+            alpha_e = beta_e = Estimate.null(why)
+        elif beta_ref is not None:
             ib = min((0, 1), key=lambda j: abs(math.log(rates[j].value / beta_ref)))
             beta_e, alpha_e = rates[ib], rates[1 - ib]
         else:
@@ -215,13 +245,18 @@ def _recording_estimate(a, fit: RecordingFit | None, beta_ref, joint, joint_ok):
                              coherence_mean=a.coherence_mean, sign=a.sign)
 
 
-def per_recording(method, analyses, params: dict, answer: JointAnswer) -> tuple:
-    """Each recording's rates, alpha and beta (told apart by the joint or fixed beta), G0."""
+def per_recording(method, analyses, params: dict, answer: JointAnswer, factors=None) -> tuple:
+    """Each recording's rates, alpha and beta (told apart by the joint or fixed beta), G0.
+
+    ``factors``: per recording, the widening of its Eq. (8) intervals (a misfit allowed).
+    """
     joint = answer.joint
     joint_ok = joint is not None and joint.success and not joint.unidentified
     beta_ref = params["beta"].value
-    return tuple(_recording_estimate(a, a.fits[method], beta_ref, joint, joint_ok)
-                 for a in analyses)
+    factors = factors or [1.0] * len(analyses)
+    return tuple(_recording_estimate(a, None if a.fits[method] is None else
+                                     a.fits[method].inflated(f), beta_ref, joint, joint_ok)
+                 for a, f in zip(analyses, factors))
 
 
 def loads_used(analyses, answer: JointAnswer, fixed) -> dict:
@@ -247,12 +282,19 @@ def _silent(analyses) -> list:
     return [a for a in analyses if a.snr_mean < MIN_SNR]
 
 
-def diagnostics(method, analyses, answer: JointAnswer) -> dict:
-    """The method's ``diagnostics``: per recording, messages (why no answer) and the joint fit."""
+def diagnostics(method, analyses, answer: JointAnswer, checks=None) -> dict:
+    """The method's ``diagnostics``: per recording, messages (why no answer) and the joint fit.
+
+    ``checks`` (:func:`rig.identify.checks.check_fit`) adds ``lack_of_fit`` (the joint
+    model's, else the Eq. (8) fits' together), each recording's own, the residual
+    correlation between recordings and their messages.
+    """
     joint = answer.joint
     msgs = list(answer.messages)
     per = []
-    for a, dl in zip(analyses, (joint.delays if joint is not None else [None] * len(analyses))):
+    lofs = checks.per_recording if checks is not None else [None] * len(analyses)
+    for a, dl, lof in zip(analyses, (joint.delays if joint is not None else
+                                     [None] * len(analyses)), lofs):
         f = a.fits[method]
         d = {"file": a.rec.file, "sign": a.sign, "guess_delay_s": a.guess["delay_s"],
              "stimulus_placement_error_s": a.placement_error_s,
@@ -270,12 +312,22 @@ def diagnostics(method, analyses, answer: JointAnswer) -> dict:
         if dl is not None:
             d["joint_delay_s"] = dl[0]
             d["joint_delay_ci95_s"] = None if dl[1] is None else list(dl[1])
+        if checks is not None:
+            d["lack_of_fit"] = None if lof is None else lof.to_dict()
         per.append(d)
     for a in _silent(analyses):
         msgs.append(f"{a.rec.file}: the response is not told from noise (coherence "
                     f"{a.coherence_mean:.2f}; mean |H|^2/var(H) {a.snr_mean:.2f} < "
                     f"{MIN_SNR:g}): the force does not follow the stimuli")
+    if checks is not None:
+        msgs += list(checks.messages)
     diag = {"per_recording": per, "messages": msgs}
+    if checks is not None:
+        diag["lack_of_fit"] = None if checks.overall is None else checks.overall.to_dict()
+        diag["lack_of_fit_alpha"] = LACK_OF_FIT_ALPHA
+        diag["misfit_interval_factor"] = checks.joint_factor
+        if joint is not None:
+            diag["residual_correlation"] = joint.correlation
     if joint is not None:
         diag["joint"] = {"converged": joint.success, "message": joint.message,
                          "nfev": joint.nfev, "residual_variance": joint.s2, "dof": joint.dof,
@@ -285,31 +337,43 @@ def diagnostics(method, analyses, answer: JointAnswer) -> dict:
     return diag
 
 
-def verdict(method, analyses, answer: JointAnswer, params: dict, messages) -> tuple:
-    """``(ok, parameters)``: every fit converged and every recording responds; else no answer.
+def verdict(method, analyses, answer: JointAnswer, params: dict, messages,
+            misfit: bool = False) -> tuple:
+    """``(ok, parameters)``: every fit converged, every recording responds and the model
+    fits (``misfit`` False); else no answer.
 
     Without an answer every parameter not held is null, the reason naming ``messages``.
     """
     joint = answer.joint
     ok = (all(a.fits[method] is None or a.fits[method].success for a in analyses)
-          and (joint is None or joint.success) and not _silent(analyses))
+          and (joint is None or joint.success) and not _silent(analyses) and not misfit)
     if ok:
         return True, params
     why = "no answer: " + ("; ".join(messages) or "a fit failed")
     return False, {name: (e if e.fixed else Estimate.null(why)) for name, e in params.items()}
 
 
-def method_result(method, analyses, fixed, auto, seed, start=None) -> MethodResult:
+def method_result(method, analyses, fixed, auto, seed, start=None,
+                  allow_misfit: bool = False) -> MethodResult:
     """The answer of ``method`` from the per-recording analyses (see module doc).
 
     ``fixed``: name -> SI value held; ``auto``: fit the delays; ``seed``: not
     used here (the per-recording bootstrap took it); ``start``: a starting
-    muscle (the other method's answer), else one from the per-recording fits.
+    muscle (the other method's answer), else one from the per-recording fits;
+    ``allow_misfit``: a model that does not fit (:mod:`rig.identify.checks`)
+    gives its answer with widened intervals instead of none.
     """
     answer = joint_answer(method, analyses, fixed, auto, start)
+    checks = check_fit(method, analyses, answer.joint, auto, allow_misfit)
+    if answer.joint is not None and checks.joint_factor > 1.0:
+        answer = replace(answer, joint=answer.joint.inflated(checks.joint_factor))
     params = parameters(answer, fixed)
-    per = per_recording(method, analyses, params, answer)
-    diag = diagnostics(method, analyses, answer)
-    ok, params = verdict(method, analyses, answer, params, diag["messages"])
+    per = per_recording(method, analyses, params, answer, checks.factors)
+    diag = diagnostics(method, analyses, answer, checks)
+    ok, params = verdict(method, analyses, answer, params, diag["messages"],
+                         misfit=checks.rejected and not allow_misfit)
+    j = answer.joint
     return MethodResult(name=method, ok=ok, parameters=params, per_recording=per,
-                        loads_used=loads_used(analyses, answer, fixed), diagnostics=diag)
+                        loads_used=loads_used(analyses, answer, fixed), diagnostics=diag,
+                        fit_muscle=(j.muscle if j is not None and j.success and not j.unidentified
+                                    else None))

@@ -116,7 +116,13 @@ class RecordingEstimate:
 
 @dataclass(frozen=True)
 class MethodResult:
-    """One method's full answer (``"freq"`` or ``"time"``)."""
+    """One method's full answer (``"freq"`` or ``"time"``).
+
+    ``fit_muscle``: the joint fit's muscle wherever it converged with every
+    parameter identified, also when it is not given as the answer (a model
+    that does not fit); for the tests that compare models (``shared_beta``),
+    not in the JSON.
+    """
 
     name: str
     ok: bool
@@ -124,6 +130,7 @@ class MethodResult:
     per_recording: tuple
     loads_used: dict
     diagnostics: dict
+    fit_muscle: Muscle | None = field(default=None, repr=False, compare=False)
 
     def parameters_dict(self, si: bool = False) -> dict:
         """``parameters`` (paper units) or ``parameters_si`` of the JSON."""

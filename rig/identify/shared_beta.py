@@ -90,7 +90,7 @@ def _full_fit(preps, loads, m0: Muscle, fixed: dict, delays0, *, delay_free, n_s
 
     sol = solve(fun, x0, np.full(x0.size, 1e-6), blocks=blocks)
     n_real = sum(p.n_real for p in preps)
-    dof = max(1, n_real - x0.size - sum(n_states))
+    dof = max(1, n_real - x0.size - sum(n_states) - sum(p.drift_degree for p in preps))
     return sol, ns, dof
 
 

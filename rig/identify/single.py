@@ -25,7 +25,7 @@ wired with the opposite sign) is detected there and the force is inverted.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import stats
@@ -99,11 +99,36 @@ class RecordingFit:
     message: str
     nfev: int
 
+    def inflated(self, factor: float) -> "RecordingFit":
+        """The same fit with its intervals widened ``factor`` times about the value (log
+        scale for G0 and the rates, linear for the delay)."""
+        if factor <= 1.0:
+            return self
+
+        def wide(iv, log=True):
+            if iv.ci95 is None:
+                return iv
+            lo, hi = iv.ci95
+            v = iv.value
+            if not log:
+                return Interval(v, (v - factor * (v - lo), v + factor * (hi - v)))
+            if not (lo > 0.0 and math.isfinite(hi) and v > 0.0):
+                return Interval(v, (0.0, math.inf))
+            return Interval(v, (v * (lo / v) ** factor, v * (hi / v) ** factor))
+
+        return replace(self, G0=wide(self.G0), rates=tuple(wide(r) for r in self.rates),
+                       delay=wide(self.delay, log=False), cov=self.cov * factor ** 2)
+
     def response(self, frequency_hz) -> np.ndarray:
         """The fitted Eq. (8) times the delay, at ``frequency_hz``, N*s per impulse."""
         s = 2j * np.pi * np.asarray(frequency_hz, dtype=float)
         return (self.G0.value * self.p / (s * s + self.q * s + self.p)
                 * np.exp(-s * self.delay.value))
+
+
+def _log_interval(v: float, half: float) -> tuple[float, float]:
+    """``v exp(+-half)``; beyond a factor e**50 no interval at all: ``(0, inf)``."""
+    return (v * math.exp(-half), v * math.exp(half)) if half < 50.0 else (0.0, math.inf)
 
 
 def _sk(s: np.ndarray, H: np.ndarray, w: np.ndarray, n_iter: int = 4):
@@ -183,7 +208,7 @@ def fit_second_order_exact(pr: Prepared, guess: dict, *, delay_free: bool, seed,
         steps.append(1e-6)
     sol = solve(fun, x0, np.array(steps), max_nfev=max_nfev)
     G0, q, p, d = unpack(sol.x)
-    n_lin = 2                                    # transient coefficients (two states)
+    n_lin = 2 + pr.drift_degree       # transient (two states) and drift coefficients
     dof = max(1, pr.n_real - sol.x.size - n_lin)
     s2 = float(sol.fun @ sol.fun) / dof
     try:
@@ -192,17 +217,20 @@ def fit_second_order_exact(pr: Prepared, guess: dict, *, delay_free: bool, seed,
     except np.linalg.LinAlgError:
         cov, ok_cov = np.full((sol.x.size, sol.x.size), np.nan), False
     t = float(stats.t.ppf(0.975, dof))
-    slow, fast, cplx = rates_from_qp(q, p)
+    finite = all(math.isfinite(v) and v > 0.0 for v in (G0, q, p))
+    ok_cov = ok_cov and finite                # exp() of a log beyond 709 is no fit
+    slow, fast, cplx = rates_from_qp(q, p) if finite else (math.nan, math.nan, False)
     if ok_cov:
         se_g = math.sqrt(cov[0, 0])
-        G0_iv = Interval(G0, (G0 * math.exp(-t * se_g), G0 * math.exp(t * se_g)))
+        G0_iv = Interval(G0, _log_interval(G0, t * se_g))
         rng = np.random.default_rng(seed)
         draws = rng.multivariate_normal(sol.x[:3], cov[:3, :3], size=N_DRAWS, method="cholesky"
                                         if np.all(np.linalg.eigvalsh(cov[:3, :3]) > 0) else "svd")
-        qd, pd = np.exp(draws[:, 1]), np.exp(draws[:, 2])
-        disc = np.clip(qd * qd / 4.0 - pd, 0.0, None)
-        fd = qd / 2.0 + np.sqrt(disc)
-        sd = pd / fd
+        with np.errstate(over="ignore", invalid="ignore"):    # an unbounded interval: inf
+            qd, pd = np.exp(draws[:, 1]), np.exp(draws[:, 2])
+            disc = np.clip(qd * qd / 4.0 - pd, 0.0, None)
+            fd = qd / 2.0 + np.sqrt(disc)
+            sd = pd / fd
         rates = (Interval(slow, tuple(float(v) for v in np.percentile(sd, [2.5, 97.5]))),
                  Interval(fast, tuple(float(v) for v in np.percentile(fd, [2.5, 97.5]))))
         delay_iv = Interval(d, (d - t * math.sqrt(cov[3, 3]) * DELAY_UNIT_S,
@@ -216,5 +244,7 @@ def fit_second_order_exact(pr: Prepared, guess: dict, *, delay_free: bool, seed,
                         complex_roots=cplx, cov=cov[:3, :3], s2=s2, dof=int(dof),
                         success=sol.success and ok_cov,
                         message=sol.message if ok_cov else
-                        "the fit's covariance is singular (the data do not determine the model)",
+                        ("the fit's covariance is singular (the data do not determine the model)"
+                         if finite else "the fit ran off to a gain or rate that is not finite "
+                         "and > 0 (Eq. 8 does not describe the record)"),
                         nfev=sol.nfev)

@@ -153,6 +153,13 @@ def alternatives(muscle: Muscle, load) -> list:
     return out
 
 
+#: A log-space half-width at or beyond this (a factor e**50) is no interval at all.
+UNBOUNDED_LOG = 50.0
+#: Why an estimate whose interval is unbounded has no value (as the freq and time methods).
+UNBOUNDED = ("not determined by these recordings: its 95 % interval is unbounded (wider than "
+             "a factor e**50 either way)")
+
+
 def _interval(v: float, var: float, t: float) -> tuple:
     se = math.sqrt(max(var, 0.0))
     return (v * math.exp(-t * se), v * math.exp(t * se))
@@ -216,6 +223,8 @@ def estimates(inputs, fixed: dict, x: np.ndarray, lin: dict, bias: np.ndarray,
                 "or fix beta")
         elif why is not None:
             params[n] = Estimate.null(why)
+        elif not tq * math.sqrt(max(cov[i, i], 0.0)) < UNBOUNDED_LOG:
+            params[n] = Estimate.null(UNBOUNDED)
         else:
             params[n] = Estimate(values[n], _interval(values[n], cov[i, i], tq))
             hw = tq * math.sqrt(max(cov[i, i], 0.0))
@@ -236,6 +245,8 @@ def estimates(inputs, fixed: dict, x: np.ndarray, lin: dict, bias: np.ndarray,
         params["k"] = Estimate(0.0, None, "kp = 0 (held): k = 0 (Eq. 16)")
     elif why is not None:
         params["k"] = Estimate.null("k (Eq. 16): " + why)
+    elif not tq * math.sqrt(max(float(gk @ cov @ gk), 0.0)) < UNBOUNDED_LOG:
+        params["k"] = Estimate.null("k (Eq. 16): " + UNBOUNDED)
     else:
         params["k"] = Estimate(kval, _interval(kval, float(gk @ cov @ gk), tq))
     diag = {"structural_rank": st["rank"], "structural_cond_JtJ": st["cond"],

@@ -49,6 +49,7 @@ from rig.model.compat import set_tendon_stiffness
 from rig.errors import ParameterError
 from rig.model.builder import build_spec
 from rig.model.params import Muscle
+from rig.engines.mujoco import mujoco_warnings_captured
 from rig.identify.fixed import NAMES
 from rig.identify.sysid_plan import Plan
 
@@ -285,10 +286,12 @@ class Problem:
         plan = self._by_control[id(control_signal[0])]
         muscles = [self._muscle(pd) for pd in param_dicts]
         total = 0.0
-        for k, c in enumerate(plan.combine):
-            ms = models if k == 0 else [
-                fitting_spec(mu, plan.rec.load, plan.steps[k].dt).compile() for mu in muscles]
-            total = total + c * self._roll_step(plan, k, ms, muscles, datas)
+        # MuJoCo's warnings (bad qacc at a wild trial) to the rig, not stderr, while stepping
+        with mujoco_warnings_captured():
+            for k, c in enumerate(plan.combine):
+                ms = models if k == 0 else [
+                    fitting_spec(mu, plan.rec.load, plan.steps[k].dt).compile() for mu in muscles]
+                total = total + c * self._roll_step(plan, k, ms, muscles, datas)
         times = np.arange(plan.n_samples) * plan.interval_s
         return [sysid.SystemTrajectory(
             model=model, control=control_signal[i],

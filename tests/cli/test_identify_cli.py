@@ -115,10 +115,12 @@ def test_malformed_lab_csvs_are_exit_2(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_delay_is_parsed_in_ms_and_s(lab, capsys):
+    # the records have no delay: a held 2 ms is a misfit (exit 1 by default), so the fit
+    # is asked for anyway and the delay it held read back
     for value in ("2ms", "0.002s", "0.002"):
         assert main(["identify", str(lab / "exp.toml"), "--delay", value, "--json",
-                     "--quiet"]) == 0
-        capsys.readouterr()
+                     "--quiet", "--allow-misfit"]) == 0
+        assert json.loads(capsys.readouterr().out)["diagnostics"]["delay"] == 0.002
 
 
 @pytest.mark.slow

@@ -144,7 +144,10 @@ def test_identify_on_a_lab_s_periodic_files_gives_both_verdicts(capsys, tmp_path
         # alarms, min p 0.0018 < 0.05/12; the benchmark measures the rate, not this test)
         manifest = write_lab_experiment(tmp_path / f"sat{saturate}", saturate=saturate,
                                         seed=6)
-        out = run_json(capsys, "identify", str(manifest), "--linear-band", "auto")
+        # saturated with no band free of it, the model does not fit: the answer is asked for
+        # anyway (issue 13's lack-of-fit test), the meter's verdicts are what is checked
+        out = run_json(capsys, "identify", str(manifest), "--linear-band", "auto",
+                       "--allow-misfit")
         recs = out["diagnostics"]["recordings"]
         nds = [r["nonlinear_distortion"] for r in recs]
         assert len({(d["experiment"], d["detected"]) for d in nds}) == 1   # one experiment

@@ -181,14 +181,18 @@ def test_rig_recordings_from_mujoco(tmp_path):
     for i, r in enumerate(simulate(conds)):
         paths.append(r.save(tmp_path / f"r{i}.npz"))
     recs = load_inputs(paths)
-    d = identify(recs).to_dict()
+    # noise-free: the simulation's own error (0.1-0.2 %) is all the residual there is, far
+    # above the noise estimate, so the model does not fit within it: no answer by default
+    res = identify(recs)
+    assert not res.ok and res.to_dict()["diagnostics"]["lack_of_fit"]["p_value"] < 1e-3
+    d = identify(recs, allow_misfit=True).to_dict()
     # the rig's node-mass idealisation (0.1-0.2 %) and its 1 ms block means (0.4 % of gain
     # at 50 Hz, represented by the block centre) bound what can be recovered
     check_within(d, truth_paper(STIFF_FAST), 0.01)
     for r in d["methods"]["freq"]["diagnostics"]["per_recording"]:
         assert abs(r["joint_delay_s"]) < 2e-5            # no delay in a rig recording
     other = Muscle.from_paper_units(ki=1, kp=1, B=1, C=1, beta=1)
-    d2 = identify([replace(r, truth=other) for r in recs]).to_dict()
+    d2 = identify([replace(r, truth=other) for r in recs], allow_misfit=True).to_dict()
     assert json.dumps(d2) == json.dumps(d)
 
 

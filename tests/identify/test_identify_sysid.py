@@ -222,3 +222,29 @@ def test_missing_extra_names_the_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco.sysid", None)
     with pytest.raises(ParameterError, match=r"pip install 'virtual-muscle-rig\[sysid\]'"):
         identify_sysid(records(loads=LOADS[:1], seconds=0.2))
+
+
+def test_rollouts_send_mujoco_warnings_to_the_rig(monkeypatch):
+    """The rig's warning callback is no longer installed at import: identify's rollouts
+    install it for their duration (rig.engines.mujoco.mujoco_warnings_captured) and put
+    the user's back."""
+    import mujoco
+
+    import rig.engines.mujoco as rig_mujoco
+    import rig.identify.sysid_model as sysid_model
+    seen = []
+    real = sysid_model.mj_rollout.rollout
+
+    def spy(*args, **kwargs):
+        seen.append(mujoco.get_mju_user_warning())
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sysid_model.mj_rollout, "rollout", spy)
+    before = mujoco.get_mju_user_warning()
+    rec = synthetic_recording(STIFF, LOADS[0], duration_s=0.5, seed=2)
+    problem = Problem(import_sysid(), plan_recordings([rec], DT, DT, notch=False), {}, 1)
+    problem.forced(STIFF)
+    with rig_mujoco.mujoco_warnings_captured():
+        rig_callback = mujoco.get_mju_user_warning()       # the rig's, as installed
+    assert seen and all(cb is rig_callback for cb in seen)
+    assert mujoco.get_mju_user_warning() is before
