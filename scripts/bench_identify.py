@@ -256,6 +256,12 @@ ROWS = [("exact", "exact model, white noise (lab-like: delay, offset, train runs
         ("offclock-round", "the same, stimuli rounded onto samples")]
 
 
+def _binomial_range(n, p=0.95):
+    """The central 95 % of Binomial(n, p), as "lo-hi"."""
+    from scipy import stats
+    return f"{int(stats.binom.ppf(0.025, n, p))}-{int(stats.binom.ppf(0.975, n, p))}"
+
+
 def _clopper_pearson(k, n):
     from scipy import stats
     lo = stats.beta.ppf(0.025, k, n - k + 1) if k > 0 else 0.0
@@ -351,9 +357,9 @@ def checks(trials: int, jobs: int, out: Path, argv) -> int:
         "caption": "Trials whose 95 % interval holds the truth, of those with an answer "
                    f"({trials} trials a row; three {CHECK_SECONDS:g} s recordings at "
                    f"{100 * CHECK_NOISE:g} % noise, ki 260, kp 60 g/mm, B 3 g·s/mm, C 450 g, "
-                   "β 12 s⁻¹ under ke 30, 150 g/mm and the clamp). A binomial 95 % interval "
-                   f"around 95 % of {trials} is {_clopper_pearson(int(0.95 * trials), trials)[0] * trials:.0f}"
-                   f"-{trials} trials."}}
+                   "β 12 s⁻¹ under ke 30, 150 g/mm and the clamp). Intervals that cover 95 % "
+                   f"hold in {_binomial_range(trials)} of {trials} trials (the central 95 % "
+                   "of the binomial)."}}
     frr = {"source": source, "design": design, "table": {
         "columns": ["good data", "trials", "tests", "rejected at p < 0.001", "rate",
                     "Clopper-Pearson 95 %"],
