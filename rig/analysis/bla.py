@@ -93,7 +93,6 @@ from rig.analysis.line_spectra import (
     period_times_from_record,
     periodic_spectra,
     spectra_from_records,
-    train_spectrum,
 )
 from rig.errors import ParameterError
 
@@ -108,7 +107,6 @@ __all__ = [
     "period_times_from_record",
     "periodic_spectra",
     "spectra_from_records",
-    "train_spectrum",
 ]
 
 #: Family-wise false-alarm rate of the detection rule.

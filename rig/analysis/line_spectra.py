@@ -18,34 +18,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rig.analysis.dft import boxcar_response, impulse_dft
 from rig.errors import ParameterError
 
-__all__ = ["PeriodicSpectra", "aliasing_floor", "boxcar_response", "period_times_from_record",
-           "periodic_spectra", "spectra_from_records", "train_spectrum"]
+__all__ = ["PeriodicSpectra", "aliasing_floor", "period_times_from_record",
+           "periodic_spectra", "spectra_from_records"]
 
 #: Two stimulus trains are the same period's if their times agree to this
 #: fraction of the sample interval.
 PERIOD_TOLERANCE = 1e-6
-
-
-def train_spectrum(times_s, frequency_hz) -> np.ndarray:
-    """Fourier transform of a stimulus train, ``sum_i exp(-2j pi f t_i)`` (impulses)."""
-    t = np.asarray(times_s, dtype=float).ravel()
-    f = np.asarray(frequency_hz, dtype=float).ravel()
-    out = np.zeros(f.size, dtype=complex)
-    for a in range(0, f.size, 512):                  # chunks bound the memory
-        out[a:a + 512] = np.exp(-2j * np.pi * np.outer(f[a:a + 512], t)).sum(axis=1)
-    return out
-
-
-def boxcar_response(f, average_steps: int, step_s: float | None) -> np.ndarray:
-    """The block mean's response at f (Hz), ``mean_j exp(2j pi f j step_s)`` (1 for point samples)."""
-    if average_steps <= 1:
-        return np.ones_like(f, dtype=complex)
-    if step_s is None:
-        raise ParameterError("step_s is needed when average_steps > 1")
-    j = np.arange(int(average_steps))
-    return np.exp(2j * np.pi * np.outer(f, j * step_s)).mean(axis=1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,7 +130,7 @@ def periodic_spectra(y, layout, period_times_s, fs: float, *, average_steps: int
     if len(period_times_s) != layout.realisations:
         raise ParameterError(f"{len(period_times_s)} period trains for "
                              f"{layout.realisations} realisations")
-    U = np.stack([train_spectrum(tm, f) for tm in period_times_s])
+    U = np.stack([impulse_dft(tm, f) for tm in period_times_s])
     if np.any(np.all(np.abs(U) == 0.0, axis=1)):
         raise ParameterError("a realisation has no stimulus; allowed: trains with stimuli")
     return PeriodicSpectra(frequency_hz=f, U=U, Y=Y, period_s=T)

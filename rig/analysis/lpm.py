@@ -53,6 +53,7 @@ import math
 import numpy as np
 from scipy import stats
 
+from rig.analysis.dft import impulse_dft, undo_block_average
 from rig.analysis.response import FrequencyResponse
 from rig.errors import ParameterError, check_range
 
@@ -356,12 +357,6 @@ def estimate_frequency_response_lpm(stimulus_times_s, y, fs: float, *, average_s
     bins = np.arange(1, k_hi + 1)
     f = bins / T
     Y = np.fft.rfft(y - y.mean())[bins]
-    if average_steps > 1:
-        if step_s is None:
-            raise ParameterError("step_s is needed when average_steps > 1")
-        j = np.arange(int(average_steps))
-        Y = Y / np.exp(2j * np.pi * np.outer(f, j * step_s)).mean(axis=1)
-    U = np.empty(f.size, dtype=complex)
-    for a in range(0, f.size, 512):                  # chunks bound the memory
-        U[a:a + 512] = np.exp(-2j * np.pi * np.outer(f[a:a + 512], t)).sum(axis=1)
+    Y = undo_block_average(Y, f, average_steps, step_s)
+    U = impulse_dft(t, f)
     return local_polynomial_response(Y, U, bins, interval_s=1.0 / fs, record_s=T)

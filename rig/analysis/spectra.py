@@ -36,6 +36,7 @@ import numpy as np
 from scipy import signal
 
 from rig.analysis.decimation import antialias_decimate, block_average, block_average_bias
+from rig.analysis.dft import impulse_dft, undo_block_average
 from rig.analysis.response import FrequencyResponse
 from rig.errors import ParameterError, check_range
 
@@ -375,14 +376,8 @@ def estimate_frequency_response_full_record(stimulus_times_s, y, fs: float, *,
     k = np.arange(1, m * nb + 1)
     f = k / T
     Y = np.fft.rfft(y)[1:m * nb + 1] / fs            # continuous transform, N*s
-    if average_steps > 1:
-        if step_s is None:
-            raise ParameterError("step_s is needed when average_steps > 1")
-        j = np.arange(int(average_steps))
-        Y = Y / np.exp(2j * np.pi * np.outer(f, j * step_s)).mean(axis=1)
-    U = np.empty(f.size, dtype=complex)
-    for a in range(0, f.size, 512):                  # chunks bound the memory
-        U[a:a + 512] = np.exp(-2j * np.pi * np.outer(f[a:a + 512], t)).sum(axis=1)
+    Y = undo_block_average(Y, f, average_steps, step_s)
+    U = impulse_dft(t, f)
 
     def band_mean(x):
         return x.reshape(m, nb).mean(axis=1)
