@@ -35,6 +35,23 @@ def provenance() -> dict | None:
     return {"argv": list(argv), "rig_version": __version__}
 
 
+def stamped(recording):
+    """The recording with the command line in its meta's ``provenance`` (for its file).
+
+    A recording file (NPZ, CSV, NWB) is an output too: its meta gains
+    ``provenance = {"argv": [...], "rig_version": ...}`` like every JSON, so
+    that the file alone says how to make it again. No command running: the
+    recording as it is.
+    """
+    prov = provenance()
+    if prov is None:
+        return recording
+    from dataclasses import replace
+    own = recording.meta.get("provenance")
+    merged = {**own, **prov} if isinstance(own, dict) else prov
+    return replace(recording, meta={**recording.meta, "provenance": merged})
+
+
 def with_provenance(obj):
     """A shallow copy of a JSON document with the command line added to its provenance.
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from rig.cli import options as o
 from rig.cli.output import FORMAT_VERSION, dumps, emit, output_set
+from rig.cli.provenance import stamped
 from rig.cli.run import (
     add_format_option,
     check_condition,
@@ -74,7 +75,7 @@ def run(args) -> int:
                                                       f"response.{fmt}")]
             out.write_json("response.json", d)
             out.write_with("response.png", lambda p: plot_response(res, p))
-            out.write_with(f"response.{fmt}", lambda p: res.recording.save(p, format=fmt))
+            out.write_with(f"response.{fmt}", lambda p: stamped(res.recording).save(p, format=fmt))
         out.ready()       # every target checked before the result is printed
         if args.json:
             emit(dumps(d))
@@ -119,7 +120,7 @@ def run_periodic(args, muscle, load, kw, design, *, engine, noise, noise_seed, n
             out.write_json("response.json", d)
             out.write_with("response.png", lambda p: plot_response(res, p))
             out.write_with("bla.png", lambda p: plot_bla(res, p))
-            out.write_with(f"response.{fmt}", lambda p: res.recording.save(p, format=fmt))
+            out.write_with(f"response.{fmt}", lambda p: stamped(res.recording).save(p, format=fmt))
         out.ready()       # every target checked before the result is printed
         if args.json:
             emit(dumps(d))

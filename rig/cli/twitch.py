@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from rig.cli import options as o
 from rig.cli.output import FORMAT_VERSION, dumps, emit, output_set
+from rig.cli.provenance import stamped
 from rig.cli.run import (
     add_format_option,
     check_condition,
@@ -54,7 +55,7 @@ def run(args) -> int:
             d["files"] = [str(out.final(n)) for n in ("twitch.json", "twitch.png", f"twitch.{fmt}")]
             out.write_json("twitch.json", d)
             out.write_with("twitch.png", lambda p: plot_twitch(res, p))
-            out.write_with(f"twitch.{fmt}", lambda p: res.recording.save(p, format=fmt))
+            out.write_with(f"twitch.{fmt}", lambda p: stamped(res.recording).save(p, format=fmt))
         out.ready()       # every target checked before the result is printed
         if args.json:
             emit(dumps(d))
