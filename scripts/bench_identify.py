@@ -22,7 +22,7 @@ Without ``--checks``: a thin wrapper over ``rig sweep studies/identify-montecarl
 
 The study (four muscles that are not presets x noise 1, 5, 20 % x seeds; each
 cell six 64 s rig recordings, five springs and the isometric load, then
-``rig identify --method both``) is ``studies/identify-montecarlo.toml``; this
+``rig identify``, its frequency method) is ``studies/identify-montecarlo.toml``; this
 script only changes its ``seeds`` (``--quick``: 1) and runs it. The bias, RMS
 error and the coverage of every interval with its Clopper-Pearson interval are
 in ``OUT/summary.md``; every trial is a row of ``OUT/results.parquet``. The

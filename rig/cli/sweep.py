@@ -5,7 +5,7 @@
 own options before any work (exit 2); the cells run on a LocalCluster (default)
 or a running Dask cluster; each finished cell is committed into DIR/cells/ as
 it completes; the table (results.parquet, results.csv), spec.toml, summary.md
-and the figures appear all at once at the end. Exit 0: every cell ok; 1: any
+(its numbers in summary.json) and the figures appear all at once at the end. Exit 0: every cell ok; 1: any
 cell failed (summary.md lists them); 2: SPEC refused; 130/143: interrupted,
 the committed cells kept for ``--resume``.
 
@@ -149,6 +149,7 @@ def execute(spec, out_dir, *, scheduler=None, workers=None, resume=False, progre
             out.write_with(name, writer)
             names.append(name)
         out.write_bytes("summary.md", markdown(summary, names).encode())
+        out.write_json("summary.json", summary)       # summary.md's numbers, for scripts
         out.ready()
         c = summary["counts"]
         info = {"format_version": FORMAT_VERSION, "task": spec.task, "cells": spec.n_cells,

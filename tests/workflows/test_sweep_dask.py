@@ -106,7 +106,11 @@ def reference(spec_file, tmp_path_factory):
 
 def test_outputs_and_each_row_equals_its_command_alone(reference, spec_file, capsys):
     names = {p.name for p in reference.iterdir()}
-    assert {"results.parquet", "results.csv", "spec.toml", "summary.md", "cells"} <= names
+    assert {"results.parquet", "results.csv", "spec.toml", "summary.md", "summary.json",
+            "cells"} <= names
+    # summary.json holds summary.md's numbers: the counts agree with the table
+    summ = json.loads((reference / "summary.json").read_text())
+    assert summ["counts"]["ok"] == 16 and summ["provenance"]["argv"][:2] == ["rig", "sweep"]
     assert any(n.startswith("fig-") and n.endswith(".png") for n in names)
     assert (reference / "spec.toml").read_text() == spec_file.read_text()
     assert not any(n.startswith(".rig") for n in names)          # lock and staging gone
