@@ -171,7 +171,51 @@ def test_results_are_json_and_the_report_is_written(study, tmp_path):
     text = md.read_text()
     assert "## Verdict" in text and "fig4-candidates.png" in text and "pulley friction" in text
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert study["band_hz"] == [0.5, 2.0] and not study["lack_of_fit"]["available"]
+    assert study["band_hz"] == [0.5, 2.0] and study["lack_of_fit"]["available"]
+    assert "lack-of-fit p" in text and study["verdict"]["misfit_text"] in text
+
+
+# ----------------------------------------------------------------------------- lack of fit
+
+
+def test_every_run_reports_identifys_lack_of_fit_p(study):
+    # Each run's 9 recordings (6 sweep + 3 Fig. 4) with 1 % noise go to rig identify; both
+    # rows of a run (paper's way, exact fit) carry that run's one test.
+    for run in ("linear", "--friction 10"):
+        a, b = _row(study, run, "paper_way"), _row(study, run, "exact_fit")
+        assert a["lack_of_fit"] == b["lack_of_fit"]
+        lof = a["lack_of_fit"]
+        assert lof["n_recordings"] == 9 and lof["noise_fraction"] == 0.01
+        assert 0.0 <= a["lack_of_fit_p"] <= 1.0 and a["lack_of_fit_p"] == lof["p_value"]
+        assert lof["rejected"] == (lof["p_value"] < 1e-3)
+        assert len(lof["per_recording_p"]) == 9
+
+
+def test_the_linear_control_passes_the_lack_of_fit_test(study):
+    # The linear rig with 1 % noise is the model identify fits: rejecting it would be a
+    # false alarm (rate 0.1 % by the test's level); identify's answer is the truth within
+    # 3 % (1 % noise on 4 s records: its intervals are ~1 %, and the rig's step error).
+    row = _row(study, "linear", "exact_fit")
+    assert row["lack_of_fit"]["rejected"] is False
+    t = MUSCLE.to_paper_units()
+    for q, v in row["lack_of_fit"]["parameters"].items():
+        assert v == pytest.approx(t[q], rel=0.03), q
+
+
+def test_lack_of_fit_of_run_rejects_recordings_no_one_linear_muscle_made():
+    # Two linear muscles (beta 13 and 30 /s) on two loads: each recording alone is linear,
+    # but no one set of parameters explains both, so the joint test must reject (the
+    # channel that reports a misfit, checked without a variant).
+    from rig.workflows.reproduce.misfit import lack_of_fit_of_run
+    other = Muscle.from_paper_units(**{**MUSCLE.to_paper_units(), "beta": 30.0})
+    recs = [simulate(response_condition(mu, ld, duration_s=16.0, seed=s), engine="lti")
+            for mu, ld, s in ((MUSCLE, Load.from_paper_units(ke=30.0), 1),
+                              (other, Load.isometric(), 2))]
+    got = lack_of_fit_of_run(recs, [1, 2])
+    assert got["rejected"] is True and got["p_value"] < 1e-3
+    same = lack_of_fit_of_run([recs[0], simulate(response_condition(
+        MUSCLE, Load.isometric(), duration_s=16.0, seed=2), engine="lti")], [1, 2])
+    assert same["rejected"] is False
 
 
 # ----------------------------------------------------------------------------- the command line

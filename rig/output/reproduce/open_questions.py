@@ -29,6 +29,15 @@ def _ratio(row: dict, key: str) -> str:
     return f"{r[key]:.4f} [{ci[key][0]:.4f}, {ci[key][1]:.4f}]"
 
 
+def _p(row: dict) -> str:
+    """The run's lack-of-fit p-value, bold where rig identify would have exited 1."""
+    p = row.get("lack_of_fit_p")
+    if p is None:
+        return "–"
+    text = f"{p:.2g}"
+    return f"**{text}**" if (row.get("lack_of_fit") or {}).get("rejected") else text
+
+
 def _strength(row: dict) -> str:
     if row["variant"] is None:
         return "0"
@@ -90,11 +99,14 @@ def open_questions_markdown(res: dict) -> str:
     A(f"- **95 % interval:** {oq['ci95_source']}.")
     A(f"- **Pattern:** {oq['pattern_rule']}.")
     lof = oq["lack_of_fit"]
-    A("- **Lack of fit:** " + ("p-value per row (`lack_of_fit_p`)." if lof["available"]
+    A("- **Lack of fit:** " + (f"{lof['test']}; {lof['rule']} (`lack_of_fit_p` per row; "
+                               f"{lof['why_noise']})." if lof["available"]
                                else f"not available: {lof['reason']}."))
     A(f"- {pr['friction_sweep']}.\n")
     A("## Verdict\n")
     A(oq["verdict"]["text"] + ".\n")
+    if oq["verdict"].get("misfit_text"):
+        A(oq["verdict"]["misfit_text"] + ".\n")
     A("### Candidate by candidate\n")
     A("Ratios at 40 g and 1500 g (measured / predicted; the paper saw 40 g below 1 and "
       "1500 g above), the exact Eq. (9) fit's and the paper's way's, for each strength; and "
@@ -103,12 +115,13 @@ def open_questions_markdown(res: dict) -> str:
         A(line)
     A("")
     A("## Ratios (measured / predicted, mean over the band, [95 % interval])\n")
-    A("| candidate | strength | predicted from | 40 g | 300 g | 1500 g | pattern |")
-    A("|---|---|---|---|---|---|---|")
+    A("| candidate | strength | predicted from | 40 g | 300 g | 1500 g | pattern | "
+      "lack-of-fit p |")
+    A("|---|---|---|---|---|---|---|---|")
     for r in rows:
         A(f"| {r['name']} | {_strength(r)} | {_WAY_TEXT[r['predicted_from']]} | "
           + " | ".join(_ratio(r, k) for k in _MASSES)
-          + f" | {'**yes**' if r['reproduces_paper_pattern'] else 'no'} |")
+          + f" | {'**yes**' if r['reproduces_paper_pattern'] else 'no'} | {_p(r)} |")
     A("")
     A("## What each candidate does to the measured gains and to the identified parameters\n")
     A("Measured gain over the simulated muscle's own linear gain (its linear coefficients, "

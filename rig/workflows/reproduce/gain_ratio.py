@@ -65,9 +65,18 @@ CI_LPM_F_MAX_HZ = 10.0
 PATTERN_RULE = ("reproduces_paper_pattern: the 40 g ratio is below 1 and the 1500 g ratio "
                 "above 1, each by more than its 95 % interval (interval [low, high] wholly "
                 "below 1 at 40 g and wholly above 1 at 1500 g)")
-LACK_OF_FIT = {"available": False,
-               "reason": "rig identify has no lack-of-fit test (diagnostics.lack_of_fit) in "
-                         "this version; each row's lack_of_fit_p is null"}
+LACK_OF_FIT = {"available": True,
+               "test": "rig identify's lack-of-fit test (diagnostics.lack_of_fit, joint over "
+                       "the run's sweep and Fig. 4 recordings, frequency method, "
+                       "--allow-misfit) on the run's recordings with 1 % white measurement "
+                       "noise (seeded by train and load: the same noise in every run)",
+               "rule": "lack_of_fit_p < 0.001 is the misfit at which rig identify exits 1: "
+                       "a lab fitting the linear model would have been warned",
+               "why_noise": "the study's recordings are noise-free; the test compares the "
+                            "residual with the local polynomial noise estimate, which "
+                            "without noise is the rig's step error (the linear control "
+                            "would be rejected); 1 % is the smallest noise at which the "
+                            "test holds its level on the linear rig"}
 WAYS = ("paper_way", "exact_fit")
 _PARAM_KEYS = (("ki", "ki_g_per_mm"), ("kp", "kp_g_per_mm"), ("B", "B_g_s_per_mm"),
                ("C", "C_g"), ("beta", "beta_per_s"))
@@ -172,11 +181,13 @@ def _thin(f, g, n: int = 150):
 
 
 def run_rows(muscle: Muscle, protocol, run: dict, sweep, fig4, band_hz=LOW_FREQ_BAND_HZ, *,
-             sweep_shared: bool = False) -> tuple:
+             sweep_shared: bool = False, misfit: dict | None = None) -> tuple:
     """The rows (one per way of predicting) and the figure's curves of one run.
 
     ``run``: ``{"label", "candidate" (Candidate or None for the control),
-    "strength", "nl"}``; ``sweep``, ``fig4``: its ResponseResults.
+    "strength", "nl"}``; ``sweep``, ``fig4``: its ResponseResults; ``misfit``:
+    the run's lack-of-fit test (:func:`rig.workflows.reproduce.misfit.lack_of_fit_of_run`),
+    the same for both rows (``lack_of_fit_p`` its p-value).
     """
     c = run["candidate"]
     base = {"name": "linear (control)" if c is None else c.name,
@@ -186,7 +197,8 @@ def run_rows(muscle: Muscle, protocol, run: dict, sweep, fig4, band_hz=LOW_FREQ_
             "value_paper_units": None if c is None else c.value(run["strength"]),
             "run": run["label"], "sweep_shared_with_control": bool(sweep_shared),
             "estimators": {mass_key(m): r.estimate.method for m, r in zip(FIG4_MASSES_G, fig4)},
-            "lack_of_fit_p": None}
+            "lack_of_fit_p": None if misfit is None else misfit["p_value"],
+            "lack_of_fit": misfit}
     tr = truth_of(muscle)
     unc = [uncertainty_estimate(r.recording) for r in fig4]
     f_lin = {}
@@ -266,6 +278,15 @@ def summary(rows: list, band_hz=LOW_FREQ_BAND_HZ) -> dict:
                     + (f"{len(hits)} of {len(by_way[w])} runs reproduce the pattern ("
                        + "; ".join(hits) + ")" if hits else
                        f"none of the {len(by_way[w])} runs reproduces the pattern"))
+    runs = {r["run"]: r for r in rows}
+    seen = [k for k, r in runs.items() if (r.get("lack_of_fit") or {}).get("rejected")]
+    unseen = [k for k, r in runs.items() if (r.get("lack_of_fit") or {}).get("rejected") is False]
+    misfit_text = None
+    if seen or unseen:
+        misfit_text = (f"rig identify's lack-of-fit test (1 % noise) rejects the linear model "
+                       f"in {len(seen)} of {len(seen) + len(unseen)} runs"
+                       + (f" ({', '.join(seen)})" if seen else "")
+                       + (f"; it does not see {', '.join(unseen)}" if unseen else ""))
     return {
         "question": ("Fig. 4: measured low-frequency gains lay below the prediction for small "
                      "inertial masses and above it for the largest; the authors suggest static "
@@ -279,5 +300,6 @@ def summary(rows: list, band_hz=LOW_FREQ_BAND_HZ) -> dict:
         "candidates": rows,
         "verdict": {"reproduce": [label(r) for r in yes],
                     "do_not_reproduce": [label(r) for r in no],
-                    "text": "; ".join(text)},
+                    "text": "; ".join(text), "misfit_text": misfit_text,
+                    "misfit_rejected_runs": seen, "misfit_not_rejected_runs": unseen},
     }

@@ -19,7 +19,11 @@ linear rig as the control, and for each run:
    the frequency-response type's auto choice,
    :mod:`rig.workflows.reproduce.estimate`) and divides them by the linear
    prediction (Eq. 7) from each set of identified parameters
-   (:mod:`rig.workflows.reproduce.gain_ratio`).
+   (:mod:`rig.workflows.reproduce.gain_ratio`);
+4. puts the run's recordings, with 1 % measurement noise, to ``rig
+   identify``'s lack-of-fit test (:mod:`rig.workflows.reproduce.misfit`): its
+   p-value says whether a lab would have seen that the linear model does
+   not fit, before trusting the parameters.
 
 Friction acts on a load with a mass only (the massless node of an elastic
 load cannot carry it, :meth:`Nonlinearity.for_load`), so its elastic sweep is
@@ -41,6 +45,7 @@ from rig.model.params import Muscle
 from rig.workflows.experiments import response_condition, response_result
 from rig.workflows.reproduce.estimate import response_result_any_end
 from rig.workflows.reproduce.gain_ratio import LOW_FREQ_BAND_HZ, run_rows, summary
+from rig.workflows.reproduce.misfit import lack_of_fit_of_run
 from rig.workflows.reproduce.protocol import DEFAULT, Protocol, check_protocol, protocol_loads
 
 #: Longest train of an open-questions run, s: 10 s (+ the 2 s silent tail) hold 18 DFT bins
@@ -199,6 +204,8 @@ def run_open_questions(muscle: Muscle, protocol: Protocol = DEFAULT, candidates=
         by[key].append(rec)
     rows, curves = [], {}
     control_sweep = None
+    seeds = ([seed + j for j in range(n_sweep)]
+             + [seed + n_sweep + j for j in range(len(loads["fig4"]))])
     for r, run in enumerate(runs):
         respond = response_result if run["nl"].is_linear else response_result_any_end
         sweep = ([respond(x, prot.bins_per_band) for x in by[(r, "sweep")]]
@@ -206,8 +213,9 @@ def run_open_questions(muscle: Muscle, protocol: Protocol = DEFAULT, candidates=
         if r == 0:
             control_sweep = sweep
         fig4 = [respond(x, prot.bins_per_band) for x in by[(r, "fig4")]]
+        misfit = lack_of_fit_of_run([x.recording for x in sweep + fig4], seeds)
         got, curve = run_rows(muscle, prot, run, sweep, fig4, band_hz,
-                              sweep_shared=not by[(r, "sweep")])
+                              sweep_shared=not by[(r, "sweep")], misfit=misfit)
         rows += got
         curves[run["label"]] = curve
     out = summary(rows, band_hz)
