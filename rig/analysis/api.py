@@ -21,10 +21,10 @@ from rig.analysis.spectra import estimate_frequency_response_full_record
 from rig.errors import ParameterError
 
 __all__ = ["AT_REST_TOLERANCE", "FULL_RECORD_F_MAX_HZ", "LPM_F_MAX_HZ", "TAIL_CHECK_FRACTION",
-           "fit_eq8", "frequency_response", "record_at_rest"]
+           "fit_eq8", "frequency_response", "record_at_rest", "tail_level"]
 
 #: A record starts or ends at rest when its force there is within this fraction of its
-#: largest (the same rule as rig.workflows.experiments.TAIL_TOLERANCE, the rig's tail check).
+#: largest (rig.workflows.experiments.check_tail applies the same rule, by tail_level).
 AT_REST_TOLERANCE = 1e-3
 #: The end of the record judged: this final fraction of the silence after the last stimulus.
 TAIL_CHECK_FRACTION = 0.1
@@ -72,13 +72,40 @@ def record_at_rest(stimulus_times_s, force_N, fs_hz: float) -> bool:
     if y.size < 2 or t.size == 0 or t.min() < 0.0:
         return False
     peak = float(np.max(np.abs(y)))
-    if not np.isfinite(peak) or peak == 0.0:
+    if not np.isfinite(peak) or peak == 0.0 or abs(y[0]) > AT_REST_TOLERANCE * peak:
         return False
-    silence = y.size / float(fs_hz) - float(t.max())
-    if silence <= 0.0 or abs(y[0]) > AT_REST_TOLERANCE * peak:
-        return False
-    n_check = max(1, int(TAIL_CHECK_FRACTION * silence * fs_hz))
-    return bool(np.max(np.abs(y[-n_check:])) <= AT_REST_TOLERANCE * peak)
+    level, silence = tail_level(t, y, fs_hz)
+    return bool(silence > 0.0 and level <= AT_REST_TOLERANCE)
+
+
+def tail_level(stimulus_times_s, force_N, fs_hz: float) -> tuple[float, float]:
+    """How far from rest a record ends: the force left at its end, and the silence before it.
+
+    The end judged is the last :data:`TAIL_CHECK_FRACTION` of the silence after
+    the last stimulus (so that a long train does not move it into the train).
+
+    Returns
+    -------
+    (float, float)
+        The largest ``|force|`` there over the record's largest (0 when the
+        record is all zero), and the silence after the last stimulus, s (the
+        record's length without stimuli).
+
+    Examples
+    --------
+    >>> t = np.arange(2000) / 1000.0
+    >>> y = np.where(t >= 0.1, np.exp(-20 * (t - 0.1)), 0.0)
+    >>> level, silence = tail_level([0.1], y, 1000.0)
+    >>> bool(level < 1e-14), round(silence, 3)             # exp(-20 * 1.71)
+    (True, 1.9)
+    """
+    y = np.asarray(force_N, dtype=float)
+    t = np.asarray(stimulus_times_s, dtype=float).ravel()
+    last = float(t.max()) if t.size else 0.0
+    silence = y.size / float(fs_hz) - last
+    n_check = max(1, int(TAIL_CHECK_FRACTION * max(silence, 0.0) * fs_hz))
+    peak = max(float(np.max(np.abs(y))), 1e-300)
+    return float(np.max(np.abs(y[-n_check:]))) / peak, silence
 
 
 def _signals(recording):

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from rig.theory import closed_form as cf
+from rig.analysis.api import AT_REST_TOLERANCE, tail_level
 from rig.analysis.fitting import SecondOrderFit, fit_second_order
 from rig.model.builder import DEFAULT_DT, friction_creep
 from rig.model.nonlinearity import LINEAR, Nonlinearity
@@ -36,13 +37,12 @@ RESPONSE_TAIL_S = 2.0
 #: Time constants of the slowest mode in the default tail: exp(-10) = 4.5e-5 of
 #: the force is left, below TAIL_TOLERANCE.
 TAIL_TIME_CONSTANTS = 10.0
-#: The tail check looks at this final fraction of the silent tail.
-TAIL_CHECK_FRACTION = 0.1
 #: Adjacent DFT bins averaged per estimate: 8/66 s = 0.12 Hz resolution.
 RESPONSE_BINS_PER_BAND = 8
 #: A response still above this fraction of its peak at the end of the record
-#: was cut short (the tail was too short for the full-record estimator).
-TAIL_TOLERANCE = 1e-3
+#: was cut short (the tail was too short for the full-record estimator): the
+#: at-rest rule of rig.analysis (record_at_rest, tail_level), one rule for both.
+TAIL_TOLERANCE = AT_REST_TOLERANCE
 #: Analysis sample interval, s: the force is logged as block means over it;
 #: the estimator corrects the boxcar and takes the stimulus spectrum from the
 #: exact stimulus times (rig.spectra.estimate_frequency_response_full_record).
@@ -334,14 +334,11 @@ def response_condition(muscle: Muscle, load: Load, *, dt: float = DEFAULT_DT,
 def check_tail(rec: Recording) -> None:
     """Raise ParameterError if the (noise-free) force has not died out by the record's end.
 
-    The check judges the last ``TAIL_CHECK_FRACTION`` of the silence after the
-    last stimulus, so a long train does not move it into the train itself.
+    The check judges the end of the silence after the last stimulus
+    (:func:`rig.analysis.api.tail_level`), so a long train does not move it
+    into the train itself.
     """
-    y = rec.g_N
-    last = rec.stimulus_times_s.max() if rec.stimulus_times_s.size else 0.0
-    silence = rec.time_s[-1] + rec.sample_interval_s - last
-    n_check = max(1, int(TAIL_CHECK_FRACTION * silence / rec.sample_interval_s))
-    tail = np.max(np.abs(y[-n_check:])) / max(np.max(np.abs(y)), 1e-300)
+    tail, silence = tail_level(rec.stimulus_times_s, rec.g_N, rec.sample_rate_hz)
     if tail > TAIL_TOLERANCE:
         need = default_tail_s(rec.muscle, rec.load)
         nl = Nonlinearity.from_dict(rec.meta.get("nonlinearity"))
