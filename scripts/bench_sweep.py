@@ -238,8 +238,17 @@ def main(argv=None) -> int:
     spec = work / "bench.toml"
     spec.write_text(spec_text(a.cells, duration))
     n, half = a.cells, a.cells // 2
-    doc = {"command": [Path(sys.executable).name, *sys.argv], "cwd": os.getcwd(),
-           "machine_at_start": machine(), "cells": n, "duration": duration,
+    from datetime import date
+    import shlex
+    m0 = machine()
+    source = {"command": shlex.join(["python", "scripts/bench_sweep.py", *sys.argv[1:]]),
+              "date": date.today().isoformat(),
+              "machine": (f"{m0['cores_available']} cores ({m0['platform']}), Python "
+                          f"{m0['python']}, load average {m0['load_average_1_5_15'][0]:.1f} "
+                          "at the start")}
+    doc = {"source": source, "command": [Path(sys.executable).name, *sys.argv],
+           "cwd": os.getcwd(),
+           "machine_at_start": m0, "cells": n, "duration": duration,
            "duration_calibrated_to_cell_s": None if a.duration else a.cell_s,
            "spec": spec.read_text()}
     t_all = time.perf_counter()
@@ -263,6 +272,9 @@ def main(argv=None) -> int:
         "sweep_one_worker": sweep1, "sweep_two_workers": sweep2,
         "speedup_plain": s_plain, "speedup_sweep": s_sweep,
         "speedup_ratio": s_sweep / s_plain,
+        # the same two runs as rates: what 2 workers do against the machine's own ceiling
+        # (the speed-up above also credits a slow 1-worker run)
+        "throughput_2_workers_over_2_plain": plain2["work_s"] / sweep2["work_s"],
         "overhead_per_cell_s": overhead,
         "overhead_fraction_of_cell": overhead / sweep1["cell_s_mean"],
         "tables_identical_1_vs_2_workers": same_12,

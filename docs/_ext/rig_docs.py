@@ -316,6 +316,37 @@ def render_reproduce(d: dict) -> list[str]:
     return lines
 
 
+def render_bench_sweep(d: dict) -> list[str]:
+    """scripts/bench_sweep.py: each way of running the 64 cells, then the checks."""
+    ways = (("plain_one_process", "one plain process"),
+            ("plain_two_processes", "two plain processes, half the cells each"),
+            ("sweep_one_worker", "`rig sweep --workers 1`"),
+            ("sweep_two_workers", "`rig sweep --workers 2`"),
+            ("sweep_cluster", "`dask scheduler` + 2 `dask worker`"),
+            ("sweep_two_workers_again", "`rig sweep --workers 2`, again after it"))
+    busy = d["busy_fraction"]
+    rows = [[name, f"{fixed(d[k]['work_s'], 1)} s", f"{fixed(d[k]['cell_s_mean'], 2)} s",
+             fixed(busy[k], 3)] for k, name in ways if k in d]
+    lines = table([f"run ({d['cells']} cells, `--duration {d['duration']}`)", "work time",
+                   "mean cell", "busy fraction"], rows)
+    ck = d["checks"]
+
+    def ok(key):
+        return "met" if ck.get(key) else "**not met**"
+    lines += ["", f"Speed-up of 2 workers over 1: {fixed(d['speedup_sweep'], 2)}, against "
+                  f"{fixed(d['speedup_plain'], 2)} for two plain processes (ratio "
+                  f"{fixed(d['speedup_ratio'], 2)}; target ≥ 0.9: {ok('speedup_ratio_ge_0.9')}). "
+                  f"Overhead per cell {fixed(1000 * d['overhead_per_cell_s'], 1)} ms, "
+                  f"{pct(d['overhead_fraction_of_cell'], 2)} of a cell (target under 5 %: "
+                  f"{ok('overhead_lt_5pct')}). Cluster rate / local rate "
+                  f"{fixed(d['rate_cluster_over_local'], 3)} (target within 10 %: "
+                  f"{ok('cluster_rate_within_10pct')}). Tables identical: "
+                  f"{ok('tables_identical')} (1 and 2 workers, plain processes), "
+                  f"{ok('cluster_table_identical')} (cluster). Largest process "
+                  f"{fixed(d['max_rss_of_any_process_mb'], 0)} MB."]
+    return lines
+
+
 def render_generic(d: dict) -> list[str]:
     """A file with ``"table": {"columns": [...], "rows": [[...], ...], "caption": "..."}``.
 
@@ -347,6 +378,7 @@ RENDERERS: dict[str, Callable[[dict], list[str]]] = {
     "engine-matrix": render_engine_matrix,
     "identify": render_identify,
     "reproduce": render_reproduce,
+    "bench_sweep": render_bench_sweep,
 }
 
 
