@@ -39,7 +39,7 @@ import numpy as np
 
 from rig.errors import ParameterError
 from rig.model.params import Muscle
-from rig.io.inputs import InputRecording, check_for_identify
+from rig.io.inputs import InputRecording, check_for_identify, from_rig_recording
 from rig.io.recording import Recording
 from rig.identify.fixed import NAMES, check_fix
 from rig.identify.linearity import LINEAR_BANDS, meter
@@ -64,8 +64,9 @@ def as_input(item, index: int = 0) -> InputRecording:
     A :class:`rig.Recording` (a simulation) becomes what ``rig identify`` makes
     of its file (:func:`rig.io.inputs.load_inputs`): the transducer force
     ``g_N``, its stimuli and load, the block averaging of its samples
-    (``average_steps``, ``dt_s``); its muscle is kept as ``truth`` and never
-    read by a fit. It is named by its condition's name, else
+    (``average_steps``, ``dt_s``) and its periodic layout, by the same
+    :func:`rig.io.inputs.from_rig_recording`; its muscle is kept as ``truth``
+    and never read by a fit. It is named by its condition's name, else
     ``"recording <index>"``.
 
     Raises
@@ -96,12 +97,7 @@ def as_input(item, index: int = 0) -> InputRecording:
                              "identify from")
     if item.stimulus_times_s.size == 0:
         raise ParameterError(f"{name}: has no stimuli")
-    return InputRecording(file=name, force_N=np.asarray(item.g_N, dtype=float),
-                          interval_s=float(item.sample_interval_s),
-                          stimulus_times_s=np.asarray(item.stimulus_times_s, dtype=float),
-                          load=item.load, average_steps=int(meta.get("average_steps", 1)),
-                          step_s=float(meta.get("dt_s", item.sample_interval_s)), source="rig",
-                          truth=item.muscle, meta=meta)
+    return from_rig_recording(item, name)
 
 
 def _check_args(inputs, method, delay, fix, seed, nthread):

@@ -69,8 +69,8 @@ from rig.io.recording import Recording
 from rig.model.params import Load, Muscle
 from rig.theory.sampled import StimulusLayout
 
-__all__ = ["MIN_SAMPLES", "InputRecording", "check_for_identify", "load_inputs",
-           "periodic_design", "read_lab_csv", "read_nwb_input"]
+__all__ = ["MIN_SAMPLES", "InputRecording", "check_for_identify", "from_rig_recording",
+           "load_inputs", "periodic_design", "read_lab_csv", "read_nwb_input"]
 
 #: Sub-grid for stimulus times that fall between samples (NWB event times): an
 #: event is placed to within interval/(2*ARBITRARY_SUB) (+-8 us at 1 kHz).
@@ -376,17 +376,31 @@ def periodic_design(where, interval_s: float, n_samples: int, *, period_s=None, 
             "experiment": experiment}
 
 
-def _from_rig(p: Path, rec: Recording, given: dict) -> InputRecording:
-    load = resolve_load(p, rec.load, given)
+def from_rig_recording(rec: Recording, name: str, load: Load | None = None) -> InputRecording:
+    """What ``rig identify`` makes of a rig Recording (a simulation, or its file).
+
+    The transducer force ``g_N``, its stimuli, the block averaging of its
+    samples (``average_steps``, ``dt_s``) and the periodic layout of its meta
+    (``period_s``, ``periods``); the muscle is kept as ``truth`` and never read
+    by a fit. ``load``: the load to use (default the recording's own; a file's
+    is resolved against a manifest first). The one conversion behind both
+    :func:`load_inputs` (rig files) and :func:`rig.identify.api.as_input`
+    (objects).
+    """
     meta = dict(rec.meta)
     lay = meta.get("periodic") if isinstance(meta.get("periodic"), dict) else {}
-    return InputRecording(file=str(p), force_N=np.asarray(rec.g_N, dtype=float),
+    return InputRecording(file=name, force_N=np.asarray(rec.g_N, dtype=float),
                           interval_s=float(rec.sample_interval_s),
                           stimulus_times_s=np.asarray(rec.stimulus_times_s, dtype=float),
-                          load=load, average_steps=int(meta.get("average_steps", 1)),
+                          load=rec.load if load is None else load,
+                          average_steps=int(meta.get("average_steps", 1)),
                           step_s=float(meta.get("dt_s", rec.sample_interval_s)), source="rig",
                           truth=rec.muscle, meta=meta, period_s=lay.get("period_s"),
                           periods=lay.get("periods"))
+
+
+def _from_rig(p: Path, rec: Recording, given: dict) -> InputRecording:
+    return from_rig_recording(rec, str(p), resolve_load(p, rec.load, given))
 
 
 def _is_rig_csv(p: Path) -> bool:

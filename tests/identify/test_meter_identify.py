@@ -104,3 +104,19 @@ def test_from_arrays_takes_the_periodic_design_and_checks_it():
         InputRecording.from_arrays(y, 1000.0, [0.1], LOADS[0], period_s=2.0005, periods=2)
     with pytest.raises(ValueError, match="realisation and experiment belong"):
         InputRecording.from_arrays(y, 1000.0, [0.1], LOADS[0], realisation=2)
+
+
+def test_a_recording_and_its_file_are_the_same_input(tmp_path):
+    # One conversion (rig.io.inputs.from_rig_recording) for a Recording object and for its
+    # file: the periodic layout, averaging, load and samples agree field by field.
+    from rig.identify import load_inputs
+    res = run_periodic_response(preset("plantaris"), Load.from_paper_units(ke=66.0),
+                                periods=2, realisations=2, duration_s=2.0, engine="lti",
+                                noise_fraction=0.01)
+    res.recording.save(tmp_path / "p.npz")
+    a, (b,) = as_input(res.recording, 0), load_inputs([str(tmp_path / "p.npz")])
+    assert (a.period_s, a.periods) == (b.period_s, b.periods) == (2.0, 2)
+    assert (a.average_steps, a.step_s, a.interval_s, a.load) == (b.average_steps, b.step_s,
+                                                                 b.interval_s, b.load)
+    assert np.array_equal(a.force_N, b.force_N)
+    assert np.array_equal(a.stimulus_times_s, b.stimulus_times_s)
