@@ -12,7 +12,7 @@ _EXPORTS = {
     "DivergenceError": ("rig.errors", "DivergenceError"),
     "FrequencyResponse": ("rig.analysis.response", "FrequencyResponse"),
     "IdentifyResult": ("rig.identify.result", "IdentifyResult"),
-    "InputRecording": ("rig.io.inputs", "InputRecording"),
+    "InputRecording": ("rig.io.input_recording", "InputRecording"),
     "Load": ("rig.model.params", "Load"),
     "Muscle": ("rig.model.params", "Muscle"),
     "ParameterError": ("rig.errors", "ParameterError"),

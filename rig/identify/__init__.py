@@ -44,7 +44,7 @@ from rig.identify.api import as_input as as_input
 from rig.identify.api import identify as identify
 from rig.identify.result import IdentifyResult as IdentifyResult
 from rig.identify.synthetic import synthetic_recording as synthetic_recording
-from rig.io.inputs import InputRecording as InputRecording
+from rig.io.input_recording import InputRecording as InputRecording
 from rig.io.inputs import load_inputs as load_inputs
 
 __all__ = [

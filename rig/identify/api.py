@@ -39,7 +39,8 @@ import numpy as np
 
 from rig.errors import ParameterError
 from rig.model.params import Muscle
-from rig.io.inputs import InputRecording, check_for_identify, from_rig_recording
+from rig.io.identifiable import check_for_identify
+from rig.io.input_recording import InputRecording, from_rig_recording
 from rig.io.recording import Recording
 from rig.identify.fixed import NAMES, check_fix
 from rig.identify.linearity import LINEAR_BANDS, meter
@@ -65,7 +66,7 @@ def as_input(item, index: int = 0) -> InputRecording:
     of its file (:func:`rig.io.inputs.load_inputs`): the transducer force
     ``g_N``, its stimuli and load, the block averaging of its samples
     (``average_steps``, ``dt_s``) and its periodic layout, by the same
-    :func:`rig.io.inputs.from_rig_recording`; its muscle is kept as ``truth``
+    :func:`rig.io.input_recording.from_rig_recording`; its muscle is kept as ``truth``
     and never read by a fit. It is named by its condition's name, else
     ``"recording <index>"``.
 

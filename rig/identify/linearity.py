@@ -11,7 +11,7 @@ with the best linear approximation, its noise and its nonlinear distortion
   muscle, load and step as ``rig response`` takes it; no fit reads it.
 * a **lab's files**, one realisation each (``period_s``, ``periods`` and
   optionally ``realisation`` and ``experiment`` from the manifest or
-  :meth:`rig.io.inputs.InputRecording.from_arrays`), each one leading
+  :meth:`rig.io.input_recording.InputRecording.from_arrays`), each one leading
   transient period then ``periods`` periods of one train: files with the same
   load and ``period_s`` form one experiment unless an ``experiment`` key says
   otherwise. No floor (a lab's noise is far above it).

@@ -27,7 +27,7 @@ from rig.identify.checks import LACK_OF_FIT_ALPHA
 from rig.identify.core import DRIFT_DEGREE, LackOfFit, Prepared, lack_of_fit, reweight
 from rig.identify.linearity import band_prepared
 from rig.identify.single import DELAY_GRID_MAX_S, fit_second_order_exact, initial_guess
-from rig.io.inputs import InputRecording
+from rig.io.input_recording import InputRecording
 from rig.theory.sampled import second_order_state_space, stimulus_dft
 
 __all__ = ["Analysis", "COHERENCE_BAND_HZ", "LACK_OF_FIT_REL_FLOOR", "NULL_DRAWS", "analyse"]

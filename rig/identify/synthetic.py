@@ -14,7 +14,7 @@ import numpy as np
 
 from rig.model.params import Load, Muscle
 from rig.theory.sampled import StimulusLayout, muscle_state_space, simulate
-from rig.io.inputs import InputRecording
+from rig.io.input_recording import InputRecording
 
 __all__ = ["synthetic_recording"]
 

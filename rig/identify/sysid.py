@@ -65,7 +65,7 @@ import numpy as np
 
 from rig.errors import DivergenceError, ParameterError
 from rig.model.params import Muscle, preset
-from rig.io.inputs import InputRecording
+from rig.io.input_recording import InputRecording
 from rig.identify.result import PARAMETER_KEYS, clean
 from rig.identify.sysid_ident import RANK_TOL, estimates, linearise, scaled, structural
 from rig.identify.fixed import NAMES, check_fix

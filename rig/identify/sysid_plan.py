@@ -36,7 +36,7 @@ import numpy as np
 
 from rig.errors import ParameterError
 from rig.model.builder import check_dt
-from rig.io.inputs import InputRecording
+from rig.io.input_recording import InputRecording
 
 __all__ = ["DEFAULT_MAX_STEP_S", "Plan", "STEP_TOLERANCE", "Step", "half_step",
            "plan_recordings"]

@@ -13,7 +13,8 @@ Bottom to top (each imports only those before it):
   (optional extra ``[nwb]``);
 * :mod:`.manifest` - the TOML manifests of ``rig identify``;
 * :mod:`.recording` - :class:`~rig.io.recording.Recording` (NPZ, CSV, NWB);
-* :mod:`.inputs` - ``rig identify``'s inputs: arrays
-  (:meth:`~rig.io.inputs.InputRecording.from_arrays`), rig files, lab CSVs,
-  NWB files, manifests.
+* :mod:`.input_recording` - :class:`~rig.io.input_recording.InputRecording`, one
+  recording to identify from (arrays, a simulation), and the periodic design;
+* :mod:`.inputs` - ``rig identify``'s readers: rig files, lab CSVs, NWB files,
+  manifests.
 """

@@ -59,7 +59,7 @@ def input_error(where, what: str) -> ParameterError:
     ----------
     where : str or os.PathLike
         The input as the user named it (a path, ``recording file 'r.npz'``,
-        or an argument of :meth:`rig.io.inputs.InputRecording.from_arrays`).
+        or an argument of :meth:`rig.io.input_recording.InputRecording.from_arrays`).
     what : str
         What is wrong, and what is allowed.
 

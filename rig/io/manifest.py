@@ -165,7 +165,7 @@ def read_manifest(path, defaults: dict | None = None) -> list[ManifestEntry]:
 
 
 def _design(where: str, tab: dict) -> dict:
-    """The periodic-design keys of one table, typed (ranges: rig.io.inputs.periodic_design)."""
+    """The periodic-design keys of one table, typed (ranges: rig.io.input_recording.periodic_design)."""
     out = {}
     if "period_s" in tab:
         v = tab["period_s"]

@@ -107,7 +107,7 @@ def test_from_arrays_takes_the_periodic_design_and_checks_it():
 
 
 def test_a_recording_and_its_file_are_the_same_input(tmp_path):
-    # One conversion (rig.io.inputs.from_rig_recording) for a Recording object and for its
+    # One conversion (rig.io.input_recording.from_rig_recording) for a Recording object and for its
     # file: the periodic layout, averaging, load and samples agree field by field.
     from rig.identify import load_inputs
     res = run_periodic_response(preset("plantaris"), Load.from_paper_units(ke=66.0),

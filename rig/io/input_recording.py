@@ -1,0 +1,277 @@
+"""The InputRecording: one recording to identify from, in SI, whatever it was read from.
+
+Made by the readers of :mod:`rig.io.inputs` (rig files, a lab's CSV, NWB,
+manifests), by :meth:`InputRecording.from_arrays` (a notebook's arrays,
+checked as a file is) and by :func:`from_rig_recording` (a simulation);
+:func:`periodic_design` checks a periodic experiment's layout (period,
+periods, realisation) for any of them. Units: SI (N, s, Hz).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rig.errors import ParameterError, check_range
+from rig.io.checks import (
+    TIME_UNIFORMITY,
+    check_interval,
+    checked_samples,
+    input_error,
+    usable_load,
+)
+from rig.io.recording import Recording
+from rig.model.params import Load, Muscle
+from rig.theory.sampled import StimulusLayout
+
+__all__ = ["ARBITRARY_SUB", "InputRecording", "from_rig_recording", "periodic_design"]
+
+#: Sub-grid for stimulus times that fall between samples (NWB event times): an
+#: event is placed to within interval/(2*ARBITRARY_SUB) (+-8 us at 1 kHz).
+ARBITRARY_SUB = 64
+
+
+@dataclass(frozen=True, eq=False)
+class InputRecording:
+    """One recording to identify from, in SI units.
+
+    Attributes
+    ----------
+    file : str
+        Where it came from (for messages and the output).
+    force_N : numpy.ndarray
+        Transducer force per sample, N (sign as recorded).
+    interval_s : float
+        Sample interval, s.
+    stimulus_times_s : numpy.ndarray
+        Stimulus times from the first sample, s (repeats: several stimuli).
+    load : Load
+        The load the recording was made under.
+    average_steps : int
+        Simulation steps averaged into each sample (rig recordings; 1: point
+        samples).
+    step_s : float or None
+        Simulation step of a rig recording, s (the stimuli's grid).
+    source : str
+        ``"rig"``, ``"lab-csv"``, ``"nwb"`` or ``"arrays"``.
+    truth : Muscle or None
+        A rig recording's stored muscle: for comparison only, never used by
+        a fit.
+    meta : dict
+        Whatever else the file said (provenance, ``noise_fraction``).
+    warnings : tuple of str
+        What the reader noticed but accepted (stimuli counted on a coarse
+        clock); ``rig identify`` prints them and adds them to its
+        ``diagnostics.messages``.
+    period_s, periods : float or None, int or None
+        The periodic design (rig.model.periodic): one leading transient
+        period of ``period_s`` s, then ``periods`` periods of the same train
+        (a rig recording's own from its meta ``periodic``, which also says
+        where each of its realisations is); None: not periodic.
+    realisation : int or None
+        Which realisation a lab's file is (1, 2, ...; one per file).
+    experiment : str or None
+        The experiment a lab's file belongs to (default: files with the same
+        load and ``period_s`` form one; rig.identify.linearity).
+    """
+
+    file: str
+    force_N: np.ndarray
+    interval_s: float
+    stimulus_times_s: np.ndarray
+    load: Load
+    average_steps: int = 1
+    step_s: float | None = None
+    source: str = "lab-csv"
+    truth: Muscle | None = None
+    meta: dict = field(default_factory=dict)
+    warnings: tuple = ()
+    period_s: float | None = None
+    periods: int | None = None
+    realisation: int | None = None
+    experiment: str | None = None
+
+    @classmethod
+    def from_arrays(cls, force_N, fs_hz: float, stimulus_times_s, load: Load, *,
+                    name: str = "arrays", meta: dict | None = None,
+                    period_s: float | None = None, periods: int | None = None,
+                    realisation: int | None = None,
+                    experiment: str | None = None) -> "InputRecording":
+        """A recording to identify from, given as arrays: checked exactly as a file is.
+
+        Parameters
+        ----------
+        force_N : array_like
+            Transducer force per sample, N (sign as recorded), uniformly
+            sampled; at least :data:`MIN_SAMPLES` samples, all finite.
+        fs_hz : float
+            Sampling rate, Hz (> 0): the sample interval is ``1 / fs_hz``.
+        stimulus_times_s : array_like
+            Stimulus times from the first sample, s (finite, at least one;
+            a repeated time is several stimuli at once).
+        load : Load
+            The load the recording was made under; ``ke`` > 0 N/m or
+            ``math.inf`` (isometric): with ke = 0 the transducer reads no
+            force (g = -ke x, Eq. 6).
+        name : str
+            The recording in messages and in the output (its ``file``).
+        meta : dict, optional
+            Anything else to keep with it (provenance).
+        period_s, periods, realisation, experiment : optional
+            The periodic design, as a manifest gives it (see the class's
+            attributes; :func:`periodic_design` checks them).
+
+        Returns
+        -------
+        InputRecording
+            ``source = "arrays"``, point samples (``average_steps`` 1).
+
+        Raises
+        ------
+        ParameterError
+            One line, ``{name}: ...``, naming the argument, its value and
+            what is allowed: the checks of a lab CSV or NWB file.
+
+        Examples
+        --------
+        >>> import math
+        >>> import numpy as np
+        >>> from rig import Load
+        >>> force = np.zeros(4000)                    # 4 s at 1 kHz, N
+        >>> rec = InputRecording.from_arrays(force, 1000.0, [0.5, 1.0, 1.0], Load(ke=math.inf))
+        >>> rec.n_samples, rec.interval_s, rec.duration_s, rec.stimulus_times_s.size
+        (4000, 0.001, 4.0, 3)
+        >>> InputRecording.from_arrays(force[:10], 1000.0, [0.5], Load(ke=math.inf))
+        Traceback (most recent call last):
+        ...
+        rig.errors.ParameterError: arrays: force_N has 10 samples; at least 64 are needed
+        """
+        where = str(name)
+        try:
+            interval = 1.0 / check_range("fs_hz", fs_hz, "Hz", low=0.0)
+        except ParameterError as exc:
+            raise input_error(where, str(exc)) from None
+        if isinstance(fs_hz, bool) or interval == 0.0:
+            raise input_error(where, f"fs_hz = {fs_hz!r} Hz is out of range; allowed: > 0 and "
+                                     "finite Hz")
+        check_interval(where, interval, f"fs_hz = {fs_hz!r} Hz")
+        if not isinstance(load, Load):
+            raise input_error(where, f"load = {load!r} must be a rig.Load (e.g. "
+                                     "rig.Load.from_paper_units(ke=66), or rig.Load.isometric())")
+        force, times = checked_samples(where, force_N, stimulus_times_s, force_label="force_N",
+                                       stimuli_label="stimulus_times_s", at="index", base=0)
+        design = periodic_design(where, float(interval), force.size, period_s=period_s,
+                                 periods=periods, realisation=realisation,
+                                 experiment=experiment)
+        return cls(file=where, force_N=force, interval_s=float(interval),
+                   stimulus_times_s=times, load=usable_load(where, load), source="arrays",
+                   meta=dict(meta or {}), **design)
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples."""
+        return int(self.force_N.size)
+
+    @property
+    def duration_s(self) -> float:
+        """Record length, s (samples times the interval)."""
+        return self.n_samples * self.interval_s
+
+    def layout(self, skip: int = 0) -> tuple[StimulusLayout, float]:
+        """The stimuli relative to the samples, and the largest placement error (s).
+
+        ``skip`` leaves out the first samples (sample ``skip`` becomes sample
+        0; earlier stimuli stay, at negative positions). A rig sample that is
+        a block mean over ``average_steps`` steps is represented by the
+        block's centre (its offset ``(W - 1) dt / 2``), and the model applies
+        the boxcar's gain (rig.theory.sampled.boxcar_gain, 0.4 % at 50 Hz for
+        a 1 ms block). Stimuli within rig.io.checks.TIME_UNIFORMITY of an
+        interval of a sample time sit on the samples.
+        """
+        t = np.asarray(self.stimulus_times_s, dtype=float)
+        block = 1
+        if self.average_steps > 1 and self.step_s:
+            sub, step = int(self.average_steps), float(self.step_s)
+            offset = (sub - 1) * step / 2.0
+            block = sub
+        else:
+            x = t / self.interval_s
+            if np.all(np.abs(x - np.round(x)) <= TIME_UNIFORMITY):   # on the samples
+                sub, step = 1, self.interval_s
+            else:
+                sub, step = ARBITRARY_SUB, self.interval_s / ARBITRARY_SUB
+            offset = 0.0
+        pos = np.round(t / step).astype(np.int64)
+        err = float(np.max(np.abs(pos * step - t))) if t.size else 0.0
+        return StimulusLayout(self.n_samples - skip, self.interval_s, sub,
+                              pos - skip * sub, offset, block_steps=block), err
+
+
+def periodic_design(where, interval_s: float, n_samples: int, *, period_s=None, periods=None,
+                    realisation=None, experiment=None) -> dict:
+    """The periodic-design fields of one input, checked (empty when none is given).
+
+    ``period_s`` (s, a whole number of samples) and ``periods`` (>= 2) go
+    together, and the record must hold ``periods + 1`` periods (the first is
+    the transient); ``realisation`` (>= 1) and ``experiment`` (a name) need them.
+
+    Raises
+    ------
+    ParameterError
+        ``{where}: ...`` naming the key, its value and what is allowed.
+    """
+    if period_s is None and periods is None:
+        if realisation is not None or experiment is not None:
+            raise input_error(where, "realisation and experiment belong to the periodic "
+                                     "design; give period_s and periods too")
+        return {}
+    if period_s is None or periods is None:
+        raise input_error(where, "period_s and periods go together (the periodic design: one "
+                                 "transient period, then periods periods of one train)")
+    try:
+        T = check_range("period_s", period_s, "s")
+    except ParameterError as exc:
+        raise input_error(where, str(exc)) from None
+    n = int(round(T / interval_s))
+    if n < 1 or abs(n * interval_s - T) > 1e-9 * T:
+        raise input_error(where, f"period_s = {T:g} s is not a whole number of samples of "
+                                 f"{interval_s:g} s")
+    if isinstance(periods, bool) or not isinstance(periods, (int, np.integer)) or periods < 2:
+        raise input_error(where, f"periods = {periods!r} is out of range; allowed: an integer "
+                                 ">= 2 (the noise is their spread)")
+    if n_samples < (periods + 1) * n:
+        raise input_error(where, f"has {n_samples} samples; one transient period and "
+                                 f"{periods} periods of {T:g} s need {(periods + 1) * n}")
+    if realisation is not None and (isinstance(realisation, bool) or not isinstance(
+            realisation, (int, np.integer)) or realisation < 1):
+        raise input_error(where, f"realisation = {realisation!r} is out of range; allowed: an "
+                                 "integer >= 1")
+    if experiment is not None and (not isinstance(experiment, str) or not experiment):
+        raise input_error(where, f"experiment = {experiment!r} must be a name (a string)")
+    return {"period_s": n * interval_s, "periods": int(periods),
+            "realisation": None if realisation is None else int(realisation),
+            "experiment": experiment}
+
+
+def from_rig_recording(rec: Recording, name: str, load: Load | None = None) -> InputRecording:
+    """What ``rig identify`` makes of a rig Recording (a simulation, or its file).
+
+    The transducer force ``g_N``, its stimuli, the block averaging of its
+    samples (``average_steps``, ``dt_s``) and the periodic layout of its meta
+    (``period_s``, ``periods``); the muscle is kept as ``truth`` and never read
+    by a fit. ``load``: the load to use (default the recording's own; a file's
+    is resolved against a manifest first). The one conversion behind both
+    :func:`load_inputs` (rig files) and :func:`rig.identify.api.as_input`
+    (objects).
+    """
+    meta = dict(rec.meta)
+    lay = meta.get("periodic") if isinstance(meta.get("periodic"), dict) else {}
+    return InputRecording(file=name, force_N=np.asarray(rec.g_N, dtype=float),
+                          interval_s=float(rec.sample_interval_s),
+                          stimulus_times_s=np.asarray(rec.stimulus_times_s, dtype=float),
+                          load=rec.load if load is None else load,
+                          average_steps=int(meta.get("average_steps", 1)),
+                          step_s=float(meta.get("dt_s", rec.sample_interval_s)), source="rig",
+                          truth=rec.muscle, meta=meta, period_s=lay.get("period_s"),
+                          periods=lay.get("periods"))
