@@ -117,7 +117,7 @@ def build_condition(cond: Condition):
     for a stiffening spring, so on the stable side).
     """
     from rig.model.builder import build
-    from rig.model.nonlinearity import max_tangent
+    from rig.model.polynomial import max_tangent
     nl = getattr(cond, "nonlinearity", LINEAR)
     ks = None
     if (nl.ki2 or nl.ki3) and not cond.load.is_isometric:

@@ -20,7 +20,7 @@ friction       ``frictionloss`` on the load slider     Coulomb friction of that 
 Polynomial terms are plain powers: e^2 is not |e| e. In a contraction the
 parallel spring is shortened (x1 < 0), so kp2 > 0 *softens* it there;
 parallel stiffening is kp2 < 0 or kp3 > 0. MuJoCo asks (and does not
-enforce) that a polynomial keep its sign, z f(z) >= 0; :func:`sign_loss`
+enforce) that a polynomial keep its sign, z f(z) >= 0; :func:`rig.model.polynomial.sign_loss`
 finds where it does not, within the range a run reaches.
 
 Units: SI inside (N/m^2, N/m^3, N*s^2/m^2, N*s^3/m^3, m/s, impulses, N); the
@@ -45,6 +45,7 @@ import numpy as np
 
 from rig.errors import DivergenceError, ParameterError
 from rig.model import units
+from rig.model.polynomial import poly, sign_loss
 
 #: Field -> (command-line option, quantity kind of rig.model.units, off value, text).
 VARIANTS = {
@@ -189,11 +190,11 @@ class Nonlinearity:
 
     def series_force(self, ki: float, x2):
         """Tension of the series spring, N: ki x2 + ki2 x2^2 + ki3 x2^3 (x2 in m)."""
-        return _poly(ki, self.ki2, self.ki3, x2)
+        return poly(ki, self.ki2, self.ki3, x2)
 
     def parallel_force(self, kp: float, x1):
         """Tension of the parallel spring, N: kp x1 + kp2 x1^2 + kp3 x1^3 (x1 in m)."""
-        return _poly(kp, self.kp2, self.kp3, x1)
+        return poly(kp, self.kp2, self.kp3, x1)
 
     def dashpot_force(self, B: float, v):
         """Force of the dashpot, N: B v + B2 v|v| + B3 v^3 (v = x1', m/s)."""
@@ -350,64 +351,6 @@ class Nonlinearity:
 
 #: All variants off: today's linear model.
 LINEAR = Nonlinearity()
-
-
-def sign_loss(a: float, b: float, c: float, lo: float, hi: float, *,
-              odd: bool = False) -> float | None:
-    """Where z f(z) < 0 first happens within [lo, hi], or None.
-
-    ``f(z) = a z + b z^2 + c z^3`` (a spring; z f = z^2 (a + b z + c z^2)) or,
-    with ``odd``, ``a z + b z|z| + c z^3`` (a dashpot; z f = z^2 (a + b|z| +
-    c z^2)). The sign is lost where q = a + b z + c z^2 (z -> |z| when odd)
-    is negative; the returned z is the root of q nearest to 0 on the side where
-    the loss happens (or the range's end, when q < 0 right up to it).
-    """
-    lo, hi = min(lo, 0.0), max(hi, 0.0)
-    found = []
-    for side_end in (hi, lo):
-        if side_end == 0.0:
-            continue
-        sign = 1.0 if side_end > 0 else -1.0
-        bs = b if odd else b * sign          # q along s = |z| on this side
-        end = abs(side_end)
-        # q(s) = a + bs s + c s^2 on [0, end]; its minimum is at an end or the vertex
-        cands = [0.0, end]
-        if c > 0 and 0.0 < -bs / (2 * c) < end:
-            cands.append(-bs / (2 * c))
-        if min(a + bs * s + c * s * s for s in cands) >= 0.0:
-            continue
-        roots = _positive_roots(a, bs, c)
-        first = next((r for r in roots if r <= end), None)
-        s = 0.0 if a < 0.0 else (first if first is not None else end)
-        found.append(sign * s)
-    return min(found, key=abs) if found else None
-
-
-def max_tangent(a: float, b: float, c: float, lo: float, hi: float) -> float:
-    """Largest slope a + 2 b z + 3 c z^2 of a spring polynomial on [lo, hi] (0 included)."""
-    lo, hi = min(lo, 0.0), max(hi, 0.0)
-    cands = [lo, 0.0, hi]
-    if c < 0.0 and lo < -b / (3.0 * c) < hi:
-        cands.append(-b / (3.0 * c))
-    return max(a + 2.0 * b * z + 3.0 * c * z * z for z in cands)
-
-
-def _positive_roots(a: float, b: float, c: float) -> list[float]:
-    """Real roots s >= 0 of a + b s + c s^2, ascending."""
-    if c == 0.0:
-        return [-a / b] if b != 0.0 and -a / b >= 0.0 else []
-    disc = b * b - 4.0 * a * c
-    if disc < 0.0:
-        return []
-    r = sorted(((-b - math.sqrt(disc)) / (2 * c), (-b + math.sqrt(disc)) / (2 * c)))
-    return [x for x in r if x >= 0.0]
-
-
-def _poly(a: float, b: float, c: float, z):
-    z = np.asarray(z, dtype=float)
-    if b == 0.0 and c == 0.0:
-        return a * z
-    return a * z + b * z * z + c * z ** 3
 
 
 def _clean(v: float):

@@ -17,7 +17,8 @@ import pytest
 from rig.engines import Condition, simulate
 from rig.errors import DivergenceError, ParameterError
 from rig.model import builder
-from rig.model.nonlinearity import VARIANTS, Nonlinearity, max_tangent, sign_loss
+from rig.model.nonlinearity import VARIANTS, Nonlinearity
+from rig.model.polynomial import max_tangent, sign_loss
 from rig.model.params import Load, preset
 from rig.model.stimulus import regular_train, single_stimulus
 from rig.model.units import GRAM_FORCE_N
