@@ -132,6 +132,15 @@ class MethodResult:
     diagnostics: dict
     fit_muscle: Muscle | None = field(default=None, repr=False, compare=False)
 
+    @property
+    def muscle(self) -> Muscle | None:
+        """This method's answer as a :class:`rig.Muscle` (SI), or None when any of
+        ki, kp, B, C, beta has no value (the reason in :attr:`parameters`)."""
+        vals = {n: self.parameters[n].value for n in ("ki", "kp", "B", "C", "beta")}
+        if any(v is None for v in vals.values()):
+            return None
+        return Muscle(**vals)
+
     def parameters_dict(self, si: bool = False) -> dict:
         """``parameters`` (paper units) or ``parameters_si`` of the JSON."""
         out = {}
@@ -215,10 +224,7 @@ class IdentifyResult:
         :attr:`parameters` (``parameters["ki"].reason``). With ``method="both"``
         it is the frequency method's answer, as ``parameters`` is.
         """
-        vals = {n: self.parameters[n].value for n in ("ki", "kp", "B", "C", "beta")}
-        if any(v is None for v in vals.values()):
-            return None
-        return Muscle(**vals)
+        return self.primary.muscle
 
     def to_dict(self) -> dict:
         """The JSON of ``rig identify --json`` (see module doc)."""

@@ -107,15 +107,6 @@ def _truth(result) -> dict | None:
             "k_g_per_mm": units.stiffness_from_si(cf.k_effective(ts[0]))}
 
 
-def _muscle(result, method):
-    from rig.model.params import Muscle
-    p = result.methods[method].parameters
-    vals = {k: p[k].value for k in ("ki", "kp", "B", "C", "beta")}
-    if any(v is None for v in vals.values()):
-        return None
-    return Muscle(**vals)
-
-
 def supported_phase(spectrum, reference=None) -> tuple[np.ndarray, np.ndarray]:
     """The estimate's phase where the data support it, in degrees, never walking off.
 
@@ -163,7 +154,7 @@ def _figures(result, folder: Path) -> list[str]:
 
     names = []
     method = "freq" if "freq" in result.methods else "time"
-    muscle = _muscle(result, method)
+    muscle = result.methods[method].muscle
     for a in result.analyses:
         sp = a.spectrum
         f = sp.frequency_hz
