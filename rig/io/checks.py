@@ -37,11 +37,12 @@ MIN_SAMPLES = 64
 #: Longest sample interval of a lab recording, s (100 Hz): a muscle's twitch
 #: rises in ~10-50 ms, and a clock in milliseconds read as seconds gives 1 s.
 MAX_INTERVAL_S = 10e-3
-#: Stimuli counted on samples further apart than this (s) are placed up to half
+#: Stimuli counted on samples this far apart (s) or further are placed up to half
 #: an interval off, and the reader warns: at 2 ms (500 Hz; Table 1 muscle, three
 #: loads, 64 s, 2 % noise, 12 seeds) ki was -1.17 % off and 1 of 60 95 %
-#: intervals covered; with exact times +0.03 % and 57 of 60 (at 1 ms: -0.27 %,
-#: 11 of 30, against 30 of 30).
+#: intervals covered; with exact times +0.03 % and 57 of 60; at 1 ms (1 kHz, a
+#: common lab clock) still -0.27 % and 11 of 30, against 30 of 30 with exact
+#: times, so 1 ms itself warns.
 COARSE_CLOCK_S = 1e-3
 #: Sample times must lie on a uniform grid ``start + k * interval`` to this
 #: fraction of the interval (1 ns at 1 kHz): a gap, a repeated sample or jitter

@@ -11,7 +11,7 @@ The stimuli are given in one of three ways:
 
 * ``stimulus``: the number of stimuli delivered at each sample's time (whole
   numbers >= 0). A stimulus between two samples can only be put on one of
-  them; on a clock coarser than :data:`rig.io.checks.COARSE_CLOCK_S` (1 ms)
+  them; on a clock of :data:`rig.io.checks.COARSE_CLOCK_S` (1 ms) or coarser
   that biases the fit, and the reader warns.
 * ``stimulus_time_s``: exact stimulus times, s, on the clock of ``time_s``:
   every non-empty cell of the column is one stimulus (in any rows; a repeated
@@ -218,12 +218,13 @@ def read_lab_table(path, *, events_file=None) -> LabTable:
             check_rate(p, int(min(stim.sum(), 2 ** 62)), t.size * interval)
         times = np.repeat(np.arange(t.size) * interval, stim.astype(np.int64))
         label, exact = "column stimulus", False
-        if interval > COARSE_CLOCK_S * (1 + 1e-9):
+        if interval >= COARSE_CLOCK_S * (1 - 1e-9):
             warnings = (f"{p}: stimuli are counted on samples {interval * 1e3:.6g} ms apart, "
                         f"so each may sit up to {interval * 500:.6g} ms off its true time, "
-                        "which biases the fit (at 2 ms: ki -1.2 % and 1 of 60 95 % intervals "
-                        "covering, on 64 s at 2 % noise); give exact times (a stimulus_time_s "
-                        "column, or stimulus_events_file in a manifest)",)
+                        "which biases the fit and narrows its intervals too much (on 64 s at "
+                        "2 % noise: at 2 ms ki -1.2 % and 1 of 60 95 % intervals covering, at "
+                        "1 ms 11 of 30); give exact times (a stimulus_time_s column, or "
+                        "stimulus_events_file in a manifest)",)
     else:
         if ev >= 0:
             where, texts, label = p, col[EVENTS_COLUMN], f"column {EVENTS_COLUMN}"

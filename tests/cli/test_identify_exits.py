@@ -31,11 +31,18 @@ def pair(tmp_path_factory):
     return [str(d / "ke20" / "response.npz"), str(d / "iso" / "response.npz")]
 
 
+def _lines(err: str) -> list[str]:
+    """stderr's lines less the readers' warnings (the lab CSVs here count their stimuli on
+    a 1 kHz clock, which rig.io.labcsv warns about)."""
+    return [ln for ln in err.strip().splitlines()
+            if not (ln.startswith("warning: ") and "counted on samples" in ln)]
+
+
 def one_line_exit(capsys, argv, code):
     """Run ``rig identify argv``: the exit code, and stderr is one line (returned)."""
     assert main(["identify", *argv, "--quiet"]) == code
     cap = capsys.readouterr()
-    err = cap.err.strip().splitlines()
+    err = _lines(cap.err)
     assert len(err) == 1, err
     return err[0], cap.out
 
@@ -135,7 +142,7 @@ def test_sysid_on_one_load_says_no_answer(tmp_path, capsys):
                  "--delay", "0", "--quiet"]) == 1
     cap = capsys.readouterr()
     assert "NO ANSWER" in cap.out.splitlines()[0]
-    assert len(cap.err.strip().splitlines()) == 1
+    assert len(_lines(cap.err)) == 1
 
 
 @pytest.mark.slow

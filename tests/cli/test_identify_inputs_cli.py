@@ -66,7 +66,10 @@ def test_the_same_data_twice_is_exit_2_naming_both(files, capsys):
     assert f"{files / 'copy.npz'}: holds the same samples as {files / 'ke30.npz'}" in line
     assert main(["identify", str(files / "ke30.npz"), str(files / "ke30.csv"), "--ke", "30",
                  "--quiet"]) == 2                       # a lab export of the same recording
-    assert "holds the same samples as" in _one_line(capsys)
+    # the lab CSV counts its stimuli on a 1 kHz clock: the reader's warning, then the refusal
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "counted on samples 1 ms apart" in err[0], err
+    assert "holds the same samples as" in err[1]
 
 
 @pytest.mark.parametrize("argv, match", [

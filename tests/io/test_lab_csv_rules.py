@@ -183,14 +183,15 @@ def test_exact_stimulus_times_from_an_events_file_named_in_the_manifest(tmp_path
         load_inputs([tmp_path / "rec.csv"], ke=KE)          # no stimuli without the file
 
 
-@pytest.mark.parametrize("fs, warned", [(500.0, True), (1000.0, False)])
+@pytest.mark.parametrize("fs, warned", [(500.0, True), (1000.0, True), (2000.0, False)])
 def test_stimuli_counted_on_a_coarse_clock_are_warned_about(tmp_path, fs, warned):
+    # 1 kHz warns too: counts on its samples covered 11 of 30 (docs/identify.md)
     y, dt, times = _off_grid(fs, 3, duration=2.0)
     counts = np.bincount(np.round(times / dt).astype(int), minlength=y.size)[:y.size]
     r = read_lab_csv(write_csv(tmp_path / "c.csv", y, dt, counts=counts), ke=KE)
-    assert bool(r.warnings) is warned and (dt > COARSE_CLOCK_S) is warned
+    assert bool(r.warnings) is warned and (dt >= COARSE_CLOCK_S) is warned
     if warned:
-        assert "counted on samples 2 ms apart" in r.warnings[0]
+        assert f"counted on samples {dt * 1e3:g} ms apart" in r.warnings[0]
         assert "stimulus_time_s" in r.warnings[0] and "\n" not in r.warnings[0]
         res = identify([r, synthetic_recording(MUSCLE, Load.isometric(), duration_s=2.0,
                                                fs_hz=fs, seed=4, noise_fraction=0.01)])
