@@ -1,0 +1,103 @@
+"""docs/data/nonlinear_bias.json from a run of ``rig sweep studies/nonlinear-bias.toml``.
+
+Usage::
+
+    rig sweep studies/nonlinear-bias.toml --out /tmp/nl
+    python scripts/nonlinear_bias_table.py /tmp/nl [--json docs/data/nonlinear_bias.json]
+
+One row per point of the study (a variant at one strength, or the linear model): the
+mean bias over its seeds of rig identify's ki, kp, B, C and beta and of the paper's
+straight lines (ki, kp, B) against the linear muscle simulated (the ``truth.*``
+columns), how many of identify's 95 % intervals (widened by the misfit, as
+``--allow-misfit`` does) hold the truth, how many of its cells rig identify's lack-of-fit test rejects (p < 0.001, its
+exit 1 without ``--allow-misfit``), and how many reject one shared beta (p < 0.05).
+Every number is the sweep's own table (results.parquet); nothing is simulated here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+from datetime import date
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+VARIANTS = ("ki2", "ki3", "kp2", "kp3", "B2", "B3", "fv-vmax", "act-max")
+OFF = {"fv-vmax": "inf", "act-max": "inf"}
+PARAMS = (("ki", "ki_g_per_mm"), ("kp", "kp_g_per_mm"), ("B", "B_g_s_per_mm"), ("C", "C_g"),
+          ("beta", "beta_per_s"))
+PAPER = (("ki", "ki_g_per_mm"), ("kp", "kp_g_per_mm"), ("B", "B_g_s_per_mm"))
+LACK_OF_FIT_ALPHA = 1e-3         # rig.identify.checks.LACK_OF_FIT_ALPHA
+SHARED_BETA_ALPHA = 0.05         # diagnostics.shared_beta's verdict level
+
+
+def _variant(row) -> tuple[str, str]:
+    on = [(v, str(row[v])) for v in VARIANTS if str(row[v]) not in (OFF.get(v, "0"), "0.0")]
+    return on[0] if on else ("linear", "–")
+
+
+def _bias(g, col: str, truth: str) -> float | None:
+    v = (g[col] / g[truth] - 1.0).dropna()
+    return None if v.empty else round(100.0 * float(v.mean()), 1)
+
+
+def rows(df) -> list[list]:
+    out = []
+    for _, g in df[df["status"] == "ok"].groupby("point", sort=True):
+        name, value = _variant(g.iloc[0])
+        p = g["diagnostics.lack_of_fit.p_value"]
+        sb = g["diagnostics.shared_beta.p_value"]
+        cover = sum(int(((g[f"parameters.{k}.ci95.lo"] <= g[f"truth.{k}"])
+                         & (g[f"truth.{k}"] <= g[f"parameters.{k}.ci95.hi"])).sum())
+                    for _, k in PARAMS)
+        out.append([name, value]
+                   + [_bias(g, f"parameters.{k}.value", f"truth.{k}") for _, k in PARAMS]
+                   + [f"{cover} / {len(PARAMS) * len(g)}"]
+                   + [_bias(g, f"paper_way.{k}.value", f"truth.{k}") for _, k in PAPER]
+                   + [f"{int((p < LACK_OF_FIT_ALPHA).sum())} / {int(p.notna().sum())}",
+                      f"{float(p.median()):.2g}",
+                      f"{int((sb < SHARED_BETA_ALPHA).sum())} / {int(sb.notna().sum())}"])
+    return out
+
+
+def main(argv=None) -> int:
+    import pandas as pd
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("sweep", help="the sweep's DIR (results.parquet, spec.toml)")
+    ap.add_argument("--json", default=str(ROOT / "docs" / "data" / "nonlinear_bias.json"))
+    ap.add_argument("--command", default="rig sweep studies/nonlinear-bias.toml --out /tmp/nl")
+    ap.add_argument("--wall-s", type=float, default=None, help="the sweep's wall time, s")
+    a = ap.parse_args(argv)
+    d = Path(a.sweep)
+    df = pd.read_parquet(d / "results.parquet")
+    import mujoco
+    n_ok = int((df["status"] == "ok").sum())
+    doc = {"command": a.command, "date": date.today().isoformat(),
+           "machine": (f"{platform.machine()}, 2 Dask workers, Python "
+                       f"{platform.python_version()}, MuJoCo {mujoco.__version__}"
+                       + (f"; {a.wall_s:.0f} s wall" if a.wall_s else "")),
+           "note": (f"{n_ok} of {len(df)} cells ok. Bias: the mean over the point's seeds of "
+                    "estimate / linear truth - 1 (plantaris), in %; lack of fit: cells "
+                    "rig identify rejects (p < 0.001) and the median p; shared beta: cells "
+                    "where one beta for every load is rejected (p < 0.05)."),
+           "spec": (d / "spec.toml").read_text(),
+           "table": {"columns": ["variant", "value (paper units)"]
+                     + [f"identify {n} %" for n, _ in PARAMS]
+                     + ["intervals covering the truth"]
+                     + [f"paper's way {n} %" for n, _ in PAPER]
+                     + ["lack of fit rejects", "median p", "one beta rejected"],
+                     "rows": rows(df),
+                     "caption": "Each point: 4 seeds, four 16 s recordings (ke 10, 30, 100 "
+                                "g/mm and isometric) at 1 % noise on MuJoCo; identify run "
+                                "with --allow-misfit so that a misfit is a p-value, not an "
+                                "exit 1."}}
+    Path(a.json).write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    print(f"wrote {a.json} ({len(doc['table']['rows'])} points)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
