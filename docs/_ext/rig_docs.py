@@ -335,7 +335,10 @@ def render_bench_sweep(d: dict) -> list[str]:
         return "met" if ck.get(key) else "**not met**"
     lines += ["", f"Speed-up of 2 workers over 1: {fixed(d['speedup_sweep'], 2)}, against "
                   f"{fixed(d['speedup_plain'], 2)} for two plain processes (ratio "
-                  f"{fixed(d['speedup_ratio'], 2)}; target ≥ 0.9: {ok('speedup_ratio_ge_0.9')}). "
+                  f"{fixed(d['speedup_ratio'], 2)}; target ≥ 0.9: {ok('speedup_ratio_ge_0.9')}); "
+                  + (f"as rates, 2 workers do {fixed(d['throughput_2_workers_over_2_plain'], 2)} "
+                     "of what two plain processes do. "
+                     if "throughput_2_workers_over_2_plain" in d else "") +
                   f"Overhead per cell {fixed(1000 * d['overhead_per_cell_s'], 1)} ms, "
                   f"{pct(d['overhead_fraction_of_cell'], 2)} of a cell (target under 5 %: "
                   f"{ok('overhead_lt_5pct')}). Cluster rate / local rate "
