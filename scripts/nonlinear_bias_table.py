@@ -9,8 +9,9 @@ One row per point of the study (a variant at one strength, or the linear model):
 mean bias over its seeds of rig identify's ki, kp, B, C and beta and of the paper's
 straight lines (ki, kp, B) against the linear muscle simulated (the ``truth.*``
 columns), how many of identify's 95 % intervals (widened by the misfit, as
-``--allow-misfit`` does) hold the truth, how many of its cells rig identify's lack-of-fit test rejects (p < 0.001, its
-exit 1 without ``--allow-misfit``), and how many reject one shared beta (p < 0.05).
+``--allow-misfit`` does) hold the truth, in how many of its cells rig identify would
+exit 1 without ``--allow-misfit`` (its misfit rule: any of its fits below p 0.001, or no
+answer), and how many reject one shared beta (p < 0.05).
 Every number is the sweep's own table (results.parquet); nothing is simulated here.
 """
 
@@ -21,8 +22,6 @@ import json
 import platform
 from datetime import date
 from pathlib import Path
-
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = ("ki2", "ki3", "kp2", "kp3", "B2", "B3", "fv-vmax", "act-max")
@@ -50,6 +49,12 @@ def rows(df) -> list[list]:
         name, value = _variant(g.iloc[0])
         p = g["diagnostics.lack_of_fit.p_value"]
         sb = g["diagnostics.shared_beta.p_value"]
+        # identify's misfit rule: any of its fits (the joint model, each recording's Eq. 8)
+        # below the level; with no answer at all (ok false) a lab is warned too
+        fits = [p] + [g[c] for c in g.columns if c.startswith(
+            "methods.freq.diagnostics.per_recording.") and c.endswith("lack_of_fit.p_value")]
+        rejected = sum((f < LACK_OF_FIT_ALPHA).fillna(False) for f in fits) > 0
+        warned = rejected | ~g["diagnostics.ok"].astype(bool)
         cover = sum(int(((g[f"parameters.{k}.ci95.lo"] <= g[f"truth.{k}"])
                          & (g[f"truth.{k}"] <= g[f"parameters.{k}.ci95.hi"])).sum())
                     for _, k in PARAMS)
@@ -57,7 +62,7 @@ def rows(df) -> list[list]:
                    + [_bias(g, f"parameters.{k}.value", f"truth.{k}") for _, k in PARAMS]
                    + [f"{cover} / {len(PARAMS) * len(g)}"]
                    + [_bias(g, f"paper_way.{k}.value", f"truth.{k}") for _, k in PAPER]
-                   + [f"{int((p < LACK_OF_FIT_ALPHA).sum())} / {int(p.notna().sum())}",
+                   + [f"{int(warned.sum())} / {len(g)}",
                       f"{float(p.median()):.2g}",
                       f"{int((sb < SHARED_BETA_ALPHA).sum())} / {int(sb.notna().sum())}"])
     return out
@@ -80,15 +85,17 @@ def main(argv=None) -> int:
                        f"{platform.python_version()}, MuJoCo {mujoco.__version__}"
                        + (f"; {a.wall_s:.0f} s wall" if a.wall_s else "")),
            "note": (f"{n_ok} of {len(df)} cells ok. Bias: the mean over the point's seeds of "
-                    "estimate / linear truth - 1 (plantaris), in %; lack of fit: cells "
-                    "rig identify rejects (p < 0.001) and the median p; shared beta: cells "
-                    "where one beta for every load is rejected (p < 0.05)."),
+                    "estimate / linear truth - 1 (plantaris), in %; identify warns: cells "
+                    "where rig identify without --allow-misfit exits 1 (any of its fits, "
+                    "the joint model or a recording's Eq. 8, below p 0.001, or no answer), "
+                    "and the joint model's median p; shared beta: cells where one beta for "
+                    "every load is rejected (p < 0.05)."),
            "spec": (d / "spec.toml").read_text(),
            "table": {"columns": ["variant", "value (paper units)"]
                      + [f"identify {n} %" for n, _ in PARAMS]
                      + ["intervals covering the truth"]
                      + [f"paper's way {n} %" for n, _ in PAPER]
-                     + ["lack of fit rejects", "median p", "one beta rejected"],
+                     + ["identify warns (exit 1)", "median joint p", "one beta rejected"],
                      "rows": rows(df),
                      "caption": "Each point: 4 seeds, four 16 s recordings (ke 10, 30, 100 "
                                 "g/mm and isometric) at 1 % noise on MuJoCo; identify run "

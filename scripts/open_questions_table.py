@@ -45,7 +45,9 @@ def _p(row: dict) -> str:
     p = row.get("lack_of_fit_p")
     if p is None:
         return "–"
-    return (f"**{p:.2g}**" if row["lack_of_fit"]["rejected"] else f"{p:.2g}")
+    lof = row["lack_of_fit"]
+    text = f"{p:.2g}" + ("" if lof.get("joint_converged", True) else " (no joint fit)")
+    return f"**{text}**" if lof.get("warned") else text
 
 
 def table(oq: dict) -> dict:
@@ -72,8 +74,10 @@ def table(oq: dict) -> dict:
             "rows": rows,
             "caption": "The paper's pattern is 40 g below 1 and 1500 g above, each beyond "
                        "its interval. Lack-of-fit p: rig identify's test of the linear model "
-                       "on the run's recordings with 1 % noise; bold below 0.001, where "
-                       "rig identify exits 1 (the linear fit is not to be trusted)."}
+                       "on the run's recordings with 1 % noise (the joint model's; where "
+                       "the joint fit did not converge, the Eq. 8 fits'); bold where rig "
+                       "identify exits 1 (any of its fits below p 0.001, or no joint fit): "
+                       "the linear fit is not to be trusted."}
 
 
 def main(argv=None) -> int:

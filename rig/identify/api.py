@@ -281,6 +281,7 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
     diag["linear_band"] = linear_band
     first = results[methods[0]]
     diag["lack_of_fit"] = first.diagnostics.get("lack_of_fit")     # the answer's method's
+    diag["misfit_rejected"] = first.diagnostics.get("misfit_rejected")
     diag["allow_misfit"] = bool(allow_misfit)
     with np.errstate(all="ignore"):
         diag["shared_beta"] = _shared_beta(analyses, fixed, delay, methods, first)

@@ -326,6 +326,9 @@ def diagnostics(method, analyses, answer: JointAnswer, checks=None) -> dict:
         diag["lack_of_fit"] = None if checks.overall is None else checks.overall.to_dict()
         diag["lack_of_fit_alpha"] = LACK_OF_FIT_ALPHA
         diag["misfit_interval_factor"] = checks.joint_factor
+        # the misfit rule's verdict (any fit's p below the level, or clipping): no answer
+        # without allow_misfit, widened intervals with it
+        diag["misfit_rejected"] = bool(checks.rejected)
         if joint is not None:
             diag["residual_correlation"] = joint.correlation
     if joint is not None:

@@ -187,7 +187,9 @@ def test_every_run_reports_identifys_lack_of_fit_p(study):
         lof = a["lack_of_fit"]
         assert lof["n_recordings"] == 9 and lof["noise_fraction"] == 0.01
         assert 0.0 <= a["lack_of_fit_p"] <= 1.0 and a["lack_of_fit_p"] == lof["p_value"]
-        assert lof["rejected"] == (lof["p_value"] < 1e-3)
+        # identify's misfit rule: any of its fits below 0.001 (the joint p is one of them)
+        assert lof["rejected"] >= (lof["p_value"] < 1e-3)
+        assert lof["warned"] == (lof["rejected"] or not lof["identify_ok"])
         assert len(lof["per_recording_p"]) == 9
 
 
@@ -196,7 +198,8 @@ def test_the_linear_control_passes_the_lack_of_fit_test(study):
     # false alarm (rate 0.1 % by the test's level); identify's answer is the truth within
     # 3 % (1 % noise on 4 s records: its intervals are ~1 %, and the rig's step error).
     row = _row(study, "linear", "exact_fit")
-    assert row["lack_of_fit"]["rejected"] is False
+    lof = row["lack_of_fit"]
+    assert lof["rejected"] is False and lof["warned"] is False and lof["joint_converged"]
     t = MUSCLE.to_paper_units()
     for q, v in row["lack_of_fit"]["parameters"].items():
         assert v == pytest.approx(t[q], rel=0.03), q
@@ -212,7 +215,7 @@ def test_lack_of_fit_of_run_rejects_recordings_no_one_linear_muscle_made():
             for mu, ld, s in ((MUSCLE, Load.from_paper_units(ke=30.0), 1),
                               (other, Load.isometric(), 2))]
     got = lack_of_fit_of_run(recs, [1, 2])
-    assert got["rejected"] is True and got["p_value"] < 1e-3
+    assert got["rejected"] is True and got["warned"] is True and got["p_value"] < 1e-3
     same = lack_of_fit_of_run([recs[0], simulate(response_condition(
         MUSCLE, Load.isometric(), duration_s=16.0, seed=2), engine="lti")], [1, 2])
     assert same["rejected"] is False

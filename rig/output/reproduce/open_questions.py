@@ -35,7 +35,9 @@ def _p(row: dict) -> str:
     if p is None:
         return "–"
     text = f"{p:.2g}"
-    return f"**{text}**" if (row.get("lack_of_fit") or {}).get("rejected") else text
+    lof = row.get("lack_of_fit") or {}
+    text += "" if lof.get("joint_converged", True) else " (no joint fit)"
+    return f"**{text}**" if lof.get("warned") else text
 
 
 def _strength(row: dict) -> str:

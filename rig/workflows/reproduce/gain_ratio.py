@@ -70,8 +70,10 @@ LACK_OF_FIT = {"available": True,
                        "the run's sweep and Fig. 4 recordings, frequency method, "
                        "--allow-misfit) on the run's recordings with 1 % white measurement "
                        "noise (seeded by train and load: the same noise in every run)",
-               "rule": "lack_of_fit_p < 0.001 is the misfit at which rig identify exits 1: "
-                       "a lab fitting the linear model would have been warned",
+               "rule": "rejected: rig identify's misfit rule (any of its fits, the joint "
+                       "model or a recording's Eq. 8, with p < 0.001); warned: rejected, or "
+                       "no answer at all (a joint fit that does not converge): the exit 1 a "
+                       "lab fitting the linear model would have got",
                "why_noise": "the study's recordings are noise-free; the test compares the "
                             "residual with the local polynomial noise estimate, which "
                             "without noise is the rig's step error (the linear control "
@@ -279,14 +281,14 @@ def summary(rows: list, band_hz=LOW_FREQ_BAND_HZ) -> dict:
                        + "; ".join(hits) + ")" if hits else
                        f"none of the {len(by_way[w])} runs reproduces the pattern"))
     runs = {r["run"]: r for r in rows}
-    seen = [k for k, r in runs.items() if (r.get("lack_of_fit") or {}).get("rejected")]
-    unseen = [k for k, r in runs.items() if (r.get("lack_of_fit") or {}).get("rejected") is False]
+    seen = [k for k, r in runs.items() if (r.get("lack_of_fit") or {}).get("warned")]
+    unseen = [k for k, r in runs.items() if (r.get("lack_of_fit") or {}).get("warned") is False]
     misfit_text = None
     if seen or unseen:
-        misfit_text = (f"rig identify's lack-of-fit test (1 % noise) rejects the linear model "
+        misfit_text = (f"rig identify (1 % noise) warns that the linear model does not fit "
                        f"in {len(seen)} of {len(seen) + len(unseen)} runs"
                        + (f" ({', '.join(seen)})" if seen else "")
-                       + (f"; it does not see {', '.join(unseen)}" if unseen else ""))
+                       + (f"; it does not warn for {', '.join(unseen)}" if unseen else ""))
     return {
         "question": ("Fig. 4: measured low-frequency gains lay below the prediction for small "
                      "inertial masses and above it for the largest; the authors suggest static "

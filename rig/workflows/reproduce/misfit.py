@@ -51,11 +51,17 @@ def lack_of_fit_of_run(recordings, seeds) -> dict:
     Returns
     -------
     dict
-        JSON-ready: ``p_value`` (joint; None when the test could not be
-        made, with ``reason``), ``statistic``, ``dof``, ``rejected`` (p below
-        ``alpha``), ``alpha``, ``noise_fraction``, ``n_recordings``,
-        ``per_recording_p`` (by load), ``parameters`` (identify's answer,
-        paper units, or None) and ``method``.
+        JSON-ready: ``p_value`` (the joint model's, or where the joint fit
+        did not converge the Eq. (8) fits' together, as ``tested`` says;
+        None when no test could be made, with ``reason``), ``statistic``,
+        ``dof``, ``rejected`` (identify's misfit rule: any of its fits below
+        ``alpha``), ``identify_ok`` (an answer at all: False also when the
+        joint fit did not converge), ``warned`` (either: the exit 1 a lab
+        would get without ``--allow-misfit``), ``joint_converged``,
+        ``alpha``, ``noise_fraction``, ``n_recordings``, ``per_recording_p``
+        (by load; None for an inertial load, which has no Eq. 8 fit),
+        ``parameters`` (identify's answer, paper units, or None) and
+        ``method``.
     """
     noisy = [add_noise(r, MISFIT_NOISE_FRACTION, s) for r, s in zip(recordings, seeds)]
     base = {"method": "rig identify --method freq --allow-misfit", "alpha": LACK_OF_FIT_ALPHA,
@@ -69,14 +75,23 @@ def lack_of_fit_of_run(recordings, seeds) -> dict:
              for r, e in zip(recordings, per)}
     params = d.get("parameters") or {}
     ident = {q: (params.get(key) or {}).get("value") for q, key in _NAMES}
+    joint = res.methods["freq"].diagnostics.get("joint") or {}
+    converged = bool(joint.get("converged"))
+    rejected = bool(d["diagnostics"].get("misfit_rejected"))
+    base.update({"identify_ok": bool(res.ok), "joint_converged": converged,
+                 "rejected": rejected, "warned": rejected or not res.ok,
+                 "messages": list(d["diagnostics"]["messages"]),
+                 "tested": ("the joint model (Eq. 7 at every load) and each recording's Eq. (8) "
+                            "fit" if converged else "each elastic or isometric recording's "
+                            "Eq. (8) fit only (the joint fit did not converge; the inertial "
+                            "loads are not tested)")})
     if lof is None:
-        return {**base, "p_value": None, "statistic": None, "dof": None, "rejected": None,
-                "reason": "identify made no joint fit: " + ("; ".join(
+        return {**base, "p_value": None, "statistic": None, "dof": None,
+                "reason": "identify made no fit to test: " + ("; ".join(
                     d["diagnostics"]["messages"]) or "no reason given"),
                 "per_recording_p": per_p, "parameters": ident}
     return {**base, "p_value": lof["p_value"], "statistic": lof["statistic"],
-            "dof": lof["dof"], "rejected": bool(lof["p_value"] < LACK_OF_FIT_ALPHA),
-            "per_recording_p": per_p, "parameters": ident}
+            "dof": lof["dof"], "per_recording_p": per_p, "parameters": ident}
 
 
 __all__ = ["MISFIT_NOISE_FRACTION", "lack_of_fit_of_run"]
