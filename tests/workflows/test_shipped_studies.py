@@ -33,7 +33,7 @@ def test_the_studies_have_the_cells_their_comments_say():
     # The headers state the design (muscles x noise x seeds; variants x strengths x seeds):
     # checked against the parsed SPEC so that the two cannot drift apart.
     mc = read_spec(str(STUDIES[[p.name for p in STUDIES].index("identify-montecarlo.toml")]))
-    assert (mc.n_points, mc.seeds, mc.n_cells) == (12, 20, 240)
+    assert (mc.n_points, mc.seeds, mc.n_cells) == (12, 10, 120)
     nl = read_spec(str(STUDIES[[p.name for p in STUDIES].index("nonlinear-bias.toml")]))
     assert (nl.n_points, nl.seeds, nl.n_cells) == (25, 4, 100)
     assert nl.identify.get("allow-misfit") is True
