@@ -25,13 +25,8 @@ from datetime import date
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _ci(row: dict, key: str) -> str:
-    r, ci = row.get("low_freq_gain_ratio"), row.get("low_freq_gain_ratio_ci95")
-    if not r:
-        return "–"
-    return f"{r[key]:.3f} [{ci[key][0]:.3f}, {ci[key][1]:.3f}]"
+sys.path.insert(0, str(ROOT))
+from rig.output.reproduce.open_questions import lack_of_fit_text, ratio_text
 
 
 def _shift(row: dict) -> str:
@@ -39,15 +34,6 @@ def _shift(row: dict) -> str:
           else row.get("parameter_shift_vs_control")) or {}
     return ", ".join(f"{q} {100 * sh[q]:+.0f} %" for q in ("ki", "kp", "B", "C", "beta")
                      if sh.get(q) is not None) or "–"
-
-
-def _p(row: dict) -> str:
-    p = row.get("lack_of_fit_p")
-    if p is None:
-        return "–"
-    lof = row["lack_of_fit"]
-    text = f"{p:.2g}" + ("" if lof.get("joint_converged", True) else " (no joint fit)")
-    return f"**{text}**" if lof.get("warned") else text
 
 
 def table(oq: dict) -> dict:
@@ -62,10 +48,11 @@ def table(oq: dict) -> dict:
         rows.append([ex["name"] + (" (control)" if ex["variant"] is None
                                    and "control" not in ex["name"] else ""),
                      "–" if ex["variant"] is None else f"`{ex['run']}`",
-                     _ci(ex, "40"), _ci(ex, "1500"), _ci(pw, "40"), _ci(pw, "1500"),
+                     ratio_text(ex, "40", 3), ratio_text(ex, "1500", 3), ratio_text(pw, "40", 3),
+                     ratio_text(pw, "1500", 3),
                      f"{ml['40']:.3f} / {ml['1500']:.3f}" if ml else "–", _shift(ex),
                      f"{'yes' if ex['reproduces_paper_pattern'] else 'no'} / "
-                     f"{'yes' if pw['reproduces_paper_pattern'] else 'no'}", _p(ex)])
+                     f"{'yes' if pw['reproduces_paper_pattern'] else 'no'}", lack_of_fit_text(ex)])
     return {"columns": ["candidate", "option", "exact fit, 40 g", "exact fit, 1500 g",
                         "paper's way, 40 g", "paper's way, 1500 g",
                         "measured / linear gain, 40 g / 1500 g",

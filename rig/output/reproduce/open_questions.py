@@ -22,14 +22,15 @@ def _pct(v) -> str:
     return "–" if v is None else f"{100 * v:+.1f} %"
 
 
-def _ratio(row: dict, key: str) -> str:
+def ratio_text(row: dict, key: str, digits: int = 4) -> str:
+    """A row's ratio at one mass with its 95 % interval, ``1.0000 [0.9980, 1.0010]``."""
     r, ci = row.get("low_freq_gain_ratio"), row.get("low_freq_gain_ratio_ci95")
     if not r:
         return "–"
-    return f"{r[key]:.4f} [{ci[key][0]:.4f}, {ci[key][1]:.4f}]"
+    return f"{r[key]:.{digits}f} [{ci[key][0]:.{digits}f}, {ci[key][1]:.{digits}f}]"
 
 
-def _p(row: dict) -> str:
+def lack_of_fit_text(row: dict) -> str:
     """The run's lack-of-fit p-value, bold where rig identify would have exited 1."""
     p = row.get("lack_of_fit_p")
     if p is None:
@@ -122,8 +123,8 @@ def open_questions_markdown(res: dict) -> str:
     A("|---|---|---|---|---|---|---|---|")
     for r in rows:
         A(f"| {r['name']} | {_strength(r)} | {_WAY_TEXT[r['predicted_from']]} | "
-          + " | ".join(_ratio(r, k) for k in _MASSES)
-          + f" | {'**yes**' if r['reproduces_paper_pattern'] else 'no'} | {_p(r)} |")
+          + " | ".join(ratio_text(r, k) for k in _MASSES)
+          + f" | {'**yes**' if r['reproduces_paper_pattern'] else 'no'} | {lack_of_fit_text(r)} |")
     A("")
     A("## What each candidate does to the measured gains and to the identified parameters\n")
     A("Measured gain over the simulated muscle's own linear gain (its linear coefficients, "
