@@ -119,6 +119,7 @@ def main() -> int:
         rep = run_verify()
         res["verify_wall_s"] = time.perf_counter() - t0
         res["verify_passed"] = rep.passed
+        res["verify_cases"] = len(rep.cases)
     for k, v in res.items():
         print(f"{k:38s} {v:.4g}" if isinstance(v, float) else f"{k:38s} {v}")
     out = Path(a.out)

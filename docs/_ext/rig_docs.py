@@ -179,14 +179,15 @@ def render_sim(d: dict) -> list[str]:
 
     rows = [["rig driver vs one raw `mujoco.rollout` call, same models and controls, 1 thread",
              vs(1) + ")"],
-            ["same, 2 threads", vs(2) + "; raw rollout gained only "
+            ["same, 2 threads", vs(2) + "; raw rollout gained "
              f"{fixed(d['raw_2thread_over_1thread'], 2)}× from its second thread in this run)"],
             ["driver (1 thread) vs a plain Python `mj_step` loop",
              f"{g(d['driver_1thread_over_python_loop'])}× "
              f"({k(d['python_loop_steps_per_s'])} steps/s for the loop)"],
-            [f"`rig verify` at its defaults ({d['verify_simulations']} simulations, "
-             f"{g(d['verify_steps'] / 1e6)} M steps, analysis included)",
-             f"{g(d['verify_wall_s'])} s"]]
+            ["`rig verify` at its defaults (" + (
+                f"{d['verify_simulations']} simulations, {g(d['verify_steps'] / 1e6)} M steps, "
+                if "verify_steps" in d else f"{d['verify_cases']} cases, ")
+             + "analysis included)", f"{g(d['verify_wall_s'])} s"]]
     lines = table(["measure (same run)", "result"], rows)
     lines += ["", f"{d['conditions']} conditions of {g(d['simulated_s_per_condition'])} s."]
     return lines
