@@ -434,6 +434,12 @@ def response_result(rec: Recording, bins_per_band: int = RESPONSE_BINS_PER_BAND,
     est = estimate_frequency_response_full_record(
         rec.stimulus_times_s, y, rec.sample_rate_hz, average_steps=rec.meta["average_steps"],
         step_s=rec.meta["dt_s"], bins_per_band=bins_per_band)
+    return result_of_estimate(rec, est)
+
+
+def result_of_estimate(rec: Recording, est: FrequencyResponse) -> ResponseResult:
+    """A recording's estimate with the closed form (Eq. 7) beside it and, for an elastic or
+    isometric load, the Eq. (8) fit over BAND_HZ (whichever estimator made ``est``)."""
     closed = cf.G(rec.muscle, rec.load, 2j * np.pi * est.frequency_hz)
     fit = None
     if rec.load.is_elastic or rec.load.is_isometric:

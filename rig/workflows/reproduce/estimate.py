@@ -21,13 +21,11 @@ from __future__ import annotations
 import numpy as np
 
 from rig.analysis.api import frequency_response, record_at_rest
-from rig.analysis.fitting import fit_second_order
 from rig.analysis.lpm import estimate_frequency_response_lpm
 from rig.analysis.response import FrequencyResponse
 from rig.analysis.spectra import estimate_frequency_response_full_record
 from rig.io.recording import Recording
-from rig.theory import closed_form as cf
-from rig.workflows.experiments import BAND_HZ, ResponseResult
+from rig.workflows.experiments import ResponseResult, result_of_estimate
 
 
 def response_result_any_end(rec: Recording, bins_per_band: int) -> ResponseResult:
@@ -61,13 +59,7 @@ def response_result_any_end(rec: Recording, bins_per_band: int) -> ResponseResul
     >>> r.estimate.method                  # a linear record ends at rest
     'full-record'
     """
-    est = frequency_response(rec, bins_per_band=bins_per_band)
-    closed = cf.G(rec.muscle, rec.load, 2j * np.pi * est.frequency_hz)
-    fit = None
-    if rec.load.is_elastic or rec.load.is_isometric:
-        fit = fit_second_order(est.frequency_hz, est.H, weights=None, f_lo_hz=BAND_HZ[0],
-                               f_hi_hz=BAND_HZ[1])
-    return ResponseResult(recording=rec, estimate=est, closed_form=closed, fit=fit)
+    return result_of_estimate(rec, frequency_response(rec, bins_per_band=bins_per_band))
 
 
 def signal_response(rec: Recording, y: np.ndarray, *, bins_per_band: int = 1,
