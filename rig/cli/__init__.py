@@ -20,7 +20,8 @@ def _exit_quietly(signum, frame):  # pragma: no cover - exits the process
 
 # Started as the ``rig`` script or ``python -m rig.cli``: a signal during start-up
 # (the imports of numpy and mujoco take ~1 s) exits 130/143 quietly; main()
-# then installs the handlers that clean up.
+# then installs the handlers that clean up. SIGTERM's comes last: a caught SIGTERM
+# (/proc/<pid>/status, SigCgt) tells tests/cli/test_cli_failures.py both are in place.
 if _os.path.basename(_sys.argv[0] if _sys.argv else "") in ("rig", "-m"):
     for _s in (_signal.SIGINT, _signal.SIGTERM):
         try:

@@ -63,15 +63,30 @@ def test_signal_mid_simulation_leaves_nothing(tmp_path, sig, code):
     assert _leftovers(out) == []
 
 
+def _catches(pid, sig):
+    """Whether process ``pid`` has a handler installed for ``sig`` (Linux: /proc/pid/status)."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            mask = next(int(line.split()[1], 16) for line in f if line.startswith("SigCgt:"))
+    except (FileNotFoundError, ProcessLookupError, StopIteration):
+        return False
+    return bool(mask >> (sig - 1) & 1)
+
+
+@pytest.mark.skipif(not os.path.exists(f"/proc/{os.getpid()}/status"),
+                    reason="reads a process's signal handlers from /proc (Linux)")
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_at_start_up_is_clean(tmp_path, sig, code):
     p = subprocess.Popen([*RIG, *LONG, "--out", str(tmp_path / "o")], stderr=subprocess.PIPE,
                          stdout=subprocess.PIPE, text=True, env=_env())
-    time.sleep(0.15)             # inside the imports (numpy, mujoco: ~1 s)
-    p.send_signal(sig)
+    # The rig's start-up handlers (rig/cli/__init__.py) are ready once SIGTERM is caught:
+    # Python itself never catches it, and the rig installs SIGINT's handler first. A fixed
+    # sleep could land inside Python's own start-up (site import), where SIGINT is Python's
+    # "Fatal Python error: init_import_site", exit 1: not the rig's behaviour to test.
+    ready = _wait_for(lambda: _catches(p.pid, signal.SIGTERM) or p.poll() is not None)
+    p.send_signal(sig)           # inside the imports (numpy, mujoco: ~1 s) or main()'s start
     _, err = p.communicate(timeout=60)
-    # a signal before Python installs its handler kills it outright (-sig): also clean
-    assert p.returncode in (code, -sig), err
+    assert ready and p.returncode == code, err
     assert "Traceback" not in err
     assert _leftovers(tmp_path / "o") == []
 
