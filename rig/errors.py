@@ -17,7 +17,42 @@ class ParameterError(RigError, ValueError):
 
     The message names the parameter, the value given, its unit and the allowed
     range, e.g. ``ki = -3 N/m is out of range: must be finite and > 0``.
+
+    A library message names Python arguments, never command-line flags:
+    ``dt = 0.5 s``, ``engine="lti"``, ``a smaller max_error``. ``arguments``
+    lists the argument names the message mentions; the command line
+    (:func:`rig.cli.messages.translate`) rewrites each into the flag the user
+    typed: a bare ``dt`` becomes ``--dt``, ``engine="lti"`` becomes
+    ``--engine lti`` and ``seed=x`` (no spaces: the value as given) becomes
+    ``--seed = 'x'`` with the text typed. Names written ``name=`` are found
+    without being listed.
+
+    Parameters
+    ----------
+    message : str
+        What was wrong and what is allowed.
+    arguments : sequence of str, optional
+        Python argument names the message mentions (``("dt", "max_error")``).
+
+    Examples
+    --------
+    >>> err = ParameterError("dt = 0.5 s is out of range; allowed: dt <= 0.001 s",
+    ...                      arguments=("dt",))
+    >>> err.arguments
+    ('dt',)
     """
+
+    def __init__(self, message: str = "", *, arguments=()) -> None:
+        super().__init__(message)
+        self.arguments = tuple(arguments)
+
+    def __reduce__(self):
+        # keep the argument names across processes (a sweep's workers)
+        return _rebuild_parameter_error, (type(self), str(self), self.arguments)
+
+
+def _rebuild_parameter_error(cls, message: str, arguments: tuple):
+    return cls(message, arguments=arguments)
 
 
 class DivergenceError(RigError, RuntimeError):

@@ -138,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError:          # not the main thread (an embedding application)
             previous = None
         from rig.errors import CheckFailed, DivergenceError, OutputError, RigError
+        parser = args = None
         try:
             _check_environment()
             _import_mujoco()
@@ -148,13 +149,13 @@ def main(argv: list[str] | None = None) -> int:
             with command_line(["rig", *(sys.argv[1:] if argv is None else argv)]):
                 return int(args.func(args) or 0)
         except DivergenceError as exc:
-            say(f"{prog}: engine instability: {exc}")
+            say(f"{prog}: engine instability: {_in_flags(exc, parser, args)}")
             return EXIT_DIVERGED
         except (OutputError, CheckFailed) as exc:
-            say(f"{prog}: error: {exc}")
+            say(f"{prog}: error: {_in_flags(exc, parser, args)}")
             return EXIT_FAILED
         except RigError as exc:
-            say(f"{prog}: error: {exc}")
+            say(f"{prog}: error: {_in_flags(exc, parser, args)}")
             return EXIT_BAD_INPUT
         except MemoryError:
             say(f"{prog}: error: out of memory; {_MEMORY_ADVICE.get(prog, _MEMORY_DEFAULT)}")
@@ -184,6 +185,25 @@ def main(argv: list[str] | None = None) -> int:
         if previous is not None:
             signal.signal(signal.SIGINT, previous[0])
             signal.signal(signal.SIGTERM, previous[1])
+
+
+def command_parser(parser, command: str | None):
+    """The sub-command's own parser (``rig <command>``), or None."""
+    for a in getattr(parser, "_actions", ()):
+        if a.dest == "command" and command in getattr(a, "choices", {}):
+            return a.choices[command]
+    return None
+
+
+def _in_flags(exc: BaseException, parser, args) -> str:
+    """A library error's message with its Python arguments written as this command's flags."""
+    from rig.cli.messages import option_strings, translate
+    from rig.errors import ParameterError
+    sub = command_parser(parser, getattr(args, "command", None))
+    if sub is None or not (isinstance(exc, ParameterError) or getattr(exc, "arguments", ())):
+        return str(exc)
+    return translate(str(exc), getattr(exc, "arguments", ()), flags=option_strings(sub),
+                     typed=args)
 
 
 def say(text: str) -> None:
