@@ -57,6 +57,14 @@ numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 
+# A reference that resolves to nothing fails the -W build, so a renamed or removed
+# module (rig.io.lab_nwb once rendered silently) cannot linger in a page or docstring.
+# Ignored: third-party names only, which these docs do not link (no intersphinx).
+nitpicky = True
+nitpick_ignore_regex = [
+    (r"py:.*", r"(numpy|np|scipy|pandas|pd|matplotlib|mujoco|jax|dask|distributed|xarray)(\..*)?"),
+]
+
 sphinx_gallery_conf = {
     "examples_dirs": "examples",
     "gallery_dirs": "auto_examples",

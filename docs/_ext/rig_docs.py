@@ -30,6 +30,12 @@ so refreshing a table is: rerun the command, copy its JSON here, add the
    ``|Im p|``), which reStructuredText would read as substitutions; outside
    literals, roles and doctest lines such bars are escaped before numpydoc
    and autodoc see them, so the docstrings stay readable in ``help()``.
+
+6. With ``nitpicky`` (docs/conf.py) every Python reference must resolve. The
+   reference documents the public API only, so a docstring's ``:func:`` to an
+   internal function that exists (``rig.analysis.fitting.fit_second_order``)
+   has no page to link: it renders as code. One whose target exists nowhere
+   (a module since removed, a misspelt name) still fails the build.
 """
 
 from __future__ import annotations
@@ -466,6 +472,56 @@ def check_api_listing(app, env) -> None:
                        location="api")
 
 
+# ----------------------------------------------------------------------------- references
+
+def _exists(dotted: str) -> bool:
+    """Whether ``a.b.c`` names a module, or an attribute or dataclass field below one."""
+    import dataclasses
+    import importlib
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        for name in parts[cut:]:
+            if hasattr(obj, name):
+                obj = getattr(obj, name)
+            elif (dataclasses.is_dataclass(obj)
+                  and name in {f.name for f in dataclasses.fields(obj)}):
+                return name == parts[-1]
+            else:
+                return False
+        return True
+    return False
+
+
+def undocumented_target(app, env, node, contnode):
+    """A ``py`` reference to an existing rig object without a page: render it as code.
+
+    Candidates are the target itself, then relative to the docstring's class and
+    module and each package above it, as Python's own name lookup would find it.
+    Returning ``None`` leaves the reference missing, which ``nitpicky`` turns
+    into a warning (an error under ``-W``).
+    """
+    if node.get("refdomain") != "py":
+        return None
+    target = node["reftarget"].lstrip(".~")
+    module = node.get("py:module") or ""
+    cls = node.get("py:class") or ""
+    scopes = [f"{module}.{cls}"] if module and cls else []
+    # autosummary documents rig.frequency_response under module "rig"; the docstring's
+    # own module (rig.analysis.api) is in its source, "...: docstring of a.b.c"
+    where = re.search(r"docstring of ([\w.]+)", node.source or contnode.source or "")
+    for dotted in (module, where.group(1) if where else ""):
+        parts = dotted.split(".") if dotted else []
+        scopes += [".".join(parts[:k]) for k in range(len(parts), 0, -1)]
+    candidates = [target, *(f"{s}.{target}" for s in scopes), f"rig.{target}"]
+    if any(c.split(".")[0] == "rig" and _exists(c) for c in candidates):
+        return contnode
+    return None
+
+
 # ----------------------------------------------------------------------------- module map
 
 #: The layers, lowest first: imports only go down (tests/test_architecture.py).
@@ -537,6 +593,7 @@ def setup(app):
     app.add_directive("rig-table", RigTable)
     app.add_directive("rig-layers", RigLayers)
     app.connect("env-check-consistency", check_api_listing)
+    app.connect("missing-reference", undocumented_target)
     # before numpydoc's own handler (priority 500), so its sections see escaped text
     app.connect("autodoc-process-docstring", escape_bars, priority=400)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
