@@ -357,6 +357,87 @@ def render_bench_sweep(d: dict) -> list[str]:
     return lines
 
 
+def _clopper(ci) -> str:
+    lo, hi = ci
+    return f"{fixed(100 * lo, 1)}–{fixed(100 * hi, 1)} %"
+
+
+def render_bench_meter(d: dict) -> list[str]:
+    """scripts/bench_meter.py: the BLA rule's power per variant, false alarms, shared β."""
+    fa, pw, sb = d["false_alarm"], d["power"], d["shared_beta"]
+    factors = ["× 1/30", "× 1/10", "× 1/3", "× 1 (moderate)"]
+    rows = []
+    for name, v in pw["variants"].items():
+        rs = v["rows"]
+        unit = rs[0]["strength_unit"]
+        rows.append([f"`{name}` ({unit})", *(f"{g(r['strength'])}: {r['detected']}/{r['trials']} "
+                                             f"({g(r['distortion_rel_median'], 2)})" for r in rs)])
+    s, ps = fa["settings"], pw["settings"]
+    lines = table(["variant", *factors[:len(rows[0]) - 1]], rows)
+    lines += ["", f"Power: {ps['engine']}, dt {g(ps['dt_s'])} s, T {g(ps['T_s'])} s, "
+                  f"P {ps['P']}, M {ps['M']}, {g(100 * ps['noise'])} % noise, "
+                  f"{len(ps['design_seeds'])} design × {len(ps['noise_seeds'])} noise seeds per "
+                  "strength; each cell is strength: detected/trials (median noise-free "
+                  "distortion std over the BLA gain, 0.5–50 Hz).",
+              "", f"False alarms ({s['engine']}, {s['load']}, dt {g(s['dt_s'])} s, T "
+                  f"{g(s['T_s'])} s, P {s['P']}, M {s['M']} at {g(s['rate_hz'])}/s, "
+                  f"{g(100 * s['noise'])} % noise): detected in {fa['detected']} of {fa['n']} "
+                  f"seeds = {fixed(100 * fa['false_alarm_rate'], 1)} % (95 % Clopper–Pearson "
+                  f"{_clopper(fa['false_alarm_ci95'])}); p ≤ 0.05 in "
+                  f"{fixed(100 * fa['per_band_rate_p_le_0.05'], 2)} % of the "
+                  f"{fa['bands_tested']} bands per run; band p-values against uniform: "
+                  f"KS p = {fixed(fa['ks_uniform_p_value_of_band_p'], 2)}.",
+              "", f"One β for all loads ({', '.join(sb['settings']['loads'])}, "
+                  f"{g(100 * sb['settings']['noise'])} % noise, {sb['n']} seeds): KS distance "
+                  f"{fixed(sb['ks_statistic'], 3)} from uniform (p = {fixed(sb['ks_p_value'], 2)}), "
+                  f"rejected at 5 % in {sb['rejected_at_0.05']} of {sb['n']}; with β "
+                  f"{g(100 * (sb['settings']['beta_step_isometric'] - 1))} % higher under the "
+                  f"isometric load rejected in {sb['power_beta_step']['rejected']} of "
+                  f"{sb['power_beta_step']['n']}."]
+    return lines
+
+
+def render_bench_variants(d: dict) -> list[str]:
+    """scripts/bench_variants.py: each variant's step against the linear one, CPU time."""
+    res = {k: v for k, v in d["results"].items() if k != "linear"}
+
+    def groups():
+        smooth = [k for k in res if k in ("ki2", "ki3", "kp2", "kp3", "B2", "B3")]
+        if smooth:
+            yield ", ".join(smooth), smooth
+        for k in res:
+            if k not in smooth:
+                yield k.replace("_", "-"), [k]
+    def span(v):
+        return fixed(v[0], 3) if len(v) == 1 else f"{fixed(min(v), 3)}–{fixed(max(v), 3)}"
+
+    rows = []
+    for label, ks in groups():
+        r = [res[k]["ratio_to_linear"] for k in ks]
+        w = [res[k]["wall_ratio_to_linear"] for k in ks]
+        bounds = sorted({res[k]["bound"] for k in ks})
+        ok = all(res[k]["within_bound"] for k in ks)
+        rows.append([label, span(r), span(w), " / ".join(g(b) for b in bounds),
+                     "yes" if ok else "**no**"])
+    c = d["condition"]
+    lines = table(["variant", "ratio to the linear step (CPU)", "wall-time ratio", "bound",
+                   "within"], rows)
+    lines += ["", f"{c['muscle']}, ke {g(c['ke_g_per_mm'])} g/mm, M {g(c['M_g'])} g, "
+                  f"{c['train']}, dt {g(c['dt_s'])} s, {c['threads']} thread, fastest of "
+                  f"{c['repeats']} repeats; the linear step "
+                  f"{fixed(d['results']['linear']['ns_per_step'], 0)} ns."]
+    return lines
+
+
+def render_friction_creep(d: dict) -> list[str]:
+    """``nonlinearity.friction_creep`` of ``rig twitch --friction``, one run per load mass."""
+    rows = [[f"{r['load_mass_g']:g} g", g(r["stick_viscosity_N_s_per_m"], 2),
+             g(r["creep_mm_per_s_per_g"], 2), g(r["measured_creep_mm_per_s_per_g"], 2)]
+            for r in d["runs"]]
+    return table(["load mass", "c (N·s/m)", "creep, mm/s per g (predicted)",
+                  "creep, mm/s per g (measured by the probe)"], rows)
+
+
 def render_generic(d: dict) -> list[str]:
     """A file with ``"table": {"columns": [...], "rows": [[...], ...], "caption": "..."}``.
 
@@ -389,6 +470,9 @@ RENDERERS: dict[str, Callable[[dict], list[str]]] = {
     "identify": render_identify,
     "reproduce": render_reproduce,
     "bench_sweep": render_bench_sweep,
+    "bench_meter": render_bench_meter,
+    "bench_variants": render_bench_variants,
+    "friction_creep": render_friction_creep,
 }
 
 
