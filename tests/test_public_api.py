@@ -114,7 +114,7 @@ def test_closed_form():
     m, ke = rig.preset("plantaris"), 20 * G
     # Eq. (9) by hand, in the paper's units
     alpha = (90 + 220 * 20 / (220 + 20)) / 4.1
-    assert rig.closed_form.alpha(m, ke) == pytest.approx(alpha, rel=1e-12)
+    assert rig.closed_form.alpha(m, rig.Load(ke=ke)) == pytest.approx(alpha, rel=1e-12)
     assert rig.closed_form.k_effective(m) == pytest.approx(90 * 220 / 310 * G, rel=1e-12)
 
 
@@ -237,9 +237,9 @@ def test_fit_eq8(at_rest):
     fit = rig.fit_eq8(rig.frequency_response(at_rest, method="local-polynomial"))
     # Eq. (9) and beta of the muscle simulated; the engine's node masses and step (0.2 %)
     # and the 5 % cap of Eq. (8)'s symmetric rates near each other: 1 %
-    assert fit.alpha_per_s == pytest.approx(rig.closed_form.alpha(m, ld.ke), rel=0.01)
+    assert fit.alpha_per_s == pytest.approx(rig.closed_form.alpha(m, ld), rel=0.01)
     assert fit.beta_per_s == pytest.approx(m.beta, rel=0.01)
-    assert fit.G0 == pytest.approx(rig.closed_form.G0(m, ld.ke), rel=0.01)      # Eq. (13)
+    assert fit.G0 == pytest.approx(rig.closed_form.G0(m, ld), rel=0.01)      # Eq. (13)
 
 
 # --------------------------------------------------------------------------- identify

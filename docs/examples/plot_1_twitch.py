@@ -34,9 +34,9 @@ for mass_g, colour in ((40, "#d95f02"), (300, "#1b9e77"), (1500, "#7570b3")):
           f"{100 * predicted_max_rel_error(muscle, load, tw.recording.meta['dt_s']):.4f} %)")
 
 cf = rig.closed_form  # the paper's Eqs. 4-22; for the elastic load alone (M = 0):
-ke = rig.Load.from_paper_units(ke=66).ke
-print(f"Eq. (9) alpha {cf.alpha(muscle, ke):.2f} 1/s, "
-      f"Eq. (13) G0 {cf.G0(muscle, ke):.4g} N*s per impulse, "
+spring = rig.Load.from_paper_units(ke=66)
+print(f"Eq. (9) alpha {cf.alpha(muscle, spring):.2f} 1/s, "
+      f"Eq. (13) G0 {cf.G0(muscle, spring):.4g} N*s per impulse, "
       f"Eq. (16) k {cf.k_effective(muscle):.4g} N/m")
 
 ax.set_xlabel("time (ms)")

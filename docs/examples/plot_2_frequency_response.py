@@ -25,7 +25,7 @@ fit = rig.fit_eq8(resp)
 print(f"estimator: {resp.method}, {resp.frequency_hz.size} frequencies")
 
 cf = rig.closed_form
-alpha, G0 = cf.alpha(muscle, load.ke), cf.G0(muscle, load.ke)
+alpha, G0 = cf.alpha(muscle, load), cf.G0(muscle, load)
 print(f"alpha {fit.alpha_per_s:.3f} 1/s (Eq. 9: {alpha:.3f}), beta {fit.beta_per_s:.3f} 1/s "
       f"(preset: {muscle.beta:.3f}), G0 {fit.G0:.4g} N*s/impulse (Eq. 13: {G0:.4g})")
 

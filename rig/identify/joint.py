@@ -149,7 +149,7 @@ class JointFit:
 
 
 def _features(m: Muscle, ke: float) -> np.ndarray:
-    return np.log([cf.alpha(m, ke), m.beta, cf.G0(m, ke)])
+    return np.log([cf.alpha(m, Load(ke=ke)), m.beta, cf.G0(m, Load(ke=ke))])
 
 
 def initial_muscle(rates, G0s, loads, fixed: dict) -> Muscle | None:
@@ -186,7 +186,7 @@ def initial_muscle(rates, G0s, loads, fixed: dict) -> Muscle | None:
         base.update({k: v for k, v in fixed.items() if k != "C"})
         probe = Muscle(C=1.0, **{k: base[k] for k in ("ki", "kp", "B", "beta")})
         ke_max = max(kes)
-        base["C"] = fixed.get("C", max(G0s) / cf.G0(probe, ke_max))
+        base["C"] = fixed.get("C", max(G0s) / cf.G0(probe, Load(ke=ke_max)))
         x0 = np.log([max(base[n], 1e-12) for n in free])
 
         def resid(x, base=base):

@@ -69,7 +69,7 @@ def _start_for_masses(analyses, method, fixed, delays0, auto):
     a0 = analyses[0]
     for name in ("plantaris", "table1"):
         m = preset(name).replace(**{k: v for k, v in fixed.items()})
-        g = cf.G0(m, a0.rec.load.ke)
+        g = cf.G0(m, a0.rec.load)
         if "C" not in fixed:
             m = m.replace(C=m.C * abs(a0.guess["G0"]) / g)
         jf = fit_joint([a.preps[method] for a in analyses], [a.rec.load for a in analyses], m,
@@ -89,7 +89,7 @@ def _start_from_rates(method, el, el_kes, fixed):
     if len(el_kes) < 2 and "beta" not in fixed:        # beta from alpha(ki, kp, B)
         probe = Muscle(C=1.0, beta=1.0, **{k: fixed[k] for k in ("ki", "kp", "B")})
         r = el[0].fits[method].rates
-        al = cf.alpha(probe, el[0].rec.load.ke)
+        al = cf.alpha(probe, el[0].rec.load)
         fx["beta"] = max((r[0].value, r[1].value), key=lambda v: abs(math.log(v / al)))
     return initial_muscle([(a.fits[method].rates[0].value, a.fits[method].rates[1].value)
                            for a in el], [a.fits[method].G0.value for a in el],

@@ -21,6 +21,7 @@ import numpy as np
 
 from rig.theory import closed_form as cf
 from rig.model import units
+from rig.model.params import Load
 from rig.errors import ParameterError
 
 __all__ = ["PHASE_CI_MAX_DEG", "render_markdown", "supported_phase", "write_outputs"]
@@ -218,7 +219,7 @@ def _figures(result, folder: Path) -> list[str]:
         if muscle is not None:
             xs = np.logspace(math.log10(max(kes.min() / 2, 0.1) if kes.size else 1.0),
                              math.log10(xmax), 200)
-            ax.plot(xs, [cf.alpha(muscle, units.stiffness_to_si(x)) for x in xs], "C3",
+            ax.plot(xs, [cf.alpha(muscle, Load.from_paper_units(ke=x)) for x in xs], "C3",
                     label="joint fit, Eq. (9)")
             ax.axhline(cf.alpha_isometric(muscle), color="C3", ls=":", lw=0.8)
         pw = result.paper_way

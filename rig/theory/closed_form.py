@@ -10,13 +10,19 @@ to a stimulus train (impulses per second).
 Isometric loads (``ke = inf``) have no finite P(s); there G = F is the limit
 of Eq. (8) as ke -> inf, ki*C / ((s + beta)(B s + kp + ki)), and X = 0.
 
+One convention: a function whose equation depends on the load takes
+``(muscle, load, ...)`` with a :class:`~rig.model.params.Load` (its ``ke``,
+``M`` and ``D`` as the equation needs them). The few whose equation fixes the
+load take the muscle alone: Eq. (11) (isometric), Eq. (12) (ke = ki), Eq. (16)
+(no load) and Eq. (18) (ke -> 0).
+
 Examples
 --------
 >>> from rig.model.params import Load, preset
 >>> muscle = preset("plantaris")
->>> round(alpha(muscle, math.inf), 2)   # Eq. (11), 1/s
+>>> round(alpha(muscle, Load.isometric()), 2)   # Eq. (11), 1/s
 75.61
->>> bool(abs(G(muscle, Load(ke=math.inf), 0.0) - G0(muscle, math.inf)) < 1e-12)
+>>> bool(abs(G(muscle, Load.isometric(), 0.0) - G0(muscle, Load.isometric())) < 1e-12)
 True
 """
 
@@ -43,6 +49,15 @@ def _trim(c) -> np.ndarray:
 def _s_plus_beta(muscle: Muscle) -> np.ndarray:
     """Denominator of the active state A(s) = C/(s + beta)."""
     return np.array([1.0, muscle.beta])
+
+
+def _check_load(load) -> Load:
+    """The load itself; a bare number (the old ``ke`` argument) is refused by name."""
+    if not isinstance(load, Load):
+        raise TypeError(f"load = {load!r} ({type(load).__name__}) is not a Load: the closed "
+                        "form takes (muscle, load, ...); allowed: a rig.Load, e.g. "
+                        "Load(ke=...) in N/m or Load.isometric()")
+    return load
 
 
 def _check_signal(signal: str) -> str:
@@ -138,16 +153,20 @@ def X(muscle: Muscle, load: Load, s) -> np.ndarray:
 
 # --------------------------------------------------------------------------- Eqs. (9)-(19), (22)
 
-def alpha(muscle: Muscle, ke: float) -> float:
-    """Visco-elastic rate constant, Eq. (9): [kp + ki ke/(ki+ke)]/B, 1/s (ke = inf: Eq. 11)."""
-    if math.isinf(ke):
+def alpha(muscle: Muscle, load: Load) -> float:
+    """Visco-elastic rate constant, Eq. (9): [kp + ki ke/(ki+ke)]/B, 1/s (ke = inf: Eq. 11).
+
+    Only the load's ``ke`` (N/m) enters: Eq. (9) is the elastic load's rate.
+    """
+    ke = _check_load(load).ke
+    if load.is_isometric:
         return alpha_isometric(muscle)
     return (muscle.kp + muscle.ki * ke / (muscle.ki + ke)) / muscle.B
 
 
-def alpha_weak_spring(muscle: Muscle, ke: float) -> float:
-    """Eq. (10), the ke -> 0 form of Eq. (9): (kp + ke)/B, 1/s."""
-    return (muscle.kp + ke) / muscle.B
+def alpha_weak_spring(muscle: Muscle, load: Load) -> float:
+    """Eq. (10), the ke -> 0 form of Eq. (9): (kp + ke)/B, 1/s (the load's ``ke``, N/m)."""
+    return (muscle.kp + _check_load(load).ke) / muscle.B
 
 
 def alpha_isometric(muscle: Muscle) -> float:
@@ -160,22 +179,26 @@ def alpha_half_way(muscle: Muscle) -> float:
     return (muscle.kp + muscle.ki / 2.0) / muscle.B
 
 
-def G0(muscle: Muscle, ke: float) -> float:
+def G0(muscle: Muscle, load: Load) -> float:
     """Low-frequency gain, Eq. (13): ki ke C / (beta [kp ki + ke(kp+ki)]), N*s per impulse.
 
-    ke = inf gives the isometric Eq. (14), ki C / ((kp + ki) beta).
+    The load's ``ke`` (N/m; M and D do not change G at s = 0); ke = inf gives
+    the isometric Eq. (14), ki C / ((kp + ki) beta).
     """
     ki, kp, C, beta = muscle.ki, muscle.kp, muscle.C, muscle.beta
-    if math.isinf(ke):
+    ke = _check_load(load).ke
+    if load.is_isometric:
         return ki * C / ((kp + ki) * beta)
     return ki * ke * C / (beta * (kp * ki + ke * (kp + ki)))
 
 
-def inverse_G0_beta(muscle: Muscle, ke: float) -> float:
+def inverse_G0_beta(muscle: Muscle, load: Load) -> float:
     """Eq. (15): 1/(G0 beta) = [(kp+ki)/ki + kp/ke] / C, 1/N (linear in 1/ke).
 
-    slope/intercept of this line against 1/ke is k_effective (Eq. 16).
+    The load's ``ke`` (N/m); slope/intercept of this line against 1/ke is
+    k_effective (Eq. 16).
     """
+    ke = _check_load(load).ke
     inv_ke = 0.0 if math.isinf(ke) else (math.inf if ke == 0 else 1.0 / ke)
     return ((muscle.kp + muscle.ki) / muscle.ki + muscle.kp * inv_ke) / muscle.C
 
@@ -185,9 +208,12 @@ def k_effective(muscle: Muscle) -> float:
     return muscle.kp * muscle.ki / (muscle.kp + muscle.ki)
 
 
-def G_high_frequency_asymptote(muscle: Muscle, ke: float, s) -> np.ndarray:
-    """Eq. (17): G -> G0 alpha beta / s^2 for an elastic load as s -> inf, N*s per impulse."""
-    return G0(muscle, ke) * alpha(muscle, ke) * muscle.beta / np.asarray(s, dtype=complex) ** 2
+def G_high_frequency_asymptote(muscle: Muscle, load: Load, s) -> np.ndarray:
+    """Eq. (17): G -> G0 alpha beta / s^2 for an elastic load as s -> inf, N*s per impulse.
+
+    G0 (Eq. 13) and alpha (Eq. 9) of the load's ``ke``.
+    """
+    return G0(muscle, load) * alpha(muscle, load) * muscle.beta / np.asarray(s, dtype=complex) ** 2
 
 
 def X0_weak_spring(muscle: Muscle) -> float:
@@ -206,12 +232,22 @@ def G_inertial_asymptote(muscle: Muscle, load: Load, s) -> np.ndarray:
     return load.ke * muscle.ki * muscle.C / (load.M * muscle.B * s ** 4)
 
 
-def F_high_frequency_asymptote(muscle: Muscle, s) -> np.ndarray:
+def F_high_frequency_asymptote(muscle: Muscle, load: Load, s) -> np.ndarray:
     """Eq. (22): F -> ki C / (B s^2) as s -> inf, N*s per impulse.
 
     Holds for a load with mass or damping (M > 0 or D > 0); a pure elastic
-    load has F = G, which follows Eq. (17) instead.
+    load has F = G, which follows Eq. (17) instead, and an isometric one
+    F = G of the isometric limit.
+
+    Raises
+    ------
+    ParameterError
+        For a pure elastic or an isometric load.
     """
+    if not (_check_load(load).M > 0.0 or load.D > 0.0):
+        raise ParameterError(f"M = {load.M:g} kg, D = {load.D:g} N*s/m: Eq. (22) needs a load "
+                             "with mass or damping (M > 0 kg or D > 0 N*s/m); a pure elastic "
+                             "load's F = G follows Eq. (17)")
     return muscle.ki * muscle.C / (muscle.B * np.asarray(s, dtype=complex) ** 2)
 
 

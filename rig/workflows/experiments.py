@@ -278,7 +278,7 @@ class ResponseResult:
             "alpha_fit_per_s": None if self.fit is None else self.fit.alpha_per_s,
             "beta_fit_per_s": None if self.fit is None else self.fit.beta_per_s,
             "G0_fit": None if self.fit is None else self.fit.G0,
-            "alpha_closed_form_per_s": (cf.alpha(r.muscle, r.load.ke) if
+            "alpha_closed_form_per_s": (cf.alpha(r.muscle, r.load) if
                                         (r.load.is_elastic or r.load.is_isometric) else None),
             "beta_true_per_s": r.muscle.beta,
             "G0_closed_form": float(abs(cf.G(r.muscle, r.load, 0.0))),

@@ -75,7 +75,7 @@ def test_fix_beta_makes_one_recording_enough(lab, capsys):
     from rig.theory import closed_form as cf
     alpha = d["per_recording"][0]["alpha_per_s"]["value"]
     # 2 % noise on 16 s: the rate is within 2 %
-    assert alpha == pytest.approx(cf.alpha(MUSCLE, Load.from_paper_units(ke=30).ke), rel=0.02)
+    assert alpha == pytest.approx(cf.alpha(MUSCLE, Load.from_paper_units(ke=30)), rel=0.02)
 
 
 @pytest.mark.parametrize("argv,match", [

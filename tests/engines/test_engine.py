@@ -64,9 +64,9 @@ def test_elastic_fit_recovers_alpha_and_beta(report):
             continue
         fit = case.response.fit
         # the estimate is within 0.1 % of Eq. (7) over the band: a 0.5 % fit tolerance
-        assert fit.alpha_per_s == pytest.approx(cf.alpha(MUSCLE, load.ke), rel=5e-3)
+        assert fit.alpha_per_s == pytest.approx(cf.alpha(MUSCLE, load), rel=5e-3)
         assert fit.beta_per_s == pytest.approx(MUSCLE.beta, rel=5e-3)
-        assert fit.G0 == pytest.approx(cf.G0(MUSCLE, load.ke), rel=5e-3)
+        assert fit.G0 == pytest.approx(cf.G0(MUSCLE, load), rel=5e-3)
 
 
 @pytest.mark.slow

@@ -137,9 +137,9 @@ def test_one_elastic_recording_gives_rates_and_G0_only():
     r = d["per_recording"][0]
     assert r["alpha_per_s"]["value"] is None and "symmetric" in r["alpha_per_s"]["reason"]
     fast, slow = r["rates_per_s"]
-    a, b = cf.alpha(m, units.stiffness_to_si(66)), m.beta
+    a, b = cf.alpha(m, Load.from_paper_units(ke=66)), m.beta
     assert fast["value"] > slow["value"]
-    g0 = units.force_from_si(cf.G0(m, units.stiffness_to_si(66)))
+    g0 = units.force_from_si(cf.G0(m, Load.from_paper_units(ke=66)))
     for est, tv in ((fast, max(a, b)), (slow, min(a, b)), (r["G0_g_s_per_impulse"], g0)):
         lo, hi = est["ci95"]
         # within 4 standard errors (the 95 % half-width is 1.96 of them)
@@ -167,7 +167,7 @@ def test_mass_and_damped_loads_through_eq7():
     assert r["rates_per_s"][0]["value"] is None and "mass" in r["rates_per_s"][0]["reason"]
     # G0 (Eq. 13) of the joint fit at this load: as accurate as C, within 1 %
     assert r["G0_g_s_per_impulse"]["value"] == pytest.approx(
-        units.force_from_si(cf.G0(TABLE1, units.stiffness_to_si(66))), rel=0.01)
+        units.force_from_si(cf.G0(TABLE1, Load.from_paper_units(ke=66))), rel=0.01)
 
 
 @pytest.mark.slow
@@ -250,9 +250,9 @@ def test_rate_and_gain_intervals_cover():
     95 % falls below that with probability 0.008; the bench pools >= 500 trials)."""
     ke = units.stiffness_to_si(100)
     load = Load(ke=ke)
-    truth = (max(cf.alpha(STIFF_FAST, ke), STIFF_FAST.beta),
-             min(cf.alpha(STIFF_FAST, ke), STIFF_FAST.beta),
-             units.force_from_si(cf.G0(STIFF_FAST, ke)))
+    truth = (max(cf.alpha(STIFF_FAST, load), STIFF_FAST.beta),
+             min(cf.alpha(STIFF_FAST, load), STIFF_FAST.beta),
+             units.force_from_si(cf.G0(STIFF_FAST, load)))
     hits = np.zeros(3, dtype=int)
     for s in range(40):
         rec = synthetic_recording(STIFF_FAST, load, duration_s=8, seed=100 + s,

@@ -31,24 +31,25 @@ def hand_G(m: Muscle, ld: Load, s):
 def test_alpha_weak_spring_limit():
     ke = 1e-3 * PLANTARIS.ki
     # Eq. (9) - Eq. (10) = [ki ke/(ki+ke) - ke]/B = -ke^2/(B (ki+ke)) by hand.
-    diff = cf.alpha(PLANTARIS, ke) - cf.alpha_weak_spring(PLANTARIS, ke)
+    diff = cf.alpha(PLANTARIS, Load(ke=ke)) - cf.alpha_weak_spring(PLANTARIS, Load(ke=ke))
     expected = -ke**2 / (PLANTARIS.B * (PLANTARIS.ki + ke))
     assert diff == pytest.approx(expected, rel=1e-6)  # round-off in a difference of ~1e-6 relative
-    rel = abs(diff) / cf.alpha_weak_spring(PLANTARIS, ke)
+    rel = abs(diff) / cf.alpha_weak_spring(PLANTARIS, Load(ke=ke))
     assert rel < ke / PLANTARIS.ki                   # the neglected term is O(ke/ki)
 
 
 def test_alpha_isometric_limit():
-    assert cf.alpha(PLANTARIS, math.inf) == cf.alpha_isometric(PLANTARIS)
+    assert cf.alpha(PLANTARIS, Load.isometric()) == cf.alpha_isometric(PLANTARIS)
     ke = 1e9 * PLANTARIS.ki
     # ki ke/(ki+ke) = ki (1 - ki/ke + ...): relative gap ~ ki^2/(ke (kp+ki)) ~ 1e-9
-    assert cf.alpha(PLANTARIS, ke) == pytest.approx(cf.alpha_isometric(PLANTARIS), rel=1e-8)
+    assert cf.alpha(PLANTARIS, Load(ke=ke)) == pytest.approx(cf.alpha_isometric(PLANTARIS),
+                                                      rel=1e-8)
 
 
 def test_alpha_half_way_point():
     # Eq. (12) is Eq. (9) at ke = ki exactly; only round-off separates them.
-    assert cf.alpha(PLANTARIS, PLANTARIS.ki) == pytest.approx(cf.alpha_half_way(PLANTARIS),
-                                                              rel=1e-14)
+    assert cf.alpha(PLANTARIS, Load(ke=PLANTARIS.ki)) == pytest.approx(
+        cf.alpha_half_way(PLANTARIS), rel=1e-14)
 
 
 def test_plantaris_numbers_in_paper_units():
@@ -56,7 +57,8 @@ def test_plantaris_numbers_in_paper_units():
     # the g/mm -> N/m factor cancels in the ratios; 1e-12 allows for round-off only
     assert cf.alpha_isometric(m) == pytest.approx(310.0 / 4.1, rel=1e-12)   # 75.61 1/s
     assert cf.alpha_isometric(m) == pytest.approx(75.61, abs=5e-3)          # printed to 2 d.p.
-    assert cf.alpha_weak_spring(m, 0.0) == pytest.approx(90.0 / 4.1, rel=1e-12)  # 21.95 1/s
+    assert cf.alpha_weak_spring(m, Load(ke=0.0)) == pytest.approx(90.0 / 4.1,
+                                                           rel=1e-12)  # 21.95 1/s
     k = units.stiffness_from_si(cf.k_effective(m))
     assert k == pytest.approx(90.0 * 220.0 / 310.0, rel=1e-12)               # 63.87 g/mm
     assert round(k) == 64  # paper prints 63 (truncated, or from its fitted alpha = 74.4)
@@ -93,14 +95,14 @@ def test_elastic_poles_are_alpha_and_beta():
 def test_G0_is_the_zero_frequency_limit(ke_g_mm):
     ke = units.stiffness_to_si(ke_g_mm)
     for load in (Load(ke=ke), Load(ke=ke, M=0.3, D=5.0)):    # Eq. (13) does not depend on M, D
-        assert abs(cf.G(PLANTARIS, load, 0.0)) == pytest.approx(cf.G0(PLANTARIS, ke),
+        assert abs(cf.G(PLANTARIS, load, 0.0)) == pytest.approx(cf.G0(PLANTARIS, load),
                                                                 rel=1e-13)  # round-off
 
 
 def test_eq15_is_linear_in_inverse_ke_with_slope_over_intercept_k():
     kes = units.stiffness_to_si(np.array([5.0, 10.0, 20.0, 66.0, 200.0]))
-    y = np.array([1.0 / (cf.G0(PLANTARIS, k) * PLANTARIS.beta) for k in kes])
-    np.testing.assert_allclose(y, [cf.inverse_G0_beta(PLANTARIS, k) for k in kes],
+    y = np.array([1.0 / (cf.G0(PLANTARIS, Load(ke=k)) * PLANTARIS.beta) for k in kes])
+    np.testing.assert_allclose(y, [cf.inverse_G0_beta(PLANTARIS, Load(ke=k)) for k in kes],
                                rtol=1e-13)                   # round-off
     slope, intercept = np.polyfit(1.0 / kes, y, 1)
     assert np.max(np.abs(np.polyval([slope, intercept], 1.0 / kes) - y)) < 1e-12 * y.max()
@@ -110,10 +112,11 @@ def test_eq15_is_linear_in_inverse_ke_with_slope_over_intercept_k():
 def test_eq14_is_the_isometric_limit():
     m = PLANTARIS
     iso = m.ki * m.C / ((m.kp + m.ki) * m.beta)              # Eq. (14) by hand
-    assert cf.G0(m, math.inf) == pytest.approx(iso, rel=1e-14)          # round-off
-    assert cf.G0(m, 1e9 * m.ki) == pytest.approx(iso, rel=1e-8)         # O(ki/ke) = 1e-9
+    assert cf.G0(m, Load.isometric()) == pytest.approx(iso, rel=1e-14)          # round-off
+    assert cf.G0(m, Load(ke=1e9 * m.ki)) == pytest.approx(iso, rel=1e-8)         # O(ki/ke) = 1e-9
     assert abs(cf.G(m, Load.isometric(), 0.0)) == pytest.approx(iso, rel=1e-14)  # round-off
-    assert cf.inverse_G0_beta(m, math.inf) == pytest.approx(1.0 / (iso * m.beta), rel=1e-14)
+    assert cf.inverse_G0_beta(m, Load.isometric()) == pytest.approx(1.0 / (iso * m.beta),
+                                                                    rel=1e-14)
 
 
 # ----------------------------------------------------------------- high frequency, Eqs. (17)-(22)
@@ -123,7 +126,7 @@ S_HIGH = 2j * np.pi * 1e5                 # 100 kHz: |s| = 6.3e5 1/s
 
 def test_eq17_elastic_high_frequency():
     load = Load(ke=KE66)
-    r = cf.G(PLANTARIS, load, S_HIGH) / cf.G_high_frequency_asymptote(PLANTARIS, KE66, S_HIGH)
+    r = cf.G(PLANTARIS, load, S_HIGH) / cf.G_high_frequency_asymptote(PLANTARIS, load, S_HIGH)
     # next term of the expansion is (alpha + beta)/|s| ~ 1.4e-4
     assert abs(r - 1.0) < 1e-3
 
@@ -131,7 +134,7 @@ def test_eq17_elastic_high_frequency():
 def test_eq19_and_eq22_inertial_high_frequency():
     load = Load(ke=KE66, M=0.3, D=2.0)
     r19 = cf.G(PLANTARIS, load, S_HIGH) / cf.G_inertial_asymptote(PLANTARIS, load, S_HIGH)
-    r22 = cf.F(PLANTARIS, load, S_HIGH) / cf.F_high_frequency_asymptote(PLANTARIS, S_HIGH)
+    r22 = cf.F(PLANTARIS, load, S_HIGH) / cf.F_high_frequency_asymptote(PLANTARIS, load, S_HIGH)
     # next terms are O((beta + (ki+kp)/B + D/M)/|s|) ~ 1.5e-4
     assert abs(r19 - 1.0) < 1e-3
     assert abs(r22 - 1.0) < 1e-3
@@ -186,7 +189,7 @@ def test_elastic_twitch_is_the_double_exponential():
 
 def test_elastic_twitch_with_repeated_pole():
     ke = KE66
-    a = cf.alpha(PLANTARIS, ke)
+    a = cf.alpha(PLANTARIS, Load(ke=ke))
     m = PLANTARIS.replace(beta=a)         # alpha == beta: a double pole
     t = _t()
     K = m.ki * ke * m.C / (m.B * (m.ki + ke))
@@ -305,7 +308,8 @@ def test_fig4_resonance_peaks_40g_and_1500g():
     # paper: the 40 g peak is above 30 Hz and small; 1500 g peaks at about 5 Hz
     assert f40 is not None and f40 > 30.0, f"40 g peak = {f40} Hz (paper: > 30 Hz)"
     # "very small in amplitude compared to the low frequency gain": under a tenth of G0
-    assert abs(cf.G(PLANTARIS, _load(40.0), 2j * np.pi * f40)) < 0.1 * cf.G0(PLANTARIS, KE66)
+    g0 = cf.G0(PLANTARIS, Load(ke=KE66))
+    assert abs(cf.G(PLANTARIS, _load(40.0), 2j * np.pi * f40)) < 0.1 * g0
     assert f1500 is not None and 3.5 < f1500 < 6.5, f"1500 g peak = {f1500} Hz (paper: ~5 Hz)"
 
 
@@ -382,3 +386,25 @@ def test_trace_period_agrees_with_the_poles(M_g):
     # the beta-decay trend shifts the extrema of dy/dt a little; 3 % bounds it here
     assert feats["oscillation_period_s"] == pytest.approx(T, rel=0.03), (
         f"{M_g} g: trace {feats['oscillation_period_s']} s, poles {T} s")
+
+
+# ----------------------------------------------------------------- (muscle, load, ...)
+
+@pytest.mark.parametrize("func", [cf.alpha, cf.alpha_weak_spring, cf.G0, cf.inverse_G0_beta])
+def test_a_bare_ke_is_refused_by_name(func):
+    # the old (muscle, ke) form: a number where the Load goes
+    with pytest.raises(TypeError, match=r"not a Load.*\(muscle, load, \.\.\.\)"):
+        func(PLANTARIS, KE66)
+
+
+@pytest.mark.parametrize("load", [Load(ke=KE66), Load.isometric()])
+def test_eq22_refuses_a_load_without_mass_or_damping(load):
+    with pytest.raises(ParameterError, match="Eq. \\(22\\) needs a load with mass or damping"):
+        cf.F_high_frequency_asymptote(PLANTARIS, load, S_HIGH)
+
+
+def test_the_load_functions_read_ke_only_where_their_equation_does():
+    # Eqs. (9), (13), (15) are of ke alone: a mass and damper on the same spring change nothing
+    bare, heavy = Load(ke=KE66), Load(ke=KE66, M=0.3, D=2.0)
+    for func in (cf.alpha, cf.alpha_weak_spring, cf.G0, cf.inverse_G0_beta):
+        assert func(PLANTARIS, heavy) == func(PLANTARIS, bare)

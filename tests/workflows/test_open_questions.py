@@ -130,8 +130,8 @@ def test_control_paper_way_matches_the_papers_algebra(study):
     # prediction, band-averaged, is the ratio a noise-free rig must give.
     ke = np.array(SMALL.springs_g_per_mm[:SMALL.n_weak])
     from rig.model import units
-    alpha = [cf.alpha(MUSCLE, units.stiffness_to_si(k)) for k in ke]
-    pw = paper_line_method(ke, np.array(alpha), cf.alpha(MUSCLE, math.inf))
+    alpha = [cf.alpha(MUSCLE, Load(ke=units.stiffness_to_si(k))) for k in ke]
+    pw = paper_line_method(ke, np.array(alpha), cf.alpha(MUSCLE, Load.isometric()))
     t = MUSCLE.to_paper_units()
     C = t["C"] * t["ki"] / (t["kp"] + t["ki"]) * (pw.kp + pw.ki) / pw.ki      # Eq. (14)
     pred = Muscle.from_paper_units(ki=pw.ki, kp=pw.kp, B=pw.B, C=C, beta=t["beta"])

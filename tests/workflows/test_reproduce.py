@@ -90,7 +90,7 @@ def test_truth_keys_in_paper_units(run):
 def test_alpha_matches_eq9(run):
     res, _ = run
     f2 = res["fig2"]
-    want = [cf.alpha(MUSCLE, units.stiffness_to_si(k)) for k in f2["ke_g_per_mm"]]
+    want = [cf.alpha(MUSCLE, Load(ke=units.stiffness_to_si(k))) for k in f2["ke_g_per_mm"]]
     # 1 %: an 8 s train with single-bin estimates fits alpha to ~0.1 % (engine gain
     # error ~0.1 %); 1 % leaves room for other seeds.
     np.testing.assert_allclose(f2["alpha_per_s"], want, rtol=0.01)
@@ -114,7 +114,7 @@ def test_paper_way_is_biased_high(run):
     res, _ = run
     f2 = res["fig2"]
     ke = np.array(f2["ke_g_per_mm"][:f2["n_weak"]])
-    a = np.array([cf.alpha(MUSCLE, units.stiffness_to_si(k)) for k in ke])
+    a = np.array([cf.alpha(MUSCLE, Load(ke=units.stiffness_to_si(k))) for k in ke])
     slope, intercept = np.polyfit(ke, a, 1)
     B, kp = 1 / slope, intercept / slope
     ki = cf.alpha_isometric(MUSCLE) * B - kp

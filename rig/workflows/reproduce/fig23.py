@@ -48,10 +48,9 @@ def analyse_fig2(muscle: Muscle, protocol: Protocol, sweep: list[ResponseResult]
     """Fig. 2 both ways; returns ``(fig2, fig2_exact, rates)``."""
     truth = _truth(muscle)
     ke_g = np.array(protocol.springs_g_per_mm, dtype=float)
-    ke_si = [r.recording.load.ke for r in sweep]
     rates = assign_rates_by_constancy([r.fit for r in sweep])
     alpha = np.array(rates.alpha_per_s)
-    alpha_cf = np.array([cf.alpha(muscle, k) for k in ke_si])
+    alpha_cf = np.array([cf.alpha(muscle, r.recording.load) for r in sweep])
     a_fin, a_iso = alpha[:-1], float(alpha[-1])
     n = protocol.n_weak
     pw = paper_line_method(ke_g[:n], a_fin[:n], a_iso)
@@ -131,7 +130,7 @@ def analyse_fig3(muscle: Muscle, sweep: list[ResponseResult], rates, fig2_exact:
     G0_g_s = np.array([units.force_from_si(r.fit.G0) for r in sweep])   # g*s/impulse
     beta = np.array(rates.beta_per_s)
     y = 1.0 / (G0_g_s * beta)                                      # 1/g per impulse
-    y_cf = np.array([1.0 / units.force_from_si(1.0 / cf.inverse_G0_beta(muscle, r.recording.load.ke))
+    y_cf = np.array([1.0 / units.force_from_si(1.0 / cf.inverse_G0_beta(muscle, r.recording.load))
                      for r in sweep])
     line: LineFit = fit_line(inv_ke, y)
     k = line.slope / line.intercept
@@ -142,7 +141,7 @@ def analyse_fig3(muscle: Muscle, sweep: list[ResponseResult], rates, fig2_exact:
         "inv_ke_mm_per_g": inv_ke.tolist(), "inv_G0_beta_per_g": y.tolist(),
         "inv_G0_beta_closed_form_per_g": y_cf.tolist(),
         "G0_g_s_per_impulse": G0_g_s.tolist(),
-        "G0_closed_form_g_s_per_impulse": [units.force_from_si(cf.G0(muscle, r.recording.load.ke))
+        "G0_closed_form_g_s_per_impulse": [units.force_from_si(cf.G0(muscle, r.recording.load))
                                            for r in sweep],
         "beta_per_s": beta.tolist(),
         "slope_per_mm": line.slope, "slope_se": line.slope_se,
