@@ -3,6 +3,20 @@
 Public names are re-exported here, one per line, and loaded on first use, so
 that ``import rig`` (and the ``rig`` command's start-up, where Ctrl-C must be
 handled) stays cheap.
+
+Layers, lowest first (each imports only those before it):
+
+* :mod:`.errors` - the exception hierarchy (``RigError``, ``ParameterError``, ...);
+* :mod:`.version` - the version, from the installed package's metadata;
+* :mod:`.model` - units, parameters, stimulus trains, the MJCF builder, the variants;
+* :mod:`.analysis` - spectra, fits and twitch features of recorded signals;
+* :mod:`.theory` - the closed form and everything exact that never touches MuJoCo;
+* :mod:`.io` - recordings and the files they come in;
+* :mod:`.engines` - a Condition in, a Recording out (MuJoCo, lti, mjx);
+* :mod:`.identify` - a muscle's parameters from recordings, with 95 % intervals;
+* :mod:`.workflows` - the experiments the commands run, and the sweeps;
+* :mod:`.output` - figures, reports and videos of the workflows' results;
+* :mod:`.cli` - the ``rig`` command, a thin layer over the above.
 """
 
 __version__ = "0.2.0"

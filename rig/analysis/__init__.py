@@ -13,5 +13,7 @@ Plain functions on arrays (SI units); nothing here simulates.
   Figs. 2-3 (Eqs. 10-11, 15) and the exact Eq. (9) fit;
 * :mod:`.features` - robust twitch features (peak, time to peak, period);
 * :mod:`.line_spectra` - line spectra of a periodic experiment;
-* :mod:`.bla` - the best linear approximation, noise and nonlinear distortion.
+* :mod:`.bla` - the best linear approximation, noise and nonlinear distortion;
+* :mod:`.dft` - Fourier transforms of a stimulus train's impulses and of a
+  block-averaged force.
 """

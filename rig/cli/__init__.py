@@ -1,11 +1,27 @@
 """The ``rig`` command: a thin layer over the Python API.
 
-One module per command (``twitch``, ``response``, ``verify``, ``reproduce``,
-``render``, ``regress``, ``identify``), one for the shared options
-(:mod:`rig.cli.options`) and one for outputs and streams
-(:mod:`rig.cli.output`), so every command gets the same guarantees; the
-exit-code contract lives in :mod:`rig.cli.app`. Importing this package is
+One module per command, one for the shared options and one for outputs and
+streams, so every command gets the same guarantees. Importing this package is
 cheap: the heavy modules load inside :func:`main`, where Ctrl-C is handled.
+
+* :mod:`.app` - the entry point: parser, signals and the exit-code contract;
+* :mod:`.options` - the options every command shares, parsed and validated first;
+* :mod:`.messages` - library messages in the command line's words (flags for arguments);
+* :mod:`.output` - all-or-nothing outputs, one lock per output folder, safe streams;
+* :mod:`.run` - what the experiment commands share around their one library call;
+* :mod:`.progress` - the progress bar on stderr;
+* :mod:`.provenance` - the command line recorded in every JSON the rig writes;
+* :mod:`.twitch` - ``rig twitch``: one stimulus against Eq. (7);
+* :mod:`.response` - ``rig response``: the frequency response, fitted with Eq. (8);
+* :mod:`.verify` - ``rig verify``: the engine against the closed form;
+* :mod:`.reproduce` - ``rig reproduce``: the paper's figures, Table 1 and Partridge's;
+* :mod:`.regress` - ``rig regress``: the engine against the exact discrete map;
+* :mod:`.identify` - ``rig identify``: a muscle's parameters from recordings;
+* :mod:`.render` - ``rig render``: a video of a twitch, a train or a Recording;
+* :mod:`.sweep` - ``rig sweep``: grids and Monte Carlo studies on Dask;
+* :mod:`.sweep_tasks` - what a sweep's cell runs.
+
+``python -m rig.cli`` (``__main__``) is the same as the ``rig`` command.
 """
 
 import os as _os

@@ -8,5 +8,10 @@ imports from the layers above.
 * :mod:`.stimulus` - Poisson, regular and single stimulus trains;
 * :mod:`.builder` - ``models/muscle.xml`` with the parameters written in (MjSpec);
 * :mod:`.compat` - the MuJoCo versions supported;
-* :mod:`.limits` - what the engine can carry (node masses, accelerations, memory).
+* :mod:`.limits` - what the engine can carry (node masses, accelerations, memory);
+* :mod:`.nonlinearity` - the nonlinear variants (:class:`~rig.model.nonlinearity.Nonlinearity`),
+  built from MuJoCo's own elements;
+* :mod:`.polynomial` - the variants' polynomial force laws: where they keep their sign,
+  their steepest slope;
+* :mod:`.periodic` - periodic Poisson designs: M trains of period T, each played P times.
 """

@@ -5,5 +5,7 @@
 * :mod:`.discrete_stability` - where that map is stable;
 * :mod:`.predict` - predicted twitch error and automatic dt;
 * :mod:`.sampled` - the sampled (block-averaged) model that ``rig identify`` fits;
-* :mod:`.aliasing` - the aliasing floor of the block-averaged force (the meter's).
+* :mod:`.aliasing` - the aliasing floor of the block-averaged force (the meter's);
+* :mod:`.reference` - an independent solution (``solve_ivp``) of the muscle, nonlinear
+  variants included, that the engines are held to.
 """

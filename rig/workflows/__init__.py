@@ -3,5 +3,8 @@
 * :mod:`.experiments` - a twitch and a frequency response, with their results;
 * :mod:`.verify` - the engine against the closed form;
 * :mod:`.regress` - the engine against the exact discrete map (regression matrix);
-* :mod:`.reproduce` - the paper's Figs. 2-5, Table 1 and Partridge's experiment.
+* :mod:`.reproduce` - the paper's Figs. 2-5, Table 1 and Partridge's experiment;
+* :mod:`.linearity` - the periodic response experiment (``rig response --periods
+  --realisations``): how linear is it;
+* :mod:`.sweep` - grids and Monte Carlo studies on Dask (``rig sweep``).
 """

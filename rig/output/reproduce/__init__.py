@@ -1,6 +1,9 @@
 """Figures and report.md of a reproduction: kept importable from here.
 
-They live in :mod:`rig.output.reproduce.figures` and :mod:`rig.output.reproduce.report`.
+* :mod:`.figures` - the figures (PNG), drawn from the results dict;
+* :mod:`.report` - report.md: paper, closed form and rig side by side;
+* :mod:`.open_questions` - open-questions.md and fig4-candidates.png of
+  ``rig reproduce --open-questions``.
 """
 
 from rig.output.reproduce.figures import (

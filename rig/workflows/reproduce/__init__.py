@@ -19,6 +19,8 @@ Modules, in the order the data flows:
 * :mod:`.analysis`: all of them, Table 1 and the accuracy checks;
 * :mod:`.estimate`: the estimates of a variant's run (records that need not
   end at rest);
+* :mod:`.misfit`: whether the linear model fits a run of the open-questions study
+  (``rig identify``'s lack-of-fit test);
 * :mod:`.open_questions`, :mod:`.gain_ratio`: the paper's open question
   (Fig. 4's low-frequency gains under each candidate cause;
   ``rig reproduce --open-questions``);
