@@ -152,6 +152,14 @@ def render_engines(d: dict) -> list[str]:
                   f"of {s['average_steps']} steps; × is against MuJoCo's C rollout on 1 thread "
                   f"in the same run. Goal lti ≥ {g(goal['goal'])}× on one train: "
                   f"{g(goal['measured'])}× ({'met' if goal['met'] else 'NOT met'})."]
+    most = max((r for r in d["rows"] if r["engine"] == "mjx"), key=lambda r: r["conditions"],
+               default=None)
+    c2 = next((r for r in d["rows"] if most and r["work"] == most["work"]
+               and r["engine"] == "mujoco" and r["threads"] == 2), None)
+    if most and c2:
+        lines[-1] += (f" mjx on {most['conditions']} conditions: {g(most['speed_vs_mujoco_1thread'])}× "
+                      f"the 1-thread rollout, {g(c2['wall_s'] / most['wall_s'])}× the 2-thread "
+                      f"one ({g(most['wall_s'])} s against {g(c2['wall_s'])} s).")
     return lines
 
 
