@@ -119,16 +119,39 @@ def fix_options(args) -> dict:
     return fixed
 
 
+def library_kwargs(args) -> dict:
+    """The parsed options as :func:`rig.identify`'s keyword arguments, checked (exit 2).
+
+    ``rig identify`` and ``rig sweep``'s identify cells call
+    ``rig.identify(inputs, **library_kwargs(args))``; the library's own check of
+    them (:func:`rig.identify.api.check_options`) runs here, before any input is
+    read, with its messages in the command's words.
+    """
+    from rig.identify.api import check_options
+    kwargs = {"method": args.method, "delay": delay_option(args), "fix": fix_options(args),
+              "seed": o.int_option(args, "--seed", low=0, high=2 ** 63 - 1),
+              "nthread": o.threads_option(args), "progress": progress_for(args, "identify"),
+              "linear_band": args.linear_band, "allow_misfit": args.allow_misfit}
+    try:
+        check_options(**kwargs)
+    except ParameterError as exc:
+        raise ParameterError(_in_flags(str(exc))) from None
+    return kwargs
+
+
+def _in_flags(message: str) -> str:
+    """A library message in the command's words (its flags for the Python arguments)."""
+    from rig.identify.api import SYSID_NEEDS_DELAY
+    if message == SYSID_NEEDS_DELAY:
+        return ("--method sysid needs a given --delay (e.g. --delay 0 or --delay 1.5ms); "
+                "allowed with auto: freq, time, both")
+    return message
+
+
 def run(args) -> int:
     from rig.identify import identify, load_inputs
     loads = load_options(args)
-    delay = delay_option(args)
-    fixed = fix_options(args)
-    seed = o.int_option(args, "--seed", low=0, high=2 ** 63 - 1)
-    nthread = o.threads_option(args)
-    if args.method == "sysid" and delay == "auto":
-        raise ParameterError("--method sysid needs a given --delay (e.g. --delay 0 or "
-                             "--delay 1.5ms); allowed with auto: freq, time, both")
+    kwargs = library_kwargs(args)
 
     def read():
         return load_inputs(args.inputs, **loads, force_series=args.force_series,
@@ -143,22 +166,15 @@ def run(args) -> int:
         inputs = read()
         for w in (w for r in inputs for w in r.warnings):
             say(f"warning: {w}")
-        res = identify(inputs, method="freq" if args.method == "sysid" else args.method,
-                       delay=delay, fix=fixed, seed=seed, nthread=nthread,
-                       progress=progress_for(args, "identify"), linear_band=args.linear_band,
-                       allow_misfit=args.allow_misfit)
+        res = identify(inputs, **kwargs)
         d = res.to_dict()
-        ok = res.ok
-        if args.method == "sysid":
-            d, ok = _with_sysid(args, inputs, res, d, fixed, seed, nthread, delay)
         files = out.adopt(_write(res, out.staging, args.out)) if out.staging is not None else []
         out.ready()
         emit(dumps(d) if args.json else _summary(d, files))
         out.commit()
-    if not ok:
+    if not res.ok:
         # the first of the answer's own messages (the readers' warnings come before them)
-        own = (d["methods"]["sysid"]["diagnostics"] if args.method == "sysid"
-               else res.primary.diagnostics).get("messages") or []
+        own = res.answer.diagnostics.get("messages") or []
         raise CheckFailed("the fit could not give an answer"
                           + (f" ({own[0]})" if own else "") + "; see diagnostics in the JSON")
     return 0
@@ -172,31 +188,6 @@ def _write(res, staging, out):
     except OSError as exc:             # PIL's ENOSPC while saving a figure, among others
         raise OutputError(f"cannot write the identify outputs into {str(out)!r}: "
                           f"{exc.strerror or exc}; nothing was written") from None
-
-
-def _with_sysid(args, inputs, res, d, fixed, seed, nthread, delay):
-    """Run mujoco.sysid from the freq answer; its answer fills ``parameters``."""
-    from rig.identify.sysid import identify_sysid
-    from rig.model.params import Muscle
-    start = None
-    p = res.primary.parameters_dict(si=True) if res.ok else {}
-    keys = {"ki": "ki_N_per_m", "kp": "kp_N_per_m", "B": "B_N_s_per_m", "C": "C_N",
-            "beta": "beta_per_s"}
-    try:
-        start = Muscle(**{k: p[v]["value"] for k, v in keys.items()})
-    except (KeyError, TypeError, ValueError):
-        start = None
-    sres = identify_sysid(inputs, fix=fixed, seed=seed, threads=nthread, delay_s=delay,
-                          start=start, progress=progress_for(args, "sysid"))
-    s = sres.to_dict(timing=False)
-    d = {**d, "method": "sysid", "parameters": s["parameters"],
-         "parameters_si": s["parameters_si"],
-         "methods": {**d["methods"], "sysid": s},
-         # the answer is sysid's: "ok" and the messages say whether it gave one
-         "diagnostics": {**d["diagnostics"], "ok": bool(sres.ok),
-                         "messages": list(d["diagnostics"].get("messages") or [])
-                         + list(s["diagnostics"].get("messages") or [])}}
-    return d, bool(sres.ok)
 
 
 def _fmt(e) -> str:

@@ -50,13 +50,19 @@ from rig.identify.paper import paper_way
 from rig.identify.result import IdentifyResult
 from rig.identify.prepare import Analysis, analyse
 
-__all__ = ["DEFAULT_F_MAX_HZ", "Analysis", "as_input", "identify"]
+__all__ = ["DEFAULT_F_MAX_HZ", "Analysis", "as_input", "check_options", "identify"]
 
 #: Upper edge of the frequency method's band, Hz (and of the spectrum).
 DEFAULT_F_MAX_HZ = 100.0
 #: Largest delay accepted as given, s.
 MAX_DELAY_S = 1.0
 METHODS = ("freq", "time")
+#: What ``method`` may be: one of METHODS, "both" (the two) or "sysid" (freq's answer as
+#: the start of mujoco.sysid's fit).
+ALLOWED_METHODS = ("freq", "time", "both", "sysid")
+#: The one refusal of sysid without a given delay (mujoco.sysid fits no delay).
+SYSID_NEEDS_DELAY = ('method="sysid" needs a given delay= (e.g. delay=0 or delay=1.5e-3, in '
+                     's); allowed with delay="auto": method="freq", "time" or "both"')
 
 
 def as_input(item, index: int = 0) -> InputRecording:
@@ -101,21 +107,45 @@ def as_input(item, index: int = 0) -> InputRecording:
     return from_rig_recording(item, name)
 
 
-def _check_args(inputs, method, delay, fix, seed, nthread):
-    if method not in ("freq", "time", "both"):
-        raise ParameterError(f"method = {method!r} is not allowed; allowed: 'freq', 'time', "
-                             "'both'")
-    if isinstance(inputs, (InputRecording, Recording)):
-        inputs = [inputs]
-    inputs = [as_input(r, i) for i, r in enumerate(inputs)]
-    if not inputs:
-        raise ParameterError("inputs must be a non-empty list of InputRecording "
-                             "(rig.identify.load_inputs) or Recording")
-    check_for_identify(inputs)      # something to identify from, and each recording once
+def check_options(*, method: str = "freq", delay="auto", fix: dict | None = None,
+                  seed: int = 0, nthread: int | None = None, progress=None,
+                  f_max_hz: float = DEFAULT_F_MAX_HZ, linear_band: str = "full",
+                  allow_misfit: bool = False) -> dict:
+    """Check :func:`identify`'s keyword arguments (all but the inputs) before any work.
+
+    :func:`identify` calls it first; a caller that reads its inputs later (the
+    command, a sweep checking its cells up front) may call it earlier with the
+    same arguments.
+
+    Returns
+    -------
+    dict
+        The held parameters, name -> SI value (:func:`rig.identify.fixed.check_fix`).
+
+    Raises
+    ------
+    ParameterError
+        Naming the argument: an unknown ``method``, ``delay`` not ``"auto"`` nor
+        0 <= delay < 1 s, ``method="sysid"`` with ``delay="auto"`` (mujoco.sysid
+        does not fit a delay), a bad ``fix``, ``seed``, ``nthread`` or
+        ``linear_band``.
+
+    Examples
+    --------
+    >>> check_options(method="sysid", delay="auto")
+    Traceback (most recent call last):
+    ...
+    rig.errors.ParameterError: method="sysid" needs a given delay= (e.g. delay=0 ...
+    """
+    if method not in ALLOWED_METHODS:
+        raise ParameterError(f"method = {method!r} is not allowed; allowed: "
+                             + ", ".join(repr(m) for m in ALLOWED_METHODS))
     if isinstance(delay, str):
         if delay != "auto":
             raise ParameterError(f"delay = {delay!r} is not allowed; allowed: 'auto' or a "
                                  "delay in s")
+        if method == "sysid":
+            raise ParameterError(SYSID_NEEDS_DELAY)
     else:
         try:
             d = float(delay)
@@ -129,8 +159,23 @@ def _check_args(inputs, method, delay, fix, seed, nthread):
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ParameterError(f"seed = {seed!r} is out of range; allowed: an integer >= 0")
     if nthread is not None and (not isinstance(nthread, (int, np.integer)) or nthread < 1):
-        raise ParameterError(f"threads = {nthread!r} is out of range; allowed: an integer >= 1")
-    return inputs, fix
+        raise ParameterError(f"nthread = {nthread!r} is out of range; allowed: an integer "
+                             ">= 1")
+    if linear_band not in LINEAR_BANDS:
+        raise ParameterError(f"linear_band = {linear_band!r} is not allowed; allowed: "
+                             + ", ".join(repr(b) for b in LINEAR_BANDS))
+    return fix
+
+
+def _as_inputs(inputs) -> list:
+    if isinstance(inputs, (InputRecording, Recording)):
+        inputs = [inputs]
+    inputs = [as_input(r, i) for i, r in enumerate(inputs)]
+    if not inputs:
+        raise ParameterError("inputs must be a non-empty list of InputRecording "
+                             "(rig.identify.load_inputs) or Recording")
+    check_for_identify(inputs)      # something to identify from, and each recording once
+    return inputs
 
 
 def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = None,
@@ -145,8 +190,12 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
         From :func:`rig.identify.load_inputs`, :meth:`InputRecording.from_arrays`,
         or simulations (:func:`rig.simulate`; see :func:`as_input`). One
         recording may be given alone.
-    method : {"freq", "time", "both"}
+    method : {"freq", "time", "both", "sysid"}
         ``both`` runs the two; ``parameters`` then holds the frequency answer.
+        ``sysid`` runs freq, then the rig's MuJoCo model in the loop from its
+        answer (:func:`rig.identify.sysid.identify_sysid`, extra ``[sysid]``;
+        slow on long records), whose answer fills ``parameters``; it needs a
+        given ``delay``.
     delay : "auto" or float
         ``"auto"`` fits one pure delay per recording; a number (s) holds it.
     fix : dict, optional
@@ -186,7 +235,8 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
     Raises
     ------
     ParameterError
-        For bad arguments or a record too short for the band.
+        For bad arguments (:func:`check_options`) or a record too short for
+        the band; with ``method="sysid"``, mujoco.sysid missing.
 
     Examples
     --------
@@ -199,10 +249,56 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
     >>> res.ok, round(res.to_dict()["parameters"]["beta_per_s"]["value"])
     (True, 40)
     """
-    inputs, fixed = _check_args(inputs, method, delay, fix, seed, nthread)
-    if linear_band not in LINEAR_BANDS:
-        raise ParameterError(f"linear_band = {linear_band!r} is not allowed; allowed: "
-                             + ", ".join(repr(b) for b in LINEAR_BANDS))
+    fixed = check_options(method=method, delay=delay, fix=fix, seed=seed, nthread=nthread,
+                          progress=progress, f_max_hz=f_max_hz, linear_band=linear_band,
+                          allow_misfit=allow_misfit)
+    inputs = _as_inputs(inputs)
+    if method == "sysid":
+        return _sysid(inputs, fixed, float(delay), seed, nthread, progress, f_max_hz,
+                      linear_band, allow_misfit)
+    return _freq_time(inputs, method, delay, fixed, seed, nthread, progress, f_max_hz,
+                      linear_band, allow_misfit)
+
+
+def _sysid(inputs, fixed, delay, seed, nthread, progress, f_max_hz, linear_band,
+           allow_misfit) -> IdentifyResult:
+    """``method="sysid"``: the freq answer as the start, then mujoco.sysid's answer.
+
+    The result keeps the freq run (its per-recording fits, loads and paper's
+    way fill those entries of the JSON) beside ``methods["sysid"]``, whose
+    parameters are the answer: ``ok`` is sysid's, and the messages are the
+    freq run's followed by sysid's. ``progress`` runs once over both stages.
+    """
+    from rig.identify.sysid import DEFAULT_MAX_ITER, identify_sysid
+    n_freq = len(inputs) + 2                   # _freq_time's stages with one method
+    n_sysid = 3 * DEFAULT_MAX_ITER             # identify_sysid's (at most three stages)
+
+    def stage(offset, rest):
+        if progress is None:
+            return None
+        return lambda done, total: progress(offset + done, offset + total + rest)
+
+    freq = _freq_time(inputs, "freq", delay, fixed, seed, nthread, stage(0, n_sysid),
+                      f_max_hz, linear_band, allow_misfit)
+    try:
+        start = freq.muscle if freq.ok else None
+    except ValueError:                         # an answer the Muscle refuses: the preset
+        start = None
+    t0 = time.perf_counter()
+    sres = identify_sysid(inputs, fix=fixed, seed=seed, threads=nthread, delay_s=delay,
+                          start=start, progress=stage(n_freq, 0))
+    diag = {**freq.diagnostics,
+            "messages": list(freq.diagnostics.get("messages") or [])
+            + list(sres.diagnostics.get("messages") or [])}
+    return IdentifyResult(ok=bool(sres.ok), method="sysid",
+                          methods={**freq.methods, "sysid": sres}, paper_way=freq.paper_way,
+                          diagnostics=diag, analyses=freq.analyses,
+                          timing_s={**freq.timing_s, "sysid_s": time.perf_counter() - t0})
+
+
+def _freq_time(inputs, method, delay, fixed, seed, nthread, progress, f_max_hz, linear_band,
+               allow_misfit) -> IdentifyResult:
+    """``method`` "freq", "time" or "both" on checked inputs (the module doc's steps)."""
     distortion = meter(inputs)
     bands = [(d or {}).get("linear_band_hz") if linear_band == "auto" else None
              for d in distortion]

@@ -19,7 +19,8 @@ import numpy as np
 from rig.model import units
 from rig.model.params import Load, Muscle
 
-__all__ = ["Estimate", "FORMAT_VERSION", "IdentifyResult", "MethodResult", "RecordingEstimate"]
+__all__ = ["Estimate", "FORMAT_VERSION", "IdentifyResult", "MethodResult", "RecordingEstimate",
+           "parameters_dict"]
 
 #: Version of the identify JSON.
 FORMAT_VERSION = 1
@@ -49,6 +50,14 @@ def clean(obj):
         v = float(obj)
         return v if math.isfinite(v) else None
     return obj
+
+
+def parameters_dict(parameters: dict, si: bool = False) -> dict:
+    """The JSON's ``parameters`` (paper units) or ``parameters_si`` of name -> Estimate."""
+    out = {}
+    for name, (paper_key, si_key, conv) in PARAMETER_KEYS.items():
+        out[si_key if si else paper_key] = parameters[name].to_dict(float if si else conv)
+    return out
 
 
 @dataclass(frozen=True)
@@ -143,11 +152,7 @@ class MethodResult:
 
     def parameters_dict(self, si: bool = False) -> dict:
         """``parameters`` (paper units) or ``parameters_si`` of the JSON."""
-        out = {}
-        for name, (paper_key, si_key, conv) in PARAMETER_KEYS.items():
-            est = self.parameters[name]
-            out[si_key if si else paper_key] = est.to_dict(float if si else conv)
-        return out
+        return parameters_dict(self.parameters, si)
 
     def to_dict(self) -> dict:
         """JSON form of this method's answer."""
@@ -171,9 +176,10 @@ class IdentifyResult:
         Every method asked for gave an answer (False: the CLI exits 1 with
         the JSON; the reasons are in ``diagnostics``).
     method : str
-        ``"freq"``, ``"time"`` or ``"both"``.
+        ``"freq"``, ``"time"``, ``"both"`` or ``"sysid"``.
     methods : dict
-        name -> MethodResult, for each method run.
+        name -> MethodResult, for each method run (``"sysid"`` -> its
+        :class:`rig.identify.sysid.SysidResult`, beside the freq run it started from).
     paper_way : dict
         The paper's straight lines (JSON-ready, paper units).
     diagnostics : dict
@@ -208,13 +214,21 @@ class IdentifyResult:
 
     @property
     def primary(self) -> MethodResult:
-        """The method whose answer fills ``parameters`` (freq unless only time ran)."""
+        """The spectral method run (freq unless only time ran): its per-recording fits,
+        loads and paper's way are the JSON's; its parameters are the answer unless
+        ``method`` is ``"sysid"``."""
         return self.methods["freq"] if "freq" in self.methods else self.methods["time"]
+
+    @property
+    def answer(self):
+        """The method whose answer fills ``parameters``: :attr:`primary`, or with
+        ``method="sysid"`` the :class:`rig.identify.sysid.SysidResult`."""
+        return self.methods["sysid"] if self.method == "sysid" else self.primary
 
     @property
     def parameters(self) -> dict:
         """The answer's ki, kp, B, C, beta and k: name -> :class:`Estimate` (SI), with reasons."""
-        return self.primary.parameters
+        return self.answer.parameters
 
     @property
     def muscle(self) -> Muscle | None:
@@ -222,23 +236,26 @@ class IdentifyResult:
 
         None when any of ki, kp, B, C, beta has no value: the reason is in
         :attr:`parameters` (``parameters["ki"].reason``). With ``method="both"``
-        it is the frequency method's answer, as ``parameters`` is.
+        it is the frequency method's answer, as ``parameters`` is; with
+        ``method="sysid"``, sysid's.
         """
-        return self.primary.muscle
+        return self.answer.muscle
 
     def to_dict(self) -> dict:
         """The JSON of ``rig identify --json`` (see module doc)."""
-        p = self.primary
+        p, a = self.primary, self.answer
         diag = dict(self.diagnostics)
         diag["ok"] = bool(self.ok)
         return clean({
             "format_version": FORMAT_VERSION,
-            "parameters": p.parameters_dict(),
-            "parameters_si": p.parameters_dict(si=True),
+            "parameters": a.parameters_dict(),
+            "parameters_si": a.parameters_dict(si=True),
             "per_recording": [r.to_dict() for r in p.per_recording],
             "loads_used": p.loads_used,
             "method": self.method,
-            "methods": {name: m.to_dict() for name, m in self.methods.items()},
+            # sysid's wall time stays out: the JSON must not change between runs
+            "methods": {name: (m.to_dict(timing=False) if name == "sysid" else m.to_dict())
+                        for name, m in self.methods.items()},
             "paper_way": self.paper_way,
             "diagnostics": diag,
         })

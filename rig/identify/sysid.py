@@ -66,7 +66,7 @@ import numpy as np
 from rig.errors import DivergenceError, ParameterError
 from rig.model.params import Muscle, preset
 from rig.io.input_recording import InputRecording
-from rig.identify.result import PARAMETER_KEYS, clean
+from rig.identify.result import clean, parameters_dict
 from rig.identify.sysid_ident import RANK_TOL, estimates, linearise, scaled, structural
 from rig.identify.fixed import NAMES, check_fix
 from rig.identify.sysid_model import Problem, import_sysid
@@ -116,11 +116,7 @@ class SysidResult:
 
     def parameters_dict(self, si: bool = False) -> dict:
         """``parameters`` (paper units) or ``parameters_si`` of the identify JSON."""
-        out = {}
-        for name, (paper_key, si_key, conv) in PARAMETER_KEYS.items():
-            est = self.parameters[name]
-            out[si_key if si else paper_key] = est.to_dict(float if si else conv)
-        return out
+        return parameters_dict(self.parameters, si)
 
     def to_dict(self, timing: bool = True) -> dict:
         """One entry of the identify JSON's ``methods``: parameters, SI, diagnostics.

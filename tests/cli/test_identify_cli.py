@@ -135,11 +135,16 @@ def test_method_sysid_fills_parameters_from_mujoco_in_the_loop(tmp_path, capsys)
                                      '[[recording]]\nfile = "c.csv"\nke = "inf"\n')
     assert main(["identify", str(tmp_path / "m.toml"), "--method", "sysid", "--delay", "auto",
                  "--quiet"]) == 2                       # sysid needs a given delay
-    capsys.readouterr()
+    assert "--method sysid needs a given --delay" in capsys.readouterr().err
     code = main(["identify", str(tmp_path / "m.toml"), "--method", "sysid", "--delay", "0",
                  "--json", "--quiet"])
     d = json.loads(capsys.readouterr().out)
     assert code == 0 and d["method"] == "sysid" and "sysid" in d["methods"]
+    # the command prints what the library gives: one implementation
+    import rig
+    lib = rig.identify(rig.identify.load_inputs([str(tmp_path / "m.toml")]), method="sysid",
+                       delay=0.0).to_dict()
+    assert {k: v for k, v in d.items() if k != "provenance"} == lib
     truth = MUSCLE.to_paper_units()
     for key, name in (("ki_g_per_mm", "ki"), ("beta_per_s", "beta"), ("C_g", "C")):
         # 1 % noise on 2 s records: within 3 % (the seed studies give half-widths of ~1 %)

@@ -202,6 +202,41 @@ def test_same_inputs_same_answer():
     assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
 
 
+def test_rig_identify_method_sysid_needs_a_given_delay():
+    import rig
+    from rig.identify.api import check_options
+    recs = records(loads=LOADS[:1], seconds=0.2)
+    with pytest.raises(ParameterError, match='method="sysid" needs a given delay='):
+        rig.identify(recs, method="sysid")
+    with pytest.raises(ParameterError, match='method="sysid" needs a given delay='):
+        check_options(method="sysid", delay="auto")      # before any input is read
+    with pytest.raises(ParameterError, match="'freq', 'time', 'both', 'sysid'"):
+        rig.identify(recs, method="mujoco")
+
+
+@pytest.mark.slow
+def test_rig_identify_method_sysid_is_the_freq_start_then_sysid():
+    """rig.identify(method="sysid"): sysid's answer, the freq run it started from beside it."""
+    import rig
+    res = rig.identify(records(noise=0.01), method="sysid", delay=0.0, nthread=2)
+    assert res.ok and res.method == "sysid" and set(res.methods) == {"freq", "sysid"}
+    assert res.answer is res.methods["sysid"] and res.primary is res.methods["freq"]
+    start, freq = res.methods["sysid"].diagnostics["start"], res.methods["freq"].muscle
+    # started from the freq answer (C is rescaled to the recordings at the start)
+    assert {k: v for k, v in start.items() if k != "C"} == {
+        k: v for k, v in freq.to_paper_units().items() if k != "C"}
+    for name in ("ki", "kp", "B", "C", "beta"):
+        # 1 % noise on 1 s under each load: sysid's half-widths are ~0.3 % (5 % noise gives
+        # ~1.5 %), so 2 % is several of them
+        assert getattr(res.muscle, name) == pytest.approx(getattr(STIFF, name), rel=0.02), name
+        assert res.parameters[name] is res.methods["sysid"].parameters[name]
+    d = res.to_dict()
+    assert d["method"] == "sysid" and d["diagnostics"]["ok"] is True
+    assert d["parameters"] == d["methods"]["sysid"]["parameters"]
+    assert "wall_s" not in d["methods"]["sysid"]["diagnostics"]   # same inputs, same JSON
+    assert d["per_recording"] == d["methods"]["freq"]["per_recording"]
+
+
 def test_bad_arguments():
     recs = records(loads=LOADS[:1], seconds=0.2)
     with pytest.raises(ParameterError, match="not a muscle parameter"):
