@@ -253,3 +253,47 @@ def test_slope_band_rule_on_power_laws():
     # are 0.089 apart
     r = (200.0 / 30.0) ** 0.2
     assert local(30.0 * r) - local(200.0 / r) > 0.05 and band.f_lo_hz > 30.0
+
+
+# --------------------------------------------------------------------------- report.md's sentences
+
+def _row(q, a, b):
+    return {"quantity": q, "rig_paper_way_rel_error": a, "rig_exact_rel_error": b,
+            "rig_paper_way": 1.0 + a, "truth": 1.0, "paper_table1": 2.0}
+
+
+def test_report_says_which_side_of_the_truth_the_paper_way_fell():
+    from rig.output.reproduce.report import _measured_gap
+    # a made-up row each way: the sentence follows the sign and the ratio of the errors
+    assert _measured_gap(_row("kp", 0.30, 0.001)) == (". Here (a) is above the truth, 300 "
+                                                       "times as far from it as (b).")
+    assert _measured_gap(_row("kp", -0.02, 0.01)) == (". Here (a) is below the truth, 2 "
+                                                       "times as far from it as (b).")
+    assert _measured_gap(_row("kp", 0.01, 0.01)) == ". Here (a) is above the truth."
+
+
+def test_report_says_whether_the_bias_grows_with_the_stiffest_spring():
+    from rig.output.reproduce.report import _weak_spring_summary
+
+    def cut(ke, ratio, bias):
+        return {"ke_max_g_per_mm": ke, "ke_max_over_ki_truth": ratio,
+                "bias": dict.fromkeys(("B", "kp", "ki", "k"), bias)}
+    rows = [_row("k from alpha (Eq. 16)", 0.5, 0.0), _row("k from G0*beta (Eq. 15)", 0.0, 0.0)]
+    grows = _weak_spring_summary([cut(66, 0.3, 0.1), cut(200, 0.9, 0.4)], rows)
+    assert "B +10.00 % to +40.00 % (growing with the stiffest spring)" in grows
+    assert "stiffest spring 0.3 to 0.9 of ki" in grows
+    assert "k = 1.5 g/mm from alpha and 1 g/mm from G0*beta" in grows
+    shrinks = _weak_spring_summary([cut(66, 0.3, 0.4), cut(200, 0.9, 0.1)], rows)
+    assert "(not growing steadily with the stiffest spring)" in shrinks
+
+
+@pytest.mark.slow
+def test_report_sentences_match_the_run(run):
+    res, d = run
+    text = (d / "report.md").read_text()
+    for row in res["table1"]:
+        line = next(ln for ln in text.splitlines() if ln.startswith(f"| {row['quantity']} ("))
+        side = "above" if row["rig_paper_way_rel_error"] > 0 else "below"
+        assert f"Here (a) is {side} the truth" in line, row["quantity"]
+    # no conclusion that the run did not measure (the old fixed text claimed both)
+    assert "10-40 %" not in text and "less viscous" not in text

@@ -25,6 +25,11 @@ def _pct(v):
     return "-" if v is None else f"{100 * v:+.2f} %"
 
 
+def _rel(x, ref):
+    """x against ref as a signed percentage (``-`` where either is missing or ref is 0)."""
+    return "-" if x is None or ref in (None, 0) else _pct(x / ref - 1)
+
+
 def _why_fig45(key: str, f4: dict, f5: dict) -> str:
     """Why the Fig. 4-5 numbers of one mass differ, from the numbers themselves."""
     pk_cf, pk, dnf = (f4["peak_closed_form_hz"][key], f4["peak_hz"][key],
@@ -49,9 +54,46 @@ def _why_fig45(key: str, f4: dict, f5: dict) -> str:
         out.append(f"the paper's {paper_ms:g} ms period is {100 * (paper_ms / per_cf - 1):+.0f} % "
                    f"from 2pi/\\|Im p\\| of this muscle ({per_cf:.3g} ms)")
     if f5["period_ms"][key] is not None and per_cf is not None:
-        out.append("the rig's period is that of the pole pair fitted to the simulated twitch "
-                   "(first-order integration error only)")
+        out.append("the rig's period is that of the pole pair fitted to the simulated twitch")
     return "; ".join(out) + "."
+
+
+def _measured_gap(row: dict) -> str:
+    """What this run measured for one Table 1 row: how far (a) and (b) are from the truth."""
+    a, b = row["rig_paper_way_rel_error"], row["rig_exact_rel_error"]
+    if a is None or b is None:
+        return "."
+    side = "above" if a > 0 else "below" if a < 0 else "at"
+    ratio = ("" if b == 0 or a == b else
+             f", {abs(a / b):.3g} times as far from it as (b)")
+    return f". Here (a) is {side} the truth{ratio}."
+
+
+def _weak_spring_summary(cutoffs: list[dict], table1: list[dict]) -> str:
+    """The paper's way against the springs chosen, and the two k's, as this run found them."""
+    out = []
+    if cutoffs:
+        lo, hi = (min(v["ke_max_over_ki_truth"] for v in cutoffs),
+                  max(v["ke_max_over_ki_truth"] for v in cutoffs))
+        spans = []
+        for p in ("B", "kp", "ki", "k"):
+            biases = [v["bias"][p] for v in sorted(cutoffs, key=lambda v: v["ke_max_g_per_mm"])]
+            grows = all(abs(y) >= abs(x) for x, y in zip(biases, biases[1:]))
+            spans.append(f"{p} {_pct(min(biases))} to {_pct(max(biases))}"
+                         + ("" if len(biases) < 2 else
+                            " (growing with the stiffest spring)" if grows else
+                            " (not growing steadily with the stiffest spring)"))
+        out.append(f"Eq. (10) is the ke -> 0 limit of Eq. (9). Over the weak-spring choices "
+                   f"above (stiffest spring {lo:.3g} to {hi:.3g} of ki), the paper's way "
+                   f"was off the truth by: {'; '.join(spans)}.")
+    rows = {r["quantity"]: r for r in table1}
+    ka, kg = rows.get("k from alpha (Eq. 16)"), rows.get("k from G0*beta (Eq. 15)")
+    if ka and kg and ka["rig_paper_way"] is not None and kg["rig_paper_way"] is not None:
+        out.append(f"The paper's way gives k = {ka['rig_paper_way']:.4g} g/mm from alpha and "
+                   f"{kg['rig_paper_way']:.4g} g/mm from G0*beta on this muscle (truth "
+                   f"{_f(ka['truth'])}); the paper's Table 1 has {_f(ka['paper_table1'])} and "
+                   f"{_f(kg['paper_table1'])}.")
+    return " ".join(out) + "\n"
 
 
 def report_markdown(res: dict) -> str:
@@ -79,38 +121,40 @@ def report_markdown(res: dict) -> str:
     A("| quantity | paper Fig. 2-3 | paper Table 1 | truth / closed form | rig, paper's way (a) "
       "| rig, Eq. (9) fit (b) | why they differ |")
     A("|---|---|---|---|---|---|---|")
-    why = {
-        "ki": "(a) uses B and kp of the weak-spring line, both biased high by Eq. (10)'s "
-              "curvature neglect; (b) fits the exact Eq. (9) and recovers the truth to the "
-              "engine's accuracy.",
-        "kp": "the secant of the concave Eq. (9) over the weak springs has a higher intercept "
-              "and a lower slope than its tangent at ke = 0, so (a) over-estimates kp.",
-        "B": "(a) reads B as 1/slope of that secant, which is below 1/B, so B comes out high; "
-             "(b) is unbiased.",
-        "C": "Eq. (14) with the isometric G0 and beta is exact; (a)'s C inherits the bias of "
-             "its kp and ki only through (kp + ki)/ki.",
-        "k from alpha (Eq. 16)": "k from (a) carries the bias of kp and ki; from (b) it is "
-                                 "unbiased.",
-        "k from G0*beta (Eq. 15)": "Eq. (15) is exact in 1/ke for a constant beta, so the "
-                                   "line's slope/intercept gives k without bias.",
+    how = {
+        "ki": "(a) from B and kp of the weak-spring line (Eq. 10, the ke -> 0 limit of Eq. 9); "
+              "(b) from the exact Eq. (9) fit",
+        "kp": "(a) the weak-spring line's intercept times its B (Eq. 10); (b) the exact Eq. (9) "
+              "fit",
+        "B": "(a) 1/slope of the weak-spring line (Eq. 10); (b) the exact Eq. (9) fit",
+        "C": "Eq. (14) with the isometric G0 and beta; (a) takes its kp and ki through "
+             "(kp + ki)/ki",
+        "k from alpha (Eq. 16)": "Eq. (16) from (a)'s or (b)'s kp and ki",
+        "k from G0*beta (Eq. 15)": "the line of G0*beta against 1/ke (Eq. 15, exact for a "
+                                   "constant beta), the same for (a) and (b)",
     }
     for row in res["table1"]:
         q = row["quantity"]
         A(f"| {q} ({row['unit']}) | {_f(row['paper_fig2_3'])} | {_f(row['paper_table1'])} | "
           f"{_f(row['truth'])} ({_f(row['truth_si'])} {row['si_unit']}) | "
           f"{_f(row['rig_paper_way'])} ({_pct(row['rig_paper_way_rel_error'])}) | "
-          f"{_f(row['rig_exact'])} ({_pct(row['rig_exact_rel_error'])}) | {why[q]} |")
+          f"{_f(row['rig_exact'])} ({_pct(row['rig_exact_rel_error'])}) | "
+          f"{how[q]}{_measured_gap(row)} |")
     A("")
     A(f"Fig. 2 line (a) over {f2['weak_rule']}: slope {f2['slope_per_s_per_g_per_mm']:.4f} "
       f"± {f2['slope_se']:.4f} (1/s)/(g/mm) (paper 0.24 ± 0.06; 1/B = "
       f"{f2['slope_truth_per_s_per_g_per_mm']:.4f}), intercept {f2['intercept_per_s']:.3f} ± "
       f"{f2['intercept_se']:.3f} 1/s (paper 21.5 ± 2.0; kp/B = {f2['intercept_truth_per_s']:.3f}), "
-      f"correlation {f2['correlation']:.4f} (paper 0.77: its alphas scatter, the rig's do not). "
+      f"correlation {f2['correlation']:.4f} (paper 0.77). "
       f"Isometric alpha {f2['alpha_isometric_per_s']:.3f} 1/s (Eq. 11: "
       f"{f2['alpha_isometric_closed_form_per_s']:.3f}; paper 74.4 ± 2.4). The same line through "
       f"the closed-form alphas gives slope {f2['slope_closed_form_per_s_per_g_per_mm']:.4f} and "
-      f"intercept {f2['intercept_closed_form_per_s']:.3f}: the bias is algebraic, not "
-      "simulation error.\n")
+      f"intercept {f2['intercept_closed_form_per_s']:.3f}: the rig's line is "
+      f"{_rel(f2['slope_per_s_per_g_per_mm'], f2['slope_closed_form_per_s_per_g_per_mm'])} and "
+      f"{_rel(f2['intercept_per_s'], f2['intercept_closed_form_per_s'])} from it, the closed "
+      f"form's {_rel(f2['slope_closed_form_per_s_per_g_per_mm'], f2['slope_truth_per_s_per_g_per_mm'])}"
+      f" and {_rel(f2['intercept_closed_form_per_s'], f2['intercept_truth_per_s'])} from 1/B and "
+      "kp/B.\n")
     A(f"Every alpha of the sweep is within {100 * f2['max_abs_alpha_rel_error']:.3f} % of Eq. (9); "
       f"the betas assigned by constancy spread by {100 * f2['beta_log_spread']:.3f} % "
       f"(alphas {100 * f2['alpha_log_spread']:.0f} %).\n")
@@ -125,14 +169,7 @@ def report_markdown(res: dict) -> str:
           f"| {v['ki_g_per_mm']:.1f} ({_pct(b['ki'])}) | {v['k_g_per_mm']:.1f} ({_pct(b['k'])}) "
           f"| {v['correlation']:.4f} |")
     A("")
-    A("Eq. (10) is only the ke -> 0 limit of Eq. (9): alpha bends over long before ke reaches "
-      "ki, so a straight line through springs up to even a tenth of ki over-estimates B, kp "
-      "and ki by about 10 %, and the stiffer the springs the worse. For the paper's Table 1 "
-      "this means B, kp, ki and 'k from alpha' are probably biased high by 10-40 %, depending "
-      "on how weak its springs were relative to each muscle's ki, while 'k from G0*beta' "
-      "(Eq. 15 is exact) is not: the bias alone moves the two stiffness estimates apart in "
-      "the direction the paper found (79 against 47 g/mm). It also means the muscle the "
-      "paper fitted (B = 4.1, kp = 90) was probably less viscous and softer than printed.\n")
+    A(_weak_spring_summary(f2["weak_cutoffs"], res["table1"]))
     A(f"Fig. 3: slope {f3['slope_per_mm']:.5g} 1/mm (kp/C = {f3['slope_truth_per_mm']:.5g}), "
       f"intercept {f3['intercept_per_g']:.5g} 1/g ((kp+ki)/(ki C) = "
       f"{f3['intercept_truth_per_g']:.5g}), k = {f3['k_g_per_mm']:.3f} g/mm (Eq. 16: "
@@ -165,7 +202,8 @@ def report_markdown(res: dict) -> str:
     A(f"| low-frequency \\|X\\| ratio, largest/smallest mass, mean over "
       f"{p['x_band_hz'][0]:g}-{p['x_band_hz'][1]:g} Hz | 1 (Eq. 18) | "
       f"{p['low_freq_amplitude_ratio_closed_form']:.5f} | {p['low_freq_amplitude_ratio']:.5f} | "
-      "Eq. (18) is the f -> 0 limit; at 0.1 Hz the mass term is still (f/f_n)^2 ~ 1e-3. |")
+      "Eq. (18) is the f -> 0 limit; at any frequency of the band above 0 the mass term "
+      "M s^2 still counts. |")
     A(f"| low-frequency \\|F\\| ratio, mean over {p['f_band_hz'][0]:g}-{p['f_band_hz'][1]:g} Hz | "
       f"grows with M (Eq. 21) | {p['low_freq_F_ratio_closed_form']:.4g} | "
       f"{p['low_freq_F_ratio']:.4g} (grows with M: {p['low_freq_F_grows_with_mass']}) | "
@@ -173,7 +211,7 @@ def report_markdown(res: dict) -> str:
       "inertial term M s^2 dominates and F grows with M. |")
     A(f"| high-frequency slope of log\\|G\\|, {p['slope_mass_g']:g} g, {p['slope_band_hz'][0]:g}-"
       f"{p['slope_band_hz'][1]:g} Hz | -4 (Eq. 19) | {p['slope_G_closed_form']:.4f} | "
-      f"{p['slope_G']:.4f} | the band is finite: the poles still tilt the curve slightly. |")
+      f"{p['slope_G']:.4f} | the band is finite: the poles still tilt the curve there. |")
     A(f"| high-frequency slope of log\\|F\\|, same band | -2 (Eq. 22) | "
       f"{p['slope_F_closed_form']:.4f} | {p['slope_F']:.4f} | as for G. |")
     A("")
