@@ -16,4 +16,6 @@ Plain functions on arrays (SI units); nothing here simulates.
 * :mod:`.bla` - the best linear approximation, noise and nonlinear distortion;
 * :mod:`.dft` - Fourier transforms of a stimulus train's impulses and of a
   block-averaged force.
+* :mod:`.drawing` - the results' figures drawn into given Axes (their ``.plot()``;
+  matplotlib imported only when called).
 """

@@ -6,10 +6,15 @@ H1 (:func:`rig.analysis.spectra.estimate_frequency_response_full_record`)
 and the local polynomial method (:mod:`rig.analysis.lpm`, the one
 ``rig identify`` uses). ``method`` says which made it; the local polynomial
 estimate also carries its per-bin variance, noise level and DFT bins.
+
+As python-control's frequency responses, it unpacks as ``gain, phase_deg,
+frequency_hz = fr`` and draws itself (``fr.plot()``, gain and phase against
+log frequency, rig.analysis.drawing).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -75,6 +80,9 @@ class FrequencyResponse:
     (array([ 90., 180., -90.]), 'welch')
     >>> fr.band(1.5, 4.0).frequency_hz
     array([2., 4.])
+    >>> gain, phase_deg, frequency_hz = fr        # as python-control's mag, phase, omega
+    >>> gain
+    array([1., 1., 1.])
     """
 
     frequency_hz: np.ndarray
@@ -113,6 +121,55 @@ class FrequencyResponse:
     def unwrapped_phase_deg(self) -> np.ndarray:
         """Phase of ``H``, degrees, unwrapped from the lowest frequency up."""
         return np.degrees(np.unwrap(np.angle(self.H)))
+
+    def __iter__(self):
+        """``gain, phase_deg, frequency_hz = fr``, as python-control's ``mag, phase, omega``.
+
+        In the rig's units rather than control's (rad, rad/s): ``gain`` is the
+        magnitude ``|H|`` (:attr:`gain`), output unit * s per impulse, N*s per
+        impulse for a force, the unit the closed form (Eq. 7) and the fits
+        use; ``phase_deg`` is :attr:`phase_deg`, degrees wrapped to
+        (-180, 180]; ``frequency_hz`` is in Hz. Each is a new array of the
+        same length.
+        """
+        return iter((self.gain, self.phase_deg, self.frequency_hz))
+
+    def __repr__(self) -> str:
+        f = self.frequency_hz
+        if f.size == 0:
+            return f"<FrequencyResponse {self.method}: no frequencies>"
+        g = self.gain
+        return (f"<FrequencyResponse {self.method}: {f.size} frequencies {f.min():.4g}-"
+                f"{f.max():.4g} Hz, fs {self.fs_hz:.4g} Hz, segment {self.segment_s:.4g} s\n"
+                f" |H| {g.min():.3g}..{g.max():.3g} N*s/impulse (of a force), coherence median "
+                f"{np.median(self.coherence):.3g} (min {np.min(self.coherence):.3g}), "
+                f"n_averages {self.n_averages:.4g}>")
+
+    def plot(self, ax=None, *, f_max_hz: float = math.inf, title: str | None = None):
+        """Draw the gain (log-log, with its 95 % interval) and the phase against frequency.
+
+        The response command's figure without the closed form
+        (:func:`rig.analysis.drawing.draw_frequency_response`).
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or pair of Axes, optional
+            None: a new Figure (its own Agg canvas, never pyplot's) with the
+            gain above the phase. One Axes: the gain only, drawn on it. Two:
+            the gain and the phase.
+        f_max_hz : float
+            Highest frequency drawn, Hz.
+        title : str, optional
+            Title of the gain's panel.
+
+        Returns
+        -------
+        matplotlib.axes.Axes or numpy.ndarray of Axes
+            ``ax`` when given; else the new Figure's two axes.
+        """
+        from rig.analysis.drawing import draw_frequency_response
+        return draw_frequency_response(self, ax, f_max_hz=f_max_hz,
+                                       label=f"{self.method} estimate", title=title)
 
     def band_mask(self, f_lo_hz: float, f_hi_hz: float) -> np.ndarray:
         """Boolean mask of ``f_lo_hz <= frequency_hz <= f_hi_hz`` (Hz)."""

@@ -71,6 +71,13 @@ class Condition:
     average_steps: int = 1
     nonlinearity: Nonlinearity = LINEAR
 
+    def __repr__(self) -> str:
+        nl = getattr(self, "nonlinearity", LINEAR)
+        variants = "" if nl.is_linear else f", variants {', '.join(nl.active)}"
+        return (f"<Condition {self.name!r}: {self.load!r}, {self.stimulus.describe()}, dt "
+                f"{self.dt:g} s {self.integrator}, average_steps {self.average_steps}{variants}"
+                f"\n {self.muscle!r}>")
+
 
 def check_variants(cond: Condition, engine: str = "mujoco") -> None:
     """Refuse, before a run, variants the engine or the condition cannot carry (exit 2).

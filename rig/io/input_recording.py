@@ -92,6 +92,16 @@ class InputRecording:
     realisation: int | None = None
     experiment: str | None = None
 
+    def __repr__(self) -> str:
+        n, dt = np.size(self.force_N), self.interval_s
+        design = ("" if self.period_s is None else
+                  f", periodic T {self.period_s:g} s x {self.periods}"
+                  + ("" if self.realisation is None else f" (realisation {self.realisation})"))
+        warned = f", {len(self.warnings)} warning(s)" if self.warnings else ""
+        return (f"<InputRecording {self.file!r} ({self.source}): {n} samples every {dt:g} s "
+                f"({n * dt:g} s), {np.size(self.stimulus_times_s)} stimuli, average_steps "
+                f"{self.average_steps}{design}{warned}\n {self.load!r}>")
+
     @classmethod
     def from_arrays(cls, force_N, fs_hz: float, stimulus_times_s, load: Load, *,
                     name: str = "arrays", meta: dict | None = None,

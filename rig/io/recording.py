@@ -86,6 +86,15 @@ class Recording:
     load: Load
     meta: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        m, n = self.meta, self.time_s.size
+        dt = m.get("sample_interval_s")
+        span = f"{n} samples" + ("" if dt is None else f" every {dt:g} s ({n * dt:g} s)")
+        g = (f", g {np.min(self.g_N):.4g}..{np.max(self.g_N):.4g} N" if self.g_N.size else "")
+        return (f"<Recording {m.get('name', '')!r}: {span}, {self.stimulus_times_s.size} "
+                f"stimuli{g}; engine {m.get('engine', 'mujoco')}, dt {m.get('dt_s')} s\n "
+                f"{self.muscle!r}\n {self.load!r}>")
+
     @property
     def sample_interval_s(self) -> float:
         """Time between samples, s."""

@@ -124,6 +124,42 @@ class TwitchResult:
     max_rel_error_network: float
     extra: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        r = self.recording
+
+        def ms(t):
+            return "none" if t is None else f"{1e3 * t:.4g} ms"
+        return (f"<TwitchResult {load_label(r.load)}, engine {r.meta.get('engine', 'mujoco')}, "
+                f"dt {r.meta.get('dt_s')} s: {r.time_s.size} samples\n"
+                f" peak {self.peak_force_N:.4g} N at {ms(self.time_to_peak_s)}, period "
+                f"{ms(self.oscillation_period_s)} (closed form "
+                f"{ms(self.oscillation_period_closed_form_s)}), max error "
+                f"{100 * self.max_rel_error:.3g} % of the peak>")
+
+    def plot(self, ax=None):
+        """Draw the twitch beside its closed form (Eq. 7), the error (% of the peak) below.
+
+        The twitch command's ``twitch.png`` is this drawing
+        (:func:`rig.analysis.drawing.draw_twitch`), saved.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or pair of Axes, optional
+            None: a new Figure (its own Agg canvas, never pyplot's) with both
+            panels. One Axes: the two traces only, drawn on it. Two: the
+            traces and the error.
+
+        Returns
+        -------
+        matplotlib.axes.Axes or numpy.ndarray of Axes
+            ``ax`` when given; else the new Figure's two axes.
+        """
+        from rig.analysis.drawing import draw_twitch
+        r = self.recording
+        return draw_twitch(r.time_s, r.g_N, self.force_closed_form_N, ax,
+                           peak_N=self.peak_force_N,
+                           title=f"Twitch, {load_label(r.load)}  (dt = {r.meta['dt_s']:g} s)")
+
     @property
     def idealisation_rel_error(self) -> float:
         """max |g_network - g_closed| / max |g_closed|: what the node masses alone cost."""
@@ -247,6 +283,49 @@ class ResponseResult:
     estimate: FrequencyResponse
     closed_form: np.ndarray
     fit: SecondOrderFit | None
+
+    def __repr__(self) -> str:
+        r, e, err = self.recording, self.estimate, self.errors()
+        f = e.frequency_hz
+        span = f"{f.min():.4g}-{f.max():.4g} Hz" if f.size else "no frequencies"
+        if err["n_frequencies"]:
+            vs = (f"against Eq. (7) in {BAND_HZ[0]:g}-{BAND_HZ[1]:g} Hz: gain "
+                  f"{100 * err['max_gain_rel_error']:.3g} %, phase "
+                  f"{err['max_phase_error_deg']:.3g} deg at most")
+        else:
+            vs = "no frequency with coherence > 0.99 to compare with Eq. (7)"
+        fit = ("" if self.fit is None else
+               f"; Eq. (8) fit alpha {self.fit.alpha_per_s:.4g} 1/s, beta "
+               f"{self.fit.beta_per_s:.4g} 1/s, G0 {self.fit.G0:.4g} N*s/impulse")
+        return (f"<{type(self).__name__} {load_label(r.load)}, engine "
+                f"{r.meta.get('engine', 'mujoco')}, dt {r.meta.get('dt_s')} s: {e.method} "
+                f"estimate, {f.size} frequencies {span}\n {vs}{fit}>")
+
+    def plot(self, ax=None, *, f_max_hz: float = 100.0):
+        """Draw the estimate's gain and phase beside the closed form's (Eq. 7), as Fig. 4.
+
+        The response command's ``response.png`` is this drawing
+        (:func:`rig.analysis.drawing.draw_frequency_response`), saved.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or pair of Axes, optional
+            None: a new Figure (its own Agg canvas, never pyplot's) with the
+            gain above the phase. One Axes: the gain only, drawn on it. Two:
+            the gain and the phase.
+        f_max_hz : float
+            Highest frequency drawn, Hz (the command's 100 Hz by default).
+
+        Returns
+        -------
+        matplotlib.axes.Axes or numpy.ndarray of Axes
+            ``ax`` when given; else the new Figure's two axes.
+        """
+        from rig.analysis.drawing import draw_frequency_response
+        return draw_frequency_response(
+            self.estimate, ax, closed_form=self.closed_form, f_max_hz=f_max_hz,
+            label="rig (H1 estimate)",
+            title=f"Frequency response, {load_label(self.recording.load)}")
 
     def errors(self, band_hz=BAND_HZ, min_coherence: float = 0.99) -> dict:
         """Max gain relative error and phase error (deg) in the band where coherence is high."""

@@ -64,6 +64,48 @@ class PeriodicResponseResult(ResponseResult):
     nonlinear_distortion: dict | None = None
     layout: PeriodicLayout | None = None
 
+    def __repr__(self) -> str:
+        lay, nd, f = self.layout, self.nonlinear_distortion, self.estimate.frequency_hz
+        if nd["detected"]:
+            lo, hi = nd["band_hz"]
+            verdict = (f"nonlinear distortion detected in {lo:.4g}-{hi:.4g} Hz "
+                       f"({nd['bands_detected']} of {nd['bands_tested']} bands)")
+        else:
+            verdict = f"no nonlinear distortion detected ({nd['bands_tested']} bands tested)"
+        span = f"{f.min():.4g}-{f.max():.4g} Hz" if f.size else "no frequencies"
+        return (f"<PeriodicResponseResult {load_label(self.recording.load)}: T "
+                f"{lay.period_s:g} s, P {lay.periods}, M {lay.realisations}; BLA at "
+                f"{f.size} frequencies {span}\n {verdict}>")
+
+    def plot(self, ax=None, *, f_max_hz: float = 100.0, title: str | None = None):
+        """Draw the BLA with its noise and nonlinear distortion levels and the closed form.
+
+        The periodic response command's ``bla.png`` is this drawing
+        (:func:`rig.analysis.drawing.draw_bla`), saved; its ``response.png``
+        is ``ResponseResult.plot(result)``.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Drawn on; None: a new Figure (its own Agg canvas, never pyplot's).
+        f_max_hz : float
+            Highest frequency drawn, Hz.
+        title : str, optional
+            Default: the load, the design (T, P, M) and the detection's verdict.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        from rig.analysis.drawing import draw_bla
+        if title is None:
+            lay, nd = self.layout, self.nonlinear_distortion
+            verdict = "distortion detected" if nd["detected"] else "no distortion detected"
+            title = (f"How linear is it? {load_label(self.recording.load)}: T {lay.period_s:g} "
+                     f"s, P {lay.periods}, M {lay.realisations}; {verdict}")
+        return draw_bla(self.bla, ax, closed_form=self.closed_form,
+                        detection=self.nonlinear_distortion, f_max_hz=f_max_hz, title=title)
+
     def to_dict(self, f_max_hz: float = 100.0) -> dict:
         """Today's response keys, the per-band BLA keys and the distortion summary."""
         d = super().to_dict(f_max_hz)
