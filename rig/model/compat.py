@@ -5,11 +5,12 @@ from one float into an array (the first entry is the linear coefficient the
 rig uses; the others default to 0). Before 3.7.0 both are plain floats, and
 ``add_tendon(stiffness=[...])`` is refused. The functions here write the
 linear coefficient through whichever API the installed MuJoCo offers, so the
-model builder (:mod:`rig.model.builder`) runs unchanged on 3.3.0 and later.
+model builder (:mod:`rig.model.builder`) runs unchanged on 3.3.4 and later
+(the floor in pyproject.toml).
 
-Older versions are not covered: 3.2.x has no ``MjSpec.tendon``/``delete``
-(the isometric clamp needs both), and 3.2.0 also rejects the MJCF flag
-``autoreset``.
+Older versions are not covered: 3.3.0-3.3.3 lack ``MjSpec.delete`` (the
+isometric clamp needs it), 3.2.1 lacks the MjSpec editing calls, and 3.2.0
+also rejects the MJCF flag ``autoreset`` (docs/maintaining.md).
 """
 
 from __future__ import annotations
