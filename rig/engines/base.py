@@ -41,7 +41,9 @@ class Condition:
     dt : float
         Timestep, s.
     integrator : str
-        ``"implicitfast"`` or ``"implicit"``.
+        ``"implicitfast"`` (default), ``"implicit"``, ``"euler"`` or ``"rk4"``
+        (rig.model.builder.ALL_INTEGRATORS; the last two with heavier node
+        masses; the mjx engine runs all but ``"implicit"``).
     name : str
         Label used in messages and files.
     average_steps : int
