@@ -37,7 +37,8 @@ def run_reproduction(muscle: Muscle, protocol: Protocol = DEFAULT, *, seed: int 
         Timestep, s, or a function ``dt(load) -> s`` choosing it per condition
         (``rig reproduce --dt auto``: rig.theory.predict.auto_dt).
     integrator : str
-        MuJoCo integrator (``"implicitfast"`` or ``"implicit"``).
+        MuJoCo integrator, any that :class:`~rig.engines.Condition` takes
+        (``rig reproduce`` offers ``"implicitfast"`` and ``"implicit"``).
     nthread : int, optional
         Rollout threads (default: all cores).
     progress : callable, optional
