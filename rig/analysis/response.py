@@ -126,11 +126,11 @@ class FrequencyResponse:
         """``gain, phase_deg, frequency_hz = fr``, as python-control's ``mag, phase, omega``.
 
         In the rig's units rather than control's (rad, rad/s): ``gain`` is the
-        magnitude ``|H|`` (:attr:`gain`), output unit * s per impulse, N*s per
-        impulse for a force, the unit the closed form (Eq. 7) and the fits
-        use; ``phase_deg`` is :attr:`phase_deg`, degrees wrapped to
-        (-180, 180]; ``frequency_hz`` is in Hz. Each is a new array of the
-        same length.
+        magnitude ``|H|`` (the ``gain`` property, not dB), output unit * s per
+        impulse: N*s per impulse for a force, the unit the closed form (Eq. 7)
+        and the fits use; ``phase_deg`` is the ``phase_deg`` property, degrees
+        wrapped to (-180, 180]; ``frequency_hz`` is in Hz (the estimate's own
+        array). All three have one value per frequency.
         """
         return iter((self.gain, self.phase_deg, self.frequency_hz))
 
