@@ -25,7 +25,6 @@ import errno
 import io
 import fcntl
 import json
-import math
 import os
 import secrets
 import shutil
@@ -36,9 +35,8 @@ from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
 
-import numpy as np
-
 from rig.errors import OutputError, ParameterError
+from rig.io.jsonable import jsonable
 from rig.cli.provenance import provenance, with_provenance
 
 LOCK_NAME = ".rig.lock"
@@ -367,26 +365,6 @@ def output_set(target, **kwargs):
 
 
 # --------------------------------------------------------------------------- JSON and stdout
-
-def jsonable(obj):
-    """Replace non-finite floats by None and numpy scalars/arrays by Python ones."""
-    if isinstance(obj, dict):
-        return {k: jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
-
 
 def dumps(obj) -> str:
     """One-line JSON (non-finite values as null), with the command line in its provenance."""

@@ -11,11 +11,10 @@ is ``{"value": v, "ci95": null, "fixed": true, "reason": "held fixed"}``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
-import numpy as np
 
+from rig.io.jsonable import jsonable
 from rig.model import units
 from rig.model.params import Load, Muscle
 
@@ -34,22 +33,6 @@ PARAMETER_KEYS = {
     "beta": ("beta_per_s", "beta_per_s", float),
     "k": ("k_g_per_mm", "k_N_per_m", units.stiffness_from_si),
 }
-
-
-def clean(obj):
-    """A JSON-safe copy: numpy scalars to Python, non-finite floats to None."""
-    if isinstance(obj, dict):
-        return {str(k): clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [clean(v) for v in obj]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    return obj
 
 
 def parameters_dict(parameters: dict, si: bool = False) -> dict:
@@ -246,7 +229,7 @@ class IdentifyResult:
         p, a = self.primary, self.answer
         diag = dict(self.diagnostics)
         diag["ok"] = bool(self.ok)
-        return clean({
+        return jsonable({
             "format_version": FORMAT_VERSION,
             "parameters": a.parameters_dict(),
             "parameters_si": a.parameters_dict(si=True),

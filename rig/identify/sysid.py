@@ -66,7 +66,8 @@ import numpy as np
 from rig.errors import DivergenceError, ParameterError
 from rig.model.params import Muscle, preset
 from rig.io.input_recording import InputRecording
-from rig.identify.result import clean, parameters_dict
+from rig.identify.result import parameters_dict
+from rig.io.jsonable import jsonable
 from rig.identify.sysid_ident import RANK_TOL, estimates, linearise, scaled, structural
 from rig.identify.fixed import NAMES, check_fix
 from rig.identify.sysid_model import Problem, import_sysid
@@ -127,7 +128,7 @@ class SysidResult:
         diag = dict(self.diagnostics)
         if not timing:
             diag.pop("wall_s", None)
-        return clean({"ok": bool(self.ok), "parameters": self.parameters_dict(),
+        return jsonable({"ok": bool(self.ok), "parameters": self.parameters_dict(),
                       "parameters_si": self.parameters_dict(si=True), "diagnostics": diag})
 
 

@@ -2,6 +2,7 @@
 
 Bottom to top (each imports only those before it):
 
+* :mod:`.jsonable` - the one JSON sanitiser (numpy values, non-finite floats as null);
 * :mod:`.checks` - what every reader checks: one time-uniformity rule, a
   regular file, a plausible sample interval, the samples and stimuli of an
   input, its load, and the one-line error form;
