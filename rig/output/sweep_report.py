@@ -4,7 +4,9 @@ Figures: each numeric result against each axis (the mean over the seeds with
 its 95 % interval, one line per combination of the other axes, pooled over
 them when there are many), and, where the task has intervals and a truth, the
 coverage of each interval against each axis with its Clopper–Pearson 95 %
-interval and the nominal 95 % line. Drawn on a Figure with its own Agg canvas
+interval and the nominal 95 % line: :func:`rig.workflows.sweep.plot.draw_curve` and
+:func:`~rig.workflows.sweep.plot.draw_coverage`, the drawings a notebook gets from
+:func:`rig.workflows.sweep.plot.plot`, on a Figure with its own Agg canvas
 (:func:`rig.output.plots.subplots`); the user's matplotlib state is untouched.
 """
 
@@ -12,9 +14,8 @@ from __future__ import annotations
 
 import re
 
-import numpy as np
-
 from rig.output.plots import save_figure, subplots
+from rig.workflows.sweep.plot import draw_coverage, draw_curve
 
 
 def _slug(text: str) -> str:
@@ -35,56 +36,15 @@ def figures(summary: dict) -> list[tuple[str, object]]:
     return out
 
 
-def _xs(c: dict):
-    if c["x_numeric"] is not None:
-        return np.asarray(c["x_numeric"], dtype=float), None
-    return np.arange(len(c["x_labels"]), dtype=float), c["x_labels"]
-
-
 def _curve(c: dict, path) -> None:
     fig, ax = subplots(figsize=(6, 4), layout="constrained")
-    x, labels = _xs(c)
-    for k, line in enumerate(c["lines"]):
-        pts = line["points"]
-        m = np.array([np.nan if p["mean"] is None else p["mean"] for p in pts])
-        lo = np.array([np.nan if p["lo"] is None else p["lo"] for p in pts])
-        hi = np.array([np.nan if p["hi"] is None else p["hi"] for p in pts])
-        shift = 0.0 if labels is None else 0.06 * (k - (len(c["lines"]) - 1) / 2)
-        ax.errorbar(x + shift, m, yerr=[np.nan_to_num(m - lo), np.nan_to_num(hi - m)],
-                    marker="o", capsize=3, label=line["label"] or None)
-    if labels is not None:
-        ax.set_xticks(x, labels, rotation=30 if len(labels) > 4 else 0, ha="right"
-                      if len(labels) > 4 else "center")
-    ax.set_xlabel(", ".join(c["axis"]))
-    ax.set_ylabel(c["result"])
-    ax.set_title("mean over seeds, 95 % interval", fontsize=9)
-    if any(line["label"] for line in c["lines"]):
-        ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
+    draw_curve(ax, c)
     save_figure(fig, path)
 
 
 def _coverage(cov: list[dict], axis: str, path) -> None:
     fig, ax = subplots(figsize=(6, 4), layout="constrained")
-    labels = [g["group"] for g in cov[0]["by_axis"][axis]]
-    x = np.arange(len(labels), dtype=float)
-    for k, item in enumerate(cov):
-        rows = item["by_axis"][axis]
-        c = np.array([np.nan if r["coverage"] is None else r["coverage"] for r in rows])
-        lo = np.array([np.nan if r["coverage_ci95"] is None else r["coverage_ci95"][0]
-                       for r in rows])
-        hi = np.array([np.nan if r["coverage_ci95"] is None else r["coverage_ci95"][1]
-                       for r in rows])
-        shift = 0.08 * (k - (len(cov) - 1) / 2)
-        ax.errorbar(x + shift, c, yerr=[np.nan_to_num(c - lo), np.nan_to_num(hi - c)],
-                    marker="o", capsize=3, linestyle="none", label=item["name"].split(".")[-1])
-    ax.axhline(0.95, color="k", lw=0.8, ls="--")
-    ax.set_xticks(x, labels, rotation=30 if len(labels) > 4 else 0)
-    ax.set_xlabel(axis)
-    ax.set_ylabel("coverage of the 95 % interval")
-    ax.set_title("Clopper-Pearson 95 % interval of the coverage", fontsize=9)
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
+    draw_coverage(ax, cov, axis)
     save_figure(fig, path)
 
 

@@ -1,23 +1,29 @@
-"""Grids and Monte Carlo studies of a rig command, run on Dask (``rig sweep``, issue 16).
+"""Grids and Monte Carlo studies, run on Dask: a SPEC (``rig sweep``) or a Python function.
 
 Modules, in the order the data flows:
 
 * :mod:`.spec`: the SPEC (TOML) read and checked: task, fixed options, axes, zips, seeds;
+* :mod:`.function`: a sweep of a Python function (``rig.sweep(func, axes=...)``);
 * :mod:`.cells`: the cells (product of the axes times the seeds) and their seeds;
-* :mod:`.runner`: Dask (a LocalCluster, or a running cluster by address), a bounded
-  window of cells in flight;
+* :mod:`.calls`: what a cell runs in a worker: one library call with Python values;
+* :mod:`.runner`: Dask (a local SubprocessCluster, or a running cluster by address),
+  a bounded window of cells in flight;
 * :mod:`.store`: each finished cell committed atomically into DIR/cells/; resume;
 * :mod:`.run`: the sweep itself (what is left to run, run it, commit it);
 * :mod:`.table`: the rows (pandas; Parquet and CSV);
-* :mod:`.summary`: each result against each axis; interval coverage (Clopper-Pearson).
+* :mod:`.summary`: each result against each axis; interval coverage (Clopper-Pearson);
+* :mod:`.plot`: a table's result against an axis, and coverage, drawn on an Axes.
 
-What a cell runs (a rig command, in-process in the worker) is the command
-line's business: :mod:`rig.cli.sweep_tasks`; ``rig.sweep`` is the Python entry.
+A SPEC's option words are a command's options: :mod:`rig.cli.sweep_tasks`
+parses them once, with the command's own parser, into the Python values each
+cell's call gets; ``rig.sweep`` (:func:`rig.cli.sweep.sweep`) takes a SPEC or
+a function.
 """
 
 from rig.workflows.sweep.cells import Cell as Cell
 from rig.workflows.sweep.cells import cell_seeds as cell_seeds
 from rig.workflows.sweep.cells import make_cell as make_cell
+from rig.workflows.sweep.function import sweep as sweep
 from rig.workflows.sweep.run import Outcome as Outcome
 from rig.workflows.sweep.run import Progress as Progress
 from rig.workflows.sweep.run import Task as Task

@@ -1,8 +1,9 @@
 """Run a sweep's cells that are not committed yet, committing each as it completes.
 
-The task (what a cell runs) comes from the caller as a :class:`Task`: the
-command line knows the commands (:mod:`rig.cli.sweep_tasks`); this layer knows
-cells, seeds, Dask and the committed store. ``run_sweep`` returns when every
+The task (what a cell runs) comes from the caller as a :class:`Task`: a SPEC's
+task is made by the command line, which knows the commands' words
+(:mod:`rig.cli.sweep_tasks`), a Python function's by :mod:`.function`; this
+layer knows cells, seeds, Dask and the committed store. ``run_sweep`` returns when every
 cell is committed; a signal or a lost scheduler propagates after the cells in
 flight are cancelled, and every cell committed before stays in DIR/cells/.
 """
@@ -86,12 +87,14 @@ def record(task: Task, cell: Cell, outcome: dict | None, error: BaseException | 
 def run_sweep(spec: Spec, folder, task: Task, *, scheduler: str | None = None,
               workers: int | None = None, resume: bool = False,
               progress: Callable[[Progress], None] | None = None,
-              on_connect: Callable[[object], None] | None = None) -> Outcome:
+              on_connect: Callable[[object], None] | None = None,
+              words: tuple[str, str] = ("--out", "--resume")) -> Outcome:
     """Run every cell of ``spec`` not yet committed in ``folder/cells`` (the caller holds
-    ``folder``'s lock) and commit each as its future completes."""
+    ``folder``'s lock) and commit each as its future completes. ``words``: the folder
+    and the resume switch as the caller's messages name them."""
     t0 = time.perf_counter()
     store = CellStore(folder, spec)
-    done = store.start(resume=resume)
+    done = store.start(resume=resume, option=words[0], resume_word=words[1])
     todo = [i for i in range(spec.n_cells) if i not in done]
     counts = {"ran": 0, "failed": 0}
     address = None

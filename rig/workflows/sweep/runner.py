@@ -1,4 +1,4 @@
-"""Run cells on Dask: a LocalCluster by default, a running cluster by address.
+"""Run cells on Dask: a local cluster by default, a running cluster by address.
 
 Dask (``dask.distributed``, extra ``[sweep]``) does the scheduling, the
 transport and the rescheduling of a killed worker's cells; this module only
@@ -6,8 +6,17 @@ connects, keeps a bounded window of cells submitted (so that neither the
 client nor any worker holds more than the cells in flight), and hands each
 finished cell to a callback as its future completes.
 
-* ``scheduler`` ``None`` or ``"local"``: ``LocalCluster(n_workers=workers,
-  threads_per_worker=1, processes=True)`` on 127.0.0.1, closed at the end.
+* ``scheduler`` ``None`` or ``"local"``: distributed's ``SubprocessCluster``
+  (``workers`` workers of one thread each, on 127.0.0.1), closed at the end.
+  Its scheduler and workers are fresh interpreters (``python -m dask spec``)
+  that never import the caller's ``__main__``, so ``rig.sweep`` works from a
+  plain script with no ``if __name__ == "__main__":`` guard; a function the
+  script defines reaches them by value (cloudpickle). A ``LocalCluster``
+  would start its workers by multiprocessing's ``spawn``, which re-runs the
+  script in every worker (and ``fork`` forks a process that already runs
+  threads). Where the rig is itself inside such a re-run (``__mp_main__``: a
+  multiprocessing child of an unguarded script), :func:`connect` raises a
+  :class:`rig.errors.RigError` saying what to add.
 * an address (``tcp://host:8786``; also from ``DASK_SCHEDULER_ADDRESS``): a
   cluster started with Dask's own ``dask scheduler`` / ``dask worker``, or by
   dask-jobqueue / dask-kubernetes; its workers need the rig installed.
@@ -20,7 +29,7 @@ import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-from rig.errors import OutputError, ParameterError
+from rig.errors import OutputError, ParameterError, RigError
 
 #: Seconds to wait for a scheduler to answer before refusing the address.
 CONNECT_TIMEOUT_S = 20.0
@@ -39,15 +48,16 @@ def default_workers() -> int:
 
 
 def scheduler_address(scheduler: str | None) -> str | None:
-    """None for a local cluster, else the address (``--scheduler`` or DASK_SCHEDULER_ADDRESS)."""
+    """None for a local cluster, else the address (``scheduler`` or DASK_SCHEDULER_ADDRESS)."""
     if scheduler is None:
         scheduler = os.environ.get("DASK_SCHEDULER_ADDRESS") or "local"
     s = str(scheduler).strip()
     if s == "local":
         return None
     if "://" not in s and ":" not in s:
-        raise ParameterError(f"--scheduler = {scheduler!r} is not 'local' or an address; "
-                             "allowed: local, or tcp://HOST:PORT (e.g. tcp://10.0.0.5:8786)")
+        raise ParameterError(f"scheduler={scheduler!r} is not 'local' or an address; "
+                             "allowed: 'local', or 'tcp://HOST:PORT' (e.g. tcp://10.0.0.5:8786)",
+                             arguments=("scheduler",))
     return s
 
 
@@ -93,15 +103,39 @@ class Connection:
                 pass
 
 
+#: What a script that starts processes by multiprocessing must add (see refuse_rerun).
+GUARD_ADVICE = ('put the script\'s top-level code under  if __name__ == "__main__":  '
+                "(multiprocessing's spawn and forkserver start methods re-run the main script "
+                "in every child process, and that re-run must not start a sweep)")
+
+
+def refuse_rerun() -> None:
+    """Refuse to start a local cluster inside a multiprocessing child's re-run of a script.
+
+    multiprocessing's ``spawn`` and ``forkserver`` import the parent's main
+    script again in each child as ``__mp_main__``; an unguarded ``rig.sweep``
+    there would start a cluster per child. The rig's own local cluster never
+    does this (its workers are fresh interpreters), but a script that uses
+    multiprocessing itself (a Pool, a LocalCluster of its own) does.
+    """
+    import sys
+    main = sys.modules.get("__main__")
+    if getattr(main, "__name__", "__main__") == "__mp_main__":
+        raise RigError("rig.sweep was called while a multiprocessing child process re-ran "
+                       f"the main script; {GUARD_ADVICE}")
+
+
 def connect(scheduler: str | None, workers: int | None) -> Connection:
-    """A client on a new LocalCluster (``scheduler`` None/"local") or on ``scheduler``."""
+    """A client on a new local cluster (``scheduler`` None/"local") or on ``scheduler``."""
     dd = _distributed()
     address = scheduler_address(scheduler)
     if address is None:
+        refuse_rerun()
+        from distributed.deploy.subprocess import SubprocessCluster
         n = default_workers() if workers is None else int(workers)
-        cluster = dd.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None,
-                                  silence_logs=logging.ERROR)
+        cluster = SubprocessCluster(n_workers=n, threads_per_worker=1, host="127.0.0.1",
+                                    dashboard_address=None, silence_logs=logging.ERROR,
+                                    worker_kwargs={"silence_logs": logging.ERROR})
         try:
             client = dd.Client(cluster)
         except BaseException:
@@ -111,9 +145,9 @@ def connect(scheduler: str | None, workers: int | None) -> Connection:
     try:
         client = dd.Client(address, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as exc:
-        raise ParameterError(f"--scheduler = {address!r}: no Dask scheduler answers there "
+        raise ParameterError(f"scheduler={address!r}: no Dask scheduler answers there "
                              f"({type(exc).__name__}: {exc}); start one with 'dask scheduler' "
-                             "or use --scheduler local") from None
+                             "or use scheduler=\"local\"", arguments=("scheduler",)) from None
     return Connection(client, None, address)
 
 

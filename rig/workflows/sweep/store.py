@@ -60,11 +60,14 @@ class CellStore:
         self.dir = self.folder / CELLS_DIR
         self.spec = spec
 
-    def start(self, *, resume: bool, option: str = "--out") -> set[int]:
+    def start(self, *, resume: bool, option: str = "--out",
+              resume_word: str = "--resume") -> set[int]:
         """Create or reopen the store; returns the indexes already committed.
 
         A folder holding another sweep's cells is refused (exit 2) unless
         ``resume``; with ``resume`` a different SPEC is refused naming what changed.
+        ``option`` and ``resume_word`` name the folder and the resume switch in
+        the caller's words (``--out``/``--resume``; ``out``/``resume=True``).
         """
         meta = self.dir / SWEEP_FILE
         mine = {"format": CELL_FORMAT, "digest": self.spec.digest(),
@@ -82,11 +85,11 @@ class CellStore:
             if not resume:
                 raise ParameterError(
                     f"{option} {str(self.folder)!r} already holds a sweep ({n} committed "
-                    "cell(s)); add --resume to finish it, or choose another folder")
+                    f"cell(s)); add {resume_word} to finish it, or choose another folder")
             if old.get("digest") != mine["digest"]:
                 changes = spec_changes(old.get("spec") or {}, mine["spec"])
                 raise ParameterError(
-                    f"--resume: the SPEC differs from the one the cells in {str(self.dir)!r} "
+                    f"{resume_word}: the SPEC differs from the one the cells in {str(self.dir)!r} "
                     "were made with: " + "; ".join(changes or ["(format changed)"])
                     + "; run the old SPEC, or choose another folder")
         else:

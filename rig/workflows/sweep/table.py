@@ -94,13 +94,18 @@ def rows(records, axis_options: list[str]) -> tuple[list[dict], list[str]]:
     return out, order
 
 
-def frame(records, axis_options: list[str]):
-    """The table as a pandas DataFrame, rows in cell order."""
+def frame(records, axis_options: list[str], *, axis_text: bool = True):
+    """The table as a pandas DataFrame, rows in cell order.
+
+    ``axis_text``: the axis values are a SPEC's texts, turned into numbers
+    where every value is one (:func:`axis_column`); False: Python values, kept
+    as given (a sweep of a function).
+    """
     import pandas as pd
     recs = sorted(records, key=lambda r: r["cell"])
     data, order = rows(recs, axis_options)
     cols = {c: [r.get(c) for r in data] for c in order}
-    for c in axis_options:
+    for c in axis_options if axis_text else ():
         cols[c] = axis_column(cols[c])
     for c, vals in cols.items():
         kinds = {type(v) for v in vals if v is not None}
