@@ -74,3 +74,47 @@ def test_package_docstring_lists_every_module(package):
     assert not missing, (f"{package.relative_to(RIG.parent)}/__init__.py's docstring does not "
                          f"list {', '.join(missing)}: add one bullet per module "
                          "('* :mod:`.name` - what it does')")
+
+
+# --------------------------------------------------------------------------- references (docs/_ext)
+
+@pytest.fixture(scope="module")
+def rig_docs():
+    """docs/_ext/rig_docs.py, the Sphinx extension whose resolver nitpicky relies on."""
+    pytest.importorskip("sphinx")
+    import importlib.util
+    path = RIG.parent / "docs" / "_ext" / "rig_docs.py"
+    spec = importlib.util.spec_from_file_location("rig_docs_under_test", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_a_reference_resolves_only_to_what_exists(rig_docs):
+    exists = rig_docs._exists
+    assert exists("rig.analysis.fitting.fit_second_order")       # a function, no page
+    assert exists("rig.engines.base.Condition.muscle")            # a dataclass field
+    assert exists("rig.theory.closed_form")                       # a module
+    assert not exists("rig.io.lab_nwb")                           # removed: must fail
+    assert not exists("rig.engines.base.Condition.nope")
+    assert not exists("rig.analysis.fitting.fit_second_order.nope")
+
+
+def test_a_relative_reference_is_looked_up_from_its_docstring(rig_docs):
+    from docutils import nodes
+    from sphinx.addnodes import pending_xref
+
+    def ref(target, module, source=""):
+        node = pending_xref("", refdomain="py", reftarget=target, **{"py:module": module})
+        node.source = source
+        return node, nodes.literal(target, target)
+    # autosummary puts rig.frequency_response under module "rig"; the name is rig.analysis.api's
+    node, lit = ref("record_at_rest", "rig",
+                    "rig/analysis/api.py:docstring of rig.analysis.api.frequency_response")
+    assert rig_docs.undocumented_target(None, None, node, lit) is lit
+    node, lit = ref("fitting", "rig.analysis")                    # a sibling module
+    assert rig_docs.undocumented_target(None, None, node, lit) is lit
+    node, lit = ref("rig.io.lab_nwb", "rig.identify")
+    assert rig_docs.undocumented_target(None, None, node, lit) is None
+    node, lit = ref("no_such_name", "rig", "x.py:docstring of rig.analysis.api.fit_eq8")
+    assert rig_docs.undocumented_target(None, None, node, lit) is None
