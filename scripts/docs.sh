@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Build the documentation (Sphinx: MyST pages, numpydoc docstrings, a gallery of
 # examples run at build time) into docs/_build/html, with warnings as errors:
-# a broken reference, a data file without its source or a failing example fails.
+# a reference to a name that exists nowhere (nitpicky, docs/conf.py), a data file
+# without its source or a failing example fails the build.
 #
 #   bash scripts/docs.sh [extra sphinx-build options]
 #
