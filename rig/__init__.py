@@ -39,10 +39,11 @@ _EXPORTS = {
     "poisson_train": ("rig.model.stimulus", "poisson_train"),
     "preset": ("rig.model.params", "preset"),
     "regular_train": ("rig.model.stimulus", "regular_train"),
+    "response": ("rig.workflows.prepared", "response"),
     "simulate": ("rig.engines", "simulate"),
     "single_stimulus": ("rig.model.stimulus", "single_stimulus"),
     "sweep": ("rig.cli.sweep", "sweep"),
-    "twitch": ("rig.workflows.experiments", "run_twitch"),
+    "twitch": ("rig.workflows.prepared", "twitch"),
 }
 
 __all__ = sorted(_EXPORTS)

@@ -22,10 +22,11 @@ class ParameterError(RigError, ValueError):
     ``dt = 0.5 s``, ``engine="lti"``, ``a smaller max_error``. ``arguments``
     lists the argument names the message mentions; the command line
     (:func:`rig.cli.messages.translate`) rewrites each into the flag the user
-    typed: a bare ``dt`` becomes ``--dt``, ``engine="lti"`` becomes
-    ``--engine lti`` and ``seed=x`` (no spaces: the value as given) becomes
-    ``--seed = 'x'`` with the text typed. Names written ``name=`` are found
-    without being listed.
+    typed: a bare ``dt`` becomes ``--dt``, ``engine="lti"`` (double quotes:
+    a value to use) becomes ``--engine lti`` and ``seed=x`` or ``dt='auto'``
+    (a repr: the value as given) becomes ``--seed = 'x'`` with the text typed. Names written ``name=`` are found
+    without being listed; a listed name is rewritten wherever it stands as a
+    word, so a message that lists ``engine`` does not also say "the lti engine".
 
     Parameters
     ----------
@@ -97,10 +98,11 @@ def check_range(name: str, value: float, unit: str, *, low: float = 0.0,
         v = float(value)
     except (TypeError, ValueError):
         raise ParameterError(
-            f"{name} = {value!r} is not a number; allowed range: {rng} {unit}") from None
+            f"{name} = {value!r} is not a number; allowed range: {rng} {unit}",
+            arguments=(name,)) from None
     bad = v != v or (v == float("inf") and not allow_inf) or v == float("-inf")
     bad = bad or (v < low) or (v == low and not low_inclusive)
     if bad:
         raise ParameterError(
-            f"{name} = {v:g} {unit} is out of range; allowed: {rng} {unit}")
+            f"{name} = {v:g} {unit} is out of range; allowed: {rng} {unit}", arguments=(name,))
     return v

@@ -26,7 +26,7 @@ STIFF = rig.Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
 TESTED = {"Condition", "DivergenceError", "FrequencyResponse", "IdentifyResult",
           "InputRecording", "Load", "Muscle", "ParameterError", "Recording", "RigError",
           "closed_form", "fit_eq8", "frequency_response", "identify", "poisson_train", "preset",
-          "regular_train", "simulate", "single_stimulus", "sweep", "twitch"}
+          "regular_train", "response", "simulate", "single_stimulus", "sweep", "twitch"}
 
 
 def test_every_public_name_is_tested():
@@ -170,6 +170,45 @@ def test_twitch():
     # the paper's 300 g twitch rings at about 70 ms; the poles of Eq. (7) give it exactly
     assert tw.oscillation_period_s == pytest.approx(rig.closed_form.oscillation_period_s(m, ld),
                                                     rel=0.02)
+
+
+def test_twitch_takes_its_arguments_by_name():
+    import inspect
+    params = inspect.signature(rig.twitch).parameters
+    assert not any(p.kind is p.VAR_KEYWORD for p in params.values())
+    m, ld = rig.preset("plantaris"), rig.Load.from_paper_units(ke=66)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'duration'"):
+        rig.twitch(m, ld, duration=0.3)
+    with pytest.raises(TypeError, match=r"muscle=None is not a Muscle"):
+        rig.twitch(None, None)
+    with pytest.raises(TypeError, match="muscle and load are swapped"):
+        rig.twitch(ld, m)
+    tw = rig.twitch(m, ld, duration_s=0.2, dt="auto", engine="lti")
+    # dt="auto": the largest step on the 1e-3/n grid whose predicted error is within 0.5 %
+    assert tw.prediction.dt_s == tw.recording.meta["dt_s"]
+    assert tw.prediction.predicted_max_rel_error <= 0.005 == tw.prediction.max_error
+    # the prediction is the exact map against Eq. (7), the lti engine that map itself
+    # (rig regress checks it to round-off): the two errors agree to 1e-6 of the peak
+    assert tw.max_rel_error == pytest.approx(tw.prediction.predicted_max_rel_error, abs=1e-6)
+
+
+def test_response():
+    m, ld = rig.preset("plantaris"), rig.Load.from_paper_units(ke=66)
+    res = rig.response(m, ld, duration_s=8.0, seed=1, engine="lti")
+    err = res.errors()
+    # H1 over the full record against Eq. (7): the estimator is exact for a record at rest;
+    # what is left is the step's error, largest at 50 Hz (0.43 % here at the default 2e-5 s)
+    # (8 s of train and the default tail: bands of 8 lines about 0.8 Hz wide, ~60 in 0.5-50 Hz)
+    assert err["n_frequencies"] > 50 and err["max_gain_rel_error"] < 5e-3
+    # the Eq. (8) fit recovers the paper's beta (13 1/s for the plantaris preset)
+    assert res.fit.beta_per_s == pytest.approx(m.beta, rel=0.02)
+    assert res.to_dict()["max_error"] == 0.005
+    lin = rig.response(m, ld, duration_s=4.0, periods=2, realisations=2, engine="lti")
+    assert lin.layout.periods == 2 and not lin.nonlinear_distortion["detected"]
+    with pytest.raises(rig.ParameterError, match="periods needs realisations too"):
+        rig.response(m, ld, periods=2)
+    with pytest.raises(rig.ParameterError, match=r"noise_fraction=5 is out of range"):
+        rig.response(m, ld, noise_fraction=5)
 
 
 def test_Recording(at_rest, tmp_path):

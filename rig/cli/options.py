@@ -327,19 +327,12 @@ def train_kwargs(args) -> dict:
             "seed": int_option(args, "--seed", low=0, high=2 ** 63 - 1), "tail_s": tail}
 
 
-def periodic_option(args) -> tuple[int, int] | None:
-    """(P, M) from --periods --realisations, or None when neither is given (today's design)."""
-    P, M = getattr(args, "periods", None), getattr(args, "realisations", None)
-    if P is None and M is None:
-        return None
-    if P is None or M is None:
-        given, missing = ("--periods", "--realisations") if M is None else ("--realisations",
-                                                                            "--periods")
-        raise ParameterError(f"{given} needs {missing} too (the periodic design takes both); "
-                             f"allowed: both integers >= 2, or neither")
-    if getattr(args, "tail", None) is not None:
-        raise ParameterError(f"--tail = {args.tail!r} does not apply to the periodic design "
-                             "(--periods, --realisations): its periods follow one another with "
-                             "no silent tail; allowed: leave --tail out")
-    return (int_option(args, "--periods", low=2, high=10_000),
-            int_option(args, "--realisations", low=2, high=10_000))
+def periodic_option(args) -> dict:
+    """``periods`` and ``realisations`` from --periods --realisations (None where not given).
+
+    Both or neither, and no --tail with them: rig.workflows.prepared checks
+    that (the messages name the flags through rig.cli.messages).
+    """
+    return {name: (None if getattr(args, name, None) is None
+                   else int_option(args, f"--{name}", low=2, high=10_000))
+            for name in ("periods", "realisations")}

@@ -17,7 +17,7 @@ from rig.errors import ParameterError
 from rig.model.builder import INTEGRATORS
 from rig.cli import options as o
 from rig.cli.output import emit, output_set, say
-from rig.cli.run import check_condition, progress_for, resolve_dt
+from rig.cli.run import progress_for
 
 #: Simulated time of a twitch or train video, s (0.5 s at x10 slow motion, 30 fps = 150 frames).
 RENDER_DURATION_S = 0.5
@@ -103,13 +103,15 @@ def set_gl_env(backend: str) -> None:
 
 def condition_from_args(args, duration_s: float):
     """The Condition to simulate (twitch or train), validated before any work."""
-    from rig.engines import Condition
+    from rig.engines import Condition, check_condition
     from rig.model.stimulus import poisson_train, regular_train, single_stimulus
+    from rig.theory.predict import resolve_dt
     muscle, load = o.muscle_from_args(args), o.load_from_args(args)
     nl = o.nonlinearity_from_args(args)
     kw = o.sim_kwargs(args)
-    kw["dt"], _ = resolve_dt(args, muscle, load, kw["dt"], kw["integrator"],
-                             duration_s=duration_s, nonlinearity=nl)
+    kw["dt"] = resolve_dt(muscle, load, kw["dt"], kw["integrator"],
+                          max_error=o.percent_option(args, "--max-error"),
+                          duration_s=duration_s, nonlinearity=nl).dt_s
     engine = kw.pop("engine")
     rate = o.quantity_option(args, "--rate", "rate", high=o.RATE_MAX_HZ)
     seed = o.int_option(args, "--seed", low=0, high=2 ** 63 - 1)
@@ -119,7 +121,7 @@ def condition_from_args(args, duration_s: float):
         train = (regular_train(rate, duration_s) if args.train == "regular"
                  else poisson_train(rate, duration_s, seed=seed))
     cond = Condition(muscle, load, train, name=args.train or "twitch", nonlinearity=nl, **kw)
-    check_condition(cond, args)
+    check_condition(cond, engine)
     return cond, engine
 
 

@@ -10,7 +10,8 @@ import argparse
 from rig.cli import options as o
 from rig.errors import CheckFailed
 from rig.cli.output import FORMAT_VERSION, dumps, emit, output_set
-from rig.cli.run import OPTION_NAMES, check_size, progress_for
+from rig.cli.run import progress_for
+from rig.model.limits import check_run_size
 
 
 def register(sub) -> None:
@@ -57,19 +58,19 @@ def run(args) -> int:
     nthread = o.threads_option(args)
     protocol = rp.QUICK if args.quick else rp.DEFAULT
     loads = [ld for group in rp.protocol_loads(protocol).values() for ld in group]
-    check_size(protocol.duration_s + 10.0, 1e-3, rate_hz=protocol.rate_hz,
+    check_run_size(protocol.duration_s + 10.0, 1e-3, rate_hz=protocol.rate_hz,
                n_conditions=len(loads))   # responses are logged at 1 ms whatever the step
     chosen = _chosen_dt(args, muscle, kw["dt"], kw["integrator"], nl)
     predicted = []
     for ld in loads:
         dt, err = chosen(ld)
-        check_engine_limits(muscle, ld, dt, names=OPTION_NAMES, integrator=kw["integrator"])
+        check_engine_limits(muscle, ld, dt, integrator=kw["integrator"])
         predicted.append({"load": load_label(ld), "dt_s": dt, "predicted_max_rel_error": err})
     if args.open_questions:
         oq_candidates = rp.QUICK_CANDIDATES if args.quick else rp.CANDIDATES
         oq_protocol = rp.open_questions_protocol(protocol)
         n_oq = sum(len(c.strengths) for c in oq_candidates) + 1
-        check_size(oq_protocol.duration_s + 10.0, 1e-3, rate_hz=protocol.rate_hz,
+        check_run_size(oq_protocol.duration_s + 10.0, 1e-3, rate_hz=protocol.rate_hz,
                    n_conditions=n_oq * (len(rp.protocol_loads(protocol)["sweep"]) + 3))
     if kw["dt"] == "auto":
         kw["dt"] = lambda ld: chosen(ld)[0]
@@ -138,15 +139,17 @@ def _check_open_questions(nl, kw) -> None:
 
 def _chosen_dt(args, muscle, dt, integrator: str, nl=None):
     """``load -> (dt_s, predicted error)``: --dt auto per load, or the fixed --dt checked
-    against --max-error (rig.cli.run.resolve_dt), cached per load (None with a variant)."""
-    from rig.cli.run import resolve_dt
+    against --max-error (rig.theory.predict.resolve_dt), cached per load (None with a variant)."""
+    from rig.theory.predict import resolve_dt
     cache: dict = {}
+    max_error = o.percent_option(args, "--max-error")
 
     def chosen(load):
         key = (load.ke, load.M, load.D)
         if key not in cache:
-            cache[key] = resolve_dt(args, muscle, load, dt, integrator,
-                                    nonlinearity=None if nl is None else nl.for_load(load))
+            p = resolve_dt(muscle, load, dt, integrator, max_error=max_error,
+                           nonlinearity=None if nl is None else nl.for_load(load))
+            cache[key] = (p.dt_s, p.predicted_max_rel_error)
         return cache[key]
     return chosen
 

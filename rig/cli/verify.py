@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from rig.cli import options as o
 from rig.cli.output import FORMAT_VERSION, dumps, emit, output_set
-from rig.cli.run import check_size, progress_for
+from rig.cli.run import progress_for
 
 
 def register(sub) -> None:
@@ -22,9 +22,8 @@ def register(sub) -> None:
 def run(args) -> int:
     from rig.errors import CheckFailed
     from rig.workflows.experiments import analysis_average_steps, default_tail_s
-    from rig.model.limits import check_engine_limits
+    from rig.model.limits import check_engine_limits, check_run_size
     from rig.workflows.verify import run_verify, verify_loads
-    from rig.cli.run import OPTION_NAMES
     muscle = o.muscle_from_args(args)
     nl = o.nonlinearity_from_args(args)
     if not nl.is_linear:
@@ -37,11 +36,11 @@ def run(args) -> int:
     nthread = o.threads_option(args)
     loads = verify_loads()
     tail = max(kw["tail_s"] or default_tail_s(muscle, ld) for _, ld in loads)
-    check_size(kw["duration_s"] + tail, kw["dt"], average_steps=analysis_average_steps(kw["dt"]),
+    check_run_size(kw["duration_s"] + tail, kw["dt"], average_steps=analysis_average_steps(kw["dt"]),
                rate_hz=kw["rate_hz"], n_conditions=len(loads))
     for _, ld in loads:
         # a Poisson train at <= 1000/s puts at most a few stimuli on one step
-        check_engine_limits(muscle, ld, kw["dt"], max_stimuli_per_step=1, names=OPTION_NAMES)
+        check_engine_limits(muscle, ld, kw["dt"], max_stimuli_per_step=1)
     with output_set(args.out, command="rig verify") as out:
         rep = run_verify(muscle, nthread=nthread, progress=progress_for(args, "verify"), **kw)
         d = {"format_version": FORMAT_VERSION, **rep.to_dict()}

@@ -12,9 +12,16 @@
 from __future__ import annotations
 
 import importlib
+import numbers
 from collections.abc import Sequence
 
-from rig.engines.base import DIVERGENCE_LIMIT_M, Condition, ProgressFn, check_variants
+from rig.engines.base import (
+    DIVERGENCE_LIMIT_M,
+    Condition,
+    ProgressFn,
+    check_condition,
+    check_variants,
+)
 from rig.errors import DivergenceError, ParameterError
 from rig.model.nonlinearity import VARIANTS
 from rig.io.recording import Recording
@@ -26,7 +33,8 @@ ENGINES = {
     "mjx": ("rig.engines.mjx", "simulate_mjx", "pip install 'virtual-muscle-rig[mjx]'"),
 }
 
-__all__ = ["DIVERGENCE_LIMIT_M", "ENGINES", "Condition", "ProgressFn", "simulate", "simulate_one"]
+__all__ = ["DIVERGENCE_LIMIT_M", "ENGINES", "Condition", "ProgressFn", "check_condition",
+           "simulate", "simulate_one"]
 
 
 def simulate(conditions: Sequence[Condition] | Condition, *, nthread: int | None = None,
@@ -76,14 +84,22 @@ def simulate(conditions: Sequence[Condition] | Condition, *, nthread: int | None
     if isinstance(conditions, Condition):
         return simulate([conditions], nthread=nthread, progress=progress,
                         chunk_steps=chunk_steps, engine=engine)[0]
+    if isinstance(conditions, (str, bytes)) or not isinstance(conditions, Sequence):
+        raise TypeError(f"conditions={conditions!r} is not a Condition or a sequence of them")
     conditions = list(conditions)
-    if engine not in ENGINES:
-        raise ParameterError(f"engine = {engine!r} is not known; allowed: {', '.join(ENGINES)}")
+    if not isinstance(engine, str) or engine not in ENGINES:
+        raise ParameterError(f"engine = {engine!r} is not known; allowed: {', '.join(ENGINES)}",
+                             arguments=("engine",))
+    if nthread is not None and (isinstance(nthread, bool)
+                                or not isinstance(nthread, numbers.Integral) or nthread < 1):
+        # every engine refuses it, though only the mujoco engine uses threads
+        raise ParameterError(f"nthread={nthread!r} is out of range (engine={engine!r}); "
+                             "allowed: an integer >= 1, or None (one per core)",
+                             arguments=("nthread",))
     for c in conditions:
-        if isinstance(c.average_steps, bool) or int(c.average_steps) != c.average_steps \
-                or c.average_steps < 1:
-            raise ParameterError(f"average_steps = {c.average_steps!r} is out of range; "
-                                 "allowed: an integer >= 1")
+        if not isinstance(c, Condition):
+            raise TypeError(f"conditions holds {c!r}, not a Condition; allowed: a Condition "
+                            "or a sequence of them (rig.Condition(muscle, load, stimulus))")
         check_variants(c, engine)
     mod_name, fn_name, hint = ENGINES[engine]
     try:

@@ -7,13 +7,14 @@ recordings agree field for field.
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from rig.errors import ParameterError
+from rig.errors import ParameterError, check_range
 from rig.io.recording import RECORDING_FORMAT_VERSION, Recording
 from rig.model.builder import DEFAULT_DT
 from rig.model.nonlinearity import LINEAR, Nonlinearity
@@ -80,6 +81,42 @@ class Condition:
                 f"{self.dt:g} s {self.integrator}, average_steps {self.average_steps}{variants}"
                 f"\n {self.muscle!r}>")
 
+    def __post_init__(self) -> None:
+        """Every field checked once, here: the engines trust a Condition."""
+        check_muscle_load(self.muscle, self.load)
+        if not isinstance(self.stimulus, StimulusTrain):
+            raise TypeError(f"stimulus={self.stimulus!r} is not a StimulusTrain; allowed: "
+                            "rig.single_stimulus(...), rig.poisson_train(...), "
+                            "rig.regular_train(...)")
+        if isinstance(self.dt, (bool, str)) or not isinstance(self.dt, numbers.Real):
+            raise TypeError(f"dt={self.dt!r} is not a number of seconds")
+        check_range("dt", self.dt, "s", low=0.0)
+        if not isinstance(self.integrator, str):
+            raise TypeError(f"integrator={self.integrator!r} is not a name; allowed: "
+                            "'implicitfast', 'implicit' (rig.model.builder.ALL_INTEGRATORS)")
+        if not isinstance(self.name, str):
+            raise TypeError(f"name={self.name!r} is not a str")
+        avg = self.average_steps
+        if isinstance(avg, bool) or not isinstance(avg, numbers.Integral) or avg < 1:
+            raise ParameterError(f"average_steps = {avg!r} is out of range; "
+                                 "allowed: an integer >= 1", arguments=("average_steps",))
+        if not isinstance(self.nonlinearity, Nonlinearity):
+            raise TypeError(f"nonlinearity={self.nonlinearity!r} is not a Nonlinearity; "
+                            "allowed: rig.model.nonlinearity.Nonlinearity (LINEAR: none)")
+
+
+def check_muscle_load(muscle, load) -> None:
+    """TypeError naming ``muscle`` or ``load`` when either is of the wrong type (or swapped)."""
+    if isinstance(muscle, Load) and isinstance(load, Muscle):
+        raise TypeError("muscle and load are swapped: the arguments are (muscle, load), e.g. "
+                        "(rig.preset('plantaris'), rig.Load.from_paper_units(ke=66))")
+    if not isinstance(muscle, Muscle):
+        raise TypeError(f"muscle={muscle!r} is not a Muscle; allowed: rig.preset('plantaris') "
+                        "or rig.Muscle(ki=..., kp=..., B=..., C=..., beta=...) (SI)")
+    if not isinstance(load, Load):
+        raise TypeError(f"load={load!r} is not a Load; allowed: rig.Load.from_paper_units"
+                        "(ke=66, M=300), rig.Load(ke=...) (SI) or rig.Load.isometric()")
+
 
 def check_variants(cond: Condition, engine: str = "mujoco") -> None:
     """Refuse, before a run, variants the engine or the condition cannot carry (exit 2).
@@ -95,12 +132,12 @@ def check_variants(cond: Condition, engine: str = "mujoco") -> None:
     if nl.is_linear:
         return
     if engine == "lti":
-        raise ParameterError(f"{nl.options()} with --engine lti: the lti engine is the exact map "
-                             "of the linear model only; allowed: --engine mujoco")
+        raise ParameterError(f'{nl.options()} with engine="lti": the lti engine is the exact map '
+                             'of the linear model only; allowed: engine="mujoco"')
     if engine == "mjx" and nl.polynomial:
-        raise ParameterError(f"{nl.options(nl.polynomial)} with --engine mjx: MJX (mujoco-mjx "
+        raise ParameterError(f'{nl.options(nl.polynomial)} with engine="mjx": MJX (mujoco-mjx '
                              "3.17) silently ignores tendon polynomial stiffness and damping; "
-                             "allowed: --engine mujoco")
+                             'allowed: engine="mujoco"')
     nl.check_load(cond.load)
     nl.check_mujoco(mujoco.__version__)
     if nl.polynomial:
@@ -110,6 +147,33 @@ def check_variants(cond: Condition, engine: str = "mujoco") -> None:
                                                    stim.quantized_times(cond.dt),
                                                    stim.n_steps(cond.dt) * cond.dt),
                         before_run=True)
+
+
+def check_condition(cond: Condition, engine: str = "mujoco") -> None:
+    """Preflight of one Condition before any work: variants, engine limits, then size.
+
+    What a run checks before it allocates anything: the variants the engine
+    can carry (:func:`check_variants`), the engine's limits for one stimulus
+    per step, the memory the record needs (rig.model.limits.check_run_size),
+    then the limits for the most stimuli that fall on one step of this train.
+    :func:`rig.twitch` and :func:`rig.response` run it; :func:`simulate` does
+    not, so that a condition beyond the limits can still be run to see it fail.
+
+    Raises
+    ------
+    ParameterError
+        Naming the argument (``dt``, ``C``, ``M``, ``duration_s``) and what is allowed.
+    """
+    from rig.model.limits import check_engine_limits, check_run_size
+    check_variants(cond, engine)
+    check_engine_limits(cond.muscle, cond.load, cond.dt, integrator=cond.integrator)
+    stim = cond.stimulus
+    check_run_size(stim.duration_s, cond.dt, average_steps=cond.average_steps,
+                   rate_hz=(stim.times_s.size / stim.duration_s))
+    idx = stim.step_indices(cond.dt)
+    most = int(np.max(np.unique(idx, return_counts=True)[1])) if idx.size else 1
+    check_engine_limits(cond.muscle, cond.load, cond.dt, max_stimuli_per_step=most,
+                        integrator=cond.integrator)
 
 
 #: Margin on the linear model's series extension when sizing the load node for --ki2/--ki3.

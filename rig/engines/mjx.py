@@ -171,10 +171,7 @@ def _simulate_all(jax, mjx, conditions: list, progress: ProgressFn | None,
 
 
 def _check_condition(c) -> None:
-    avg = c.average_steps
-    if isinstance(avg, bool) or int(avg) != avg or avg < 1:
-        raise ParameterError(f"average_steps = {avg!r} is out of range; "
-                             "allowed: an integer >= 1")
+    """What the mjx engine adds to a Condition's own checks: its integrators."""
     if c.integrator not in MJX_INTEGRATORS:
         raise ParameterError(
             f"integrator = {c.integrator!r} is not supported by the mjx engine; allowed: "

@@ -13,6 +13,7 @@ Bottom to top (each imports only those before it):
 * :mod:`.nwb` - the NWB codec, writing and reading plain arrays and meta
   (optional extra ``[nwb]``);
 * :mod:`.manifest` - the TOML manifests of ``rig identify``;
+* :mod:`.noise` - measurement noise on a recording, the one rule of ``--noise``;
 * :mod:`.recording` - :class:`~rig.io.recording.Recording` (NPZ, CSV, NWB);
 * :mod:`.input_recording` - :class:`~rig.io.input_recording.InputRecording`, one
   recording to identify from (arrays, a simulation), and the periodic design;

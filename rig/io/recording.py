@@ -114,6 +114,46 @@ class Recording:
         """The per-sample columns as a dict of arrays."""
         return {c: getattr(self, c) for c in COLUMNS}
 
+    def with_noise(self, fraction: float, *, seed: int | None = None,
+                   noise_seed: int | None = None) -> "Recording":
+        """This recording with measurement noise on its force, as ``rig response --noise``.
+
+        White Gaussian noise of standard deviation ``fraction`` times that of
+        the noise-free force over the train; its stream comes from ``seed``
+        (default: the train's own seed, ``meta["seed"]``) and the load, or
+        from ``noise_seed`` (:func:`rig.io.noise.add_noise`, the command's
+        own function).
+
+        Parameters
+        ----------
+        fraction : float
+            0.05 for ``--noise 5%``; in [0, 1].
+        seed : int, optional
+            The seed the noise stream is derived from with the load.
+        noise_seed : int, optional
+            ``--noise-seed``: the stream's own seed, whatever the load.
+
+        Examples
+        --------
+        >>> import rig
+        >>> rec = rig.simulate(rig.Condition(rig.preset("plantaris"), rig.Load(ke=647.2),
+        ...                    rig.poisson_train(20.0, 2.0, seed=3), average_steps=50),
+        ...                    engine="lti")
+        >>> noisy = rec.with_noise(0.05)          # rig response --seed 3 --noise 5%
+        >>> noisy.meta["noise_fraction"], noisy.g_N.shape == rec.g_N.shape
+        (0.05, True)
+        """
+        from rig.io.noise import add_noise
+        if seed is None:
+            seed = self.meta.get("seed")
+        if seed is None:
+            if noise_seed is None:
+                raise ParameterError("seed=None: the recording has no train seed (meta 'seed') "
+                                     "to derive the noise stream from; allowed: seed= or "
+                                     "noise_seed=, an integer >= 0", arguments=("seed",))
+            seed = 0
+        return add_noise(self, fraction, seed, noise_seed=noise_seed)
+
     def full_meta(self) -> dict:
         """Provenance plus the parameters (SI) and the stimulus times."""
         out = dict(self.meta)

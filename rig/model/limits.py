@@ -39,7 +39,9 @@ BYTES_PER_STIMULUS = 64
 #: Fraction of the available memory a run may plan to use.
 MEMORY_FRACTION = 0.7
 
-DEFAULT_NAMES = {"dt": "dt", "C": "C", "M": "M", "duration": "duration"}
+#: How messages name the quantities: the Python arguments (the CLI writes its flags,
+#: rig.cli.messages).
+DEFAULT_NAMES = {"dt": "dt", "C": "C", "M": "M", "duration": "duration_s"}
 
 
 def available_memory_bytes() -> int:
@@ -87,7 +89,7 @@ def check_engine_limits(muscle: Muscle, load: Load, dt: float, *, max_stimuli_pe
         raise ParameterError(
             f"{n['dt']} = {dt:g} s is too small: the contractile node's mass (ki+kp)*dt^2 = "
             f"{m1:.3g} kg is below what MuJoCo accepts (1e-15 kg, with a margin of 10); "
-            f"allowed: {n['dt']} >= {_fmt_g(dt_min)} s")
+            f"allowed: {n['dt']} >= {_fmt_g(dt_min)} s", arguments=(n["dt"],))
     qacc = muscle.C * max(1, int(max_stimuli_per_step)) / m1
     limit = MJ_MAXVAL / ACCEL_MARGIN
     if qacc > limit:
@@ -97,7 +99,8 @@ def check_engine_limits(muscle: Muscle, load: Load, dt: float, *, max_stimuli_pe
             f"{n['dt']} = {dt:g} s with {n['C']} = {units.force_from_si(muscle.C):.4g} g: a "
             f"stimulus would accelerate the contractile node (mass (ki+kp)*dt^2 = {m1:.3g} kg) "
             f"at {qacc:.3g} m/s^2, beyond what MuJoCo integrates (1e10, with a margin of 2); "
-            f"allowed: {n['dt']} >= {_fmt_g(dt_min)} s, or {n['C']} <= {_fmt_g(c_max)} g")
+            f"allowed: {n['dt']} >= {_fmt_g(dt_min)} s, or {n['C']} <= {_fmt_g(c_max)} g",
+            arguments=(n["dt"], n["C"]))
     if not load.is_isometric and load.M > 0:
         m2_node = masses.m2 if node_mass_m2 is None else node_mass_m2
         if m2_node > (1 + MAX_LOAD_MASS_CHANGE) * load.M:
@@ -107,7 +110,8 @@ def check_engine_limits(muscle: Muscle, load: Load, dt: float, *, max_stimuli_pe
                 f"{n['M']} = {units.mass_from_si(load.M):.4g} g at {n['dt']} = {dt:g} s: the "
                 f"load node's own mass (ki+ke)*dt^2 = {units.mass_from_si(m2_node):.3g} g would "
                 f"alter the load mass by more than 1 %; allowed: {n['dt']} <= "
-                f"{_fmt_g(dt_max)} s, or {n['M']} 0 (elastic) or >= {_fmt_g(m_min)} g")
+                f"{_fmt_g(dt_max)} s, or {n['M']} 0 (elastic) or >= {_fmt_g(m_min)} g",
+                arguments=(n["dt"], n["M"]))
 
 
 def estimate_memory_bytes(duration_s: float, dt: float, *, average_steps: int = 1,
@@ -135,7 +139,7 @@ def check_run_size(duration_s: float, dt: float, *, average_steps: int = 1, rate
             f"{n['duration']} = {duration_s:g} s needs about {need / 2**30:.3g} GiB of memory "
             f"({n_conditions} record(s) logged every {dt * max(1, average_steps):g} s), more than "
             f"the {have / 2**30:.3g} GiB this machine can give a run; allowed: "
-            f"{n['duration']} <= {longest:.4g} s at this step")
+            f"{n['duration']} <= {longest:.4g} s at this step", arguments=(n["duration"],))
     return need
 
 

@@ -232,3 +232,132 @@ def auto_dt(muscle: Muscle, load: Load, integrator: str = "implicitfast",
         f"max_error = {100 * max_error:g} % is out of reach on the dt grid "
         f"({min(grid):g} ... {max(grid):g} s): the smallest predicted twitch error is "
         f"{100 * best:.3g} %; allowed: a larger max_error or a finer grid")
+
+
+#: Default bound on the predicted twitch error, a fraction of the peak (``--max-error 0.5%``).
+DEFAULT_MAX_ERROR = 0.005
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """The timestep of a run and its predicted twitch error, known before it runs.
+
+    Attributes
+    ----------
+    dt_s : float
+        Timestep, s (chosen by :func:`auto_dt` for ``dt="auto"``).
+    predicted_max_rel_error : float or None
+        :func:`predicted_max_rel_error` at ``dt_s`` (fraction of the peak);
+        None with a nonlinear variant, which has no closed form.
+    max_error : float
+        The bound it was held to (fraction of the peak).
+    reason : str or None
+        Why there is no prediction (:func:`nonlinear_reason`).
+    """
+
+    dt_s: float
+    predicted_max_rel_error: float | None
+    max_error: float
+    reason: str | None = None
+
+    def to_dict(self) -> dict:
+        """The JSON keys of a run's prediction (``predicted_max_rel_error``, ``max_error``)."""
+        d = {"predicted_max_rel_error": self.predicted_max_rel_error,
+             "max_error": self.max_error}
+        if self.reason:
+            d["predicted_max_rel_error_reason"] = self.reason
+        return d
+
+
+def resolve_dt(muscle: Muscle, load: Load, dt, integrator: str = "implicitfast", *,
+               max_error: float = DEFAULT_MAX_ERROR, duration_s: float = DEFAULT_DURATION_S,
+               nonlinearity=None) -> Prediction:
+    """The timestep of one condition and its predicted twitch error.
+
+    Parameters
+    ----------
+    muscle, load : Muscle, Load
+        SI.
+    dt : float or "auto"
+        Timestep, s. ``"auto"``: the largest step on the grid 1e-3/n s whose
+        predicted error is within ``max_error`` (:func:`auto_dt`).
+    integrator : str
+        A key of rig.model.builder.ALL_INTEGRATORS.
+    max_error : float
+        Bound on the predicted error, a fraction of the peak in (0, 1]; a
+        given ``dt`` whose predicted error exceeds it is refused, naming the
+        largest step that would do; 1 accepts any error knowingly.
+    duration_s : float
+        Record length, s; the prediction covers at most its first second.
+    nonlinearity : rig.model.nonlinearity.Nonlinearity, optional
+        With a variant on there is no prediction (:func:`nonlinear_reason`) and
+        ``dt="auto"`` is refused.
+
+    Returns
+    -------
+    Prediction
+
+    Raises
+    ------
+    ParameterError
+        Naming ``dt`` or ``max_error`` (the command line names ``--dt``,
+        ``--max-error``), or the engine's limits (rig.model.limits).
+
+    Examples
+    --------
+    >>> from rig.model.params import Load, preset
+    >>> p = resolve_dt(preset("plantaris"), Load.from_paper_units(ke=66.0), "auto")
+    >>> p.dt_s <= 1e-3 and p.predicted_max_rel_error <= p.max_error
+    True
+    """
+    from rig.model.limits import check_engine_limits
+    try:
+        bad = not 0.0 < float(max_error) <= 1.0
+    except (TypeError, ValueError):
+        bad = True
+    if bad:
+        raise ParameterError(f"max_error={max_error!r} is out of range; allowed: a fraction of "
+                             "the peak > 0 and <= 1 (0.005 = 0.5 %; 1 accepts any error)",
+                             arguments=("max_error",))
+    max_error = float(max_error)
+    auto = isinstance(dt, str) and dt.strip().lower() == "auto"
+    if not auto:
+        if isinstance(dt, str) or isinstance(dt, bool):
+            raise ParameterError(f"dt={dt!r} is not a timestep; allowed: a number of seconds "
+                                 '> 0 and <= 0.001, or dt="auto"', arguments=("dt",))
+        dt = check_range("dt", dt, "s", low=0.0)
+    reason = nonlinear_reason(nonlinearity)
+    if reason:
+        if auto:
+            raise ParameterError(
+                f"dt={dt!r} is not available with {nonlinearity.options()}: it chooses the step by "
+                "the linear model's predicted twitch error, which a variant does not have; "
+                "allowed: a fixed dt (the default 2e-05 s keeps the variants within 0.5 % of "
+                "an independent solution, docs/nonlinear-variants.md)", arguments=("dt",))
+        check_engine_limits(muscle, load, dt, integrator=integrator)
+        return Prediction(dt_s=dt, predicted_max_rel_error=None, max_error=max_error,
+                          reason=reason)
+    duration_s = min(duration_s, 1.0) if duration_s > 0 else 1.0
+
+    def largest() -> DtChoice:
+        try:
+            return auto_dt(muscle, load, integrator, max_error, duration_s=duration_s)
+        except ParameterError as exc:
+            raise ParameterError(f"max_error={max_error!r} cannot be met: "
+                                 + str(exc).split(": ", 1)[-1],
+                                 arguments=("max_error",)) from None
+
+    if auto:
+        choice = largest()
+        return Prediction(dt_s=choice.dt_s, predicted_max_rel_error=choice.predicted_max_rel_error,
+                          max_error=max_error)
+    check_engine_limits(muscle, load, dt, integrator=integrator)
+    err = predicted_max_rel_error(muscle, load, dt, integrator, duration_s)
+    if err > max_error and max_error < 1.0:       # max_error 1 accepts any error knowingly
+        best = largest()
+        raise ParameterError(
+            f"dt={dt!r}: the predicted twitch error is {100 * err:.3g} % of the peak, more "
+            f"than max_error={max_error!r}; allowed: dt <= {best.dt_s:g} s (predicted "
+            f'{100 * best.predicted_max_rel_error:.3g} %), dt="auto", or a larger max_error '
+            "(1, that is 100 %, accepts any error)", arguments=("dt", "max_error"))
+    return Prediction(dt_s=dt, predicted_max_rel_error=err, max_error=max_error)

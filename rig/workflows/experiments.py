@@ -9,7 +9,7 @@ every key).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -22,6 +22,8 @@ from rig.model.params import Load, Muscle
 from rig.io.recording import Recording
 from rig.engines import Condition, ProgressFn, simulate
 from rig.errors import ParameterError
+from rig.io.noise import add_noise, noise_seed_sequence  # noqa: F401 - the old import path
+from rig.theory.predict import Prediction
 from rig.analysis.spectra import FrequencyResponse, estimate_frequency_response_full_record
 from rig.model.stimulus import poisson_train, single_stimulus
 
@@ -111,6 +113,9 @@ class TwitchResult:
         max |g_sim - g_closed| / max |g_closed| (dimensionless).
     max_rel_error_network : float
         Same against the node-mass network: the engine's own integration error.
+    prediction : rig.theory.predict.Prediction or None
+        The step's predicted error and its bound, known before the run
+        (:func:`rig.twitch` sets it; ``to_dict()`` then ends with its keys).
     """
 
     recording: Recording
@@ -123,6 +128,7 @@ class TwitchResult:
     max_rel_error: float
     max_rel_error_network: float
     extra: dict = field(default_factory=dict)
+    prediction: Prediction | None = None
 
     def __repr__(self) -> str:
         r = self.recording
@@ -189,6 +195,7 @@ class TwitchResult:
             "time_s": r.time_s[sl].tolist(),
             "force_sim_N": r.g_N[sl].tolist(),
             "force_closed_form_N": self.force_closed_form_N[sl].tolist(),
+            **({} if self.prediction is None else self.prediction.to_dict()),
         }
 
 
@@ -231,31 +238,11 @@ def run_twitches(muscle: Muscle, loads: list[Load], **kwargs) -> list[TwitchResu
 
 
 def run_twitch(muscle: Muscle, load: Load, **kwargs) -> TwitchResult:
-    """Simulate one twitch and compare it with the closed form (``rig.twitch``).
+    """One twitch of :func:`run_twitches`: no preflight, no prediction.
 
-    Parameters
-    ----------
-    muscle : Muscle
-        The muscle (SI).
-    load : Load
-        The load (SI; :meth:`Load.from_paper_units` for g/mm, grams).
-    **kwargs
-        ``dt`` (s), ``duration_s`` (s, default :data:`TWITCH_DURATION_S`),
-        ``integrator`` and ``name`` of :func:`twitch_condition`; ``engine``,
-        ``nthread`` and ``progress`` of :func:`rig.engines.simulate`.
-
-    Returns
-    -------
-    TwitchResult
-        The recording, Eq. (7) at its times, peak, time to peak and period.
-
-    Examples
-    --------
-    >>> import rig
-    >>> tw = rig.twitch(rig.preset("plantaris"), rig.Load.from_paper_units(ke=66, M=300),
-    ...                 duration_s=0.5)
-    >>> tw.max_rel_error < 1e-3                # MuJoCo against Eq. (7), of the peak
-    True
+    :func:`rig.twitch` (rig.workflows.prepared) is the public one: the same
+    condition and analysis, after the checks a command makes and with the
+    step's predicted error.
     """
     return run_twitches(muscle, [load], **kwargs)[0]
 
@@ -277,12 +264,16 @@ class ResponseResult:
     fit : SecondOrderFit or None
         Second-order fit (Eq. 8 form) over ``BAND_HZ``: alpha, beta, G0; None
         for loads with mass or damping, which Eq. (8) does not describe.
+    prediction : rig.theory.predict.Prediction or None
+        The step's predicted twitch error and its bound, known before the run
+        (:func:`rig.response` sets it; ``to_dict()`` then ends with its keys).
     """
 
     recording: Recording
     estimate: FrequencyResponse
     closed_form: np.ndarray
     fit: SecondOrderFit | None
+    prediction: Prediction | None = None
 
     def __repr__(self) -> str:
         r, e, err = self.recording, self.estimate, self.errors()
@@ -341,7 +332,12 @@ class ResponseResult:
                 "n_frequencies": int(ok.sum())}
 
     def to_dict(self, f_max_hz: float = 100.0) -> dict:
-        """JSON-ready dict (frequencies up to ``f_max_hz``)."""
+        """JSON-ready dict (frequencies up to ``f_max_hz``): ``rig response --json``'s keys."""
+        return {**self._keys(f_max_hz),
+                **({} if self.prediction is None else self.prediction.to_dict())}
+
+    def _keys(self, f_max_hz: float) -> dict:
+        """The estimate's keys beside the closed form, without the prediction."""
         e, r = self.estimate, self.recording
         keep = (e.frequency_hz > 0) & (e.frequency_hz <= f_max_hz)
         H, Hc = e.H[keep], self.closed_form[keep]
@@ -443,56 +439,6 @@ def check_tail(rec: Recording) -> None:
             f"--tail >= {need:.3g} s (10 time constants of the slowest mode; the default)")
 
 
-def noise_seed_sequence(seed: int, load: Load, noise_seed: int | None = None) -> np.random.SeedSequence:
-    """The seed sequence of a recording's noise: derived from the train's seed and the load.
-
-    ``SeedSequence([seed, 1, *load words])``, where the load words are the exact
-    bits of its SI values (ke, M, D; float64), so that recordings of one study
-    under different loads carry independent noise (``rig identify``'s joint fit
-    assumes it), while the same seed and load under another muscle or duration
-    carry the same noise stream (common random numbers across muscles). With
-    ``noise_seed`` given, ``SeedSequence([noise_seed, 2])`` instead, whatever
-    the load.
-
-    Examples
-    --------
-    >>> from rig.model.params import Load
-    >>> a = noise_seed_sequence(7, Load(ke=196.0)).generate_state(1)
-    >>> b = noise_seed_sequence(7, Load.isometric()).generate_state(1)
-    >>> bool(a[0] != b[0])
-    True
-    """
-    if noise_seed is not None:
-        return np.random.SeedSequence([int(noise_seed), 2])
-    words = []
-    for v in (load.ke, load.M, load.D):
-        bits = int(np.float64(v).view(np.uint64))
-        words += [bits & 0xFFFFFFFF, bits >> 32]
-    return np.random.SeedSequence([int(seed), 1, *words])
-
-
-def add_noise(rec: Recording, noise_fraction: float, seed: int, *,
-              noise_seed: int | None = None) -> Recording:
-    """The recording with seeded white Gaussian noise on the transducer force.
-
-    The noise's standard deviation is ``noise_fraction`` times that of the
-    noise-free force over the train (the silent tail excluded). The generator
-    is seeded by :func:`noise_seed_sequence` (the train's seed and the load, or
-    ``noise_seed``). The meta records ``noise_fraction``, ``noise_sd_N`` and
-    ``noise_seed`` (null when derived).
-    """
-    if noise_fraction <= 0:
-        return rec
-    last = rec.stimulus_times_s.max() if rec.stimulus_times_s.size else rec.time_s[-1]
-    train = rec.g_N[rec.time_s <= last]
-    sd = noise_fraction * float(np.std(train if train.size > 1 else rec.g_N))
-    rng = np.random.default_rng(noise_seed_sequence(seed, rec.load, noise_seed))
-    g = rec.g_N + sd * rng.standard_normal(rec.g_N.size)
-    meta = {**rec.meta, "noise_fraction": float(noise_fraction), "noise_sd_N": sd,
-            "noise_seed": None if noise_seed is None else int(noise_seed)}
-    return replace(rec, g_N=g, meta=meta)
-
-
 def response_result(rec: Recording, bins_per_band: int = RESPONSE_BINS_PER_BAND, *,
                     tail_checked: bool = False) -> ResponseResult:
     """Estimate G from a random-train recording and fit Eq. (8) to it.
@@ -540,17 +486,22 @@ def run_responses(muscle: Muscle, loads: list[Load], *,
     """
     conds = [response_condition(muscle, ld, name=load_label(ld), **kwargs) for ld in loads]
     recs = simulate(conds, nthread=nthread, progress=progress, engine=engine)
+    return [analyse_response(r, noise_fraction=noise_fraction, seed=kwargs.get("seed", 0),
+                             noise_seed=noise_seed, bins_per_band=bins_per_band) for r in recs]
+
+
+def analyse_response(rec: Recording, *, noise_fraction: float = 0.0, seed: int = 0,
+                     noise_seed: int | None = None,
+                     bins_per_band: int = RESPONSE_BINS_PER_BAND) -> ResponseResult:
+    """The response of one noise-free random-train recording, measurement noise added.
+
+    The tail check judges the noise-free force (:func:`check_tail`); the
+    noise (:func:`rig.io.noise.add_noise`, ``noise_fraction`` of the force's
+    std, its stream from ``seed`` and the load or from ``noise_seed``) is
+    added after it, then :func:`response_result` estimates and fits.
+    """
     if noise_fraction > 0:
-        seed = kwargs.get("seed", 0)
-        for r in recs:
-            check_tail(r)
-        return [response_result(add_noise(r, noise_fraction, seed, noise_seed=noise_seed),
-                                bins_per_band,
-                                tail_checked=True) for r in recs]
-    return [response_result(r, bins_per_band) for r in recs]
-
-
-def run_response(muscle: Muscle, load: Load, **kwargs) -> ResponseResult:
-    """Simulate one random train and estimate its frequency response."""
-    return run_responses(muscle, [load], **kwargs)[0]
-
+        check_tail(rec)
+        return response_result(add_noise(rec, noise_fraction, seed, noise_seed=noise_seed),
+                               bins_per_band, tail_checked=True)
+    return response_result(rec, bins_per_band)

@@ -22,6 +22,7 @@ from rig.analysis.fitting import fit_second_order
 from rig.analysis.response import FrequencyResponse
 from rig.engines import Condition, ProgressFn, simulate
 from rig.errors import ParameterError
+from rig.io.noise import add_noise
 from rig.io.recording import Recording
 from rig.model.builder import DEFAULT_DT
 from rig.model.params import Load, Muscle
@@ -33,13 +34,12 @@ from rig.workflows.experiments import (
     RESPONSE_BINS_PER_BAND,
     RESPONSE_RATE_HZ,
     ResponseResult,
-    add_noise,
     analysis_average_steps,
     default_tail_s,
     load_label,
 )
 
-__all__ = ["PeriodicResponseResult", "check_period", "periodic_condition",
+__all__ = ["PeriodicResponseResult", "analyse_periodic", "check_period", "periodic_condition",
            "periodic_response_result", "run_periodic_response", "run_periodic_responses"]
 
 #: Default period, s, for the Python API (the CLI's is --duration).
@@ -106,9 +106,9 @@ class PeriodicResponseResult(ResponseResult):
         return draw_bla(self.bla, ax, closed_form=self.closed_form,
                         detection=self.nonlinear_distortion, f_max_hz=f_max_hz, title=title)
 
-    def to_dict(self, f_max_hz: float = 100.0) -> dict:
+    def _keys(self, f_max_hz: float) -> dict:
         """Today's response keys, the per-band BLA keys and the distortion summary."""
-        d = super().to_dict(f_max_hz)
+        d = super()._keys(f_max_hz)
         f = self.estimate.frequency_hz
         keep = (f > 0) & (f <= f_max_hz)
         lay = self.layout
@@ -125,14 +125,15 @@ def check_period(muscle: Muscle, load: Load, period_s: float) -> None:
     Raises
     ------
     ParameterError
-        Naming ``--duration``, the value and the least period allowed.
+        Naming ``duration_s`` (the period), the value and the least period allowed.
     """
     need = default_tail_s(muscle, load)
     if not period_s >= need * (1.0 - 1e-12):
         raise ParameterError(
-            f"--duration = {period_s:g} s is too short a period for the periodic design: the "
-            f"slowest mode must settle within one period; allowed: --duration >= {need:.3g} s "
-            "(10 time constants of the slowest mode, at least 2 s: the default --tail)")
+            f"duration_s = {period_s:g} s is too short a period for the periodic design: the "
+            f"slowest mode must settle within one period; allowed: duration_s >= {need:.3g} s "
+            "(10 time constants of the slowest mode, at least 2 s: the default tail_s)",
+            arguments=("duration_s", "tail_s"))
 
 
 def periodic_condition(muscle: Muscle, load: Load, *, periods: int, realisations: int,
@@ -227,13 +228,25 @@ def run_periodic_responses(muscle: Muscle, loads: list[Load], *, periods: int,
     pairs = [periodic_condition(muscle, ld, periods=periods, realisations=realisations,
                                 name=load_label(ld), **kwargs) for ld in loads]
     recs = simulate([c for c, _ in pairs], nthread=nthread, progress=progress, engine=engine)
-    out = []
-    for rec, (_, design) in zip(recs, pairs):
-        rec = replace(rec, meta={**rec.meta, "periodic": design.layout.to_meta()})
-        if noise_fraction > 0:
-            rec = add_noise(rec, noise_fraction, kwargs.get("seed", 0), noise_seed=noise_seed)
-        out.append(periodic_response_result(rec, bins_per_band))
-    return out
+    return [analyse_periodic(rec, design, noise_fraction=noise_fraction,
+                             seed=kwargs.get("seed", 0), noise_seed=noise_seed,
+                             bins_per_band=bins_per_band)
+            for rec, (_, design) in zip(recs, pairs)]
+
+
+def analyse_periodic(rec: Recording, design, *, noise_fraction: float = 0.0, seed: int = 0,
+                     noise_seed: int | None = None,
+                     bins_per_band: int = RESPONSE_BINS_PER_BAND) -> PeriodicResponseResult:
+    """The BLA of one noise-free periodic recording of ``design``, measurement noise added.
+
+    The recording's meta gains ``periodic`` (the design's layout); the noise
+    is :func:`rig.io.noise.add_noise` (``noise_fraction`` of the force's std,
+    its stream from ``seed`` and the load or from ``noise_seed``).
+    """
+    rec = replace(rec, meta={**rec.meta, "periodic": design.layout.to_meta()})
+    if noise_fraction > 0:
+        rec = add_noise(rec, noise_fraction, seed, noise_seed=noise_seed)
+    return periodic_response_result(rec, bins_per_band)
 
 
 def run_periodic_response(muscle: Muscle, load: Load, **kwargs) -> PeriodicResponseResult:

@@ -51,3 +51,10 @@ def test_arguments_survive_pickling():
     # a sweep's worker raises, the client translates
     err = pickle.loads(pickle.dumps(ParameterError("dt = 1 s", arguments=("dt",))))
     assert isinstance(err, ParameterError) and err.arguments == ("dt",) and str(err) == "dt = 1 s"
+
+
+def test_a_repr_is_the_value_given_and_double_quotes_a_value_to_use():
+    typed = argparse.Namespace(dt="auto")
+    got = translate("dt='auto' is not available; allowed: dt=\"auto\" elsewhere", ("dt",),
+                    flags=FLAGS, typed=typed)
+    assert got == "--dt = 'auto' is not available; allowed: --dt auto elsewhere"

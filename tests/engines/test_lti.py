@@ -241,9 +241,9 @@ def test_progress_counts_steps_to_the_total():
     ({"dt": 2e-3}, "dt = 0.002 s is out of range"),
 ])
 def test_bad_conditions_are_refused(kwargs, match):
-    c = Condition(PLANTARIS, L(ke=66.0), single_stimulus(0.1), **kwargs)
+    # a bad average_steps is the Condition's own refusal (checked once, on construction)
     with pytest.raises(ParameterError, match=match):
-        simulate_lti([c])
+        simulate_lti([Condition(PLANTARIS, L(ke=66.0), single_stimulus(0.1), **kwargs)])
 
 
 def test_divergence_is_reported_not_returned(monkeypatch):

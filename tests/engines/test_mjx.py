@@ -158,9 +158,10 @@ def test_missing_extra_names_the_install_command(monkeypatch):
 
 
 def test_bad_average_steps_is_refused():
-    cond = Condition(PLANTARIS, L(ke=66.0), single_stimulus(0.01), average_steps=0)
+    # the Condition's own refusal (checked once, on construction), before any engine
     with pytest.raises(ParameterError, match="average_steps = 0 is out of range"):
-        mjx_engine.simulate_mjx([cond])
+        mjx_engine.simulate_mjx([Condition(PLANTARIS, L(ke=66.0), single_stimulus(0.01),
+                                           average_steps=0)])
 
 
 @pytest.mark.slow

@@ -250,9 +250,9 @@ def test_polynomials_need_mujoco_3_7():
 
 
 @pytest.mark.parametrize("engine, values, match", [
-    ("lti", {"act_max": 3.0}, r"--act-max with --engine lti"),
-    ("lti", {"friction": 1.0}, r"--friction with --engine lti"),
-    ("mjx", {"B2": 0.05}, r"--B2 with --engine mjx: MJX .* silently ignores"),
+    ("lti", {"act_max": 3.0}, r'--act-max with engine="lti"'),
+    ("lti", {"friction": 1.0}, r'--friction with engine="lti"'),
+    ("mjx", {"B2": 0.05}, r'--B2 with engine="mjx": MJX .* silently ignores'),
 ])
 def test_engines_refuse_what_they_cannot_run(engine, values, match):
     cond = Condition(MUSCLE, INERTIAL, single_stimulus(0.01),

@@ -69,7 +69,7 @@ from rig.model.builder import check_dt, node_masses
 from rig.model.params import Load, Muscle
 from rig.io.recording import Recording
 from rig.model.stimulus import stimulus_counts
-from rig.engines.base import DIVERGENCE_LIMIT_M, recording_from_logs
+from rig.engines.base import DIVERGENCE_LIMIT_M, check_variants, recording_from_logs
 
 #: Integrators whose update this engine reproduces: implicitfast and implicit give
 #: the same map here; euler and rk4 integrate the tendon dampers explicitly (with
@@ -286,16 +286,10 @@ def _check_integrator(integrator: str) -> None:
 
 
 def _check_condition(c) -> None:
-    avg = c.average_steps
-    if isinstance(avg, bool) or int(avg) != avg or avg < 1:
-        raise ParameterError(f"average_steps = {avg!r} is out of range; "
-                             "allowed: an integer >= 1")
+    """What the lti engine adds to a Condition's own checks: its dt, integrators, no variants."""
     check_dt(c.dt)
     _check_integrator(c.integrator)
-    nl = getattr(c, "nonlinearity", None)
-    if nl is not None and not nl.is_linear:
-        raise ParameterError(f"{nl.options()} with --engine lti: the lti engine is the exact "
-                             "map of the linear model only; allowed: --engine mujoco")
+    check_variants(c, "lti")
 
 
 def _simulate_one(cond, nstep: int, chunk_blocks: int, progress) -> Recording:
