@@ -10,6 +10,11 @@ only ``conftest.py`` outside a package, so that the name stays unambiguous.
 The ``opengl`` fixture skips a test when no OpenGL backend starts here; a
 module that renders asks for it with
 ``pytestmark = pytest.mark.usefixtures("opengl")``.
+
+The suite runs on pytest-xdist workers (``-n auto --dist loadfile``, pyproject's
+addopts): each test file runs on one worker, so a module's fixture is computed
+once, and the files run side by side. ``pytest -n 0`` runs in one process
+(``--pdb``, a single test).
 """
 
 from __future__ import annotations

@@ -99,7 +99,6 @@ def engine_period_s(m: Muscle, ld: Load, dt: float) -> float:
 
 # --------------------------------------------------------------------------- closed form
 
-@pytest.mark.slow
 @pytest.mark.parametrize("mname", MUSCLES)
 @pytest.mark.parametrize("lname", OSCILLATING)
 def test_closed_form_period_is_the_poles(mname, lname):
@@ -111,7 +110,6 @@ def test_closed_form_period_is_the_poles(mname, lname):
                                                           rel=1e-9)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("mname", MUSCLES)
 @pytest.mark.parametrize("lname", list(OSCILLATING) + list(NOT_OSCILLATING))
 def test_closed_form_peak_and_time_to_peak(mname, lname):

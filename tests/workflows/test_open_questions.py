@@ -4,8 +4,9 @@ Golden values: the band ratio and its interval by hand; the paper's-way predicti
 from the paper's algebra on the TRUE parameters (closed-form alphas through the
 straight line, Eq. 10-11, C by Eq. 14), never from the code's own output; the
 local polynomial estimate of a record that does not end at rest against Eq. (7).
-The end-to-end study runs once on a small protocol (module fixture, ~20 s on 2
-loaded cores); the CLI run of the quick protocol with friction is slow-marked.
+The end-to-end study runs once on a small protocol (module fixture, 21 s of set-up
+measured on 2 cores): its tests are slow-marked, as is the CLI run of the quick protocol
+with friction.
 """
 
 from __future__ import annotations
@@ -115,6 +116,7 @@ def test_a_record_at_rest_is_estimated_as_the_linear_path_does():
 # ----------------------------------------------------------------------------- the study
 
 
+@pytest.mark.slow
 def test_control_exact_fit_predicts_the_linear_rig(study):
     # The exact Eq. (9) fit recovers B, kp, ki within ~0.5 % and the rig's gain error is
     # ~0.1 % at dt = 2e-5 s: the ratio is 1 within 2 %.
@@ -124,6 +126,7 @@ def test_control_exact_fit_predicts_the_linear_rig(study):
     assert row["reproduces_paper_pattern"] is False     # each interval holds 1
 
 
+@pytest.mark.slow
 def test_control_paper_way_matches_the_papers_algebra(study):
     # The paper's straight line through the closed-form alphas of the weak springs
     # (Eq. 10), ki by Eq. (11), C by Eq. (14); the linear truth's gain over that
@@ -147,6 +150,7 @@ def test_control_paper_way_matches_the_papers_algebra(study):
         assert want > 1.05          # the paper's line predicts too low a gain here
 
 
+@pytest.mark.slow
 def test_friction_shares_the_sweep_and_only_moves_the_inertial_gains(study):
     # 6 sweep + 3 Fig. 4 conditions for the control, 3 Fig. 4 ones for friction.
     assert study["protocol"]["n_conditions_simulated"] == 6 + 3 + 3
@@ -164,6 +168,7 @@ def test_friction_shares_the_sweep_and_only_moves_the_inertial_gains(study):
                                                > 1.0)
 
 
+@pytest.mark.slow
 def test_results_are_json_and_the_report_is_written(study, tmp_path):
     from rig.output.reproduce.open_questions import write_open_questions
     res = {"open_questions": json.loads(json.dumps(study, allow_nan=False))}
@@ -178,6 +183,7 @@ def test_results_are_json_and_the_report_is_written(study, tmp_path):
 # ----------------------------------------------------------------------------- lack of fit
 
 
+@pytest.mark.slow
 def test_every_run_reports_identifys_lack_of_fit_p(study):
     # Each run's 9 recordings (6 sweep + 3 Fig. 4) with 1 % noise go to rig identify; both
     # rows of a run (paper's way, exact fit) carry that run's one test.
@@ -193,6 +199,7 @@ def test_every_run_reports_identifys_lack_of_fit_p(study):
         assert len(lof["per_recording_p"]) == 9
 
 
+@pytest.mark.slow
 def test_the_linear_control_passes_the_lack_of_fit_test(study):
     # The linear rig with 1 % noise is the model identify fits: rejecting it would be a
     # false alarm (rate 0.1 % by the test's level); identify's answer is the truth within
