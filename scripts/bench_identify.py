@@ -205,7 +205,7 @@ def _scores(res, muscle, method):
 
 def _rejections(res, method):
     """(tests, rejections) of the lack-of-fit test in one result (each recording and joint)."""
-    from rig.identify.checks import LACK_OF_FIT_ALPHA
+    from rig.identify.adequacy.checks import LACK_OF_FIT_ALPHA
     d = res.methods[method].diagnostics
     ps = [r["lack_of_fit"]["p_value"] for r in d["per_recording"] if r.get("lack_of_fit")]
     if d.get("joint") and d.get("lack_of_fit"):

@@ -29,7 +29,7 @@ OFF = {"fv-vmax": "inf", "act-max": "inf"}
 PARAMS = (("ki", "ki_g_per_mm"), ("kp", "kp_g_per_mm"), ("B", "B_g_s_per_mm"), ("C", "C_g"),
           ("beta", "beta_per_s"))
 PAPER = (("ki", "ki_g_per_mm"), ("kp", "kp_g_per_mm"), ("B", "B_g_s_per_mm"))
-LACK_OF_FIT_ALPHA = 1e-3         # rig.identify.checks.LACK_OF_FIT_ALPHA
+LACK_OF_FIT_ALPHA = 1e-3         # rig.identify.adequacy.checks.LACK_OF_FIT_ALPHA
 SHARED_BETA_ALPHA = 0.05         # diagnostics.shared_beta's verdict level
 
 

@@ -5,7 +5,7 @@ is ``G(s) = G0 alpha beta / ((s + alpha)(s + beta))``, i.e.
 ``b0 / (s**2 + a1 s + a0)`` with ``a1 = alpha + beta``, ``a0 = alpha beta``
 and ``b0 = G0 a0``. Two fits use it: :func:`rig.analysis.fitting.fit_second_order`
 (log residuals of a frequency-response estimate) and the exact sampled fit of
-``rig identify`` (:mod:`rig.identify.single`). Both start from
+``rig identify`` (:mod:`rig.identify.methods.eq8_fit`). Both start from
 :func:`sanathanan_koerner`, and both keep the two rates in one order,
 :data:`RATE_ORDER`: ascending, the slower rate first (the identify JSON lists
 them fastest first, as it always has; it reverses them at its edge).

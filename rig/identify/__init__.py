@@ -3,23 +3,28 @@
 ``rig.identify(inputs, ...)`` calls :func:`rig.identify.api.identify` (the
 package itself is callable, so that ``rig.identify`` is the function whether
 or not ``rig.identify``'s modules were imported first); ``rig identify`` is
-the command over it. Public names, one per line; the modules hold the rest:
+the command over it. The flow, top to bottom::
 
-* :mod:`.api` - :func:`identify` and :func:`as_input`
-* :mod:`.prepare` - the per-recording stage (spectrum, start, Eq. 8 fits)
-* :mod:`.checks` - lack of fit, clipping, delays, shared noise
-* :mod:`.fixed` - the parameters and the one check of ``fix``
-* :mod:`.core` - the weighted transient-free residual, Levenberg-Marquardt
-* :mod:`.single` - per-recording Eq. (8) fit (rates, G0, delay, sign)
-* :mod:`.joint` - the exact joint fit across loads (ki, kp, B, C, beta, k)
-* :mod:`.method` - one method's answer (identifiability, joint fit, estimates)
-* :mod:`.paper` - the paper's straight lines (Figs. 2-3) beside it
-* :mod:`.result` - the result dataclasses and the JSON
-* :mod:`.synthetic` - lab-like recordings from the exact model
-* :mod:`.sysid`, :mod:`.sysid_model`, :mod:`.sysid_plan`, :mod:`.sysid_ident` -
-  the rig's MuJoCo model in the loop (extra ``[sysid]``)
+    inputs, options  -> api: as_input, check_options (refused before any work)
+    each recording   -> prepare: spectrum, start, Eq. (8) fit   (methods.eq8_fit)
+    all recordings   -> answer: the exact model's joint fit     (methods.joint)
+    can it be used?  -> adequacy: lack of fit, delays, one beta, linearity
+    the answer       -> result (paper's lines beside it); or sysid/ from it
 
-Below it: the inputs (:mod:`rig.io.inputs`, :mod:`rig.io.lab_nwb`), the local
+Public names, one per line below; the modules hold the rest:
+
+* :mod:`rig.identify.api` - :func:`identify`, ``check_options`` and :func:`as_input`
+* :mod:`rig.identify.prepare` - the per-recording stage (spectrum, start, Eq. 8 fits)
+* :mod:`rig.identify.answer` - one method's answer (identifiability, joint fit, estimates)
+* :mod:`rig.identify.paper` - the paper's straight lines (Figs. 2-3) beside it
+* :mod:`rig.identify.methods` - the freq and time fits (residual, Eq. 8, joint)
+* :mod:`rig.identify.adequacy` - lack of fit, delays, shared noise, shared beta, linearity
+* :mod:`rig.identify.sysid` - the rig's MuJoCo model in the loop (extra ``[sysid]``)
+* :mod:`rig.identify.fixed` - the parameters and the one check of ``fix``
+* :mod:`rig.identify.result` - the result dataclasses and the JSON
+* :mod:`rig.identify.synthetic` - lab-like recordings from the exact model
+
+Below it: the inputs (:mod:`rig.io.inputs`, :mod:`rig.io.nwb`), the local
 polynomial spectrum (:mod:`rig.analysis.lpm`), the exact sampled model
 (:mod:`rig.theory.sampled`); above it, the report (:mod:`rig.output.identify_report`).
 

@@ -6,20 +6,20 @@ The pipeline, per recording then across recordings (steps 1-3 are
 1. **Spectrum** (:mod:`rig.analysis.lpm`): the local polynomial estimate of
    the frequency response, its coherence and the output noise level per bin,
    valid for records that neither start nor end at rest.
-2. **Start and nuisances** (:func:`.single.initial_guess`): a linear fit of
+2. **Start and nuisances** (:func:`.methods.eq8_fit.initial_guess`): a linear fit of
    the Eq. (8) form over a grid of delays gives starting values, the delay
    (``delay="auto"``) and the transducer's sign (a negative G0 is reported
    as ``sign = -1`` and the force inverted). The DC offset is never fitted:
    the DC bin is left out; a ramp of baseline drift is projected out with
-   the transient (:mod:`.core`).
-3. **Per recording** (:mod:`.single`): elastic and isometric loads, Eq. (8)
+   the transient (:mod:`.methods.residual`).
+3. **Per recording** (:mod:`.methods.eq8_fit`): elastic and isometric loads, Eq. (8)
    exactly, fitted in ``(G0, alpha + beta, alpha beta, delay)``; both rates
    fastest first with seeded bootstrap intervals.
-4. **Joint** (:mod:`.joint`): the exact model (Eq. 7 at each load) fitted to
+4. **Joint** (:mod:`.methods.joint`): the exact model (Eq. 7 at each load) fitted to
    all recordings at once: ki, kp, B, C, beta and k (Eq. 16) with intervals,
    or nulls with the reason where the loads do not determine them.
 5. **Paper's way** (:mod:`.paper`): Figs. 2-3's straight lines, beside it.
-6. **Checks** (:mod:`.checks`): the lack-of-fit test of every fit against the
+6. **Checks** (:mod:`.adequacy.checks`): the lack-of-fit test of every fit against the
    local polynomial noise (no answer below p = 0.001 unless ``allow_misfit``),
    clipping, implausible delays, and noise shared between recordings (the
    joint covariance then allows for it).
@@ -43,9 +43,9 @@ from rig.io.identifiable import check_for_identify
 from rig.io.input_recording import InputRecording, from_rig_recording
 from rig.io.recording import Recording
 from rig.identify.fixed import NAMES, check_fix
-from rig.identify.linearity import LINEAR_BANDS, meter
-from rig.identify.shared_beta import shared_beta
-from rig.identify.method import method_result
+from rig.identify.adequacy.linearity import LINEAR_BANDS, meter
+from rig.identify.adequacy.shared_beta import shared_beta
+from rig.identify.answer import method_result
 from rig.identify.paper import paper_way
 from rig.identify.result import IdentifyResult
 from rig.identify.prepare import Analysis, analyse
@@ -214,13 +214,13 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
         Upper edge of the spectrum and of the frequency method's band, Hz.
     linear_band : {"full", "auto"}
         ``"auto"``: where a recording of the periodic design shows nonlinear
-        distortion (rig.identify.linearity), fit it only on the longest run of
+        distortion (rig.identify.adequacy.linearity), fit it only on the longest run of
         bands where the distortion is below the noise; ``"full"``: the whole
         band. Either way each periodic recording reports its
         ``nonlinear_distortion`` in ``diagnostics.recordings``.
     allow_misfit : bool
         A model that does not fit the recordings within their noise (the
-        lack-of-fit test, :mod:`rig.identify.checks`) gives no answer
+        lack-of-fit test, :mod:`rig.identify.adequacy.checks`) gives no answer
         (``ok`` False) unless this is True: then the answer comes with every
         interval widened by the residual's scale, and a message saying so.
 
@@ -269,7 +269,7 @@ def _sysid(inputs, fixed, delay, seed, nthread, progress, f_max_hz, linear_band,
     parameters are the answer: ``ok`` is sysid's, and the messages are the
     freq run's followed by sysid's. ``progress`` runs once over both stages.
     """
-    from rig.identify.sysid import DEFAULT_MAX_ITER, identify_sysid
+    from rig.identify.sysid.fit import DEFAULT_MAX_ITER, identify_sysid
     n_freq = len(inputs) + 2                   # _freq_time's stages with one method
     n_sysid = 3 * DEFAULT_MAX_ITER             # identify_sysid's (at most three stages)
 

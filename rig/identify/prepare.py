@@ -2,13 +2,13 @@
 
 :func:`analyse` takes one recording through steps 1-3 of :mod:`rig.identify.api`:
 the local polynomial spectrum (:mod:`rig.analysis.lpm`), the start and the
-transducer's sign (:func:`.single.initial_guess`), the preparations of each
-method (:class:`.core.Prepared`, a ramp of drift projected out with the
+transducer's sign (:func:`.methods.eq8_fit.initial_guess`), the preparations of each
+method (:class:`.methods.residual.Prepared`, a ramp of drift projected out with the
 transient) and, for elastic and isometric loads, the Eq. (8) fits. Beside them
-it keeps what the lack-of-fit test needs (:mod:`.checks`): the recording
+it keeps what the lack-of-fit test needs (:mod:`.adequacy.checks`): the recording
 weighted by the local polynomial noise, never by a fit's own residual, and the
 null mean of the test's statistic for noise alone. The frequency method's
-refit with weights from its own residual (:func:`.core.reweight`) is made only
+refit with weights from its own residual (:func:`.methods.residual.reweight`) is made only
 where the first fit passes that test: a misfit would become the "noise".
 """
 
@@ -23,10 +23,10 @@ from rig.analysis.lpm import (NOISE_HALF_WIDTH, local_polynomial_response, min_b
                               null_noise_ratio)
 from rig.analysis.response import FrequencyResponse
 from rig.errors import ParameterError
-from rig.identify.checks import LACK_OF_FIT_ALPHA
-from rig.identify.core import DRIFT_DEGREE, LackOfFit, Prepared, lack_of_fit, reweight
-from rig.identify.linearity import band_prepared
-from rig.identify.single import DELAY_GRID_MAX_S, fit_second_order_exact, initial_guess
+from rig.identify.adequacy.checks import LACK_OF_FIT_ALPHA
+from rig.identify.methods.residual import DRIFT_DEGREE, LackOfFit, Prepared, lack_of_fit, reweight
+from rig.identify.adequacy.linearity import band_prepared
+from rig.identify.methods.eq8_fit import DELAY_GRID_MAX_S, fit_second_order_exact, initial_guess
 from rig.io.input_recording import InputRecording
 from rig.theory.sampled import second_order_state_space, stimulus_dft
 
@@ -65,7 +65,7 @@ class Analysis:
     lof: dict | None = None               # method -> LackOfFit of its Eq. (8) fit, or None
 
     def lack_of_fit(self, ss, delay_s: float, n_params: int) -> LackOfFit:
-        """A model's lack of fit to this recording (:func:`rig.identify.core.lack_of_fit`)."""
+        """A model's lack of fit to this recording (:func:`rig.identify.methods.residual.lack_of_fit`)."""
         return lack_of_fit([(self.lof_prep, ss, delay_s, self.null_ratio)], n_params)
 
 

@@ -73,7 +73,7 @@ class InputRecording:
         Which realisation a lab's file is (1, 2, ...; one per file).
     experiment : str or None
         The experiment a lab's file belongs to (default: files with the same
-        load and ``period_s`` form one; rig.identify.linearity).
+        load and ``period_s`` form one; rig.identify.adequacy.linearity).
     """
 
     file: str

@@ -65,7 +65,7 @@ class ManifestEntry:
     period_s, periods : float or None, int or None
         The periodic design (rig.model.periodic): a file holds one leading
         transient period of ``period_s`` seconds, then ``periods`` periods of
-        the same train (the meter of rig.identify.linearity).
+        the same train (the meter of rig.identify.adequacy.linearity).
     realisation : int or None
         Which realisation the file is (1, 2, ...), where a lab stores them
         one per file.

@@ -18,7 +18,7 @@ from rig.analysis.lpm import drift_dft, local_polynomial_response
 from rig.engines import simulate
 from rig.identify import identify, synthetic_recording
 from rig.identify.api import as_input
-from rig.identify.core import Prepared, projected_residual
+from rig.identify.methods.residual import Prepared, projected_residual
 from rig.theory.sampled import StimulusLayout, second_order_state_space, stimulus_dft
 from rig.workflows.experiments import add_noise, response_condition
 
@@ -171,7 +171,7 @@ def test_a_wrongly_held_parameter_gives_no_answer(fix):
 
 
 def test_misfit_intervals_are_the_fit_s_times_its_scale(monkeypatch):
-    import rig.identify.checks as checks
+    import rig.identify.adequacy.checks as checks
     recs = plantaris_pair()
     fit = identify(recs, fix={"C": "200"}, nthread=1, allow_misfit=True)
     monkeypatch.setattr(checks, "LACK_OF_FIT_ALPHA", 0.0)     # no test: the plain intervals
@@ -272,7 +272,7 @@ def test_noise_shared_between_recordings_is_found_and_allowed_for(monkeypatch):
     the residuals correlate ~1, the message says so, and the joint covariance is the
     sandwich (k's interval 5 times narrower than the independent-noise formula's: over
     30 seeds its standardised errors spread 0.19 without, 0.95 with it)."""
-    import rig.identify.joint as joint
+    import rig.identify.methods.joint as joint
     shared = identify(_pair_one_train(5), nthread=1)
     rc = shared.primary.diagnostics["residual_correlation"]
     assert shared.ok and rc["significant"] and rc["pairs"][0]["correlation"] > 0.99

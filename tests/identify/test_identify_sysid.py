@@ -21,10 +21,10 @@ from rig.theory import closed_form as cf
 from rig.errors import ParameterError
 from rig.identify import synthetic_recording
 from rig.io.inputs import InputRecording
-from rig.identify.sysid import RANK_TOL, identify_sysid
-from rig.identify.sysid_ident import alternatives
-from rig.identify.sysid_model import Problem, import_sysid
-from rig.identify.sysid_plan import plan_recordings
+from rig.identify.sysid import identify_sysid
+from rig.identify.sysid.ident import RANK_TOL, alternatives
+from rig.identify.sysid.model import Problem, import_sysid
+from rig.identify.sysid.plan import plan_recordings
 from rig.engines import Condition, simulate_one
 from rig.model.stimulus import poisson_train
 
@@ -266,7 +266,7 @@ def test_rollouts_send_mujoco_warnings_to_the_rig(monkeypatch):
     import mujoco
 
     import rig.engines.mujoco as rig_mujoco
-    import rig.identify.sysid_model as sysid_model
+    import rig.identify.sysid.model as sysid_model
     seen = []
     real = sysid_model.mj_rollout.rollout
 

@@ -1,5 +1,5 @@
 """rig identify's side of the meter: nonlinear distortion per recording, the linear band,
-and the test of one beta for all loads (rig.identify.linearity, rig.identify.shared_beta)."""
+and the test of one beta for all loads (rig.identify.adequacy.linearity, rig.identify.adequacy.shared_beta)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import pytest
 
 from rig.identify import identify, synthetic_recording
 from rig.identify.api import as_input
-from rig.identify.linearity import experiments, meter
+from rig.identify.adequacy.linearity import experiments, meter
 from rig.model.nonlinearity import Nonlinearity
 from rig.model.params import Load, Muscle, preset
 from rig.workflows.linearity import run_periodic_response

@@ -1,4 +1,4 @@
-"""rig.identify.method: one method's answer from the per-recording analyses.
+"""rig.identify.answer: one method's answer from the per-recording analyses.
 
 The answer is a function of its inputs: computing it twice from the same
 analyses gives the same dictionary, and the analyses (frozen) are left as they
@@ -9,7 +9,7 @@ import json
 
 from rig import Load, Muscle
 from rig.identify import identify, synthetic_recording
-from rig.identify.method import joint_answer, method_result, verdict
+from rig.identify.answer import joint_answer, method_result, verdict
 
 M = Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
 TABLE1 = Muscle.from_paper_units(ki=380, kp=103, B=6.4, C=999, beta=13.08)

@@ -13,7 +13,7 @@ import scipy.signal
 
 from rig import Load, Muscle
 from rig.theory import closed_form as cf
-from rig.identify.core import Prepared, projected_residual
+from rig.identify.methods.residual import Prepared, projected_residual
 from rig.theory.sampled import (
     StimulusLayout,
     model_dft,

@@ -26,7 +26,7 @@ Units: SI inside; the JSON's parameters in paper units (g/mm, g*s/mm, g, 1/s).
 from __future__ import annotations
 
 from rig.identify import identify
-from rig.identify.checks import LACK_OF_FIT_ALPHA
+from rig.identify.adequacy.checks import LACK_OF_FIT_ALPHA
 from rig.workflows.experiments import add_noise, load_label
 
 #: Measurement noise for the test, a fraction of the force's sd over the train: 1 %, the

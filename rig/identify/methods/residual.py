@@ -362,7 +362,7 @@ def lack_of_fit(parts, n_params: int, shared_pairs=()) -> LackOfFit:
         transient and drift coefficients are counted here, per recording).
     shared_pairs : sequence of (float, int)
         Correlation and number of real residuals of each pair of these
-        recordings whose noise is shared (:func:`rig.identify.joint.residual_correlation`).
+        recordings whose noise is shared (:func:`rig.identify.methods.joint.residual_correlation`).
 
     Returns
     -------

@@ -3,7 +3,7 @@
 Every recording is compared with Eq. (7) (Eq. 8 for an elastic load, its
 isometric limit for ke = inf) at its own load, through the exact sampled
 model (:mod:`rig.theory.sampled`) and the weighted, transient-free residual
-of :mod:`rig.identify.core`; the five muscle parameters (log-parametrised,
+of :mod:`rig.identify.methods.residual`; the five muscle parameters (log-parametrised,
 those held by ``fix`` left out) and one delay per recording are fitted to
 all residuals together. beta is then simply the rate the loads share, and
 alpha follows Eq. (9) at each load: there is no rate assignment to get
@@ -49,7 +49,7 @@ from scipy import optimize, stats
 from rig.theory import closed_form as cf
 from rig.analysis.paper_way import assign_rates_by_constancy
 from rig.model.params import Load, Muscle
-from rig.identify.core import Prepared, projected_residual, solve
+from rig.identify.methods.residual import Prepared, projected_residual, solve
 from rig.identify.fixed import NAMES
 from rig.theory.sampled import muscle_state_space
 

@@ -1,4 +1,4 @@
-"""Where a recording's samples and stimuli fall on the simulation grid (for :mod:`.sysid`).
+"""Where a recording's samples and stimuli fall on the simulation grid (for :mod:`.fit`).
 
 A :class:`Plan` per recording holds one :class:`Step` per simulated step
 size (dt, and dt/2 for the Richardson extrapolation) with the stimuli on

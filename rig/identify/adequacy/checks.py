@@ -4,7 +4,7 @@ A fit always returns numbers; these checks say whether the model behind them
 describes the recordings within their noise (issue 13: never tight intervals
 around a wrong answer with exit 0):
 
-* **Lack of fit** (:func:`rig.identify.core.lack_of_fit`): each recording's
+* **Lack of fit** (:func:`rig.identify.methods.residual.lack_of_fit`): each recording's
   own Eq. (8) fit, and the joint model (Eq. 7 at every load), against the
   local polynomial estimate of the noise. Below :data:`LACK_OF_FIT_ALPHA`
   there is no answer (a held parameter that is wrong, a clipped transducer,
@@ -28,7 +28,7 @@ around a wrong answer with exit 0):
   leave the joint model no spare degree of freedom (clipped at half its peak,
   kp came out 133 [127, 140] g/mm for a truth of 90 with T = 1.005). No
   answer, unless ``allow_misfit``.
-* **Shared noise** (:func:`rig.identify.joint.residual_correlation`): reported
+* **Shared noise** (:func:`rig.identify.methods.joint.residual_correlation`): reported
   here as a message; the joint fit's covariance already allows for it.
 """
 
@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rig.identify.core import LackOfFit, lack_of_fit
+from rig.identify.methods.residual import LackOfFit, lack_of_fit
 from rig.theory.sampled import muscle_state_space, second_order_state_space
 
 __all__ = ["CLIPPED_FRACTION", "FitChecks", "LACK_OF_FIT_ALPHA", "NEGATIVE_DELAY_S", "PLAUSIBLE_DELAY_S",

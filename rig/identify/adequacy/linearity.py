@@ -31,7 +31,7 @@ import numpy as np
 
 from rig.analysis import bla
 from rig.errors import ParameterError
-from rig.identify.core import Prepared
+from rig.identify.methods.residual import Prepared
 from rig.model.periodic import PeriodicLayout
 
 __all__ = ["LINEAR_BANDS", "band_prepared", "experiments", "linear_band", "meter",

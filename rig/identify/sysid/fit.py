@@ -12,9 +12,9 @@ extra ``[sysid]``): a :class:`~mujoco.sysid.ParameterDict` of log-parameters
 ``build_model`` and :func:`~mujoco.sysid.optimize` (MuJoCo's box-bounded
 Levenberg-Marquardt, whose finite-difference columns roll out in one batched
 ``mujoco.rollout`` call). The model, the sampling and the nuisances are in
-:mod:`.sysid_model`; this module runs the fit and reports it.
+:mod:`.model`; this module runs the fit and reports it.
 
-Intervals and what may be reported (:mod:`.sysid_ident`): Wald intervals in
+Intervals and what may be reported (:mod:`.ident`): Wald intervals in
 log space from the Gauss-Newton covariance of the weighted, projected residual
 (the transient coefficients and offsets marginalised, Golub & Pereyra 1973;
 :func:`mujoco.sysid.calculate_intervals`'s formula with the linear nuisances
@@ -39,7 +39,7 @@ recording's sample interval, default at most 1 ms). Semi-implicit Euler with
 nodes of mass ``k dt**2`` has a first-order error: a rate it resolves is off
 by about ``rate * dt / 2`` relative (4 % for the isometric alpha of a stiff
 muscle, 78 1/s, at 1 ms), and the load node rings at 60 degrees a step (the
-notch of :mod:`.sysid_plan` removes that). Measured on noise-free records of
+notch of :mod:`.plan` removes that). Measured on noise-free records of
 the exact continuous model (ki 500, kp 200 g/mm, B 9 g*s/mm, C 1000 g, beta
 40 1/s; ke 50, 200 g/mm and isometric; 2 s each), the plain model at 1, 0.5
 and 0.25 ms is off by up to 2.6, 1.3 and 0.67 % (ki; first order); the
@@ -68,10 +68,10 @@ from rig.model.params import Muscle, preset
 from rig.io.input_recording import InputRecording
 from rig.identify.result import parameters_dict
 from rig.io.jsonable import jsonable
-from rig.identify.sysid_ident import RANK_TOL, estimates, linearise, scaled, structural
+from rig.identify.sysid.ident import RANK_TOL, estimates, linearise, scaled, structural
 from rig.identify.fixed import NAMES, check_fix
-from rig.identify.sysid_model import Problem, import_sysid
-from rig.identify.sysid_plan import DEFAULT_MAX_STEP_S, half_step, plan_recordings
+from rig.identify.sysid.model import Problem, import_sysid
+from rig.identify.sysid.plan import DEFAULT_MAX_STEP_S, half_step, plan_recordings
 
 __all__ = ["DEFAULT_MAX_ITER", "SysidResult", "identify_sysid"]
 

@@ -1,4 +1,4 @@
-"""What the sysid fit may report: covariance, rank, and the reasons for nulls (for :mod:`.sysid`).
+"""What the sysid fit may report: covariance, rank, and the reasons for nulls (for :mod:`.fit`).
 
 Three checks, each giving a parameter a null value with its reason:
 
@@ -47,7 +47,7 @@ from rig.theory import closed_form as cf
 from rig.model.params import Muscle
 from rig.identify.result import Estimate
 from rig.identify.fixed import NAMES
-from rig.identify.sysid_model import muscle_from_x
+from rig.identify.sysid.model import muscle_from_x
 
 __all__ = ["NULL_COMPONENT_TOL", "RANK_TOL", "alternatives", "estimates", "linearise",
            "scaled", "structural"]

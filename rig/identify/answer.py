@@ -1,16 +1,16 @@
 """One method's answer: the joint fit, the parameters and the per-recording estimates.
 
-:func:`method_result` takes the per-recording analyses of :mod:`.api` and,
+:func:`method_result` takes the per-recording analyses of :mod:`rig.identify.api` and,
 for one method (``"freq"`` or ``"time"``), puts together what these
 functions give, each doing one job:
 
 * :func:`joint_answer` decides what the loads can determine (one elastic
   load: only its rates and G0, unless ``fix`` supplies beta, or ki, kp and
-  B), starts and runs the joint fit of :mod:`.joint`;
+  B), starts and runs the joint fit of :mod:`rig.identify.methods.joint`;
 * :func:`parameters` turns it into the five parameters and k (Eq. 16);
 * :func:`per_recording` gives each recording's rates, alpha, beta and G0;
 * :func:`loads_used` and :func:`diagnostics` describe the fit;
-* :func:`rig.identify.checks.check_fit` tests it (lack of fit, delays,
+* :func:`rig.identify.adequacy.checks.check_fit` tests it (lack of fit, delays,
   shared noise);
 * :func:`verdict` says whether there is an answer, and why not.
 
@@ -30,13 +30,13 @@ from dataclasses import dataclass, replace
 from rig.theory import closed_form as cf
 from rig.model import units
 from rig.model.params import Muscle, preset
-from rig.identify.checks import LACK_OF_FIT_ALPHA, check_fit, joint_lack_of_fit
-from rig.identify.core import reweight
+from rig.identify.adequacy.checks import LACK_OF_FIT_ALPHA, check_fit, joint_lack_of_fit
+from rig.identify.methods.residual import reweight
 from rig.theory.sampled import muscle_state_space
 from rig.identify.fixed import NAMES
-from rig.identify.joint import JointFit, fit_joint, initial_muscle
+from rig.identify.methods.joint import JointFit, fit_joint, initial_muscle
 from rig.identify.result import Estimate, MethodResult, RecordingEstimate
-from rig.identify.single import RecordingFit
+from rig.identify.methods.eq8_fit import RecordingFit
 
 __all__ = ["JointAnswer", "MIN_SNR", "diagnostics", "joint_answer", "loads_used", "method_result",
            "parameters", "per_recording", "verdict"]
@@ -100,7 +100,7 @@ def _mass_weighted(method, analyses, joint):
     """The frequency method's preparations, loads with mass reweighted by the joint fit.
 
     Loads with mass or damping had no per-recording fit to weight them
-    (:func:`rig.identify.core.reweight`); returns new objects, one per recording.
+    (:func:`rig.identify.methods.residual.reweight`); returns new objects, one per recording.
     """
     out = []
     for a, (d, _) in zip(analyses, joint.delays):
@@ -285,7 +285,7 @@ def _silent(analyses) -> list:
 def diagnostics(method, analyses, answer: JointAnswer, checks=None) -> dict:
     """The method's ``diagnostics``: per recording, messages (why no answer) and the joint fit.
 
-    ``checks`` (:func:`rig.identify.checks.check_fit`) adds ``lack_of_fit`` (the joint
+    ``checks`` (:func:`rig.identify.adequacy.checks.check_fit`) adds ``lack_of_fit`` (the joint
     model's, else the Eq. (8) fits' together), each recording's own, the residual
     correlation between recordings and their messages.
     """
@@ -363,7 +363,7 @@ def method_result(method, analyses, fixed, auto, seed, start=None,
     ``fixed``: name -> SI value held; ``auto``: fit the delays; ``seed``: not
     used here (the per-recording bootstrap took it); ``start``: a starting
     muscle (the other method's answer), else one from the per-recording fits;
-    ``allow_misfit``: a model that does not fit (:mod:`rig.identify.checks`)
+    ``allow_misfit``: a model that does not fit (:mod:`rig.identify.adequacy.checks`)
     gives its answer with widened intervals instead of none.
     """
     answer = joint_answer(method, analyses, fixed, auto, start)

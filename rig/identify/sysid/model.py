@@ -26,7 +26,7 @@ hooks, all of them the rig's conventions (:mod:`rig.model.builder`, :mod:`rig.en
   The run starts ``lead`` steps before the first sample (the same time for
   both steps); MuJoCo computes its sensors from the state at the start of
   each step, so sensor row r is grid point ``r - lead``. The grid is read at
-  the samples as :mod:`.sysid_plan` says (point samples, block means, notch).
+  the samples as :mod:`.plan` says (point samples, block means, notch).
 * ``modify_residual``: the recording's sign applied, the free responses plus
   a constant (the unknown state at the first sample, which a lab's running
   train leaves anywhere, and the DC offset) are eliminated by linear least
@@ -51,7 +51,7 @@ from rig.model.builder import build_spec
 from rig.model.params import Muscle
 from rig.engines.mujoco import mujoco_warnings_captured
 from rig.identify.fixed import NAMES
-from rig.identify.sysid_plan import Plan
+from rig.identify.sysid.plan import Plan
 
 __all__ = ["INTEGRATOR", "NAMES", "Problem", "SYSID_HINT", "fitting_spec", "import_sysid",
            "muscle_from_x"]

@@ -1,9 +1,9 @@
 """Is beta shared by every load? The paper's third open point, as a test of nested fits.
 
-The joint fit (:mod:`.joint`) assumes one active-state rate constant beta for
+The joint fit (:mod:`rig.identify.methods.joint`) assumes one active-state rate constant beta for
 all recordings. Here the same exact model is fitted twice to the same
 prepared recordings (the same weighted, transient-free residuals of
-:mod:`.core`):
+:mod:`rig.identify.methods.residual`):
 
 * **restricted**: ki, kp, B, C and one beta (the joint fit, restarted from its answer);
 * **full**: ki, kp, B, C shared, and one beta per recording.
@@ -32,9 +32,9 @@ import math
 import numpy as np
 from scipy import stats
 
-from rig.identify.core import projected_residual, solve
+from rig.identify.methods.residual import projected_residual, solve
 from rig.identify.fixed import NAMES
-from rig.identify.joint import DELAY_UNIT_S, fit_joint
+from rig.identify.methods.joint import DELAY_UNIT_S, fit_joint
 from rig.model.params import Muscle
 from rig.theory.sampled import muscle_state_space
 

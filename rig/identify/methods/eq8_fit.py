@@ -16,7 +16,7 @@ fitted ``(log G0, log q, log p)`` (the Gaussian of the fit's covariance,
 reported as the repeated rate ``q/2``.
 
 The fit is the exact sampled model (:mod:`rig.theory.sampled`) against the
-recording's DFT with the transient projected out (:mod:`rig.identify.core`),
+recording's DFT with the transient projected out (:mod:`rig.identify.methods.residual`),
 started from a linear Sanathanan-Koerner fit to the local-polynomial
 estimate over a grid of delays. A negative low-frequency gain (a transducer
 wired with the opposite sign) is detected there and the force is inverted.
@@ -31,7 +31,7 @@ import numpy as np
 from scipy import stats
 
 from rig.analysis.eq8 import rates_from_qp, sanathanan_koerner
-from rig.identify.core import Prepared, projected_residual, solve
+from rig.identify.methods.residual import Prepared, projected_residual, solve
 from rig.theory.sampled import second_order_state_space
 from rig.analysis.response import FrequencyResponse
 

@@ -1,0 +1,10 @@
+"""Whether an answer can be trusted: the checks and tests of adequacy.
+
+* :mod:`rig.identify.adequacy.checks` - lack of fit against the measured noise,
+  clipping, implausible delays, noise shared between recordings;
+* :mod:`rig.identify.adequacy.shared_beta` - is beta one rate for every load
+  (nested fits, an extra-sum-of-squares F test);
+* :mod:`rig.identify.adequacy.linearity` - the nonlinear distortion of each
+  periodic-design recording (the meter of :mod:`rig.analysis.bla`) and the
+  linear band it leaves.
+"""
