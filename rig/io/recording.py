@@ -90,7 +90,8 @@ class Recording:
         m, n = self.meta, self.time_s.size
         dt = m.get("sample_interval_s")
         span = f"{n} samples" + ("" if dt is None else f" every {dt:g} s ({n * dt:g} s)")
-        g = (f", g {np.min(self.g_N):.4g}..{np.max(self.g_N):.4g} N" if self.g_N.size else "")
+        g = (f", g {np.min(self.g_N) + 0.0:.4g}..{np.max(self.g_N) + 0.0:.4g} N"  # + 0: no -0
+             if self.g_N.size else "")
         return (f"<Recording {m.get('name', '')!r}: {span}, {self.stimulus_times_s.size} "
                 f"stimuli{g}; engine {m.get('engine', 'mujoco')}, dt {m.get('dt_s')} s\n "
                 f"{self.muscle!r}\n {self.load!r}>")
