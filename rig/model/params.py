@@ -51,6 +51,24 @@ _FORM_KEYS = {"si": ("ke", "M", "D"), "paper": ("ke", "M", "D"),
               "paper_named": ("ke_g_per_mm", "M_g", "D_g_s_per_mm")}
 
 
+def paper_to_si(name: str, value, kind: str) -> float:
+    """One value of ``from_paper_units`` in SI: a number in the paper's unit, or a string.
+
+    A string is read as the command line reads it (rig.model.units.parse_quantity:
+    a bare number in the paper's unit, the paper's unit written out, or an SI
+    suffix); anything else is refused naming the argument.
+    """
+    if isinstance(value, str):
+        return units.parse_quantity(value, kind, name=name)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) and not hasattr(
+            value, "__float__"):
+        paper = units.QUANTITIES[kind][0]
+        raise ParameterError(f"{name}={value!r} is not a number; allowed: a number in {paper}, "
+                             f"or a string with its unit ('66g/mm', '647N/m')",
+                             arguments=(name,))
+    return float(value) * units.QUANTITIES[kind][2]
+
+
 @dataclass(frozen=True)
 class Muscle:
     """The muscle of Fig. 1, in SI units.
@@ -89,11 +107,17 @@ class Muscle:
                                                        low=low, low_inclusive=inclusive))
 
     @classmethod
-    def from_paper_units(cls, *, ki: float, kp: float, B: float, C: float,
-                         beta: float) -> "Muscle":
-        """Build from g/mm, g*s/mm, g (weight) and 1/s."""
-        return cls(ki=units.stiffness_to_si(ki), kp=units.stiffness_to_si(kp),
-                   B=units.viscosity_to_si(B), C=units.force_to_si(C), beta=float(beta))
+    def from_paper_units(cls, *, ki: float | str, kp: float | str, B: float | str,
+                         C: float | str, beta: float | str) -> "Muscle":
+        """Build from g/mm, g*s/mm, g (weight) and 1/s.
+
+        A value may also be a string as the command line takes it: a number
+        in the paper's unit, with that unit written out (``"220g/mm"``) or
+        with an SI suffix (``"2157N/m"``).
+        """
+        return cls(ki=paper_to_si("ki", ki, "stiffness"), kp=paper_to_si("kp", kp, "stiffness"),
+                   B=paper_to_si("B", B, "viscosity"), C=paper_to_si("C", C, "force"),
+                   beta=paper_to_si("beta", beta, "rate"))
 
     def to_paper_units(self) -> dict:
         """Return ``{"ki", "kp", "B", "C", "beta"}`` in g/mm, g*s/mm, g, 1/s."""
@@ -153,10 +177,20 @@ class Load:
         return cls(ke=math.inf)
 
     @classmethod
-    def from_paper_units(cls, *, ke: float, M: float = 0.0, D: float = 0.0) -> "Load":
-        """Build from g/mm, grams of mass and g*s/mm."""
-        return cls(ke=units.stiffness_to_si(ke), M=units.mass_to_si(M),
-                   D=units.viscosity_to_si(D))
+    def from_paper_units(cls, *, ke: float | str, M: float | str = 0.0,
+                         D: float | str = 0.0) -> "Load":
+        """Build from g/mm, grams of mass and g*s/mm.
+
+        A value may also be a string as the command line takes it
+        (``ke="66g/mm"``, ``"647N/m"``, ``"inf"``; ``M="0.3kg"``).
+
+        Examples
+        --------
+        >>> Load.from_paper_units(ke="66g/mm", M="0.3kg") == Load.from_paper_units(ke=66, M=300)
+        True
+        """
+        return cls(ke=paper_to_si("ke", ke, "stiffness"), M=paper_to_si("M", M, "mass"),
+                   D=paper_to_si("D", D, "viscosity"))
 
     def to_paper_units(self) -> dict:
         """Return ``{"ke", "M", "D"}`` in g/mm, g (mass), g*s/mm."""
