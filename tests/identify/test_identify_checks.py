@@ -92,7 +92,8 @@ def test_local_polynomial_noise_is_not_inflated_by_a_ramp():
     assert np.allclose(ramp, -n * drift_dft(bins[:5], n), rtol=1e-10)
 
 
-@pytest.mark.parametrize("method", ["freq", pytest.param("time", marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["freq", "time"])
 def test_a_ramp_of_three_sd_widens_instead_of_biasing(method):
     """The issue's case: 260/60/3/450/12 under ke 30, 150 g/mm and the clamp, 3 sd ramp.
 
@@ -130,6 +131,7 @@ def test_clean_records_change_only_by_the_dof(monkeypatch):
         assert (e.ci95[1] - e.ci95[0]) / (f.ci95[1] - f.ci95[0]) == pytest.approx(1.0, abs=0.05)
 
 
+@pytest.mark.slow
 def test_a_quadratic_drift_fitted_as_a_ramp_does_not_fit():
     loads = [Load.from_paper_units(ke=30), Load.isometric()]
     recs = [with_trend(rig_recording(DRIFTY, ld, seed=21 + i, name=f"q{i}"), 3.0, power=2)
@@ -153,7 +155,8 @@ def test_good_records_fit():
         assert r["lack_of_fit"]["p_value"] > 1e-3, r
 
 
-@pytest.mark.parametrize("fix", [{"C": "200"}, {"beta": "20"}], ids=["C=200", "beta=20"])
+@pytest.mark.parametrize("fix", [pytest.param({"C": "200"}, marks=pytest.mark.slow),
+                                 {"beta": "20"}], ids=["C=200", "beta=20"])
 def test_a_wrongly_held_parameter_gives_no_answer(fix):
     """The issue: ki 466-470 +-1.5 % (truth 220) with --fix C=200, exit 0. Now no answer,
     the lack of fit named; with allow_misfit the fit, intervals widened by its scale."""
@@ -170,6 +173,7 @@ def test_a_wrongly_held_parameter_gives_no_answer(fix):
         math.sqrt(lof["statistic"] / lof["null_mean"]), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_misfit_intervals_are_the_fit_s_times_its_scale(monkeypatch):
     import rig.identify.adequacy.checks as checks
     recs = plantaris_pair()
@@ -267,6 +271,7 @@ def _pair_one_train(noise_seed):
             for i, ld in enumerate(loads)]
 
 
+@pytest.mark.slow
 def test_noise_shared_between_recordings_is_found_and_allowed_for(monkeypatch):
     """One train and one noise stream (rig response --seed 7 --noise-seed 5 under two loads):
     the residuals correlate ~1, the message says so, and the joint covariance is the
