@@ -15,8 +15,7 @@ import pytest
 import rig
 from rig.io.input_recording import from_rig_recording
 from rig.model.nonlinearity import Nonlinearity
-from rig.workflows.experiments import load_label, run_response, run_twitch
-from rig.workflows.linearity import run_periodic_response
+from rig.workflows.experiments import load_label
 
 MUSCLE = rig.preset("plantaris")
 #: Six or more numbers in a row, separated only by commas or spaces: an array's dump.
@@ -33,13 +32,13 @@ def _short(obj) -> str:
 
 @pytest.fixture(scope="module")
 def twitch():
-    return run_twitch(MUSCLE, rig.Load.from_paper_units(ke=66, M=300), duration_s=0.3,
+    return rig.twitch(MUSCLE, rig.Load.from_paper_units(ke=66, M=300), duration_s=0.3,
                       engine="lti")
 
 
 @pytest.fixture(scope="module")
 def response():
-    return run_response(MUSCLE, rig.Load.from_paper_units(ke=66), duration_s=8.0, engine="lti")
+    return rig.response(MUSCLE, rig.Load.from_paper_units(ke=66), duration_s=8.0, engine="lti")
 
 
 def test_twitch_result_repr(twitch):
@@ -59,14 +58,14 @@ def test_response_result_repr(response):
 
 
 def test_response_result_repr_of_a_load_with_mass_has_no_fit():
-    res = run_response(MUSCLE, rig.Load.from_paper_units(ke=66, M=300), duration_s=4.0,
+    res = rig.response(MUSCLE, rig.Load.from_paper_units(ke=66, M=300), duration_s=4.0,
                        engine="lti")
     assert res.fit is None and "Eq. (8) fit" not in _short(res)
 
 
 def test_periodic_result_repr():
-    res = run_periodic_response(MUSCLE, rig.Load(ke=647.2), periods=2, realisations=2,
-                                duration_s=2.0, engine="lti")
+    res = rig.response(MUSCLE, rig.Load(ke=647.2), periods=2, realisations=2, duration_s=2.0,
+                       engine="lti")
     r = _short(res)
     assert r.startswith(f"<PeriodicResponseResult {load_label(res.recording.load)}: T 2 s, "
                         "P 2, M 2")

@@ -22,27 +22,26 @@ from rig.analysis.response import FrequencyResponse
 from rig.errors import ParameterError
 from rig.output.bla_figure import plot_bla
 from rig.output.plots import plot_response, plot_twitch, save_figure
-from rig.workflows.experiments import ResponseResult, run_response, run_twitch
-from rig.workflows.linearity import run_periodic_response
+from rig.workflows.experiments import ResponseResult
 
 MUSCLE = rig.preset("plantaris")
 
 
 @pytest.fixture(scope="module")
 def twitch():
-    return run_twitch(MUSCLE, rig.Load.from_paper_units(ke=66, M=300), duration_s=0.3,
+    return rig.twitch(MUSCLE, rig.Load.from_paper_units(ke=66, M=300), duration_s=0.3,
                       engine="lti")
 
 
 @pytest.fixture(scope="module")
 def response():
-    return run_response(MUSCLE, rig.Load.from_paper_units(ke=66), duration_s=8.0, engine="lti")
+    return rig.response(MUSCLE, rig.Load.from_paper_units(ke=66), duration_s=8.0, engine="lti")
 
 
 @pytest.fixture(scope="module")
 def periodic():
-    return run_periodic_response(MUSCLE, rig.Load(ke=647.2), periods=2, realisations=2,
-                                 duration_s=2.0, engine="lti")
+    return rig.response(MUSCLE, rig.Load(ke=647.2), periods=2, realisations=2, duration_s=2.0,
+                        engine="lti")
 
 
 def _labels(ax):
