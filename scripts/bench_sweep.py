@@ -12,7 +12,7 @@ core) is run five ways, in one run so that they share the machine's state:
 1. one plain process running every cell (the cells' own code, no Dask);
 2. two plain processes running half the cells each, at once: the machine's
    own ceiling for two processes (a shared 2-core machine gives far from 2x);
-3. ``rig sweep --workers 1`` and 4. ``rig sweep --workers 2`` (LocalCluster);
+3. ``rig sweep --workers 1`` and 4. ``rig sweep --workers 2`` (the local cluster);
 5. ``rig sweep --scheduler tcp://...`` on a ``dask scheduler`` and two
    ``dask worker --nthreads 1`` processes started here.
 
@@ -55,12 +55,14 @@ def spec_text(cells: int, duration: str) -> str:
 
 def calibrate(target_s: float) -> str:
     """The --duration whose cell takes about ``target_s`` of one core now (cost ~ a + b d)."""
-    from rig.cli.sweep_tasks import run_cell
+    from rig.cli.sweep_tasks import library_call
+    from rig.workflows.sweep.calls import run_cell
 
     def cell(d: float) -> float:
         argv = ["response", "--duration", repr(d), "--seed", "0", "--threads", "1", "--quiet",
                 "--json"]
-        return min(run_cell({"argv": argv})["wall_s"] for _ in range(2))
+        job = library_call(argv)            # a cell's library call, as the sweep makes it
+        return min(run_cell(job)["wall_s"] for _ in range(2))
     cell(1.0)                                         # imports, first compile
     d1, d2 = 2.0, 8.0
     t1, t2 = cell(d1), cell(d2)

@@ -1,15 +1,17 @@
 """``rig sweep``: grids and Monte Carlo studies of a rig command on Dask (issue 16).
 
 ``rig sweep SPEC.toml --out DIR [--scheduler local|ADDRESS] [--workers N]
-[--resume] [--json] [--quiet]``. The SPEC's values are checked by the task's
-own options before any work (exit 2); the cells run on a LocalCluster (default)
-or a running Dask cluster; each finished cell is committed into DIR/cells/ as
+[--resume] [--json] [--quiet]``. The SPEC's values are parsed once, by the
+task's own options, before any work (exit 2; :mod:`rig.cli.sweep_tasks`);
+each cell is a library call (:mod:`rig.workflows.sweep.calls`) run on a local
+SubprocessCluster (default) or a running Dask cluster; each finished cell is committed into DIR/cells/ as
 it completes; the table (results.parquet, results.csv), spec.toml, summary.md
 (its numbers in summary.json) and the figures appear all at once at the end. Exit 0: every cell ok; 1: any
 cell failed (summary.md lists them); 2: SPEC refused; 130/143: interrupted,
 the committed cells kept for ``--resume``.
 
-:func:`sweep` is the same for a notebook and returns the table.
+:func:`sweep` (``rig.sweep``) is the same for a notebook and returns the table; it
+also sweeps a Python function (:func:`rig.workflows.sweep.function.sweep`).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import sys
 import tempfile
 import time
 
-from rig.errors import CheckFailed
+from rig.errors import CheckFailed, ParameterError
 from rig.cli import options as o
 from rig.cli.output import FORMAT_VERSION, OutputSet, dumps, emit, say
 
@@ -28,14 +30,14 @@ def register(sub) -> None:
     p = sub.add_parser(
         "sweep", help="a grid or Monte Carlo study of a rig command, on Dask",
         description="Run a study (SPEC, TOML: task, [fixed], [axes], [[zip]], seeds) as cells "
-                    "on Dask: this machine (a LocalCluster) or a cluster by address. Each "
+                    "on Dask: this machine (a local cluster) or a cluster by address. Each "
                     "finished cell is committed into DIR/cells/; --resume runs only the rest.")
     p.add_argument("spec", metavar="SPEC", help="the study, a TOML file (see docs/studies.md)")
     p.add_argument("--out", metavar="DIR", required=True,
                    help="results.parquet, results.csv, spec.toml, summary.md, figures and "
                         "cells/ go here")
     p.add_argument("--scheduler", default=None, metavar="local|ADDRESS",
-                   help="'local' (default: a LocalCluster of --workers processes) or the "
+                   help="'local' (default: a local cluster of --workers processes) or the "
                         "address of a running Dask scheduler (tcp://host:8786; default from "
                         "DASK_SCHEDULER_ADDRESS)")
     p.add_argument("--workers", default=None, metavar="N",
@@ -193,18 +195,37 @@ def run(args) -> int:
     return 0
 
 
-def sweep(spec, *, out=None, scheduler=None, workers=None, resume=False, progress=False):
+def sweep(study, *, out=None, scheduler=None, workers=None, resume=False, progress=False,
+          axes=None, fixed=None, seeds=1, seed=0):
     """Run a study and return its table (a pandas DataFrame, one row per cell).
+
+    ``rig.sweep`` takes either a Python function or a SPEC:
+
+    * ``rig.sweep(func, axes={...}, fixed={...}, seeds=N, seed=0)``: the
+      library's :func:`rig.workflows.sweep.function.sweep` (``func(**fixed,
+      **point, seed=s)`` returning a dict of numbers);
+    * ``rig.sweep(spec)``: a SPEC (TOML file or dict), whose option words are
+      a command's: they are parsed here, once, by the command's own parser
+      (:mod:`rig.cli.sweep_tasks`), and every output ``rig sweep`` writes
+      (table, summary.md, figures) goes to ``out``. This is why ``rig.sweep``
+      lives beside the command line: the words of a SPEC are the command
+      line's, while everything a cell computes is the library's.
+
+    Both run on a local SubprocessCluster by default, which works from a plain
+    script without an ``if __name__ == "__main__":`` guard (its workers are
+    fresh interpreters that never import the script; a function defined in
+    the script reaches them by value, through cloudpickle).
 
     Parameters
     ----------
-    spec : str, Path or dict
-        A SPEC file (TOML) or the same structure as a dict (see docs/studies.md).
+    study : callable, str, Path or dict
+        A function, or a SPEC file (TOML) or the same structure as a dict (see
+        docs/studies.md).
     out : str or Path, optional
         Where the outputs and the committed cells go (default: a temporary
         folder, removed afterwards).
     scheduler : str, optional
-        ``"local"`` (a LocalCluster of ``workers`` processes; the default
+        ``"local"`` (a SubprocessCluster of ``workers`` processes; the default
         unless DASK_SCHEDULER_ADDRESS is set) or a scheduler's address.
     workers : int, optional
         Processes of the local cluster (default: the cores available).
@@ -212,12 +233,15 @@ def sweep(spec, *, out=None, scheduler=None, workers=None, resume=False, progres
         Run only the cells not yet committed in ``out``.
     progress : bool
         Progress on stderr.
+    axes, fixed, seeds, seed
+        A function's grid (see :func:`rig.workflows.sweep.function.sweep`); a
+        SPEC has its own.
 
     Returns
     -------
     pandas.DataFrame
-        Failed cells are rows with ``status`` and ``error``; a SPEC that is
-        refused raises :class:`rig.errors.ParameterError`.
+        Failed cells are rows with ``status`` and ``error``; a SPEC or a grid
+        that is refused raises :class:`rig.errors.ParameterError`.
 
     Examples
     --------
@@ -225,10 +249,23 @@ def sweep(spec, *, out=None, scheduler=None, workers=None, resume=False, progres
     >>> df = rig.sweep({"task": "response", "seeds": 2,
     ...                 "fixed": {"duration": "4", "engine": "lti"},
     ...                 "axes": {"ke": ["20", "66"]}}, workers=2)   # doctest: +SKIP
+    >>> def f(a, seed):
+    ...     return {"twice": 2 * a}
+    >>> rig.sweep(f, axes={"a": [1, 2]}, workers=1)["twice"].tolist()   # doctest: +SKIP
+    [2, 4]
     """
-    s = _load_spec(spec)
-    w = _workers(workers)
     prog = SweepProgress(enabled=bool(progress))
+    if callable(study):
+        from rig.workflows.sweep.function import sweep as sweep_function
+        return sweep_function(study, axes=axes, fixed=fixed, seeds=seeds, seed=seed,
+                              scheduler=scheduler, workers=workers, out=out, resume=resume,
+                              progress=prog if progress else None)
+    if axes is not None or fixed is not None or seeds != 1 or seed != 0:
+        raise ParameterError("axes=, fixed=, seeds= and seed= are a function's grid; a SPEC "
+                             "has its own ([axes], [fixed], seeds, seed)",
+                             arguments=("axes", "fixed", "seeds", "seed"))
+    s = _load_spec(study)
+    w = _workers(workers)
     if out is None:
         with tempfile.TemporaryDirectory(prefix="rig-sweep-") as tmp:
             df, _ = execute(s, os.path.join(tmp, "sweep"), scheduler=scheduler, workers=w,

@@ -1,34 +1,27 @@
-"""What a sweep's cell runs: a rig command, in-process, exactly as on the command line.
+"""A SPEC's cells as library calls: the option words parsed once, by the command's own parser.
 
-A cell of ``task = "response"`` is ``rig response <fixed> <axes> --seed S
---threads 1 --json --quiet``, parsed by the command's own parser and run by
-its own ``run(args)`` inside the worker; its row holds the numbers of the
-``--json`` line it printed (:func:`rig.cli.output.captured`), so the command
-run alone with the cell's options and seed prints the same numbers. A cell of
-``task = "identify"`` runs ``rig response ... --out recN`` for each
-``[[recording]]`` in a fresh temporary folder of the worker, then ``rig
-identify rec0/response.npz ... --seed S --json`` there.
-
-Before any cell runs, :meth:`CommandTask.check` runs every value of the SPEC
-through the command's own option checks (:func:`rig.cli.output.preflight`
-stops the command where its work would begin), so a bad value anywhere is
-exit 2 naming where it is in the SPEC, the value and what is allowed.
+A SPEC's values are a command's options (``ke = "20"``, ``noise = "5%"``).
+Here, in the main process and before any work, each point's words go
+through ``rig <task>``'s own argparse parser and its ``library_kwargs``
+(:func:`rig.cli.twitch.library_kwargs`, :func:`rig.cli.response.library_kwargs`,
+:func:`rig.cli.identify.library_kwargs`), then through the library's own
+checks (:func:`rig.workflows.prepared.prepare_twitch`,
+:func:`~rig.workflows.prepared.prepare_response`): a bad value anywhere is
+exit 2 naming where it is in the SPEC, the value and what is allowed. A cell
+then carries Python values only, and its worker calls the library
+(:mod:`rig.workflows.sweep.calls`): ``rig.twitch``/``rig.response`` with the
+cell's options and seed, or, for ``task = "identify"``, ``rig.response`` for
+each ``[[recording]]`` in memory, then ``rig.identify`` on them. Each row
+holds the numbers ``rig <task> ... --json`` prints with the cell's options
+and seed, run alone (the ``command`` column).
 """
 
 from __future__ import annotations
 
 import functools
-import json
-import os
 import shlex
-import socket
-import tempfile
-import threading
-import time
 
-from rig.errors import CheckFailed, DivergenceError, OutputError, ParameterError, RigError
-from rig.cli.output import Preflighted, captured, preflight
-from rig.cli.provenance import command_line
+from rig.errors import ParameterError
 
 #: Options a sweep sets itself on every cell (never in a SPEC).
 SWEEP_SET = ("seed", "threads", "json", "out", "quiet", "format")
@@ -39,7 +32,6 @@ IDENTIFY_EXCLUDED = ("inputs", "ke", "M", "D", "force_series", "stimulus_events"
 #: Points checked one by one before any work (beyond: each value alone, then at run time).
 CHECK_POINTS_MAX = 20_000
 CELL_FLAGS = ("--threads", "1", "--quiet")
-_CWD_LOCK = threading.Lock()
 
 
 @functools.lru_cache(maxsize=1)
@@ -81,67 +73,51 @@ def option_argv(opts: dict) -> list[str]:
     return out
 
 
-# --------------------------------------------------------------------------- in the worker
+def library_call(argv: list[str], *, check: bool = True) -> dict:
+    """``rig <argv>`` as the library call it makes: the kind, its keyword arguments and more.
 
-def _run(argv: list[str]) -> tuple[str, str | None, dict | None]:
-    """Run ``rig <argv>`` in-process: (status, error, the --json object or None)."""
-    lines: list[str] = []
-    try:
-        args = _parser().parse_args(argv)
-        with command_line(["rig", *argv]), captured() as lines:
-            args.func(args)
-        status, error = "ok", None
-    except DivergenceError as exc:
-        status, error = "failed", f"engine instability: {exc}"
-    except (CheckFailed, OutputError) as exc:
-        status, error = "failed", str(exc)
-    except RigError as exc:
-        status, error = "refused", str(exc)
-    except MemoryError:
-        status, error = "failed", "out of memory"
-    except Exception as exc:   # noqa: BLE001 - a bug in one cell must not stop the others
-        status, error = "failed", f"{type(exc).__name__}: {exc}"
-    result = None
-    for text in reversed(lines):
-        try:
-            result = json.loads(text)
-            break
-        except ValueError:
-            continue
-    return status, error, result if isinstance(result, dict) else None
-
-
-def run_cell(job: dict) -> dict:
-    """The worker side of one cell: run its command(s), time them, name the host."""
-    t0 = time.perf_counter()
-    if job.get("recordings"):
-        status, error, result = _run_identify(job)
-    else:
-        status, error, result = _run(job["argv"])
-    return {"status": status, "error": error, "result": result,
-            "wall_s": time.perf_counter() - t0, "host": socket.gethostname()}
-
-
-def _run_identify(job: dict):
-    """The recordings (``rig response ... --out recN``), then ``rig identify``, in a temp folder.
-
-    The folder is the working directory while the cell runs, so the files
-    identify reports (``rec0/response.npz``) are the same on every worker.
+    The words are parsed by the command's own parser and turned into Python
+    values by its ``library_kwargs``; with ``check`` the library's own
+    preflight runs too (``prepare_*``: dt, the engine's limits, the size),
+    its message in the command's words. No progress, no output.
     """
-    with _CWD_LOCK, tempfile.TemporaryDirectory(prefix="rig-sweep-cell-") as tmp:
-        here = os.getcwd()
-        os.chdir(tmp)
+    from rig.cli import options as o
+    task = argv[0]
+    args = _parser().parse_args(argv)
+    if task == "identify":
+        from rig.cli.identify import library_kwargs
+        return {"kind": "identify", "kwargs": {**library_kwargs(args), "progress": None}}
+    if task == "twitch":
+        from rig.cli.twitch import library_kwargs
+        from rig.workflows.prepared import prepare_twitch as prepare
+        extra = {"to_dict": {"every": o.int_option(args, "--every", low=1)}}
+    else:
+        from rig.cli.response import library_kwargs
+        from rig.workflows.prepared import prepare_response as prepare
+        extra = {}
+    kwargs = {**library_kwargs(args), "progress": None}
+    if check:
         try:
-            for j, argv in enumerate(job["recordings"]):
-                status, error, _ = _run([*argv, "--out", f"rec{j}"])
-                if status != "ok":
-                    return status, f"recording {j} ({job['labels'][j]}): {error}", None
-            return _run(job["argv"])
-        finally:
-            os.chdir(here)
+            prepare(**kwargs)
+        except ParameterError as exc:
+            raise ParameterError(in_flags(exc, task, args)) from None
+    return {"kind": task, "kwargs": kwargs, **extra}
 
 
-# --------------------------------------------------------------------------- on the client
+def in_flags(exc: ParameterError, task: str, args) -> str:
+    """A library message in ``rig <task>``'s words (its flags for the Python arguments)."""
+    from rig.cli.messages import option_strings, translate
+    return translate(str(exc), getattr(exc, "arguments", ()),
+                     flags=option_strings(task_parser(task)), typed=args)
+
+
+def _document(argv: list[str]) -> dict:
+    """The parts of the command's JSON around the library's ``to_dict()``."""
+    from rig.cli.output import FORMAT_VERSION
+    return {"head": {"format_version": FORMAT_VERSION}, "provenance": {"argv": ["rig", *argv]}}
+
+
+# --------------------------------------------------------------------------- tasks
 
 class CommandTask:
     """A sweep over one rig command (twitch, response): see :class:`rig.workflows.sweep.Task`."""
@@ -159,22 +135,41 @@ class CommandTask:
         self.seeded = "seed" in _options(self.name)
         self.n_streams = 1 if self.seeded else 0
         self.headline = tuple(spec.report.get("results") or self.headlines.get(self.name, ()))
+        self._last: tuple[int, dict] | None = None      # the cells of a point come together
 
-    # the argv of one cell ------------------------------------------------------
+    # one cell ----------------------------------------------------------------
     def argv(self, options: dict, seed: int | None) -> list[str]:
         words = [self.name, *option_argv({**self.spec.fixed, **options})]
         if seed is not None:
             words += ["--seed", str(seed)]
         return [*words, *CELL_FLAGS, "--json"]
 
+    def _point(self, cell) -> dict:
+        """The point's library call (parsed once per point; the seed is the cell's)."""
+        if self._last is None or self._last[0] != cell.point:
+            self._last = (cell.point, library_call(self.argv(cell.options, 0 if self.seeded
+                                                             else None), check=False))
+        return self._last[1]
+
     def job(self, cell):
-        return run_cell, {"argv": self.argv(cell.options, cell.seeds[0] if cell.seeds else None)}
+        from rig.workflows.sweep.calls import run_cell
+        seed = cell.seeds[0] if cell.seeds else None
+        argv = self.argv(cell.options, seed)
+        try:
+            call = self._point(cell)
+        except ParameterError as exc:        # past the points checked one by one
+            return run_cell, {"kind": "refused", "error": str(exc)}
+        kwargs = dict(call["kwargs"])
+        if seed is not None:
+            kwargs["seed"] = seed
+        return run_cell, {**call, "kwargs": kwargs, **_document(argv)}
 
     def seed_columns(self, cell) -> dict:
         return {"seed": cell.seeds[0] if cell.seeds else None}
 
     def command(self, cell) -> str:
-        return shlex.join(["rig", *self.job(cell)[1]["argv"]])
+        return shlex.join(["rig", *self.argv(cell.options, cell.seeds[0] if cell.seeds
+                                             else None)])
 
     def columns(self, cell) -> dict:
         return {}
@@ -189,8 +184,8 @@ class CommandTask:
             raise ParameterError(f"{spec.source_name}: seeds = {spec.seeds}, but rig {self.name} "
                                  "has no --seed (every repeat would be the same); allowed: "
                                  "seeds = 1")
-        check_points(spec, lambda opts: self._preflight(self.argv(opts, 0 if self.seeded
-                                                                  else None)))
+        check_points(spec, lambda opts: library_call(self.argv(opts, 0 if self.seeded
+                                                               else None)))
 
     def _check_names(self, known: dict, where_of: dict, cmd: str) -> None:
         for k, where in where_of.items():
@@ -202,15 +197,6 @@ class CommandTask:
                 hint = f"; did you mean {near[0]!r}?" if near else \
                     f"; see '{cmd} --help' for its options"
                 raise ParameterError(f"{where} {k}: {cmd} has no option --{k}{hint}")
-
-    @staticmethod
-    def _preflight(argv: list[str]) -> None:
-        args = _parser().parse_args(argv)
-        with preflight():
-            try:
-                args.func(args)
-            except Preflighted:
-                return
 
 
 def check_points(spec, check) -> None:
@@ -242,12 +228,14 @@ def check_points(spec, check) -> None:
 
 
 class IdentifyTask(CommandTask):
-    """``rig identify`` on recordings each cell simulates with ``rig response``."""
+    """``rig identify`` on recordings each cell simulates with ``rig response``, in memory."""
 
     def __init__(self, spec) -> None:
         self.spec = spec
         self.name = "identify"
         self.n_streams = len(spec.recordings) + 1
+        self._last = None
+        self._ident: dict | None = None
         self._truths: dict[int, dict] = {}       # per point: the same muscle for every seed
         self.headline = tuple(spec.report.get("results") or (
             "parameters.ki_g_per_mm.value", "parameters.kp_g_per_mm.value",
@@ -258,17 +246,42 @@ class IdentifyTask(CommandTask):
         opts = {**self.spec.fixed, **options, **self.spec.recordings[j]}
         return ["response", *option_argv(opts), "--seed", str(seed), *CELL_FLAGS]
 
+    def names(self) -> list[str]:
+        """The recordings as ``rig identify`` names their files (``rec0/response.npz``)."""
+        return [f"rec{j}/response.npz" for j in range(len(self.spec.recordings))]
+
     def identify_argv(self, seed: int) -> list[str]:
-        files = [f"rec{j}/response.npz" for j in range(len(self.spec.recordings))]
-        return ["identify", *files, *option_argv(self.spec.identify), "--seed", str(seed),
-                *CELL_FLAGS, "--json"]
+        return ["identify", *self.names(), *option_argv(self.spec.identify), "--seed",
+                str(seed), *CELL_FLAGS, "--json"]
+
+    def labels(self) -> list[str]:
+        return [", ".join(f"{k}={v}" for k, v in r.items()) for r in self.spec.recordings]
+
+    def _point(self, cell) -> list[dict]:
+        if self._last is None or self._last[0] != cell.point:
+            self._last = (cell.point, [library_call(self.response_argv(cell.options, j, 0),
+                                                    check=False)
+                                       for j in range(len(self.spec.recordings))])
+        return self._last[1]
+
+    def identify_call(self) -> dict:
+        """identify's own options as rig.identify's keyword arguments (parsed once)."""
+        if self._ident is None:
+            self._ident = library_call(self.identify_argv(0))
+        return self._ident
 
     def job(self, cell):
-        recs = [self.response_argv(cell.options, j, cell.seeds[j])
-                for j in range(len(self.spec.recordings))]
-        labels = [", ".join(f"{k}={v}" for k, v in r.items()) for r in self.spec.recordings]
-        return run_cell, {"recordings": recs, "labels": labels,
-                          "argv": self.identify_argv(cell.seeds[-1])}
+        from rig.workflows.sweep.calls import run_cell
+        try:
+            recs = [{**c, "kwargs": {**c["kwargs"], "seed": cell.seeds[j]}}
+                    for j, c in enumerate(self._point(cell))]
+        except ParameterError as exc:        # past the points checked one by one
+            return run_cell, {"kind": "refused", "error": str(exc)}
+        ident = self.identify_call()
+        return run_cell, {"kind": "identify", "recordings": recs, "names": self.names(),
+                          "labels": self.labels(),
+                          "kwargs": {**ident["kwargs"], "seed": cell.seeds[-1]},
+                          "provenance": {"argv": ["rig", *self.identify_argv(cell.seeds[-1])]}}
 
     def seed_columns(self, cell) -> dict:
         cols = {"seed": cell.seeds[-1]}
@@ -277,11 +290,11 @@ class IdentifyTask(CommandTask):
         return cols
 
     def command(self, cell) -> str:
-        job = self.job(cell)[1]
         parts = ['cd "$(mktemp -d)"']
-        parts += [shlex.join(["rig", *a, "--out", f"rec{j}"])
-                  for j, a in enumerate(job["recordings"])]
-        parts.append(shlex.join(["rig", *job["argv"]]))
+        parts += [shlex.join(["rig", *self.response_argv(cell.options, j, cell.seeds[j]),
+                              "--out", f"rec{j}"])
+                  for j in range(len(self.spec.recordings))]
+        parts.append(shlex.join(["rig", *self.identify_argv(cell.seeds[-1])]))
         return " && ".join(parts)
 
     def columns(self, cell) -> dict:
@@ -291,11 +304,9 @@ class IdentifyTask(CommandTask):
 
     def _truth(self, options: dict) -> dict:
         """The muscle the recordings simulate, in identify's names and units."""
-        from rig.cli import options as o
         from rig.model import units
         from rig.theory.closed_form import k_effective
-        args = _parser().parse_args(self.response_argv(options, 0, 0))
-        m = o.muscle_from_args(args)
+        m = library_call(self.response_argv(options, 0, 0), check=False)["kwargs"]["muscle"]
         p = m.to_paper_units()
         return {"truth.ki_g_per_mm": p["ki"], "truth.kp_g_per_mm": p["kp"],
                 "truth.B_g_s_per_mm": p["B"], "truth.C_g": p["C"],
@@ -319,30 +330,18 @@ class IdentifyTask(CommandTask):
                 raise ParameterError(f"[identify] {k}: the recordings carry their own loads and "
                                      "files; allowed: identify's fit options (method, delay, fix)")
         self._check_names(ident, {k: "[identify]" for k in spec.identify}, "rig identify")
-        self._check_identify()
+        try:
+            self.identify_call()          # identify's own options and the library's check
+        except ParameterError as exc:
+            raise ParameterError(f"{self.spec.source_name}: [identify]: {exc}") from None
 
         def one(opts):
             for j in range(len(spec.recordings)):
                 try:
-                    self._preflight(self.response_argv(opts, j, 0))
+                    library_call(self.response_argv(opts, j, 0))
                 except ParameterError as exc:
                     raise ParameterError(f"[[recording]] {j + 1}: {exc}") from None
         check_points(spec, one)
-
-    def _check_identify(self) -> None:
-        from rig.cli import identify as ident
-        from rig.cli import options as o
-        try:
-            args = _parser().parse_args(self.identify_argv(0))
-            ident.load_options(args)
-            delay = ident.delay_option(args)
-            ident.fix_options(args)
-            o.threads_option(args)
-            if args.method == "sysid" and delay == "auto":
-                raise ParameterError("--method sysid needs a given --delay (e.g. --delay 0); "
-                                     "allowed with auto: freq, time, both")
-        except ParameterError as exc:
-            raise ParameterError(f"{self.spec.source_name}: [identify]: {exc}") from None
 
 
 def task_for(spec):

@@ -70,6 +70,12 @@ def _spec(tmp_path, text: str):
      r"\[identify\]: --delay = '2 days' is not 'auto' or a time"),
     ('task = "identify"\n[[recording]]\nke = "-20"\n',
      r"\[\[recording\]\] 1: --ke = '-20' is out of range"),
+    # rig.identify's own check (one copy, in the library), in the command's words
+    ('task = "identify"\n[[recording]]\nke = "20"\n[identify]\nmethod = "sysid"\n',
+     r"\[identify\]: --method sysid needs a given --delay"),
+    # the library's preflight of a response (prepare_response): its dt rule, in flags
+    ('task = "response"\n[fixed]\nengine = "lti"\n[axes]\ndt = ["2e-5", "1e-4"]\n',
+     r"\[axes\] dt: dt = '1e-4': .*--dt = '1e-4'.*allowed: --dt <= "),
     ('task = "response"\n[axes\n', r"is not valid TOML"),
 ])
 def test_bad_spec_is_exit_2_naming_it_before_any_work(tmp_path, capsys, text, match):
@@ -189,3 +195,11 @@ def test_summary_groups_by_axis_and_counts_coverage_by_hand():
     assert cov["all"]["rms_pct"] == pytest.approx(100 * math.sqrt(0.14 / 4), rel=1e-12)
     by = {r["group"]: r["hits"] for r in cov["by_axis"]["noise"]}
     assert by == {"1%": 2, "5%": 1}
+
+
+def test_a_spec_repr_is_short_and_says_its_cells():
+    import tomllib
+    spec = parse_spec(tomllib.loads(GOOD), source_text=GOOD)
+    text = repr(spec)
+    assert text == ("<Spec 'response': 6 point(s) x 2 seed(s) = 12 cell(s); axes C (3), "
+                    "ke+M (2)>")                     # 3 x 2 points, by hand from GOOD

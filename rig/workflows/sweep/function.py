@@ -97,7 +97,7 @@ class FunctionTask:
         self.spec = spec
 
     def kwargs(self, cell) -> dict:
-        return {**self.spec.fixed, **cell.options, "seed": cell.seeds[0]}
+        return {**cell.options, **self.spec.fixed, "seed": cell.seeds[0]}
 
     def check(self, spec: Spec) -> None:
         """The function takes every argument of the grid and ``seed`` (no call yet)."""

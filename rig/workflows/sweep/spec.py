@@ -86,6 +86,12 @@ class Spec:
     source_text: str = ""             # the SPEC as written (copied to DIR/spec.toml)
     source_name: str = "SPEC"
 
+    def __repr__(self) -> str:
+        axes = ", ".join(f"{'+'.join(a.options)} ({len(a)})" for a in self.axes) or "no axes"
+        recs = f", {len(self.recordings)} recording(s)" if self.recordings else ""
+        return (f"<Spec {self.title or self.task!r}: {self.n_points} point(s) x {self.seeds} "
+                f"seed(s) = {self.n_cells} cell(s); axes {axes}{recs}>")
+
     @property
     def n_points(self) -> int:
         return math.prod(len(a) for a in self.axes)
