@@ -9,7 +9,23 @@ from __future__ import annotations
 
 
 class RigError(Exception):
-    """Base class of every error raised on purpose by the rig."""
+    """Base class of every error raised on purpose by the rig.
+
+    ``arguments``: the Python argument names its message mentions (see
+    :class:`ParameterError`), which the command line writes as its flags.
+    """
+
+    def __init__(self, message: str = "", *, arguments=()) -> None:
+        super().__init__(message)
+        self.arguments = tuple(arguments)
+
+    def __reduce__(self):
+        # keep the argument names across processes (a sweep's workers)
+        return _rebuild_error, (type(self), str(self), self.arguments)
+
+
+def _rebuild_error(cls, message: str, arguments: tuple):
+    return cls(message, arguments=arguments)
 
 
 class ParameterError(RigError, ValueError):
@@ -43,17 +59,6 @@ class ParameterError(RigError, ValueError):
     ('dt',)
     """
 
-    def __init__(self, message: str = "", *, arguments=()) -> None:
-        super().__init__(message)
-        self.arguments = tuple(arguments)
-
-    def __reduce__(self):
-        # keep the argument names across processes (a sweep's workers)
-        return _rebuild_parameter_error, (type(self), str(self), self.arguments)
-
-
-def _rebuild_parameter_error(cls, message: str, arguments: tuple):
-    return cls(message, arguments=arguments)
 
 
 class DivergenceError(RigError, RuntimeError):

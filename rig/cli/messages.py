@@ -5,10 +5,12 @@ The library names its arguments (``dt = 0.5 s``, ``engine="lti"``,
 a command's user typed flags. :func:`translate` rewrites each named
 argument that the command has a flag for:
 
-* ``name="text"`` (a string value) -> ``--flag text``;
-* ``name=value`` (no spaces: the value as given) -> ``--flag = 'typed'``, the
-  text the user typed for that flag;
-* a bare ``name`` -> ``--flag`` (not inside a formula such as ``(ki+kp)*dt^2``).
+* ``name="text"`` (double quotes: a value to use) -> ``--flag text``;
+* ``name=value`` or ``name='text'`` (a repr: the value as given) ->
+  ``--flag = 'typed'``, the text the user typed for that flag;
+* a bare ``name`` -> ``--flag``, for the names listed in ``arguments`` only
+  (not inside a formula such as ``(ki+kp)*dt^2``): a name found as
+  ``name=`` alone may stand as an ordinary word elsewhere ("the lti engine").
 
 A message that already names flags, or names no argument, is left as it is.
 """
@@ -59,6 +61,7 @@ def translate(message: str, arguments=(), *, flags: dict[str, str], typed=None) 
     ...           flags={"dt": "--dt"})
     '--dt = 0.5 s; allowed: --dt <= 0.001 s, --dt auto'
     """
+    listed = set(arguments)
     names = list(dict.fromkeys([*arguments, *_ASSIGNED.findall(message)]))
     for name in names:
         dest = PYTHON_TO_DEST.get(name, name)
@@ -66,12 +69,13 @@ def translate(message: str, arguments=(), *, flags: dict[str, str], typed=None) 
         if flag is None:
             continue
         n = re.escape(name)
-        message = re.sub(rf"(?<![\w.\-]){n}=([\"'])(.*?)\1", rf"{flag} \2", message)
+        message = re.sub(rf'(?<![\w.\-]){n}="([^"]*)"', rf"{flag} \1", message)
         text = getattr(typed, dest, None) if typed is not None else None
 
         def given(m, _flag=flag, _text=text):
             return f"{_flag} = {_text!r}" if isinstance(_text, str) else f"{_flag} = {m.group(1)}"
 
-        message = re.sub(rf"(?<![\w.\-]){n}=([^\s,;:)]+)", given, message)
-        message = re.sub(rf"(?<![\w.\-*/^+]){n}(?![\w(=*^/+])", flag, message)
+        message = re.sub(rf"(?<![\w.\-]){n}=('[^']*'|[^\s,;:)]+)", given, message)
+        if name in listed:
+            message = re.sub(rf"(?<![\w.\-*/^+]){n}(?![\w(=*^/+])", flag, message)
     return message

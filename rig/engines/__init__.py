@@ -115,15 +115,16 @@ def simulate(conditions: Sequence[Condition] | Condition, *, nthread: int | None
     try:
         return getattr(mod, fn_name)(conditions, progress=progress, **kwargs)
     except DivergenceError as exc:
-        variants = sorted({v for c in conditions for v in c.nonlinearity.active})
-        if not variants or any(VARIANTS[v][0] in str(exc) for v in variants):
+        variants = [v for v in VARIANTS if any(v in c.nonlinearity.active for c in conditions)]
+        if not variants or any(v in exc.arguments for v in variants):
             raise                                    # none on, or named already
-        opts = ", ".join(VARIANTS[v][0] for v in variants)
+        opts = ", ".join(variants)
         lost = {k: v for c in conditions for k, v in c.nonlinearity.sign_limits(c.muscle).items()}
         why = "".join(f"; {k} loses its force's sign from {v}" for k, v in lost.items())
         raise DivergenceError(f"{exc} (variants on: {opts}{why}; a term that loses its sign "
                               "runs the state away, a stiff one raises the nodes' accelerations "
-                              "and frequencies: a smaller variant, or a smaller --dt)") from None
+                              "and frequencies: a smaller variant, or a smaller dt)",
+                              arguments=(*variants, "dt")) from None
 
 
 def simulate_one(condition: Condition, **kwargs) -> Recording:

@@ -132,12 +132,13 @@ def check_variants(cond: Condition, engine: str = "mujoco") -> None:
     if nl.is_linear:
         return
     if engine == "lti":
-        raise ParameterError(f'{nl.options()} with engine="lti": the lti engine is the exact map '
-                             'of the linear model only; allowed: engine="mujoco"')
+        raise ParameterError(f'{nl.names()} with engine="lti": the lti engine is the exact map '
+                             'of the linear model only; allowed: engine="mujoco"',
+                             arguments=nl.active)
     if engine == "mjx" and nl.polynomial:
-        raise ParameterError(f'{nl.options(nl.polynomial)} with engine="mjx": MJX (mujoco-mjx '
+        raise ParameterError(f'{nl.names(nl.polynomial)} with engine="mjx": MJX (mujoco-mjx '
                              "3.17) silently ignores tendon polynomial stiffness and damping; "
-                             'allowed: engine="mujoco"')
+                             'allowed: engine="mujoco"', arguments=nl.polynomial)
     nl.check_load(cond.load)
     nl.check_mujoco(mujoco.__version__)
     if nl.polynomial:

@@ -188,17 +188,19 @@ def _put_model(mjx, cond, rig: RigModel):
         raise ParameterError(
             f"condition {cond.name or '(unnamed)'}: the mjx engine logs the active force of "
             "the rig's one actuator with a fixed or affine gain and no bias; "
-            "use engine 'mujoco'")
+            'allowed: engine="mujoco"')
     # MJX (3.17) silently ignores polynomial stiffness/damping: refuse rather than mislead.
     if any(np.any(getattr(m, k)) for k in ("tendon_stiffnesspoly", "tendon_dampingpoly",
                                            "jnt_stiffnesspoly", "dof_dampingpoly")
            if hasattr(m, k)):
         raise ParameterError(
             f"condition {cond.name or '(unnamed)'}: the mjx engine ignores tendon polynomial "
-            "stiffness and damping (--ki2 ... --B3); use engine 'mujoco'")
+            'stiffness and damping (ki2 ... B3); allowed: engine="mujoco"',
+            arguments=("ki2", "B3"))
     if m.actuator_gaintype[0] == mujoco.mjtGain.mjGAIN_AFFINE and cond.integrator == "rk4":
-        raise ParameterError(f"condition {cond.name or '(unnamed)'}: --fv-vmax with the rk4 "
-                             "integrator on the mjx engine is not supported; use implicitfast")
+        raise ParameterError(f"condition {cond.name or '(unnamed)'}: fv_vmax with the rk4 "
+                             "integrator on the mjx engine is not supported; allowed: "
+                             'integrator="implicitfast"', arguments=("fv_vmax",))
     try:
         return mjx.put_model(rig.model)
     except NotImplementedError as exc:

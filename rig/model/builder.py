@@ -347,9 +347,9 @@ def apply_nonlinearity(spec: mujoco.MjSpec, muscle: Muscle, load: Load,
         if b != 0.0 or c != 0.0:
             coef = getattr(spec.tendon(tendon), attr)
             if np.ndim(coef) == 0 or np.size(coef) < 3:
-                raise ParameterError(f"{nl.options(nl.polynomial)}: this MuJoCo "
+                raise ParameterError(f"{nl.names(nl.polynomial)}: this MuJoCo "
                                      f"({mujoco.__version__}) has no polynomial tendon {attr}; "
-                                     "allowed: MuJoCo >= 3.7.0")
+                                     "allowed: MuJoCo >= 3.7.0", arguments=nl.polynomial)
             coef[0], coef[1], coef[2] = lin, b, c
     act = spec.actuator("active_state")
     if math.isfinite(nl.fv_vmax):

@@ -177,9 +177,21 @@ class Nonlinearity:
         return tuple(k for k in self.active if k in POLYNOMIAL)
 
     def options(self, names=None) -> str:
-        """The active variants as typed on the command line (``--kp3, --friction``)."""
+        """The active variants as typed on the command line (``--kp3, --friction``).
+
+        For the JSON a command writes (``predicted_max_rel_error_reason``);
+        messages name the Python arguments (:meth:`names`).
+        """
         names = self.active if names is None else names
         return ", ".join(VARIANTS[k][0] for k in names)
+
+    def names(self, names=None) -> str:
+        """The active variants as Python arguments (``kp3, friction``), for messages.
+
+        A message lists them in ``arguments`` (rig.errors.ParameterError), so
+        the command line shows its flags (``--kp3, --friction``).
+        """
+        return ", ".join(self.active if names is None else names)
 
     def strength(self, name: str) -> float:
         """Study strength of one variant: its value, or 1/vmax (s/m) and 1/N (0 = off)."""
@@ -220,7 +232,7 @@ class Nonlinearity:
         Raises
         ------
         ParameterError
-            ``--friction`` with ``--ke inf`` (the load is clamped) or ``M = 0``
+            ``friction`` with ``ke = inf`` (the load is clamped) or ``M = 0``
             (MuJoCo's soft friction on the massless load node is inert: its
             stick viscosity scales with the node mass, ~1e4 m/dt).
         """
@@ -228,14 +240,15 @@ class Nonlinearity:
             return
         value = f"{units.force_from_si(self.friction):g} g"
         if load.is_isometric:
-            raise ParameterError(f"--friction = {value} is not allowed with --ke inf: the "
+            raise ParameterError(f"friction = {value} is not allowed with ke inf: the "
                                  "isometric load is clamped and cannot slide; allowed: "
-                                 "--friction 0")
+                                 "friction 0", arguments=("friction", "ke"))
         if load.M == 0.0:
             raise ParameterError(
-                f"--friction = {value} needs a load mass: with M = 0 the load is the massless "
-                "load node, on which MuJoCo's soft friction is inert (its stick viscosity "
-                "scales with the node's mass); allowed: --friction 0, or --M > 0")
+                f"friction = {value} needs a load mass: with M = 0 the load is the massless "
+                "load node, on which MuJoCo's soft frictionloss is inert (its stick viscosity "
+                "scales with the node's mass); allowed: friction 0, or M > 0",
+                arguments=("friction", "M"))
 
     def check_mujoco(self, version: str) -> None:
         """Refuse tendon polynomials on a MuJoCo older than 3.7.0 (naming both versions)."""
@@ -245,9 +258,9 @@ class Nonlinearity:
         if have < POLYNOMIAL_MUJOCO:
             need = ".".join(map(str, POLYNOMIAL_MUJOCO))
             raise ParameterError(
-                f"{self.options(self.polynomial)} need MuJoCo >= {need} (polynomial tendon "
+                f"{self.names(self.polynomial)} need MuJoCo >= {need} (polynomial tendon "
                 f"stiffness and damping); this is MuJoCo {version}; allowed: upgrade MuJoCo "
-                "or leave these variants at 0")
+                "or leave these variants at 0", arguments=self.polynomial)
 
     def check_ranges(self, muscle, ranges: dict, *, before_run: bool) -> None:
         """Refuse a run whose elements lose their force's sign, or exceed vmax.
@@ -278,29 +291,29 @@ class Nonlinearity:
             lo, hi = ranges[key]
             z = sign_loss(lin, b, c, lo, hi, odd=name == "B")
             if z is not None:
-                opts = self.options([k for k in (name + "2", name + "3")
-                                     if getattr(self, k) != 0.0])
+                on = [k for k in (name + "2", name + "3") if getattr(self, k) != 0.0]
+                opts = self.names(on)
                 raise err(
                     f"{opts}: the {what}'s force loses its sign (z*f(z) < 0) from {sym} = "
                     f"{1e3 * z:.4g} {unit}, and {when} {sym} = {1e3 * lo:.4g} .. {1e3 * hi:.4g} "
                     f"{unit}: a spring would push the wrong way, a dashpot inject energy; allowed: "
                     "coefficients with z*f(z) >= 0 over the range (for f = a z + b z^2 + "
-                    "c z^3 everywhere: c >= 0 and b^2 <= 4 a c)")
+                    "c z^3 everywhere: c >= 0 and b^2 <= 4 a c)", arguments=on)
         # Before a run the speed is not known: the law itself holds the muscle's own
         # shortening below vmax (the linear model's speed says nothing about it).
         if math.isfinite(self.fv_vmax) and "v1" in ranges and not before_run:
             u = -ranges["v1"][0]
             if u > self.fv_vmax * (1.0 + VMAX_TOLERANCE):
                 vmax = units.length_from_si(self.fv_vmax)
-                raise err(f"--fv-vmax = {vmax:g} mm/s: {when} a shortening speed of "
+                raise err(f"fv_vmax = {vmax:g} mm/s: {when} a shortening speed of "
                           f"{units.length_from_si(u):.4g} mm/s, beyond vmax, where the "
                           "force-velocity law C*a*(1 - u/vmax) would push; allowed: "
-                          "a larger --fv-vmax")
+                          "a larger fv_vmax", arguments=("fv_vmax",))
 
     def sign_limits(self, muscle, reach: float = 1.0) -> dict:
         """Where each polynomial element first loses its sign within +-reach (m, or m/s).
 
-        Returns ``{"--kp2": "x1 = -1.25 mm", ...}`` for the elements that do, for
+        Returns ``{"kp2": "x1 = -1.25 mm", ...}`` for the elements that do, for
         messages after a run ran away.
         """
         out = {}
@@ -311,8 +324,8 @@ class Nonlinearity:
                 continue
             z = sign_loss(lin, b, c, -reach, reach, odd=name == "B")
             if z is not None:
-                opts = self.options([k for k in (name + "2", name + "3") if getattr(self, k)])
-                out[opts] = f"{sym} = {1e3 * z:.4g} {unit}"
+                out[self.names([k for k in (name + "2", name + "3") if getattr(self, k)])] = \
+                    f"{sym} = {1e3 * z:.4g} {unit}"
         return out
 
     # ------------------------------------------------------------------ description

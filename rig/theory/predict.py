@@ -330,10 +330,11 @@ def resolve_dt(muscle: Muscle, load: Load, dt, integrator: str = "implicitfast",
     if reason:
         if auto:
             raise ParameterError(
-                f"dt={dt!r} is not available with {nonlinearity.options()}: it chooses the step by "
+                f"dt={dt!r} is not available with {nonlinearity.names()}: it chooses the step by "
                 "the linear model's predicted twitch error, which a variant does not have; "
                 "allowed: a fixed dt (the default 2e-05 s keeps the variants within 0.5 % of "
-                "an independent solution, docs/nonlinear-variants.md)", arguments=("dt",))
+                "an independent solution, docs/nonlinear-variants.md)",
+                arguments=("dt", *nonlinearity.active))
         check_engine_limits(muscle, load, dt, integrator=integrator)
         return Prediction(dt_s=dt, predicted_max_rel_error=None, max_error=max_error,
                           reason=reason)

@@ -421,10 +421,10 @@ def check_tail(rec: Recording) -> None:
             # a variant may leave the load held (friction) or slow the decay: not the step
             raise ParameterError(
                 f"the force is still {100 * tail:.2g} % of its peak {silence:.4g} s after the "
-                f"last stimulus with {nl.options()} on (friction can hold the load displaced): "
+                f"last stimulus with {nl.names()} on (friction can hold the load displaced): "
                 "the full-record estimator needs a record that ends at rest; allowed: a "
                 "smaller variant, or an estimator that copes with a record not at rest "
-                "(rig identify's local-polynomial method)")
+                "(rig.identify's local-polynomial method)", arguments=nl.active)
         if silence >= need * (1.0 - 1e-9):
             # the tail is long enough for the model's slowest mode: the step is to blame
             dt = rec.meta.get("dt_s")
@@ -432,11 +432,13 @@ def check_tail(rec: Recording) -> None:
                 f"the force is still {100 * tail:.2g} % of its peak {silence:.4g} s after the "
                 f"last stimulus, although {need:.3g} s (10 time constants of the slowest mode) "
                 f"should silence it: the step dt = {dt:g} s integrates the decay too "
-                "inaccurately; allowed: a smaller --dt, or with --dt auto a smaller --max-error")
+                'inaccurately; allowed: a smaller dt, or with dt="auto" a smaller max_error',
+                arguments=("dt", "max_error"))
         raise ParameterError(
-            f"--tail = {silence:.4g} s of silence after the last stimulus is too short: the "
+            f"tail_s = {silence:.4g} s of silence after the last stimulus is too short: the "
             f"force is still {100 * tail:.2g} % of its peak at the end of the record; allowed: "
-            f"--tail >= {need:.3g} s (10 time constants of the slowest mode; the default)")
+            f"tail_s >= {need:.3g} s (10 time constants of the slowest mode; the default)",
+            arguments=("tail_s",))
 
 
 def response_result(rec: Recording, bins_per_band: int = RESPONSE_BINS_PER_BAND, *,

@@ -178,7 +178,8 @@ def periodic_response_result(rec: Recording, bins_per_band: int = RESPONSE_BINS_
     """
     if "periodic" not in rec.meta:
         raise ParameterError("the recording has no periodic layout (meta 'periodic'); "
-                             "allowed: a recording of rig response --periods --realisations")
+                             "allowed: a recording of rig.response(..., periods=P, "
+                             "realisations=M)")
     lay = PeriodicLayout.from_meta(rec.meta["periodic"])
     fs = rec.sample_rate_hz
     times = bla.period_times_from_record(rec.stimulus_times_s, lay, fs)

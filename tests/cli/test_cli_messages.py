@@ -18,6 +18,8 @@ FLAGS = {"dt": "--dt", "max_error": "--max-error", "engine": "--engine", "tail":
     ("dt = 3e-07 s with C = 300 g", ("dt", "C"), "--dt = 3e-07 s with --C = 300 g"),
     ('allowed: dt="auto"', ("dt",), "allowed: --dt auto"),
     ('engine="lti" with nthread=0', (), "--engine lti with --threads = '2'"),
+    # a name found as name= only is not rewritten where it is an ordinary word
+    ('the lti engine: engine="mujoco"', (), "the lti engine: --engine mujoco"),
     ("tail_s = 1 s is too short; allowed: tail_s >= 3 s", ("tail_s",),
      "--tail = 1 s is too short; allowed: --tail >= 3 s"),
     # a formula keeps its symbol; a name not listed is not touched

@@ -56,7 +56,7 @@ def test_the_lti_refusal_of_variants_is_one_message():
     for run in (lambda: simulate(cond, engine="lti"), lambda: simulate_lti([cond])):
         with pytest.raises(ParameterError) as info:
             run()
-        assert str(info.value).startswith('--act-max with engine="lti": the lti engine is')
+        assert str(info.value).startswith('act_max with engine="lti": the lti engine is')
 
 
 def test_paper_units_take_the_command_lines_strings():

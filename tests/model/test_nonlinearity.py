@@ -231,8 +231,8 @@ def test_friction_creep_grows_as_one_over_the_load_mass():
 
 
 @pytest.mark.parametrize("load, match", [
-    (Load.isometric(), r"--friction = 5 g is not allowed with --ke inf"),
-    (ELASTIC, r"--friction = 5 g needs a load mass"),
+    (Load.isometric(), r"friction = 5 g is not allowed with ke inf"),
+    (ELASTIC, r"friction = 5 g needs a load mass"),
 ])
 def test_friction_needs_a_moving_mass(load, match):
     with pytest.raises(ParameterError, match=match):
@@ -243,16 +243,16 @@ def test_friction_needs_a_moving_mass(load, match):
 
 def test_polynomials_need_mujoco_3_7():
     nl = Nonlinearity.from_paper_units(kp3=100.0, friction=1.0)
-    with pytest.raises(ParameterError, match=r"--kp3 need MuJoCo >= 3\.7\.0 .*MuJoCo 3\.6\.2"):
+    with pytest.raises(ParameterError, match=r"kp3 need MuJoCo >= 3\.7\.0 .*MuJoCo 3\.6\.2"):
         nl.check_mujoco("3.6.2")
     nl.check_mujoco("3.7.0")
     Nonlinearity.from_paper_units(friction=1.0).check_mujoco("3.3.4")   # no polynomial
 
 
 @pytest.mark.parametrize("engine, values, match", [
-    ("lti", {"act_max": 3.0}, r'--act-max with engine="lti"'),
-    ("lti", {"friction": 1.0}, r'--friction with engine="lti"'),
-    ("mjx", {"B2": 0.05}, r'--B2 with engine="mjx": MJX .* silently ignores'),
+    ("lti", {"act_max": 3.0}, r'act_max with engine="lti"'),
+    ("lti", {"friction": 1.0}, r'friction with engine="lti"'),
+    ("mjx", {"B2": 0.05}, r'B2 with engine="mjx": MJX .* silently ignores'),
 ])
 def test_engines_refuse_what_they_cannot_run(engine, values, match):
     cond = Condition(MUSCLE, INERTIAL, single_stimulus(0.01),
@@ -265,7 +265,7 @@ def test_sign_loss_within_the_linear_reach_is_refused_before_the_run():
     # ki2 = -2000 g/mm^2: ki + ki2 e = 0 at e = 220/2000 = 0.11 mm < the twitch's 0.27 mm
     cond = Condition(MUSCLE, ELASTIC, single_stimulus(0.1),
                      nonlinearity=Nonlinearity.from_paper_units(ki2=-2000.0))
-    with pytest.raises(ParameterError, match=r"--ki2: the series spring's force loses its sign "
+    with pytest.raises(ParameterError, match=r"ki2: the series spring's force loses its sign "
                                              r"\(z\*f\(z\) < 0\) from x2 = 0\.11 mm"):
         simulate(cond)
 
@@ -275,14 +275,14 @@ def test_sign_loss_beyond_the_linear_reach_is_caught_naming_the_variant():
     # the softening spring stretches further, loses its sign and the node runs away
     cond = Condition(MUSCLE, ELASTIC, single_stimulus(0.3),
                      nonlinearity=Nonlinearity.from_paper_units(kp2=72.0))
-    with pytest.raises(DivergenceError, match=r"--kp2 loses its force's sign from x1 = -1\.25 mm"):
+    with pytest.raises(DivergenceError, match=r"kp2 loses its force's sign from x1 = -1\.25 mm"):
         simulate(cond)
 
 
 def test_a_run_beyond_vmax_is_reported_naming_the_variant():
     nl = Nonlinearity.from_paper_units(fv_vmax=40.0)
     ranges = {"x1": (-1e-3, 0.0), "x2": (0.0, 1e-4), "v1": (-0.05, 0.01)}   # u = 50 mm/s
-    with pytest.raises(DivergenceError, match=r"--fv-vmax = 40 mm/s: the run reached a "
+    with pytest.raises(DivergenceError, match=r"fv_vmax = 40 mm/s: the run reached a "
                                               r"shortening speed of 50 mm/s"):
         nl.check_ranges(MUSCLE, ranges, before_run=False)
     nl.check_ranges(MUSCLE, {**ranges, "v1": (-0.039, 0.0)}, before_run=False)

@@ -174,13 +174,13 @@ def run_open_questions(muscle: Muscle, protocol: Protocol = DEFAULT, candidates=
         ``lack_of_fit``, ``verdict`` and ``curves`` (for fig4-candidates.png).
     """
     if callable(dt):
-        raise ParameterError("--dt auto is not allowed with --open-questions: the step is "
+        raise ParameterError('dt="auto" is not allowed for the open questions: the step is '
                              "chosen by the linear model's error, which a variant does not "
-                             "have; allowed: --dt in s (default 2e-05)")
+                             "have; allowed: dt in s (default 2e-05)", arguments=("dt",))
     if engine != "mujoco":
-        raise ParameterError(f"--engine = {engine!r} is not allowed with --open-questions: "
+        raise ParameterError(f"engine={engine!r} is not allowed for the open questions: "
                              "lti runs the linear model only and mjx ignores the tendon "
-                             "polynomials; allowed: --engine mujoco")
+                             'polynomials; allowed: engine="mujoco"')
     prot = open_questions_protocol(protocol)
     check_protocol(prot)
     loads = protocol_loads(prot)
