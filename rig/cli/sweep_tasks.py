@@ -106,9 +106,16 @@ def library_call(argv: list[str], *, check: bool = True) -> dict:
 
 def in_flags(exc: ParameterError, task: str, args) -> str:
     """A library message in ``rig <task>``'s words (its flags for the Python arguments)."""
+    return flags_text(str(exc), getattr(exc, "arguments", ()), [task], args)
+
+
+def flags_text(text: str, arguments, tasks: list[str], args=None) -> str:
+    """``text`` with the Python arguments it names written as the flags of ``rig <tasks>``."""
     from rig.cli.messages import option_strings, translate
-    return translate(str(exc), getattr(exc, "arguments", ()),
-                     flags=option_strings(task_parser(task)), typed=args)
+    flags: dict[str, str] = {}
+    for t in tasks:
+        flags = {**option_strings(task_parser(t)), **flags}
+    return translate(text, arguments, flags=flags, typed=args)
 
 
 def _document(argv: list[str]) -> dict:
@@ -166,6 +173,11 @@ class CommandTask:
 
     def seed_columns(self, cell) -> dict:
         return {"seed": cell.seeds[0] if cell.seeds else None}
+
+    def message(self, cell, text: str, arguments) -> str:
+        """A library error of the cell in the command's words (as ``rig <task>`` prints it)."""
+        argv = self.argv(cell.options, cell.seeds[0] if cell.seeds else None)
+        return flags_text(text, arguments, [self.name], _parser().parse_args(argv))
 
     def command(self, cell) -> str:
         return shlex.join(["rig", *self.argv(cell.options, cell.seeds[0] if cell.seeds
@@ -282,6 +294,10 @@ class IdentifyTask(CommandTask):
                           "labels": self.labels(),
                           "kwargs": {**ident["kwargs"], "seed": cell.seeds[-1]},
                           "provenance": {"argv": ["rig", *self.identify_argv(cell.seeds[-1])]}}
+
+    def message(self, cell, text: str, arguments) -> str:
+        """A library error in the commands' words (identify's flags, then response's)."""
+        return flags_text(text, arguments, ["identify", "response"])
 
     def seed_columns(self, cell) -> dict:
         cols = {"seed": cell.seeds[-1]}

@@ -203,3 +203,22 @@ def test_a_spec_repr_is_short_and_says_its_cells():
     text = repr(spec)
     assert text == ("<Spec 'response': 6 point(s) x 2 seed(s) = 12 cell(s); axes C (3), "
                     "ke+M (2)>")                     # 3 x 2 points, by hand from GOOD
+
+
+def test_a_library_refusal_in_a_worker_is_a_row_in_the_commands_words():
+    import tomllib
+
+    from rig.cli.sweep_tasks import task_for
+    from rig.workflows.sweep.run import record
+    # dt 1e-4 on the lti engine: refused by rig.response's own preflight (prepare_response),
+    # which the sweep's check runs up front; here the worker's call meets it instead
+    spec = parse_spec(tomllib.loads('task = "response"\n[fixed]\nengine = "lti"\n'
+                                    'duration = "2"\n[axes]\ndt = ["1e-4"]\n'))
+    task = task_for(spec)
+    cell = make_cell(spec, 0, task.n_streams)
+    fn, job = task.job(cell)
+    assert job["kind"] == "response" and job["kwargs"]["dt"] == 1e-4   # Python values
+    outcome = fn(job)                                  # the worker's side, in this process
+    assert outcome["status"] == "refused" and "dt" in outcome["arguments"]
+    rec = record(task, cell, outcome, None)
+    assert "--dt = '1e-4'" in rec["error"] and "allowed: --dt <= " in rec["error"], rec["error"]

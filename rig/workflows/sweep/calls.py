@@ -126,7 +126,11 @@ class _Recording(Exception):
 
 
 def call(job: dict) -> tuple[str, str | None, dict | None]:
-    """Run one job: (status, error, JSON-ready result or None)."""
+    """Run one job: (status, error, JSON-ready result or None).
+
+    A library error's argument names (:attr:`rig.errors.ParameterError.arguments`)
+    ride on the error text's side: :func:`run_cell` returns them as ``arguments``.
+    """
     kind = job["kind"]
     try:
         if kind == "function":
@@ -147,10 +151,20 @@ def call(job: dict) -> tuple[str, str | None, dict | None]:
         return "ok", None, json_ready(doc)
     except _Recording as exc:
         status, error = classify(exc.exc)
-        return status, f"recording {exc.index} ({exc.label}): {error}", None
+        return (status, _Text(f"recording {exc.index} ({exc.label}): {error}",
+                              getattr(exc.exc, "arguments", ())), None)
     except Exception as exc:   # noqa: BLE001 - a bug in one cell must not stop the others
         status, error = classify(exc)
-        return status, error, None
+        return status, _Text(error, getattr(exc, "arguments", ())), None
+
+
+class _Text(str):
+    """An error's text with the Python argument names it mentions (``arguments``)."""
+
+    def __new__(cls, text: str, arguments=()):
+        obj = super().__new__(cls, text)
+        obj.arguments = tuple(arguments)
+        return obj
 
 
 def _name(func) -> str:
@@ -161,5 +175,6 @@ def run_cell(job: dict) -> dict:
     """The worker side of one cell: run its job, time it, name the host."""
     t0 = time.perf_counter()
     status, error, result = call(job)
-    return {"status": status, "error": error, "result": result,
+    return {"status": status, "error": None if error is None else str(error),
+            "arguments": list(getattr(error, "arguments", ())), "result": result,
             "wall_s": time.perf_counter() - t0, "host": socket.gethostname()}

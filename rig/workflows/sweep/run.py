@@ -45,6 +45,9 @@ class Task(Protocol):
     def columns(self, cell: Cell) -> dict:
         """The sweep's own columns of a cell (``truth.*``)."""
 
+    # optional: ``message(cell, text, arguments) -> str``, a library error of the cell in
+    # the task's words (a SPEC's: the command's flags for the Python arguments it names)
+
 
 @dataclass(frozen=True)
 class Progress:
@@ -79,7 +82,10 @@ def record(task: Task, cell: Cell, outcome: dict | None, error: BaseException | 
         msg = f"{type(error).__name__}: {error}" if error is not None else "no result"
         return {**rec, "status": "failed", "error": f"the cell could not run ({msg})",
                 "result": None, "wall_s": None, "host": None}
-    return {**rec, "status": outcome.get("status", "failed"), "error": outcome.get("error"),
+    error = outcome.get("error")
+    if error and outcome.get("arguments") and hasattr(task, "message"):
+        error = task.message(cell, error, outcome["arguments"])   # in the task's own words
+    return {**rec, "status": outcome.get("status", "failed"), "error": error,
             "result": outcome.get("result"), "wall_s": outcome.get("wall_s"),
             "host": outcome.get("host")}
 
