@@ -13,13 +13,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
 
+from rig.errors import ParameterError
 from rig.io.jsonable import jsonable
 from rig.model import units
 from rig.model.params import Load, Muscle
 
-__all__ = ["Estimate", "FORMAT_VERSION", "IdentifyResult", "MethodResult", "RecordingEstimate",
-           "parameters_dict"]
+__all__ = ["Estimate", "FORMAT_VERSION", "IdentifyResult", "MethodResult", "PAPER_UNITS",
+           "RecordingEstimate", "parameter_lines", "parameters_dict"]
 
 #: Version of the identify JSON.
 FORMAT_VERSION = 1
@@ -33,6 +35,33 @@ PARAMETER_KEYS = {
     "beta": ("beta_per_s", "beta_per_s", float),
     "k": ("k_g_per_mm", "k_N_per_m", units.stiffness_from_si),
 }
+
+
+#: name -> the paper's unit, as the repr prints it
+PAPER_UNITS = {"ki": "g/mm", "kp": "g/mm", "B": "g*s/mm", "C": "g", "beta": "1/s", "k": "g/mm"}
+
+
+def parameter_lines(parameters: dict) -> list[str]:
+    """One short line per parameter, paper units: the value and its 95 % interval, or why not.
+
+    Examples
+    --------
+    >>> parameter_lines({"beta": Estimate(40.0, (39.5, 40.5)),
+    ...                  "C": Estimate.null("one load: C and kp are not told apart")})
+    ['beta  40 [39.5, 40.5] 1/s', 'C     - (one load: C and kp are not told apart)']
+    """
+    out = []
+    for name, est in parameters.items():
+        conv = PARAMETER_KEYS[name][2] if name in PARAMETER_KEYS else float
+        unit = PAPER_UNITS.get(name, "")
+        if est.value is None:
+            why = str(est.reason or "not given")
+            out.append(f"{name:<5} - ({why if len(why) <= 60 else why[:57] + '...'})")
+            continue
+        ci = "" if est.ci95 is None else f" [{conv(est.ci95[0]):.4g}, {conv(est.ci95[1]):.4g}]"
+        held = " (held)" if est.fixed else ""
+        out.append(f"{name:<5} {conv(est.value):.4g}{ci} {unit}{held}")
+    return out
 
 
 def parameters_dict(parameters: dict, si: bool = False) -> dict:
@@ -223,6 +252,46 @@ class IdentifyResult:
         ``method="sysid"``, sysid's.
         """
         return self.answer.muscle
+
+    def __repr__(self) -> str:
+        head = (f"<IdentifyResult {self.method}: "
+                + ("answer given" if self.ok else "NO answer (see diagnostics)")
+                + f", {len(self.primary.per_recording)} recording(s)")
+        return "\n  ".join([head, *parameter_lines(self.parameters)]) + ">"
+
+    def plot(self, ax=None, *, figure="fig2"):
+        """Draw one of the report's figures (:mod:`rig.identify.drawing`) and return its Axes.
+
+        Parameters
+        ----------
+        ax : Axes or sequence of Axes, optional
+            None: a new Figure (its own Agg canvas, never pyplot's). A
+            recording's figure takes two (gain, phase), the others one.
+        figure : {"fig2", "fig3", "parameters"} or int
+            ``"fig2"``: alpha against ke with the joint fit's Eq. (9) and the
+            paper's line (``fig2.png``); ``"fig3"``: ``1/(G0 beta)`` against
+            ``1/ke`` (``fig3.png``); an int: that recording's gain and phase
+            with its fits (``recording_<i>.png``); ``"parameters"``: the
+            answer's 95 % intervals relative to it (with sysid, its start).
+
+        Returns
+        -------
+        matplotlib.axes.Axes or numpy.ndarray of Axes
+        """
+        from rig.identify import drawing
+        if isinstance(figure, (int, np.integer)) and not isinstance(figure, bool):
+            return drawing.draw_recording(self, int(figure), ax)
+        if figure == "fig2":
+            return drawing.draw_fig2(self, ax)
+        if figure == "fig3":
+            return drawing.draw_fig3(self, ax)
+        if figure == "parameters":
+            start = self.answer.diagnostics.get("start") if self.method == "sysid" else None
+            return drawing.draw_parameters(self.parameters, start, ax,
+                                           title=f"{self.method}: estimates with their 95 % "
+                                                 "intervals")
+        raise ParameterError(f"figure = {figure!r} is not allowed; allowed: 'fig2', 'fig3', "
+                             "'parameters' or a recording's index")
 
     def to_dict(self) -> dict:
         """The JSON of ``rig identify --json`` (see module doc)."""

@@ -24,7 +24,7 @@ def result():
 
 def _phase_lines(result, folder, monkeypatch):
     """The phase axes' estimate line of each recording figure, as drawn."""
-    from rig.output import plots
+    from rig.identify import drawing as plots          # the report saves its drawings
     made = []
 
     def capture(*args, **kw):

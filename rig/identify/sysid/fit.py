@@ -66,7 +66,7 @@ import numpy as np
 from rig.errors import DivergenceError, ParameterError
 from rig.model.params import Muscle, preset
 from rig.io.input_recording import InputRecording
-from rig.identify.result import parameters_dict
+from rig.identify.result import parameter_lines, parameters_dict
 from rig.io.jsonable import jsonable
 from rig.identify.sysid.ident import RANK_TOL, estimates, linearise, scaled, structural
 from rig.identify.fixed import NAMES, check_fix
@@ -118,6 +118,24 @@ class SysidResult:
     def parameters_dict(self, si: bool = False) -> dict:
         """``parameters`` (paper units) or ``parameters_si`` of the identify JSON."""
         return parameters_dict(self.parameters, si)
+
+    def __repr__(self) -> str:
+        d = self.diagnostics
+        head = ("<SysidResult: " + ("answer given" if self.ok else "NO answer (see diagnostics)")
+                + (f", {d['iterations']} iterations" if "iterations" in d else "")
+                + (f", dt {d['dt_s']:g} s" if "dt_s" in d else ""))
+        return "\n  ".join([head, *parameter_lines(self.parameters)]) + ">"
+
+    def plot(self, ax=None):
+        """Each estimate's 95 % interval relative to it, and the start (its Axes).
+
+        :func:`rig.identify.drawing.draw_parameters`: the fit has no spectra to
+        draw; this shows how far it moved from its start and how sure it is.
+        ``ax``: None (a new Figure on its own Agg canvas) or one Axes.
+        """
+        from rig.identify.drawing import draw_parameters
+        return draw_parameters(self.parameters, self.diagnostics.get("start"), ax,
+                               title="sysid: estimates with their 95 % intervals")
 
     def to_dict(self, timing: bool = True) -> dict:
         """One entry of the identify JSON's ``methods``: parameters, SI, diagnostics.
