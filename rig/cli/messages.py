@@ -77,5 +77,5 @@ def translate(message: str, arguments=(), *, flags: dict[str, str], typed=None) 
 
         message = re.sub(rf"(?<![\w.\-]){n}=('[^']*'|[^\s,;:)]+)", given, message)
         if name in listed:
-            message = re.sub(rf"(?<![\w.\-*/^+]){n}(?![\w(=*^/+])", flag, message)
+            message = re.sub(rf"(?<![\w.\-*/^+'\"]){n}(?![\w(=*^/+'\"])", flag, message)
     return message

@@ -53,7 +53,7 @@ TIME_UNIFORMITY = 1e-6
 TIME_ROUND_OFF = 1e-12
 
 
-def input_error(where, what: str) -> ParameterError:
+def input_error(where, what: str, *, arguments=()) -> ParameterError:
     """The error of a malformed input: ``"{where}: {what}"``, one line.
 
     Parameters
@@ -63,6 +63,8 @@ def input_error(where, what: str) -> ParameterError:
         or an argument of :meth:`rig.io.input_recording.InputRecording.from_arrays`).
     what : str
         What is wrong, and what is allowed.
+    arguments : sequence of str, optional
+        The Python arguments ``what`` names (:class:`rig.errors.ParameterError`).
 
     Returns
     -------
@@ -74,7 +76,7 @@ def input_error(where, what: str) -> ParameterError:
     >>> str(input_error("x.csv", "has no stimuli"))
     'x.csv: has no stimuli'
     """
-    return ParameterError(f"{where}: {what}")
+    return ParameterError(f"{where}: {what}", arguments=arguments)
 
 
 def regular_file(where, path) -> None:
@@ -305,8 +307,8 @@ def load_for(where, ke: float | None, M: float | None = None, D: float | None = 
         ``{where}: ...``: no ke, a value out of range, or ke = 0.
     """
     if ke is None:
-        raise input_error(where, "a lab recording carries no load; give ke (--ke, or 'ke' in "
-                                 "the manifest table; 'inf' for isometric)")
+        raise input_error(where, "a lab recording carries no load; give ke (or 'ke' in the "
+                                 "manifest table; 'inf' for isometric)", arguments=("ke",))
     M = 0.0 if M is None else M
     D = 0.0 if D is None else D
     try:

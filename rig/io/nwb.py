@@ -292,7 +292,7 @@ def _pynwb(name):
     except ImportError as exc:
         if name is not None:
             raise input_error(name, _NEEDS_EXTRA) from None
-        raise ParameterError(f"--format nwb needs the optional extra [nwb] ({exc}); install it "
+        raise ParameterError(f'format="nwb" needs the optional extra [nwb] ({exc}); install it '
                              "with pip install 'virtual-muscle-rig[nwb]'") from None
     if not hasattr(pynwb, "event"):         # pynwb < 4: events come from ndx-events
         with contextlib.suppress(ImportError):
