@@ -22,6 +22,7 @@ Public names, one per line below; the modules hold the rest:
 * :mod:`rig.identify.sysid` - the rig's MuJoCo model in the loop (extra ``[sysid]``)
 * :mod:`rig.identify.fixed` - the parameters and the one check of ``fix``
 * :mod:`rig.identify.result` - the result dataclasses and the JSON
+* :mod:`rig.identify.drawing` - the figures a result draws (``IdentifyResult.plot``)
 * :mod:`rig.identify.synthetic` - lab-like recordings from the exact model
 
 Below it: the inputs (:mod:`rig.io.inputs`, :mod:`rig.io.nwb`), the local
