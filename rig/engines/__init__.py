@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import importlib
 import numbers
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 from rig.engines.base import (
     DIVERGENCE_LIMIT_M,
@@ -84,7 +84,7 @@ def simulate(conditions: Sequence[Condition] | Condition, *, nthread: int | None
     if isinstance(conditions, Condition):
         return simulate([conditions], nthread=nthread, progress=progress,
                         chunk_steps=chunk_steps, engine=engine)[0]
-    if isinstance(conditions, (str, bytes)) or not isinstance(conditions, Sequence):
+    if isinstance(conditions, (str, bytes)) or not isinstance(conditions, Iterable):
         raise TypeError(f"conditions={conditions!r} is not a Condition or a sequence of them")
     conditions = list(conditions)
     if not isinstance(engine, str) or engine not in ENGINES:

@@ -1,6 +1,7 @@
 """The workflows layer: the experiments the commands run.
 
 * :mod:`.experiments` - a twitch and a frequency response, with their results;
+* :mod:`.trains` - a random train's condition and silent tail;
 * :mod:`.prepared` - ``rig.twitch`` and ``rig.response``: checked, then run;
 * :mod:`.verify` - the engine against the closed form;
 * :mod:`.regress` - the engine against the exact discrete map (regression matrix);

@@ -32,12 +32,10 @@ from rig.theory.aliasing import stepped_gain
 from rig.workflows.experiments import (
     BAND_HZ,
     RESPONSE_BINS_PER_BAND,
-    RESPONSE_RATE_HZ,
     ResponseResult,
-    analysis_average_steps,
-    default_tail_s,
     load_label,
 )
+from rig.workflows.trains import RESPONSE_RATE_HZ, analysis_average_steps, default_tail_s
 
 __all__ = ["PeriodicResponseResult", "analyse_periodic", "check_period", "periodic_condition",
            "periodic_response_result", "run_periodic_response", "run_periodic_responses"]

@@ -25,17 +25,19 @@ from rig.model.params import Load, Muscle
 from rig.theory.predict import DEFAULT_MAX_ERROR, Prediction, resolve_dt
 from rig.workflows.experiments import (
     RESPONSE_BINS_PER_BAND,
-    RESPONSE_DURATION_S,
-    RESPONSE_RATE_HZ,
     TWITCH_DURATION_S,
     ResponseResult,
     TwitchResult,
     analyse_response,
-    analysis_average_steps,
     load_label,
-    response_condition,
     twitch_condition,
     twitch_result,
+)
+from rig.workflows.trains import (
+    RESPONSE_DURATION_S,
+    RESPONSE_RATE_HZ,
+    analysis_average_steps,
+    response_condition,
 )
 
 __all__ = ["Prepared", "prepare_response", "prepare_twitch", "response", "twitch"]
