@@ -24,7 +24,6 @@ directory, no standard output, no argument parser is touched here.
 from __future__ import annotations
 
 import json
-import math
 import socket
 import time
 
@@ -36,24 +35,14 @@ EXPERIMENTS = {"twitch": ("rig.workflows.prepared", "twitch"),
 
 
 def json_ready(obj):
-    """A JSON document as the commands print it: numpy to Python, non-finite floats to None.
+    """A JSON document as the commands print it (:func:`rig.io.jsonable.jsonable`).
 
     The result goes through ``json`` once, so that a row holds exactly the
-    numbers a command's ``--json`` line carries (floats round-trip exactly).
+    numbers a command's ``--json`` line carries (floats round-trip exactly);
+    a value JSON cannot hold (a function's odd return) fails the cell.
     """
-    def walk(v):
-        if isinstance(v, dict):
-            return {str(k): walk(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [walk(x) for x in v]
-        if hasattr(v, "tolist") and not isinstance(v, (str, bytes)):
-            return walk(v.tolist())          # numpy arrays and scalars
-        if isinstance(v, float):
-            return v if math.isfinite(v) else None
-        if isinstance(v, (str, int, bool)) or v is None:
-            return v
-        return str(v)                        # paths, enums: as text
-    return json.loads(json.dumps(walk(obj), allow_nan=False))
+    from rig.io.jsonable import jsonable
+    return json.loads(json.dumps(jsonable(obj), allow_nan=False))
 
 
 def classify(exc: BaseException) -> tuple[str, str]:
