@@ -34,7 +34,24 @@ ENGINES = {
 }
 
 __all__ = ["DIVERGENCE_LIMIT_M", "ENGINES", "Condition", "ProgressFn", "check_condition",
-           "simulate", "simulate_one"]
+           "check_engine", "simulate", "simulate_one"]
+
+
+def check_engine(engine: str, nthread: int | None = None) -> None:
+    """Refuse an unknown engine, or an ``nthread`` that is not None or an integer >= 1.
+
+    Every engine refuses a bad ``nthread``, though only the mujoco engine runs
+    threads (the others ignore a good one).
+    """
+    if not isinstance(engine, str) or engine not in ENGINES:
+        raise ParameterError(f"engine={engine!r} is not known; allowed: "
+                             + ", ".join(f'engine="{e}"' for e in ENGINES), arguments=("engine",))
+    if nthread is not None and (isinstance(nthread, bool)
+                                or not isinstance(nthread, numbers.Integral)
+                                or not 1 <= nthread <= 1024):
+        raise ParameterError(f"nthread={nthread!r} is out of range (engine={engine!r}); "
+                             "allowed: an integer >= 1 and <= 1024, or None (one per core)",
+                             arguments=("nthread",))
 
 
 def simulate(conditions: Sequence[Condition] | Condition, *, nthread: int | None = None,
@@ -87,15 +104,7 @@ def simulate(conditions: Sequence[Condition] | Condition, *, nthread: int | None
     if isinstance(conditions, (str, bytes)) or not isinstance(conditions, Iterable):
         raise TypeError(f"conditions={conditions!r} is not a Condition or a sequence of them")
     conditions = list(conditions)
-    if not isinstance(engine, str) or engine not in ENGINES:
-        raise ParameterError(f"engine = {engine!r} is not known; allowed: {', '.join(ENGINES)}",
-                             arguments=("engine",))
-    if nthread is not None and (isinstance(nthread, bool)
-                                or not isinstance(nthread, numbers.Integral) or nthread < 1):
-        # every engine refuses it, though only the mujoco engine uses threads
-        raise ParameterError(f"nthread={nthread!r} is out of range (engine={engine!r}); "
-                             "allowed: an integer >= 1, or None (one per core)",
-                             arguments=("nthread",))
+    check_engine(engine, nthread)
     for c in conditions:
         if not isinstance(c, Condition):
             raise TypeError(f"conditions holds {c!r}, not a Condition; allowed: a Condition "

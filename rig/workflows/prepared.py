@@ -15,7 +15,7 @@ from __future__ import annotations
 import numbers
 from dataclasses import dataclass, replace
 
-from rig.engines import ENGINES, Condition, ProgressFn, check_condition, simulate
+from rig.engines import Condition, ProgressFn, check_condition, check_engine, simulate
 from rig.engines.base import check_muscle_load
 from rig.errors import ParameterError
 from rig.model.builder import DEFAULT_DT
@@ -93,13 +93,7 @@ class Prepared:
 
 
 def _check_run_options(engine, nthread, nonlinearity) -> Nonlinearity:
-    if not isinstance(engine, str) or engine not in ENGINES:
-        raise ParameterError(f"engine={engine!r} is not known; allowed: "
-                             + ", ".join(f'engine="{e}"' for e in ENGINES), arguments=("engine",))
-    if nthread is not None and (isinstance(nthread, bool) or not isinstance(nthread, numbers.Integral)
-                                or not 1 <= nthread <= 1024):
-        raise ParameterError(f"nthread={nthread!r} is out of range; allowed: an integer >= 1 "
-                             "and <= 1024, or None (one per core)", arguments=("nthread",))
+    check_engine(engine, nthread)
     if nonlinearity is None:
         return LINEAR
     if not isinstance(nonlinearity, Nonlinearity):
