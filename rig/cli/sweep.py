@@ -117,11 +117,13 @@ def _load_spec(spec):
 
 
 def execute(spec, out_dir, *, scheduler=None, workers=None, resume=False, progress=None,
-            deliver=None):
+            deliver=None, words=("--out", "--resume")):
     """Check, run and write one sweep; returns (table, info).
 
     ``deliver(info)`` is called once every output is staged and checked, before
-    they are moved into place (the command prints its result there).
+    they are moved into place (the command prints its result there). ``words``:
+    the folder and the resume switch as messages name them (flags; Python's
+    ``out``/``resume=True`` from :func:`sweep`).
     """
     from rig.cli.sweep_tasks import task_for
     from rig.workflows.sweep import CellStore, frame, run_sweep, summarise
@@ -140,7 +142,8 @@ def execute(spec, out_dir, *, scheduler=None, workers=None, resume=False, progre
 
     with OutputSet(out_dir, command="rig sweep") as out:   # the lock holds DIR throughout
         outcome = run_sweep(spec, out.folder, task, scheduler=scheduler, workers=workers,
-                            resume=resume, progress=progress, on_connect=connected)
+                            resume=resume, progress=progress, on_connect=connected,
+                            words=words)
         df = frame(list(CellStore(out.folder, spec).records()), spec.axis_options)
         summary = summarise(df, spec, list(task.headline))
         out.write_with("results.parquet", lambda p: write_parquet(df, p))
@@ -269,7 +272,8 @@ def sweep(study, *, out=None, scheduler=None, workers=None, resume=False, progre
     if out is None:
         with tempfile.TemporaryDirectory(prefix="rig-sweep-") as tmp:
             df, _ = execute(s, os.path.join(tmp, "sweep"), scheduler=scheduler, workers=w,
-                            resume=resume, progress=prog)
+                            resume=resume, progress=prog, words=("out", "resume=True"))
             return df
-    df, _ = execute(s, out, scheduler=scheduler, workers=w, resume=resume, progress=prog)
+    df, _ = execute(s, out, scheduler=scheduler, workers=w, resume=resume, progress=prog,
+                    words=("out", "resume=True"))
     return df

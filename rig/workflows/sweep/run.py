@@ -94,10 +94,11 @@ def run_sweep(spec: Spec, folder, task: Task, *, scheduler: str | None = None,
               workers: int | None = None, resume: bool = False,
               progress: Callable[[Progress], None] | None = None,
               on_connect: Callable[[object], None] | None = None,
-              words: tuple[str, str] = ("--out", "--resume")) -> Outcome:
+              words: tuple[str, str] = ("out", "resume=True")) -> Outcome:
     """Run every cell of ``spec`` not yet committed in ``folder/cells`` (the caller holds
     ``folder``'s lock) and commit each as its future completes. ``words``: the folder
-    and the resume switch as the caller's messages name them."""
+    and the resume switch as the caller's messages name them (the command line:
+    ``("--out", "--resume")``)."""
     t0 = time.perf_counter()
     store = CellStore(folder, spec)
     done = store.start(resume=resume, option=words[0], resume_word=words[1])

@@ -196,7 +196,7 @@ def run_cells(conn: Connection, todo: Iterable[int], submit_args: Callable[[int]
                 elif fut.status == "cancelled":
                     raise OutputError("the Dask scheduler cancelled the cells (was it closed or "
                                       "restarted?); committed cells are kept: run again with "
-                                      "--resume")
+                                      "resume=True (rig sweep: --resume)")
                 else:
                     on_done(idx, None, fut.exception())
                 fut.release()

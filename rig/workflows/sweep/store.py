@@ -60,8 +60,8 @@ class CellStore:
         self.dir = self.folder / CELLS_DIR
         self.spec = spec
 
-    def start(self, *, resume: bool, option: str = "--out",
-              resume_word: str = "--resume") -> set[int]:
+    def start(self, *, resume: bool, option: str = "out",
+              resume_word: str = "resume=True") -> set[int]:
         """Create or reopen the store; returns the indexes already committed.
 
         A folder holding another sweep's cells is refused (exit 2) unless
@@ -134,4 +134,4 @@ class CellStore:
                 yield json.loads(p.read_text())
             except (OSError, ValueError) as exc:
                 raise OutputError(f"committed cell {str(p)!r} cannot be read ({exc}); remove it "
-                                  "and run again with --resume") from None
+                                  "and run again with resume=True (rig sweep: --resume)") from None
