@@ -113,7 +113,6 @@ def test_repeated_pole_alpha_equals_beta(ld):
     assert worst_rel(simulate([c])[0], simulate_lti([c])[0]) <= KEEPS_DIGITS  # round-off
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("mu, ld", [
     (PLANTARIS, L(ke=66.0)), (STIFF, Load.isometric()), (TABLE1, L(ke=66.0, M=1500.0)),
     (PLANTARIS, L(ke=66.0, D=1.0))], ids=["elastic", "stiff isometric", "heavy", "damped"])
@@ -157,7 +156,6 @@ def test_long_record_memory_is_bounded():
     assert wall < 10.0, wall     # ~0.1 s unloaded; generous for a shared 2-core machine
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("avg", [1, 7, 50, 64, 100])
 def test_chunk_size_does_not_change_a_bit(avg):
     times = np.array([0.0, 0.0, 0.013, 0.013, 0.25, 0.2501, 0.77])   # repeats on one step

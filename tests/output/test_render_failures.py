@@ -51,7 +51,6 @@ def _run(code: str, env: dict | None = None, timeout: float = 120) -> subprocess
 
 # --------------------------------------------------------------------------- all or nothing
 
-@pytest.mark.slow
 @pytest.mark.parametrize("exc", [RuntimeError("disk full"), KeyboardInterrupt(), SystemExit(143)])
 @pytest.mark.parametrize("suffix", [".mp4", ".gif"])
 def test_failure_mid_render_leaves_nothing_and_closes_contexts(tmp_path, twitch, monkeypatch,
@@ -286,7 +285,6 @@ def test_bad_mujoco_gl_is_a_one_line_render_error(tmp_path, twitch, monkeypatch,
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("value", ["osmesa", " OSMesa ", "glfw", "disable", ""])
 def test_mujoco_gl_values_that_mujoco_accepts_render(monkeypatch, value):
     monkeypatch.setenv("MUJOCO_GL", value)

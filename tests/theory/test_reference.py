@@ -104,7 +104,6 @@ def test_reference_refuses_what_it_does_not_solve():
 
 # --------------------------------------------------------------------------- engine vs reference
 
-@pytest.mark.slow
 @pytest.mark.parametrize("load_name", list(LOADS))
 @pytest.mark.parametrize("variant", list(VARIANTS))
 def test_plantaris_twitch_variants_match_the_reference(variant, load_name):
@@ -116,7 +115,6 @@ def test_plantaris_twitch_variants_match_the_reference(variant, load_name):
     assert np.max(np.abs(ref.g_N - lin.g_N)) > 4 * TOLERANCE * np.max(np.abs(lin.g_N))
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("variant", list(VARIANTS))
 @pytest.mark.parametrize("muscle_name", ["table1", "soleus"])
 def test_other_muscles_match_the_reference(muscle_name, variant):
@@ -127,7 +125,6 @@ def test_other_muscles_match_the_reference(muscle_name, variant):
     assert err < TOLERANCE
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("variant", list(VARIANTS))
 def test_a_short_poisson_train_matches_the_reference(variant):
     nl = Nonlinearity.from_paper_units(**VARIANTS[variant])
