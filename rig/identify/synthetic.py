@@ -43,7 +43,7 @@ def synthetic_recording(muscle: Muscle, load: Load, *, duration_s: float = 64.0,
     noise = noise_fraction * float(np.std(y)) * rng.standard_normal(n)
     force = sign * (y + noise) + offset_N
     inside = pos[pos >= n_pre] - n_pre
-    return InputRecording(file=name, force_N=force, interval_s=dt,
+    return InputRecording(file=name, g_N=force, sample_interval_s=dt,
                           stimulus_times_s=inside * dt, load=load, source="synthetic",
                           truth=muscle, meta={"noise_fraction": noise_fraction,
                                               "delay_s": delay_s, "seed": seed})

@@ -32,7 +32,7 @@ __all__ = ["ARBITRARY_SUB", "InputRecording", "from_rig_recording", "periodic_de
 ARBITRARY_SUB = 64
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class InputRecording:
     """One recording to identify from, in SI units.
 
@@ -40,10 +40,11 @@ class InputRecording:
     ----------
     file : str
         Where it came from (for messages and the output).
-    force_N : numpy.ndarray
-        Transducer force per sample, N (sign as recorded).
-    interval_s : float
-        Sample interval, s.
+    g_N : numpy.ndarray
+        Transducer force g per sample (Eq. 6), N (sign as recorded): the name
+        :class:`rig.Recording` gives it.
+    sample_interval_s : float
+        Sample interval, s (:attr:`rig.Recording.sample_interval_s`).
     stimulus_times_s : numpy.ndarray
         Stimulus times from the first sample, s (repeats: several stimuli).
     load : Load
@@ -74,11 +75,16 @@ class InputRecording:
     experiment : str or None
         The experiment a lab's file belongs to (default: files with the same
         load and ``period_s`` form one; rig.identify.adequacy.linearity).
+    force_N, interval_s
+        The old names of ``g_N`` and ``sample_interval_s``, kept for one
+        release (0.2.x): read as properties, and taken as keywords by the
+        constructor (given, they win over the new names, so that
+        ``dataclasses.replace(rec, force_N=...)`` still replaces the force).
     """
 
     file: str
-    force_N: np.ndarray
-    interval_s: float
+    g_N: np.ndarray
+    sample_interval_s: float
     stimulus_times_s: np.ndarray
     load: Load
     average_steps: int = 1
@@ -92,8 +98,40 @@ class InputRecording:
     realisation: int | None = None
     experiment: str | None = None
 
+    def __init__(self, file: str, g_N=None, sample_interval_s: float | None = None,
+                 stimulus_times_s=None, load: Load | None = None, average_steps: int = 1,
+                 step_s: float | None = None, source: str = "lab-csv",
+                 truth: Muscle | None = None, meta: dict | None = None, warnings: tuple = (),
+                 period_s: float | None = None, periods: int | None = None,
+                 realisation: int | None = None, experiment: str | None = None, *,
+                 force_N=None, interval_s: float | None = None) -> None:
+        g_N = g_N if force_N is None else force_N                  # the old names win
+        sample_interval_s = sample_interval_s if interval_s is None else interval_s
+        for name, value in (("g_N", g_N), ("sample_interval_s", sample_interval_s),
+                            ("stimulus_times_s", stimulus_times_s), ("load", load)):
+            if value is None:
+                raise TypeError(f"InputRecording() needs {name}")
+        values = {"file": file, "g_N": g_N, "sample_interval_s": sample_interval_s,
+                  "stimulus_times_s": stimulus_times_s, "load": load,
+                  "average_steps": average_steps, "step_s": step_s, "source": source,
+                  "truth": truth, "meta": {} if meta is None else meta, "warnings": warnings,
+                  "period_s": period_s, "periods": periods, "realisation": realisation,
+                  "experiment": experiment}
+        for name, value in values.items():
+            object.__setattr__(self, name, value)
+
+    @property
+    def force_N(self) -> np.ndarray:
+        """The old name of :attr:`g_N` (transducer force, N), kept for one release."""
+        return self.g_N
+
+    @property
+    def interval_s(self) -> float:
+        """The old name of :attr:`sample_interval_s` (s), kept for one release."""
+        return self.sample_interval_s
+
     def __repr__(self) -> str:
-        n, dt = np.size(self.force_N), self.interval_s
+        n, dt = np.size(self.g_N), self.sample_interval_s
         design = ("" if self.period_s is None else
                   f", periodic T {self.period_s:g} s x {self.periods}"
                   + ("" if self.realisation is None else f" (realisation {self.realisation})"))
@@ -107,7 +145,8 @@ class InputRecording:
                     name: str = "arrays", meta: dict | None = None,
                     period_s: float | None = None, periods: int | None = None,
                     realisation: int | None = None,
-                    experiment: str | None = None) -> "InputRecording":
+                    experiment: str | None = None,
+                    average_steps: int = 1) -> "InputRecording":
         """A recording to identify from, given as arrays: checked exactly as a file is.
 
         Parameters
@@ -131,11 +170,21 @@ class InputRecording:
         period_s, periods, realisation, experiment : optional
             The periodic design, as a manifest gives it (see the class's
             attributes; :func:`periodic_design` checks them).
+        average_steps : int
+            Each sample is the mean of this many equally spaced sub-samples
+            (an acquisition that block-averages, or a rig recording's
+            ``average_steps``; >= 1, 1: point samples). As for a rig
+            recording (:func:`from_rig_recording`), a sample then stands for
+            its block's centre, ``(average_steps - 1) * step_s / 2`` after the
+            block's first sub-sample, with ``step_s = 1 / (fs_hz *
+            average_steps)``, and the model takes the boxcar's gain: without
+            it a block mean of 1 ms read as a point sample shifts the fitted
+            delay by about -0.5 ms.
 
         Returns
         -------
         InputRecording
-            ``source = "arrays"``, point samples (``average_steps`` 1).
+            ``source = "arrays"``; ``step_s`` None for point samples.
 
         Raises
         ------
@@ -150,7 +199,7 @@ class InputRecording:
         >>> from rig import Load
         >>> force = np.zeros(4000)                    # 4 s at 1 kHz, N
         >>> rec = InputRecording.from_arrays(force, 1000.0, [0.5, 1.0, 1.0], Load(ke=math.inf))
-        >>> rec.n_samples, rec.interval_s, rec.duration_s, rec.stimulus_times_s.size
+        >>> rec.n_samples, rec.sample_interval_s, rec.duration_s, rec.stimulus_times_s.size
         (4000, 0.001, 4.0, 3)
         >>> InputRecording.from_arrays(force[:10], 1000.0, [0.5], Load(ke=math.inf))
         Traceback (most recent call last):
@@ -166,6 +215,10 @@ class InputRecording:
             raise input_error(where, f"fs_hz = {fs_hz!r} Hz is out of range; allowed: > 0 and "
                                      "finite Hz")
         check_interval(where, interval, f"fs_hz = {fs_hz!r} Hz")
+        if (isinstance(average_steps, bool) or not isinstance(average_steps, (int, np.integer))
+                or average_steps < 1):
+            raise input_error(where, f"average_steps = {average_steps!r} is out of range; "
+                                     "allowed: an integer >= 1 (1: point samples)")
         if not isinstance(load, Load):
             raise input_error(where, f"load = {load!r} must be a rig.Load (e.g. "
                                      "rig.Load.from_paper_units(ke=66), or rig.Load.isometric())")
@@ -174,19 +227,21 @@ class InputRecording:
         design = periodic_design(where, float(interval), force.size, period_s=period_s,
                                  periods=periods, realisation=realisation,
                                  experiment=experiment)
-        return cls(file=where, force_N=force, interval_s=float(interval),
+        steps = int(average_steps)
+        return cls(file=where, g_N=force, sample_interval_s=float(interval),
                    stimulus_times_s=times, load=usable_load(where, load), source="arrays",
+                   average_steps=steps, step_s=float(interval) / steps if steps > 1 else None,
                    meta=dict(meta or {}), **design)
 
     @property
     def n_samples(self) -> int:
         """Number of samples."""
-        return int(self.force_N.size)
+        return int(self.g_N.size)
 
     @property
     def duration_s(self) -> float:
         """Record length, s (samples times the interval)."""
-        return self.n_samples * self.interval_s
+        return self.n_samples * self.sample_interval_s
 
     def layout(self, skip: int = 0) -> tuple[StimulusLayout, float]:
         """The stimuli relative to the samples, and the largest placement error (s).
@@ -206,15 +261,15 @@ class InputRecording:
             offset = (sub - 1) * step / 2.0
             block = sub
         else:
-            x = t / self.interval_s
+            x = t / self.sample_interval_s
             if np.all(np.abs(x - np.round(x)) <= TIME_UNIFORMITY):   # on the samples
-                sub, step = 1, self.interval_s
+                sub, step = 1, self.sample_interval_s
             else:
-                sub, step = ARBITRARY_SUB, self.interval_s / ARBITRARY_SUB
+                sub, step = ARBITRARY_SUB, self.sample_interval_s / ARBITRARY_SUB
             offset = 0.0
         pos = np.round(t / step).astype(np.int64)
         err = float(np.max(np.abs(pos * step - t))) if t.size else 0.0
-        return StimulusLayout(self.n_samples - skip, self.interval_s, sub,
+        return StimulusLayout(self.n_samples - skip, self.sample_interval_s, sub,
                               pos - skip * sub, offset, block_steps=block), err
 
 
@@ -277,8 +332,8 @@ def from_rig_recording(rec: Recording, name: str, load: Load | None = None) -> I
     """
     meta = dict(rec.meta)
     lay = meta.get("periodic") if isinstance(meta.get("periodic"), dict) else {}
-    return InputRecording(file=name, force_N=np.asarray(rec.g_N, dtype=float),
-                          interval_s=float(rec.sample_interval_s),
+    return InputRecording(file=name, g_N=np.asarray(rec.g_N, dtype=float),
+                          sample_interval_s=float(rec.sample_interval_s),
                           stimulus_times_s=np.asarray(rec.stimulus_times_s, dtype=float),
                           load=rec.load if load is None else load,
                           average_steps=int(meta.get("average_steps", 1)),

@@ -134,3 +134,51 @@ def test_identify_from_arrays_finds_the_muscle():
     for k, v in got.items():
         assert v == pytest.approx(truth.to_paper_units()[k], rel=1e-2), k
     assert d["parameters"]["beta_per_s"]["value"] == pytest.approx(13.08, rel=1e-2)
+
+
+def test_average_steps_places_block_means_as_the_rigs_own_conversion_does():
+    """Block means read as point samples shift the delay by (W - 1) dt / 2; average_steps not."""
+    import rig
+    from rig.identify.api import as_input
+    W, dt = 10, 1e-4                       # 1 ms samples, each the mean of 10 steps
+    offset_s = (W - 1) * dt / 2            # the block's centre after its first step: 0.45 ms
+    rng = np.random.default_rng(0)
+    sims = [rig.simulate(rig.Condition(rig.preset("plantaris"), ld,
+                                       rig.poisson_train(20.0, 16.0, seed=1), dt=dt,
+                                       average_steps=W), engine="lti")
+            for ld in (Load.from_paper_units(ke=66), Load.isometric())]
+    # noise-free, the arrays give the layout the rig's own conversion gives its Recording
+    a = InputRecording.from_arrays(sims[1].g_N, 1.0 / sims[1].sample_interval_s,
+                                   sims[1].stimulus_times_s, sims[1].load, average_steps=W)
+    b = as_input(sims[1])
+    assert (a.average_steps, a.step_s) == (b.average_steps, b.step_s) == (W, dt)
+    (la, ea), (lb, eb) = a.layout(), b.layout()
+    assert (la.sub, la.offset_s, la.block_steps, ea) == (lb.sub, lb.offset_s, lb.block_steps, eb)
+    np.testing.assert_array_equal(la.positions, lb.positions)
+    delays = {}
+    for steps in (W, 1):
+        inputs = [InputRecording.from_arrays(
+            s.g_N + 0.01 * np.std(s.g_N) * rng.standard_normal(s.g_N.size),
+            1.0 / s.sample_interval_s, s.stimulus_times_s, s.load, name=f"r{i}",
+            average_steps=steps) for i, s in enumerate(sims)]
+        res = rig.identify(inputs)
+        assert res.ok
+        delays[steps] = [r["joint_delay_s"] for r in res.primary.diagnostics["per_recording"]]
+    # 50 us is a ninth of the offset; measured: 6 and 12 us with average_steps (the lti
+    # engine's step of 0.1 ms), -0.455 and -0.457 ms without
+    assert all(abs(d) < 5e-5 for d in delays[W])
+    assert all(abs(d + offset_s) < 5e-5 for d in delays[1])
+    with pytest.raises(ParameterError, match="average_steps = 0 is out of range"):
+        InputRecording.from_arrays(_force(), FS, [0.01], Load(ke=KE), average_steps=0)
+
+
+def test_old_names_are_kept_as_aliases():
+    """force_N and interval_s: the names before Recording's g_N and sample_interval_s."""
+    from dataclasses import replace
+    rec = InputRecording.from_arrays(_force(), FS, [0.01, 0.05], Load(ke=KE))
+    assert rec.force_N is rec.g_N and rec.interval_s == rec.sample_interval_s == 1.0 / FS
+    doubled = replace(rec, force_N=2 * rec.g_N)          # the old keyword still replaces
+    np.testing.assert_array_equal(doubled.g_N, 2 * rec.g_N)
+    old = InputRecording(file="x", force_N=rec.g_N, interval_s=1.0 / FS,
+                         stimulus_times_s=rec.stimulus_times_s, load=rec.load)
+    assert old.sample_interval_s == 1.0 / FS and old.g_N is rec.g_N and old.meta == {}
