@@ -71,18 +71,21 @@ def _measured_gap(row: dict) -> str:
 
 def _weak_spring_summary(cutoffs: list[dict], table1: list[dict]) -> str:
     """The paper's way against the springs chosen, and the two k's, as this run found them."""
-    out = []
+    out, spans = [], []
     if cutoffs:
         lo, hi = (min(v["ke_max_over_ki_truth"] for v in cutoffs),
                   max(v["ke_max_over_ki_truth"] for v in cutoffs))
-        spans = []
         for p in ("B", "kp", "ki", "k"):
-            biases = [v["bias"][p] for v in sorted(cutoffs, key=lambda v: v["ke_max_g_per_mm"])]
+            biases = [v["bias"][p] for v in sorted(cutoffs, key=lambda v: v["ke_max_g_per_mm"])
+                      if v["bias"].get(p) is not None]
+            if not biases:
+                continue
             grows = all(abs(y) >= abs(x) for x, y in zip(biases, biases[1:]))
             spans.append(f"{p} {_pct(min(biases))} to {_pct(max(biases))}"
                          + ("" if len(biases) < 2 else
                             " (growing with the stiffest spring)" if grows else
                             " (not growing steadily with the stiffest spring)"))
+    if spans:
         out.append(f"Eq. (10) is the ke -> 0 limit of Eq. (9). Over the weak-spring choices "
                    f"above (stiffest spring {lo:.3g} to {hi:.3g} of ki), the paper's way "
                    f"was off the truth by: {'; '.join(spans)}.")
