@@ -193,7 +193,7 @@ def identify_sysid(inputs, *, fix: dict | None = None, dt: float | None = None,
     delay_s : float or sequence of float
         A known pure delay (conduction, transducer) between each stimulus and
         its effect, s (0 to 1): one for all recordings or one each. Not
-        estimated here (``--delay auto`` is the frequency method's).
+        estimated here (``delay="auto"`` is the frequency method's).
 
     Returns
     -------
