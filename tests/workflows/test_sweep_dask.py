@@ -1,4 +1,4 @@
-"""rig sweep on real Dask: a LocalCluster, and `dask scheduler` + `dask worker` processes.
+"""rig sweep on real Dask: the local cluster, and `dask scheduler` + `dask worker` processes.
 
 The tables of 1 and 2 local workers and of a separate cluster are identical
 (every column but wall time and host), and each row equals its command run
@@ -98,7 +98,7 @@ def spec_file(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def reference(spec_file, tmp_path_factory):
-    """The uninterrupted sweep on a LocalCluster of 2 workers."""
+    """The uninterrupted sweep on the local cluster (a SubprocessCluster) of 2 workers."""
     out = tmp_path_factory.mktemp("ref") / "sweep"
     assert main(["sweep", str(spec_file), "--out", str(out), "--workers", "2", "--quiet"]) == 0
     return out
@@ -236,7 +236,8 @@ def test_sigkill_of_a_worker_mid_sweep_is_rescheduled(reference, spec_file, dask
 
 def test_a_cell_refused_by_its_run_is_a_row_and_exit_1(tmp_path, monkeypatch, capsys):
     from rig.cli import sweep_tasks
-    # the client's checks are skipped: the worker's own run is what refuses (--M with ke inf)
+    # the client's checks are skipped: the cell's own call is what refuses (--M with ke inf,
+    # met where the cell's words become its library call)
     monkeypatch.setattr(sweep_tasks.CommandTask, "check", lambda self, spec: None)
     spec = tmp_path / "bad.toml"
     spec.write_text('task = "response"\n[fixed]\nduration = "2"\nengine = "lti"\nM = "300"\n'
