@@ -222,3 +222,41 @@ def test_a_library_refusal_in_a_worker_is_a_row_in_the_commands_words():
     assert outcome["status"] == "refused" and "dt" in outcome["arguments"]
     rec = record(task, cell, outcome, None)
     assert "--dt = '1e-4'" in rec["error"] and "allowed: --dt <= " in rec["error"], rec["error"]
+
+
+@pytest.mark.parametrize("text", [
+    'task = "twitch"\n[fixed]\nduration = "0.2"\nengine = "lti"\n[axes]\nke = ["20"]\n',
+    'task = "response"\nseeds = 2\n[fixed]\nduration = "2"\nengine = "lti"\nnoise = "2%"\n'
+    'periods = "2"\nrealisations = "2"\n[axes]\nke = ["66"]\n',
+    'task = "identify"\n[fixed]\nduration = "2"\nengine = "lti"\nnoise = "2%"\n'
+    '[[recording]]\nke = "20"\n[[recording]]\nke = "inf"\n[identify]\nmethod = "freq"\n',
+], ids=["twitch", "periodic-response", "identify"])
+def test_a_cells_library_call_gives_its_commands_json(text, tmp_path, monkeypatch, capsys):
+    """The worker's side of one cell, in this process, against its command line run alone."""
+    import json
+    import shlex
+    import tomllib
+
+    import pandas as pd
+
+    from rig.cli.sweep_tasks import task_for
+    from rig.workflows.sweep.run import record
+    from rig.workflows.sweep.table import frame
+    spec = parse_spec(tomllib.loads(text))
+    task = task_for(spec)
+    task.check(spec)
+    cell = make_cell(spec, spec.n_cells - 1, task.n_streams)
+    fn, job = task.job(cell)
+    assert "argv" not in job                           # Python values, not words
+    outcome = fn(job)
+    assert outcome["status"] == "ok", outcome["error"]
+    row = frame([record(task, cell, outcome, None)], spec.axis_options).iloc[0]
+    monkeypatch.chdir(tmp_path)                        # identify's commands write rec0/ ...
+    capsys.readouterr()
+    for part in row["command"].split(" && "):
+        if part.startswith("cd "):
+            continue
+        assert main(shlex.split(part)[1:]) == 0
+    alone = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    for k, v in flatten(alone).items():
+        assert (pd.isna(row[k]) if v is None else v == row[k]), (k, v, row[k])
