@@ -212,72 +212,53 @@ class Solution:
 
 def solve(fun, x0: np.ndarray, steps: np.ndarray, *, blocks=None, max_iter: int = 50,
           max_nfev: int | None = None, rtol: float = 1e-10, xtol: float = 1e-10) -> Solution:
-    """Levenberg-Marquardt fit with the finite-difference Jacobian.
+    """Least-squares fit: :func:`scipy.optimize.least_squares` (trust-region reflective).
 
-    Marquardt's scaled damping, ``(J^T J + lam diag(J^T J)) dx = -J^T f``,
-    with ``lam`` divided by 3 after a step that lowers the cost and
-    multiplied by 4 after one that does not; it stops when a step lowers
-    the cost by less than ``rtol`` (relative) or changes no parameter by
-    more than ``xtol`` (the parameters are logs and scaled delays, so this
-    is relative). Works on ``J^T J`` (a few
-    parameters, many residuals: cheap). Returns the Jacobian at the
-    solution, for the covariance.
+    The Jacobian is :func:`fd_jacobian`'s forward differences with the given
+    per-parameter ``steps`` (``blocks`` re-evaluates only the rows a
+    parameter moves: a recording's own delay), scaled by its columns
+    (``x_scale="jac"``, Marquardt's scaling). It stops when the cost changes
+    by less than ``rtol`` (relative) or the step by less than ``xtol`` (the
+    parameters are logs and scaled delays, so this is relative).
+    ``success`` is scipy's: one of those tests met, never a cap reached
+    (``max_iter`` trial points, or ``max_nfev`` evaluations with the
+    Jacobian's columns counted). A trial where the model raises or is not
+    finite is refused (the trust region shrinks). Returns the Jacobian at
+    the solution, for the covariance.
     """
+    from scipy.optimize import least_squares
     x = np.asarray(x0, dtype=float).copy()
-    f = fun(x)
-    cost = float(f @ f)
-    nfev = 1
-    if not np.isfinite(cost):
-        return Solution(x, f, np.full((f.size, x.size), np.nan), False, nfev,
-                        "non-finite residual at the start")
-    J = fd_jacobian(fun, x, steps, f0=f, blocks=blocks)
-    nfev += x.size
-    lam = 1e-3
-    message = "maximum number of iterations reached"
-    converged = False
-    for _ in range(max_iter):
-        A = J.T @ J
-        g = J.T @ f
-        dA = np.diag(A).copy()
-        dA[dA <= 0] = 1.0
-        accepted = False
-        for _ in range(30):
+    nfev = [0]
+    last = {}
+
+    def f(xv):
+        nfev[0] += 1
+        with np.errstate(all="ignore"):
             try:
-                dx = np.linalg.solve(A + lam * np.diag(dA), -g)
-            except np.linalg.LinAlgError:
-                lam *= 4.0
-                continue
-            xn = x + dx
-            with np.errstate(all="ignore"):
-                try:
-                    fn = fun(xn)
-                except (ValueError, FloatingPointError, ArithmeticError):
-                    fn = None
-            nfev += 1
-            cn = float(fn @ fn) if fn is not None else np.inf
-            if np.isfinite(cn) and cn <= cost:
-                accepted = True
-                break
-            lam *= 4.0
-        if not accepted:
-            message = "no step lowers the cost (converged to the numerical floor)"
-            converged = True
-            break
-        small_step = float(np.max(np.abs(dx))) <= xtol
-        small_gain = (cost - cn) <= rtol * cost
-        x, f, cost = xn, fn, cn
-        lam = max(lam / 3.0, 1e-12)
-        J = fd_jacobian(fun, x, steps, f0=f, blocks=blocks)
-        nfev += x.size
-        if small_gain or small_step:
-            message = "converged (relative cost change below rtol)"
-            converged = True
-            break
-        if max_nfev is not None and nfev >= max_nfev:
-            message = "maximum number of evaluations reached"
-            break
-    return Solution(x=x, fun=f, jac=J, success=converged and bool(np.all(np.isfinite(f))),
-                    nfev=nfev, message=message)
+                out = np.asarray(fun(xv), dtype=float)
+            except (ValueError, FloatingPointError, ArithmeticError):
+                out = None
+        if out is None or not np.all(np.isfinite(out)):
+            out = np.full(last["f"].size if "f" in last else 1, np.inf)
+        last["x"], last["f"] = xv.copy(), out
+        return out
+
+    def jac(xv):
+        f0 = last["f"] if "x" in last and np.array_equal(last["x"], xv) else f(xv)
+        nfev[0] += xv.size
+        with np.errstate(all="ignore"):
+            return fd_jacobian(fun, xv, steps, f0=f0, blocks=blocks)
+
+    f0 = f(x)
+    if not np.all(np.isfinite(f0)):
+        return Solution(x, f0, np.full((f0.size, x.size), np.nan), False, nfev[0],
+                        "non-finite residual at the start")
+    trials = max_iter if max_nfev is None else min(max_iter, max(1, max_nfev // (x.size + 1)))
+    sol = least_squares(f, x, jac=jac, method="trf", ftol=rtol, xtol=xtol, gtol=None,
+                        x_scale="jac", max_nfev=trials)
+    ok = bool(sol.status > 0 and np.all(np.isfinite(sol.fun)))
+    return Solution(x=sol.x, fun=sol.fun, jac=sol.jac, success=ok, nfev=nfev[0],
+                    message=str(sol.message))
 
 
 def reweight(pr: Prepared, ss, delay_s: float, floor: float) -> Prepared:
