@@ -23,7 +23,8 @@ from rig.identify import synthetic_recording
 from rig.io.inputs import InputRecording
 from rig.identify.sysid import identify_sysid
 from rig.identify.sysid.ident import RANK_TOL, alternatives
-from rig.identify.sysid.model import Problem, import_sysid
+from rig.identify.sysid.model import Problem
+from rig.identify.sysid.spec import import_sysid
 from rig.identify.sysid.plan import plan_recordings
 from rig.engines import Condition, simulate_one
 from rig.model.stimulus import poisson_train

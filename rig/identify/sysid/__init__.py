@@ -8,8 +8,10 @@ names, one per line; the modules hold the rest:
   the staged fit and its report;
 * :mod:`rig.identify.sysid.plan` - where samples and stimuli fall on the
   simulation grid;
-* :mod:`rig.identify.sysid.model` - the model as mujoco.sysid sees it: builder,
-  rollouts, residual;
+* :mod:`rig.identify.sysid.spec` - the rig's spec as the fit builds it, its states
+  and parameters;
+* :mod:`rig.identify.sysid.model` - the recordings as mujoco.sysid residuals:
+  rollouts, projection, the optimizer;
 * :mod:`rig.identify.sysid.ident` - covariance, rank and the reasons for nulls.
 """
 

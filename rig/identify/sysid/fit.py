@@ -70,7 +70,8 @@ from rig.identify.result import parameter_lines, parameters_dict
 from rig.io.jsonable import jsonable
 from rig.identify.sysid.ident import RANK_TOL, estimates, linearise, scaled, structural
 from rig.identify.fixed import NAMES, check_fix
-from rig.identify.sysid.model import Problem, import_sysid
+from rig.identify.sysid.model import Problem
+from rig.identify.sysid.spec import import_sysid
 from rig.identify.sysid.plan import DEFAULT_MAX_STEP_S, half_step, plan_recordings
 
 __all__ = ["DEFAULT_MAX_ITER", "SysidResult", "identify_sysid"]

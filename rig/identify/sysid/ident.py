@@ -47,7 +47,7 @@ from rig.theory import closed_form as cf
 from rig.model.params import Muscle
 from rig.identify.result import Estimate
 from rig.identify.fixed import NAMES
-from rig.identify.sysid.model import muscle_from_x
+from rig.identify.sysid.spec import muscle_from_x
 
 __all__ = ["NULL_COMPONENT_TOL", "RANK_TOL", "alternatives", "estimates", "linearise",
            "scaled", "structural"]
