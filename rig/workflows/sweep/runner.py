@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
@@ -77,6 +78,7 @@ class Connection:
     client: object
     cluster: object | None
     address: str
+    scratch: str | None = None        # the local cluster's own folder, removed at close
 
     @property
     def dashboard(self) -> str | None:
@@ -101,6 +103,8 @@ class Connection:
                 thing.close()
             except Exception:   # noqa: BLE001 - closing after a failure: best effort
                 pass
+        if self.scratch is not None:
+            shutil.rmtree(self.scratch, ignore_errors=True)
 
 
 #: What a script that starts processes by multiprocessing must add (see refuse_rerun).
@@ -131,17 +135,27 @@ def connect(scheduler: str | None, workers: int | None) -> Connection:
     address = scheduler_address(scheduler)
     if address is None:
         refuse_rerun()
+        import tempfile
         from distributed.deploy.subprocess import SubprocessCluster
         n = default_workers() if workers is None else int(workers)
-        cluster = SubprocessCluster(n_workers=n, threads_per_worker=1, host="127.0.0.1",
-                                    dashboard_address=None, silence_logs=logging.ERROR,
-                                    worker_kwargs={"silence_logs": logging.ERROR})
+        # the scheduler's address file in a folder of ours, removed at close (distributed
+        # leaves its own in the temporary directory when it kills the scheduler)
+        scratch = tempfile.mkdtemp(prefix="rig-dask-")
+        try:
+            cluster = SubprocessCluster(
+                n_workers=n, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
+                silence_logs=logging.ERROR, worker_kwargs={"silence_logs": logging.ERROR},
+                scheduler_kwargs={"scheduler_file": os.path.join(scratch, "scheduler.json")})
+        except BaseException:
+            shutil.rmtree(scratch, ignore_errors=True)
+            raise
         try:
             client = dd.Client(cluster)
         except BaseException:
             cluster.close()
+            shutil.rmtree(scratch, ignore_errors=True)
             raise
-        return Connection(client, cluster, cluster.scheduler_address)
+        return Connection(client, cluster, cluster.scheduler_address, scratch)
     try:
         client = dd.Client(address, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as exc:
