@@ -88,7 +88,7 @@ def as_input(item, index: int = 0) -> InputRecording:
     >>> cond = rig.Condition(rig.preset("plantaris"), rig.Load.isometric(),
     ...                      rig.poisson_train(20.0, 1.0, seed=0), average_steps=50)
     >>> inp = as_input(rig.simulate(cond, engine="lti"))
-    >>> inp.source, inp.interval_s, inp.average_steps
+    >>> inp.source, inp.sample_interval_s, inp.average_steps
     ('rig', 0.001, 50)
     """
     if isinstance(item, InputRecording):
@@ -363,7 +363,7 @@ def _freq_time(inputs, method, delay, fixed, seed, nthread, progress, f_max_hz, 
             "fixed_si": {k: float(v) for k, v in sorted(fixed.items())},
             "f_max_hz": float(f_max_hz),
             "recordings": [{"file": a.rec.file, "source": a.rec.source,
-                            "samples": a.rec.n_samples, "interval_s": a.rec.interval_s,
+                            "samples": a.rec.n_samples, "interval_s": a.rec.sample_interval_s,
                             "stimuli": int(a.rec.stimulus_times_s.size),
                             "average_steps": int(a.rec.average_steps)} for a in analyses],
             "messages": list(dict.fromkeys(                          # once each, in order

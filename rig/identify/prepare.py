@@ -96,14 +96,14 @@ def analyse(i: int, rec: InputRecording, methods, delay, f_max_hz: float, seed: 
         A record too short for the band.
     """
     auto = delay == "auto"
-    dt = rec.interval_s
+    dt = rec.sample_interval_s
     # A response to a stimulus given within one delay before the first sample
     # (not in the record's list) would arrive inside the record: the samples
     # up to the largest delay are left out, so that every response the fit
     # sees comes from a listed stimulus or from the state at its first sample.
     longest = DELAY_GRID_MAX_S if auto else float(delay)
     skip = min(int(math.ceil(longest / dt - 1e-9)), rec.n_samples // 10)
-    y = np.asarray(rec.force_N, dtype=float)[skip:]
+    y = np.asarray(rec.g_N, dtype=float)[skip:]
     N = y.size
     T = N * dt
     layout, place_err = rec.layout(skip)

@@ -195,7 +195,7 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool) -> F
         msgs.append(_misfit_text("the joint model (Eq. 7 at every load)", jl)
                     + ": a held parameter or a load that is wrong, or a muscle that is not "
                       "the model")
-    clips = [(a, clipped(a.rec.force_N)) for a in analyses]
+    clips = [(a, clipped(a.rec.g_N)) for a in analyses]
     msgs += [f"{a.rec.file}: the force {why}" for a, why in clips if why]
     rejected = (jbad or any(f is not None and f.rejects(LACK_OF_FIT_ALPHA) for f in per)
                 or any(why for _, why in clips))

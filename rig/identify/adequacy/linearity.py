@@ -157,12 +157,12 @@ def meter(inputs, *, bins_per_band: int = 8) -> list[dict | None]:
         first = inputs[idx[0]]
         pf = periodic_fields(first)
         T, P = pf["period_s"], pf["periods"]
-        fs = 1.0 / first.interval_s
+        fs = 1.0 / first.sample_interval_s
         try:
             if pf["layout"] is not None:
                 lay = pf["layout"]
                 times = bla.period_times_from_record(first.stimulus_times_s, lay, fs)
-                sp = bla.periodic_spectra(first.force_N, lay, times, fs,
+                sp = bla.periodic_spectra(first.g_N, lay, times, fs,
                                           average_steps=first.average_steps,
                                           step_s=first.step_s)
                 M = lay.realisations
@@ -172,9 +172,9 @@ def meter(inputs, *, bins_per_band: int = 8) -> list[dict | None]:
                                          "between realisations; give at least two files "
                                          "(manifest key realisation)")
                 recs = [inputs[i] for i in idx]
-                if any(r.interval_s != first.interval_s for r in recs):
+                if any(r.sample_interval_s != first.sample_interval_s for r in recs):
                     raise ParameterError("its files are sampled at different rates")
-                sp = bla.spectra_from_records([(r.force_N, r.stimulus_times_s) for r in recs],
+                sp = bla.spectra_from_records([(r.g_N, r.stimulus_times_s) for r in recs],
                                               fs, T, P, average_steps=first.average_steps,
                                               step_s=first.step_s)
                 M = len(idx)
@@ -184,7 +184,7 @@ def meter(inputs, *, bins_per_band: int = 8) -> list[dict | None]:
             continue
         gain = _floor(first, T) if pf["layout"] is not None else None
         fl = None if gain is None else bla.aliasing_floor(
-            sp.frequency_hz, gain, sample_interval_s=first.interval_s, step_s=first.step_s,
+            sp.frequency_hz, gain, sample_interval_s=first.sample_interval_s, step_s=first.step_s,
             average_steps=first.average_steps)
         est = bla.best_linear_approximation(sp, bins_per_band=bins_per_band, floor_gain=fl)
         nd = bla.detect_nonlinear_distortion(est)

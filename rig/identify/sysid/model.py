@@ -87,7 +87,7 @@ class Problem:
         self.fixed = dict(fixed)
         self.free = [n for n in NAMES if n not in fixed]
         self.threads = max(1, int(threads or os.cpu_count() or 1))
-        self.weights = np.array([float(np.std(p.rec.force_N)) or 1.0 for p in self.plans])
+        self.weights = np.array([float(np.std(p.rec.g_N)) or 1.0 for p in self.plans])
         self.signs = np.ones(len(self.plans))
         self.evaluations = 0
         self.steps = 0
@@ -106,7 +106,7 @@ class Problem:
             ctrl[st.lead - 1:st.lead - 1 + m, 0] = st.counts[:m]
             control = sysid.TimeSeries((np.arange(nctrl) - st.lead) * st.dt, ctrl)
             measured = sysid.TimeSeries(
-                np.arange(p.n_samples) * p.interval_s, p.rec.force_N[:, None].astype(float),
+                np.arange(p.n_samples) * p.interval_s, p.rec.g_N[:, None].astype(float),
                 {TRANSDUCER: (sysid.SignalType.MjSensor, np.array([0]))})
             seq = sysid.ModelSequences(p.rec.file or f"recording {p.index}", spec,
                                        p.rec.file or str(p.index),
@@ -319,7 +319,7 @@ class Problem:
         """Per recording, the standard deviation of its (unweighted) residual, N."""
         r = self.residual(x)
         return np.array([max(float(np.sqrt(np.sum(ri ** 2) / (ri.size - p.n_linear))) * w,
-                             1e-12 * float(np.std(p.rec.force_N)))
+                             1e-12 * float(np.std(p.rec.g_N)))
                          for ri, p, w in zip(self.per_recording(r), self.plans, self.weights)])
 
     def jacobian(self, x: np.ndarray, h: float = CENTRAL_STEP) -> np.ndarray:

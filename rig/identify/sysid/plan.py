@@ -147,7 +147,7 @@ class Plan:
 def _step(rec: InputRecording, n_sub: int, start_s: float, notch: bool,
           delay_s: float) -> Step:
     """The grid of ``n_sub`` steps per sample; the run starts ``start_s`` before sample 0."""
-    T = float(rec.interval_s)
+    T = float(rec.sample_interval_s)
     dt = T / n_sub
     n = rec.n_samples
     t = (np.asarray(rec.stimulus_times_s, dtype=float) + delay_s) / dt
@@ -190,7 +190,7 @@ def _step(rec: InputRecording, n_sub: int, start_s: float, notch: bool,
 
 def _plan(index: int, rec: InputRecording, dt: float | None, max_step_s: float,
           extrapolate: bool, notch: bool, delay_s: float) -> Plan:
-    T = float(rec.interval_s)
+    T = float(rec.sample_interval_s)
     if dt is None:
         n_sub = max(1, math.ceil(T / max_step_s * (1 - STEP_TOLERANCE)))
     else:
