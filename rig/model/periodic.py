@@ -227,9 +227,9 @@ def periodic_poisson_design(rate_hz: float, period_s: float, periods: int,
     n_samples = int(round(T / interval))
     if n_samples < 1 or abs(n_samples * interval - T) > GRID_TOLERANCE * T:
         raise ParameterError(
-            f"period (duration_s) = {T:g} s is not a whole number of samples of "
+            f"period (--duration) = {T:g} s is not a whole number of samples of "
             f"{interval:g} s; allowed: a multiple of {interval:g} s, e.g. "
-            f"{max(1, n_samples) * interval:g} s", arguments=("duration_s",))
+            f"{max(1, n_samples) * interval:g} s")
     n_steps = n_samples * avg
     per = P + TRANSIENT_PERIODS
     steps_all, period_times = [], []
