@@ -1,7 +1,9 @@
 """``identify``: a muscle's parameters from recordings, with 95 % intervals.
 
-The pipeline, per recording then across recordings (steps 1-3 are
-:func:`rig.identify.prepare.analyse`, one recording at a time):
+The door (:func:`check_options`, :func:`as_input`): every argument and input
+is checked before any work. Then the pipeline, per recording then across
+recordings (steps 1-3 are :func:`rig.identify.prepare.analyse`, one recording
+at a time; 4 is :func:`rig.identify.answer.method_result`):
 
 1. **Spectrum** (:mod:`rig.analysis.lpm`): the local polynomial estimate of
    the frequency response, its coherence and the output noise level per bin,
@@ -27,6 +29,8 @@ The pipeline, per recording then across recordings (steps 1-3 are
 ``method="freq"`` weights each DFT bin by its measured noise over the band up
 to ``f_max_hz``; ``method="time"`` fits the force trace itself (all bins,
 equal weights: the least-squares fit of the trace, by Parseval's identity).
+``method="sysid"`` runs freq, then the rig's MuJoCo model in the loop from its
+answer (:mod:`rig.identify.sysid`), whose answer is the result's.
 """
 
 from __future__ import annotations
