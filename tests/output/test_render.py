@@ -121,6 +121,10 @@ def test_trace_matches_recording(mass_twitch):
 @pytest.mark.parametrize("argv, match", [
     (["--width", "4000"], "--width = 4000 px is larger than the offscreen buffer"),
     (["--height", "2000"], "--height = 2000 px is larger than the offscreen buffer"),
+    # the library says duration_s, fps, slowmo (its arguments); the command, its flags
+    (["--duration", "0.001", "--fps", "10", "--slowmo", "2"],
+     "--duration = 0.001 s is too short to make one frame; allowed: >= 0.025 s (half a "
+     "frame: a frame is 1/(fps*slowmo) = 50 ms of simulated time at --fps 10 --slowmo 2)"),
 ])
 def test_bad_size(tmp_path, capsys, argv, match):
     out = tmp_path / "v.mp4"

@@ -244,7 +244,7 @@ def test_recording_of_just_over_half_a_frame_makes_one_frame(tmp_path, twitch):
 
 def test_duration_shorter_than_half_a_frame_is_refused(tmp_path, twitch):
     opts = dataclasses.replace(SMALL, duration_s=0.02)  # 20 ms < 25 ms, half a 50 ms frame
-    with pytest.raises(ParameterError, match=r"--duration = 0.02 s is too short to make one "
+    with pytest.raises(ParameterError, match=r"duration_s = 0.02 s is too short to make one "
                                              r"frame; allowed: >= 0.025 s"):
         R.render_video(twitch, tmp_path / "v.gif", opts)
     assert list(tmp_path.iterdir()) == []
@@ -384,7 +384,8 @@ def test_asking_for_another_backend_than_the_process_has_names_both(env, how):
     p = _run(_OTHER_BACKEND, {"PYOPENGL_PLATFORM": None, **env})
     assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
     msg = p.stdout.strip()
-    assert msg.startswith("ERROR --backend = 'egl' is asked for, but this process already "
+    # the library names its argument (backend=); the command line writes --backend
+    assert msg.startswith("ERROR backend = 'egl' is asked for, but this process already "
                           "renders with osmesa"), msg
-    assert how in msg and "MUJOCO_GL=egl" in msg and "--backend osmesa" in msg
+    assert how in msg and "MUJOCO_GL=egl" in msg and 'backend="osmesa"' in msg
     assert len(msg.splitlines()) == 1

@@ -134,10 +134,10 @@ def _check_not_bound_to_another(chosen: str) -> None:
     how = (f"mujoco was imported with MUJOCO_GL = {read!r}" if read == bound
            else f"an {bound} context was made in this process")
     raise RenderError(
-        f"--backend = {chosen!r} is asked for, but this process already renders with {bound} "
+        f"backend = {chosen!r} is asked for, but this process already renders with {bound} "
         f"({how}; mujoco reads MUJOCO_GL once, at its first import, and a process renders with "
-        f"one backend only); use --backend {bound}, or start a new process with "
-        f"MUJOCO_GL={chosen}")
+        f'one backend only); use backend="{bound}", or start a new process with '
+        f"MUJOCO_GL={chosen}", arguments=("backend",))
 
 
 def check_backend(backend: str | None = None) -> str:
@@ -164,8 +164,8 @@ def check_backend(backend: str | None = None) -> str:
     chosen = default_backend() if backend is None else backend  # validates MUJOCO_GL
     gl_env()  # also when the backend is given
     if chosen not in BACKENDS:
-        raise ParameterError(f"--backend = {chosen!r} is not known; allowed: "
-                             f"{', '.join(BACKENDS)}")
+        raise ParameterError(f"backend = {chosen!r} is not known; allowed: "
+                             f"{', '.join(BACKENDS)}", arguments=("backend",))
     if chosen == "osmesa" and not osmesa_installed():
         raise RenderError(_osmesa_missing_message(""))
     _check_not_bound_to_another(chosen)

@@ -69,37 +69,39 @@ def check_options(opts: RenderOptions, out: str | os.PathLike | None = None,
     Raises
     ------
     ParameterError
-        Naming the option (``--width`` ...), the value and what is allowed.
+        Naming the argument (``width`` ...; the command line writes its flag), the value and what is allowed.
     RenderError
         A bad ``$MUJOCO_GL`` or a missing OpenGL library (:func:`rig.output.render.check_backend`).
     """
     offw, offh = offscreen_size(scene_xml)
     for name, v, cap in (("width", opts.width, offw), ("height", opts.height, offh)):
         if not isinstance(v, (int, np.integer)) or v < 32 or v % 2:
-            raise ParameterError(f"--{name} = {v!r} px is out of range; allowed: an even "
-                                 f"integer from 32 to {cap} px")
+            raise ParameterError(f"{name} = {v!r} px is out of range; allowed: an even "
+                                 f"integer from 32 to {cap} px", arguments=(name,))
         if v > cap:
             attr = "offwidth" if name == "width" else "offheight"
             raise ParameterError(
-                f"--{name} = {v} px is larger than the offscreen buffer ({cap} px); allowed: "
-                f"<= {cap} px, or raise <global {attr}=...> in {scene_xml}")
+                f"{name} = {v} px is larger than the offscreen buffer ({cap} px); allowed: "
+                f"<= {cap} px, or raise <global {attr}=...> in {scene_xml}", arguments=(name,))
     for name, v, hi in (("fps", opts.fps, 240.0), ("magnify", opts.magnify, 1e4),
                         ("slowmo", opts.slowmo, 1e4)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 < v <= hi):
-            raise ParameterError(f"--{name} = {v!r} is out of range; allowed: > 0 and <= {hi:g}")
+            raise ParameterError(f"{name} = {v!r} is out of range; allowed: > 0 and <= {hi:g}",
+                                 arguments=(name,))
     if opts.duration_s is not None:
         if not (math.isfinite(opts.duration_s) and opts.duration_s > 0):
-            raise ParameterError(f"--duration = {opts.duration_s!r} s is out of range; "
-                                 "allowed: > 0 s")
+            raise ParameterError(f"duration_s = {opts.duration_s!r} s is out of range; "
+                                 "allowed: > 0 s", arguments=("duration_s",))
         if frame_count(opts.duration_s, opts.fps, opts.slowmo) < 1:
             raise ParameterError(
-                f"--duration = {opts.duration_s:g} s is too short to make one frame; allowed: "
+                f"duration_s = {opts.duration_s:g} s is too short to make one frame; allowed: "
                 f">= {0.5 * opts.frame_interval_s:.3g} s (half a frame: a frame is "
                 f"1/(fps*slowmo) = {1e3 * opts.frame_interval_s:.3g} ms of simulated time at "
-                f"--fps {opts.fps:g} --slowmo {opts.slowmo:g})")
+                f"fps {opts.fps:g} slowmo {opts.slowmo:g})",
+                arguments=("duration_s", "fps", "slowmo"))
     if opts.backend is not None and opts.backend not in BACKENDS:
-        raise ParameterError(f"--backend = {opts.backend!r} is not known; allowed: "
-                             f"{', '.join(BACKENDS)}")
+        raise ParameterError(f"backend = {opts.backend!r} is not known; allowed: "
+                             f"{', '.join(BACKENDS)}", arguments=("backend",))
     check_backend(opts.backend)
     if out is not None:
         check_output(out)
@@ -119,19 +121,19 @@ def check_output(out: str | os.PathLike) -> Path:
     Raises
     ------
     ParameterError
-        Naming ``--out``, the path and what is wrong.
+        Naming ``out``, the path and what is wrong.
     """
     path = Path(out)
     if path.suffix.lower() not in FORMATS:
-        raise ParameterError(f"--out = {str(path)!r}: unknown format {path.suffix or '(none)'!r}; "
-                             f"allowed: {', '.join(FORMATS)}")
+        raise ParameterError(f"out = {str(path)!r}: unknown format {path.suffix or '(none)'!r}; "
+                             f"allowed: {', '.join(FORMATS)}", arguments=("out",))
     folder = path.parent
     if not folder.is_dir():
-        raise ParameterError(f"--out = {str(path)!r}: folder {str(folder)!r} does not exist")
+        raise ParameterError(f"out = {str(path)!r}: folder {str(folder)!r} does not exist", arguments=("out",))
     if path.exists() and not path.is_file():
         kind = "a folder" if path.is_dir() else "not a regular file"
-        raise ParameterError(f"--out = {str(path)!r} is {kind}; allowed: a new or regular "
-                             f"{path.suffix.lower()} file")
+        raise ParameterError(f"out = {str(path)!r} is {kind}; allowed: a new or regular "
+                             f"{path.suffix.lower()} file", arguments=("out",))
     if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise ParameterError(f"--out = {str(path)!r} is not writable")
+        raise ParameterError(f"out = {str(path)!r} is not writable", arguments=("out",))
     return path
