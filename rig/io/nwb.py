@@ -236,8 +236,8 @@ def read_force_and_stimuli(path, *, force_series: str | None = None,
             force_series = next((n for n in RIG_FORCE_SERIES if n in series), None)
         if meta is not None and stimulus_events is None and STIMULUS_EVENTS in events:
             stimulus_events = STIMULUS_EVENTS
-        fs_name = _pick(p, series, force_series, "force series", "--force-series")
-        ev_name = _pick(p, events, stimulus_events, "stimulus events", "--stimulus-events")
+        fs_name = _pick(p, series, force_series, "force series", "force_series")
+        ev_name = _pick(p, events, stimulus_events, "stimulus events", "stimulus_events")
         ts = series[fs_name]
         raw = np.asarray(ts.data[:])
         if raw.ndim == 2 and raw.shape[1] == 1:             # one channel as a column
@@ -245,7 +245,8 @@ def read_force_and_stimuli(path, *, force_series: str | None = None,
         if raw.ndim != 1:
             raise input_error(p, f"force series {fs_name!r} has shape {raw.shape}; expected one "
                                  "channel, shape (n,): store each channel as its own "
-                                 "TimeSeries and choose one with --force-series")
+                                 "TimeSeries and choose one with force_series",
+                              arguments=("force_series",))
         if np.iscomplexobj(raw):
             raise input_error(p, f"force series {fs_name!r} holds complex values ({raw.dtype}); "
                                  "expected real forces")
@@ -349,5 +350,5 @@ def _pick(p, cands: dict, name, what, option):
         raise input_error(p, f"holds no {what}")
     if len(cands) > 1:
         raise input_error(p, f"holds several {what} ({', '.join(sorted(cands))}); choose one "
-                             f"with {option}")
+                             f"with {option}", arguments=(option,))
     return next(iter(cands))

@@ -226,7 +226,7 @@ def test_nwb_foreign_and_rig_written(tmp_path, rec):
     assert r2.load.is_isometric and r2.truth == MUSCLE
     np.testing.assert_array_equal(r2.force_N, rec.force_N)
     two = _write_nwb(tmp_path / "two.nwb", rec, extra_series=True)
-    with pytest.raises(ParameterError, match="several force series.*--force-series"):
+    with pytest.raises(ParameterError, match="several force series.*with force_series"):
         load_inputs([two], ke=1000.0)
     r3 = load_inputs([two], ke=1000.0, force_series="force")[0]
     assert r3.n_samples == rec.n_samples
