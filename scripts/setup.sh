@@ -2,7 +2,7 @@
 # Set up the rig on a fresh Debian/Ubuntu machine with Python >= 3.11:
 # OSMesa for headless rendering (apt-get, when missing) and a virtual
 # environment in .venv with the package and the extras in RIG_EXTRAS
-# (default: test; scripts/test.sh asks for test,mjx,nwb,sysid). Versions are
+# (default: test; scripts/test.sh asks for test,mjx,nwb,sysid,sweep,docs). Versions are
 # pinned by .ci/constraints.txt, the ones CI and the committed baseline use.
 set -euo pipefail
 cd "$(dirname "$0")/.."

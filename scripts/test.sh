@@ -6,8 +6,9 @@
 # tests/io`; `-n 0` runs in one process (--pdb).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-# The optional extras are installed for the tests, so their tests run (never skip).
-RIG_EXTRAS=test,mjx,nwb,sysid,sweep bash scripts/setup.sh
+# The optional extras are installed for the tests, so their tests run (never skip);
+# docs too: tests/test_docstrings.py resolves references with Sphinx.
+RIG_EXTRAS=test,mjx,nwb,sysid,sweep,docs bash scripts/setup.sh
 export MUJOCO_GL="${MUJOCO_GL:-osmesa}"
 if [ "$#" -gt 0 ]; then
   exec .venv/bin/python -m pytest "$@"
