@@ -132,7 +132,7 @@ def check_options(*, method: str = "freq", delay="auto", fix: dict | None = None
         Naming the argument: an unknown ``method``, ``delay`` not ``"auto"`` nor
         0 <= delay < 1 s, ``method="sysid"`` with ``delay="auto"`` (mujoco.sysid
         does not fit a delay), a bad ``fix``, ``seed``, ``nthread`` or
-        ``linear_band``.
+        ``linear_band``, an ``allow_misfit`` that is not True or False.
 
     Examples
     --------
@@ -162,12 +162,16 @@ def check_options(*, method: str = "freq", delay="auto", fix: dict | None = None
     fix = check_fix(fix)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ParameterError(f"seed = {seed!r} is out of range; allowed: an integer >= 0")
-    if nthread is not None and (not isinstance(nthread, (int, np.integer)) or nthread < 1):
+    if nthread is not None and (isinstance(nthread, bool)
+                                or not isinstance(nthread, (int, np.integer)) or nthread < 1):
         raise ParameterError(f"nthread = {nthread!r} is out of range; allowed: an integer "
                              ">= 1")
     if linear_band not in LINEAR_BANDS:
         raise ParameterError(f"linear_band = {linear_band!r} is not allowed; allowed: "
                              + ", ".join(repr(b) for b in LINEAR_BANDS))
+    if not isinstance(allow_misfit, (bool, np.bool_)):   # "no" is truthy: never guess
+        raise ParameterError(f"allow_misfit = {allow_misfit!r} is not allowed; allowed: True "
+                             "or False", arguments=("allow_misfit",))
     return fix
 
 
