@@ -2,7 +2,8 @@
 
 :func:`write_outputs` writes into a folder the caller gives (the CLI stages
 it and moves it into place): ``identify.json`` (the ``--json`` object),
-``report.md`` (tables and the figures), one ``recording_<i>.png`` per
+``report.md`` (tables, the paper's way against the joint fit as this run
+measured it, :func:`paper_way_against_joint`, and the figures), one ``recording_<i>.png`` per
 recording (gain and phase of the local-polynomial estimate with its 95 %
 band, the phase only where it is known,
 :func:`rig.identify.drawing.supported_phase`; the recording's own Eq. (8) fit
@@ -27,7 +28,8 @@ from rig.identify.drawing import PHASE_CI_MAX_DEG as PHASE_CI_MAX_DEG
 from rig.identify.drawing import draw_fig2, draw_fig3, draw_recording
 from rig.identify.drawing import supported_phase as supported_phase
 
-__all__ = ["PHASE_CI_MAX_DEG", "render_markdown", "supported_phase", "write_outputs"]
+__all__ = ["PHASE_CI_MAX_DEG", "paper_way_against_joint", "render_markdown", "supported_phase",
+           "write_outputs"]
 
 _LABELS = {"ki_g_per_mm": "ki (g/mm)", "kp_g_per_mm": "kp (g/mm)",
            "B_g_s_per_mm": "B (g*s/mm)", "C_g": "C (g)", "beta_per_s": "beta (1/s)",
@@ -41,6 +43,53 @@ def _fmt(e: dict | None) -> str:
     if e.get("ci95"):
         return f"{v:.5g} [{e['ci95'][0]:.5g}, {e['ci95'][1]:.5g}]"
     return f"{v:.5g}" + (" (fixed)" if e.get("fixed") else "")
+
+
+def _value(e) -> float | None:
+    return e.get("value") if isinstance(e, dict) else None
+
+
+def paper_way_against_joint(d: dict) -> str | None:
+    """The paper's way (Figs. 2-3) measured against the joint fit of the exact model.
+
+    For each parameter both give (B, kp, ki, C, k), the paper's value as a
+    percentage above (+) or below (-) the value of the joint fit of the
+    method that gave the answer (``d["method"]``), and whether the paper's
+    value lies outside or inside the joint fit's 95 % interval.
+
+    Parameters
+    ----------
+    d : dict
+        :meth:`rig.identify.IdentifyResult.to_dict`.
+
+    Returns
+    -------
+    str or None
+        One sentence, or None where the paper's way gave no value to compare.
+    """
+    pw = d.get("paper_way") or {}
+    if not pw.get("available"):
+        return None
+    joint = d["methods"][d["method"]]["parameters"]
+    diffs, outside, inside = [], [], []
+    for key, label in _LABELS.items():
+        p, j = _value(pw.get(key)), _value(joint.get(key))
+        if p is None or not j:
+            continue
+        name = label.split(" ")[0]
+        diffs.append(f"{name} {100.0 * (p - j) / j:+.3g} %")
+        ci = joint[key].get("ci95")
+        if ci:
+            (inside if ci[0] <= p <= ci[1] else outside).append(name)
+    if not diffs:
+        return None
+    where = []
+    if outside or inside:
+        where.append("outside the joint fit's 95 % interval: " + (", ".join(outside) or "none"))
+        where.append("inside it: " + (", ".join(inside) or "none"))
+    return (f"The paper's way against the joint fit of the exact model (`{d['method']}`), "
+            "as a difference from the joint fit's value: " + ", ".join(diffs)
+            + ("; " + "; ".join(where) if where else "") + ".")
 
 
 def render_markdown(d: dict, figures: list[str], truth: dict | None = None) -> str:
@@ -69,9 +118,10 @@ def render_markdown(d: dict, figures: list[str], truth: dict | None = None) -> s
         lines.append(f"| {label} | " + " | ".join(row) + " |")
     if pw.get("available") and isinstance(pw.get("k_from_G0_beta_g_per_mm"), dict):
         lines += ["", f"Paper's Fig. 3 (Eq. 15): k = "
-                      f"{pw['k_from_G0_beta_g_per_mm']['value']:.5g} g/mm. "
-                      "The straight line of Fig. 2 is the weak-spring limit of Eq. (9) and is "
-                      "biased; the joint fit of the exact model is the answer."]
+                      f"{pw['k_from_G0_beta_g_per_mm']['value']:.5g} g/mm."]
+    against = paper_way_against_joint(d)
+    if against:
+        lines += ["", against]
     lines += ["", "## Loads used", "", d["loads_used"]["reason"], "",
               "## Per recording", "",
               "| file | ke (g/mm) | M (g) | D (g*s/mm) | rates (1/s) | alpha | beta | "
