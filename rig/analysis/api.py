@@ -234,7 +234,8 @@ def fit_eq8(response: FrequencyResponse, *, f_lo_hz: float = 0.5, f_hi_hz: float
     Raises
     ------
     ParameterError
-        What :func:`rig.analysis.fitting.fit_second_order` refuses (a band
+        ``response`` not a FrequencyResponse, or what
+        :func:`rig.analysis.fitting.fit_second_order` refuses (a band
         with fewer than 3 frequencies, bad weights).
 
     Examples
@@ -251,6 +252,10 @@ def fit_eq8(response: FrequencyResponse, *, f_lo_hz: float = 0.5, f_hi_hz: float
     >>> round(fit.alpha_per_s, 6), round(fit.beta_per_s, 6), round(fit.G0, 9)
     (35.0, 13.0, 0.05)
     """
+    if not isinstance(response, FrequencyResponse):
+        raise ParameterError(f"response = {response!r:.60} is a {type(response).__name__}; "
+                             "allowed: a rig FrequencyResponse (rig.frequency_response)",
+                             arguments=("response",))
     if isinstance(weights, str):
         if weights != "auto":
             raise ParameterError(f"weights = {weights!r} is not allowed; allowed: 'auto', "

@@ -37,11 +37,12 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Iterable
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from rig.errors import ParameterError
+from rig.errors import ParameterError, check_range
 from rig.model.params import Muscle
 from rig.io.identifiable import check_for_identify
 from rig.io.input_recording import InputRecording, from_rig_recording
@@ -131,8 +132,8 @@ def check_options(*, method: str = "freq", delay="auto", fix: dict | None = None
     ParameterError
         Naming the argument: an unknown ``method``, ``delay`` not ``"auto"`` nor
         0 <= delay < 1 s, ``method="sysid"`` with ``delay="auto"`` (mujoco.sysid
-        does not fit a delay), a bad ``fix``, ``seed``, ``nthread`` or
-        ``linear_band``, an ``allow_misfit`` that is not True or False.
+        does not fit a delay), a bad ``fix``, ``seed``, ``nthread``,
+        ``f_max_hz``, ``progress`` or ``linear_band``, an ``allow_misfit`` that is not True or False.
 
     Examples
     --------
@@ -169,6 +170,13 @@ def check_options(*, method: str = "freq", delay="auto", fix: dict | None = None
     if linear_band not in LINEAR_BANDS:
         raise ParameterError(f"linear_band = {linear_band!r} is not allowed; allowed: "
                              + ", ".join(repr(b) for b in LINEAR_BANDS))
+    if isinstance(f_max_hz, bool):
+        raise ParameterError(f"f_max_hz = {f_max_hz!r} is not a number; allowed: > 0 and "
+                             "finite Hz", arguments=("f_max_hz",))
+    check_range("f_max_hz", f_max_hz, "Hz")
+    if progress is not None and not callable(progress):
+        raise ParameterError(f"progress = {progress!r} is not callable; allowed: None or a "
+                             "function progress(done, total)", arguments=("progress",))
     if not isinstance(allow_misfit, (bool, np.bool_)):   # "no" is truthy: never guess
         raise ParameterError(f"allow_misfit = {allow_misfit!r} is not allowed; allowed: True "
                              "or False", arguments=("allow_misfit",))
@@ -178,6 +186,14 @@ def check_options(*, method: str = "freq", delay="auto", fix: dict | None = None
 def _as_inputs(inputs) -> list:
     if isinstance(inputs, (InputRecording, Recording)):
         inputs = [inputs]
+    if isinstance(inputs, (str, os.PathLike)):
+        raise ParameterError(f"inputs = {str(inputs)!r} is a path; read files with "
+                             "rig.identify.load_inputs([...]) and pass what it returns",
+                             arguments=("inputs",))
+    if not isinstance(inputs, Iterable):
+        raise ParameterError(f"inputs = {inputs!r} is a {type(inputs).__name__}; allowed: a "
+                             "list of InputRecording (rig.identify.load_inputs, "
+                             "InputRecording.from_arrays) or Recording", arguments=("inputs",))
     inputs = [as_input(r, i) for i, r in enumerate(inputs)]
     if not inputs:
         raise ParameterError("inputs must be a non-empty list of InputRecording "
@@ -209,7 +225,8 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
     fix : dict, optional
         Parameters held (ki, kp, B, C, beta; not all five): ``{"beta": 13.05}``
         in SI, or strings as ``--fix`` takes them, ``{"ki": "380"}`` in g/mm
-        (:func:`rig.identify.fixed.check_fix`).
+        (:func:`rig.identify.fixed.check_fix`); or ``--fix``'s own form,
+        ``"beta=13.05"`` (several: ``"beta=13.05, ki=380"``).
     seed : int
         Seeds the bootstrap of the rates' intervals: same inputs and seed,
         same result dictionary.

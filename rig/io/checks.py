@@ -268,6 +268,9 @@ def _numbers(where, values, label: str, what: str) -> np.ndarray:
     if a is None:
         raise input_error(where, f"{label} must be real {what}; got complex values (dtype "
                                  f"{raw.dtype})")
+    if a.ndim == 0:
+        raise input_error(where, f"{label} must be a 1-D array of {what}; got one "
+                                 f"{type(values).__name__} ({values!r:.40})")
     if a.ndim != 1:
         raise input_error(where, f"{label} must be a 1-D array of {what}; got shape {a.shape}")
     return np.ascontiguousarray(a)

@@ -9,6 +9,7 @@ periods, realisation) for any of them. Units: SI (N, s, Hz).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,6 +28,8 @@ from rig.theory.sampled import StimulusLayout
 
 __all__ = ["ARBITRARY_SUB", "InputRecording", "from_rig_recording", "periodic_design"]
 
+#: The order of :meth:`InputRecording.from_arrays`'s arguments, told where one is misplaced.
+ORDER = "the arguments are from_arrays(force_N, fs_hz, stimulus_times_s, load)"
 #: Sub-grid for stimulus times that fall between samples (NWB event times): an
 #: event is placed to within interval/(2*ARBITRARY_SUB) (+-8 us at 1 kHz).
 ARBITRARY_SUB = 64
@@ -190,7 +193,9 @@ class InputRecording:
         ------
         ParameterError
             One line, ``{name}: ...``, naming the argument, its value and
-            what is allowed: the checks of a lab CSV or NWB file.
+            what is allowed: the checks of a lab CSV or NWB file, and an
+            argument of the wrong type (a swapped ``fs_hz`` or ``load`` says
+            the arguments' order; ``name`` a string, ``meta`` a dict).
 
         Examples
         --------
@@ -206,7 +211,16 @@ class InputRecording:
         ...
         rig.errors.ParameterError: arrays: force_N has 10 samples; at least 64 are needed
         """
-        where = str(name)
+        if not isinstance(name, str):
+            raise ParameterError(f"name = {name!r} must be a string (the recording in "
+                                 "messages and the output)", arguments=("name",))
+        where = name
+        if meta is not None and not isinstance(meta, Mapping):
+            raise input_error(where, f"meta = {meta!r:.60} is a {type(meta).__name__}; "
+                                     "allowed: None or a dict", arguments=("meta",))
+        if np.ndim(fs_hz) != 0 or isinstance(fs_hz, Load):
+            raise input_error(where, f"fs_hz is a {type(fs_hz).__name__}, not one number; "
+                                     f"allowed: a rate > 0 Hz ({ORDER})", arguments=("fs_hz",))
         try:
             interval = 1.0 / check_range("fs_hz", fs_hz, "Hz", low=0.0)
         except ParameterError as exc:
@@ -220,8 +234,13 @@ class InputRecording:
             raise input_error(where, f"average_steps = {average_steps!r} is out of range; "
                                      "allowed: an integer >= 1 (1: point samples)")
         if not isinstance(load, Load):
-            raise input_error(where, f"load = {load!r} must be a rig.Load (e.g. "
-                                     "rig.Load.from_paper_units(ke=66), or rig.Load.isometric())")
+            raise input_error(where, f"load = {load!r:.60} must be a rig.Load (e.g. "
+                                     "rig.Load.from_paper_units(ke=66), or rig.Load.isometric"
+                                     f"()) ({ORDER})", arguments=("load",))
+        for label, value in (("force_N", force_N), ("stimulus_times_s", stimulus_times_s)):
+            if isinstance(value, Load):
+                raise input_error(where, f"{label} is a rig.Load; allowed: an array ({ORDER})",
+                                  arguments=(label,))
         force, times = checked_samples(where, force_N, stimulus_times_s, force_label="force_N",
                                        stimuli_label="stimulus_times_s", at="index", base=0)
         design = periodic_design(where, float(interval), force.size, period_s=period_s,
