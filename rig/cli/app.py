@@ -65,7 +65,43 @@ def build_parser():
                 raise
             continue
         mod.register(sub)
+    _give_once(p)
     return p
+
+
+class _GivenOnce:
+    """An option that takes one value refuses a second (argparse alone keeps the last).
+
+    Mixed into each such action of every command by :func:`_give_once`;
+    ``append`` options (``rig identify --fix``), positionals and flags (a
+    second ``--json`` loses nothing) keep argparse's own behaviour.
+    """
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from rig.errors import ParameterError
+        first = getattr(self, "_first", None)
+        if first is not None and first[0] is namespace:      # one parser parses many lines
+            raise ParameterError(f"{option_string} given twice ({_words(first[1])}, "
+                                 f"{_words(values)}); give it once")
+        self._first = (namespace, values)
+        super().__call__(parser, namespace, values, option_string)
+
+
+def _words(values) -> str:
+    return " ".join(values) if isinstance(values, list) else str(values)
+
+
+def _give_once(parser) -> None:
+    """Make every value-taking option of ``parser`` and its sub-commands a :class:`_GivenOnce`."""
+    import argparse
+    kinds: dict[type, type] = {}
+    for a in parser._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for sub in dict.fromkeys(a.choices.values()):
+                _give_once(sub)
+        elif a.option_strings and type(a) is argparse._StoreAction:
+            cls = kinds.setdefault(type(a), type("GivenOnce", (_GivenOnce, type(a)), {}))
+            a.__class__ = cls
 
 
 def _check_environment() -> None:

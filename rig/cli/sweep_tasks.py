@@ -192,6 +192,7 @@ class CommandTask:
         where_of = {k: "[fixed]" for k in spec.fixed}
         where_of.update({o: a.source for a in spec.axes for o in a.options})
         self._check_names(known, where_of, f"rig {self.name}")
+        check_lists(spec, known)
         if not self.seeded and spec.seeds != 1:
             raise ParameterError(f"{spec.source_name}: seeds = {spec.seeds}, but rig {self.name} "
                                  "has no --seed (every repeat would be the same); allowed: "
@@ -209,6 +210,28 @@ class CommandTask:
                 hint = f"; did you mean {near[0]!r}?" if near else \
                     f"; see '{cmd} --help' for its options"
                 raise ParameterError(f"{where} {k}: {cmd} has no option --{k}{hint}")
+
+
+def check_lists(spec, known: dict) -> None:
+    """Refuse a list for an option that takes one value (``C = [["200", "300"]]``).
+
+    A list is an option given once per item (``--C 200 --C 300``), which only
+    an option meant to repeat takes; the parser would refuse the second, but
+    here the message names the place in the SPEC and the value as written.
+    """
+    import argparse
+    import json
+    places = [(f"[fixed] {k}", k, v) for k, v in spec.fixed.items()]
+    places += [(a.source if a.source.startswith("[axes]") else f"{a.source} {o}", o, v)
+               for a in spec.axes for vs in a.values for o, v in zip(a.options, vs)]
+    places += [(f"[[recording]] {n} {k}", k, v) for n, r in enumerate(spec.recordings, 1)
+               for k, v in r.items()]
+    for where, k, v in places:
+        if isinstance(v, list) and not isinstance(known[k], argparse._AppendAction):
+            raise ParameterError(f"{spec.source_name}: {where} = {json.dumps(v)}: --{k} takes "
+                                 "one value (a list would give it once per item); allowed: "
+                                 f"one value in each place, e.g. {k} = {json.dumps(v[0])} or, "
+                                 f"on an axis, {k} = {json.dumps(v)}")
 
 
 def check_points(spec, check) -> None:
@@ -340,6 +363,7 @@ class IdentifyTask(CommandTask):
                                          "one muscle; set it in [fixed] or [axes]")
                 where_of.setdefault(k, f"[[recording]] {n}")
         self._check_names(known, where_of, "rig response")
+        check_lists(spec, known)
         ident = _options("identify")
         for k in spec.identify:
             if k in IDENTIFY_EXCLUDED or k.replace("-", "_") in IDENTIFY_EXCLUDED:
