@@ -73,7 +73,11 @@ Gaussian noise are independent), so ``R ~ F(nu_t, nu_n)`` exactly;
 ``p = 1 - F_cdf(R)``. ``floor`` is an optional known variance that is not
 noise, repeats every period and differs between realisations - the aliasing
 of the block-averaged force (:func:`aliasing_floor`); adding a known constant
-to the denominator only makes the test conservative. Holm's step-down
+to the denominator only makes the test conservative. So is the float64
+round-off of the spectra (rig.analysis.line_spectra.roundoff_floor), always
+added: without noise or aliasing (a step equal to the sample interval) the
+realisations of an exact linear model still differ at round-off level, and
+that must never read as distortion. Holm's step-down
 procedure over the n bands tested (sort p ascending; reject while ``p_(i) <=
 alpha/(n - i + 1)``) holds the family-wise false-alarm rate at ``alpha``
 under any dependence; ``detected`` is any rejection (that is the Bonferroni
@@ -173,7 +177,7 @@ class BLAEstimate:
     dof_total, dof_noise : float
         Degrees of freedom ``2 nb (M-1)`` and ``2 nb M (P-1)``.
     ratio : numpy.ndarray
-        The detection statistic ``total / (noise + floor)``.
+        The detection statistic ``total / (noise + floor + roundoff)``.
     p_value : numpy.ndarray
         ``1 - F_cdf(ratio; dof_total, dof_noise)`` per band.
     coherence : numpy.ndarray
@@ -184,6 +188,10 @@ class BLAEstimate:
         P, M, nb.
     form : str
         ``"h1"`` (the rig's choice) or ``"ratio"`` (the textbook mean of G_m).
+    roundoff_var : numpy.ndarray
+        (N*s/impulse)^2: the float64 round-off floor of the spectra
+        (rig.analysis.line_spectra.roundoff_floor), in the detection rule's
+        denominator beside ``floor_var``; 0 (or None) for spectra without one.
     """
 
     frequency_hz: np.ndarray
@@ -210,6 +218,7 @@ class BLAEstimate:
     realisations: int
     bins_per_band: int
     form: str = "h1"
+    roundoff_var: np.ndarray | None = None
 
     @property
     def gain(self) -> np.ndarray:
@@ -353,10 +362,18 @@ def best_linear_approximation(spectra: PeriodicSpectra, *, bins_per_band: int = 
     white = float(np.mean(np.abs(spectra.U) ** 2))
     floor = (np.zeros(nbands) if floor_gain is None
              else band(np.asarray(floor_gain, dtype=float)[:K] ** 2) * white / ubar)
+    # The float64 round-off floor (rig.analysis.line_spectra.roundoff_floor):
+    # the output's own, and the input's phase error through the line's gain.
+    roundoff = np.zeros(nbands)
+    if spectra.roundoff_out_var is not None:
+        ro = np.asarray(spectra.roundoff_out_var, dtype=float)[:K].copy()
+        if spectra.roundoff_in_var is not None:
+            ro += np.abs(Gk) ** 2 * np.asarray(spectra.roundoff_in_var)[:, :K].mean(axis=0)
+        roundoff = band(ro) / ubar
     nu_t, nu_n = 2.0 * nb * (M - 1), 2.0 * nb * M * (P - 1)
     raw = total_var - noise_var
     with np.errstate(divide="ignore", invalid="ignore"):
-        denom = noise_var + floor
+        denom = noise_var + floor + roundoff
         ratio = np.where(denom > 0, total_var / np.where(denom > 0, denom, 1.0),
                          np.where(total_var > 0, np.inf, 1.0))
     p = stats.f.sf(ratio, nu_t, nu_n)
@@ -370,6 +387,7 @@ def best_linear_approximation(spectra: PeriodicSpectra, *, bins_per_band: int = 
         band_lo_hz=fb[:, 0], band_hi_hz=fb[:, -1], G=G,
         bla_var=bla_var, noise_var=noise_var, total_var=total_var,
         distortion_var=np.maximum(raw, 0.0), distortion_var_raw=raw, floor_var=floor,
+        roundoff_var=roundoff,
         bla_var_ci=_chi2_interval(bla_var, nu_t), noise_var_ci=_chi2_interval(noise_var, nu_n),
         distortion_var_ci=difference_interval(total_var, nu_t, noise_var, nu_n),
         dof_total=nu_t, dof_noise=nu_n, ratio=ratio, p_value=p, coherence=coh,
@@ -437,7 +455,8 @@ def detect_nonlinear_distortion(est: BLAEstimate, *, alpha: float = ALPHA,
     p = est.p_value[idx]
     rej = idx[holm_reject(p, alpha)]
     with np.errstate(divide="ignore", invalid="ignore"):
-        dnr = est.distortion_var[idx] / (est.noise_var[idx] + est.floor_var[idx])
+        ro = 0.0 if est.roundoff_var is None else est.roundoff_var[idx]
+        dnr = est.distortion_var[idx] / (est.noise_var[idx] + est.floor_var[idx] + ro)
     pos = dnr[np.isfinite(dnr) & (dnr > 0)]
     inf = np.any(np.isinf(dnr))
     max_db = None if (pos.size == 0 and not inf) else (

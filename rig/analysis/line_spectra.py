@@ -22,11 +22,17 @@ from rig.analysis.dft import boxcar_response, impulse_dft
 from rig.errors import ParameterError
 
 __all__ = ["PeriodicSpectra", "aliasing_floor", "period_times_from_record",
-           "periodic_spectra", "spectra_from_records"]
+           "periodic_spectra", "roundoff_floor", "spectra_from_records"]
 
 #: Two stimulus trains are the same period's if their times agree to this
 #: fraction of the sample interval.
 PERIOD_TOLERANCE = 1e-6
+#: Roundings per force sample behind the output's round-off floor: the
+#: engine's state and force (a few ulps each step; :func:`roundoff_floor`).
+SAMPLE_ROUNDINGS = 4
+#: Roundings per stimulus behind the input's phase error: 2 pi, f_k = k/T,
+#: their product with t_i, and t_i itself as a difference of record times.
+PHASE_ROUNDINGS = 4
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,12 +49,19 @@ class PeriodicSpectra:
         Output spectrum per realisation and measured period, N*s, shape (M, P, K).
     period_s : float
         T, s.
+    roundoff_out_var, roundoff_in_var : numpy.ndarray, optional
+        The float64 round-off floor (:func:`roundoff_floor`): the output
+        spectrum's, N^2 s^2 per line, shape (K,), and the input spectrum's
+        phase error per realisation, impulses^2 per line, shape (M, K). None
+        (no floor) for spectra built by hand.
     """
 
     frequency_hz: np.ndarray
     U: np.ndarray
     Y: np.ndarray
     period_s: float
+    roundoff_out_var: np.ndarray | None = None
+    roundoff_in_var: np.ndarray | None = None
 
 
 def period_times_from_record(stimulus_times_s, layout, fs: float) -> list[np.ndarray]:
@@ -133,7 +146,80 @@ def periodic_spectra(y, layout, period_times_s, fs: float, *, average_steps: int
     U = np.stack([impulse_dft(tm, f) for tm in period_times_s])
     if np.any(np.all(np.abs(U) == 0.0, axis=1)):
         raise ParameterError("a realisation has no stimulus; allowed: trains with stimuli")
-    return PeriodicSpectra(frequency_hz=f, U=U, Y=Y, period_s=T)
+    out_var, in_var = roundoff_floor(y, n, f, period_times_s, fs,
+                                     record_s=layout.n_samples / fs,
+                                     boxcar=boxcar_response(f, average_steps, step_s))
+    return PeriodicSpectra(frequency_hz=f, U=U, Y=Y, period_s=T, roundoff_out_var=out_var,
+                           roundoff_in_var=in_var)
+
+
+def roundoff_floor(y, samples_per_period: int, frequency_hz, period_times_s, fs: float, *,
+                   record_s: float, boxcar=1.0) -> tuple[np.ndarray, np.ndarray]:
+    """The float64 round-off of the line spectra: a floor below which nothing is distortion.
+
+    A noise-free linear run still scatters between realisations at round-off
+    level, and without noise or aliasing nothing else is there to compare it
+    with. Two sources, bounded with ``eps`` = float64's machine epsilon:
+
+    * the output: each force sample carries ``SAMPLE_ROUNDINGS`` ulps of the
+      signal's scale ``S = max|y|`` (the engine's state and force), and the
+      FFT of n samples adds about ``log2(n)`` more (relative to ``S sqrt(n)``);
+      taken as independent per sample, a line ``sum_j e_j exp(..)/fs`` has
+      variance ``n (c eps S)^2 / fs^2``, ``c = SAMPLE_ROUNDINGS + log2(n)``,
+      divided by the block mean's ``|boxcar|^2`` as the spectrum is;
+    * the input: ``exp(-2j pi f_k t_i)`` is evaluated at a phase whose
+      rounding error is ``PHASE_ROUNDINGS eps 2 pi f_k (t_i + record_s)`` (the
+      product's roundings, and t_i carried as a difference of times up to
+      the record's length); independent per stimulus, ``U_m(k)`` is off by
+      the root of their sum of squares. At 200 Hz in a 48 s record that is
+      ~1e-11 of a line: the output's error is ``|G|^2`` times it.
+
+    Parameters
+    ----------
+    y : array_like
+        The output, N.
+    samples_per_period : int
+        n, samples per period.
+    frequency_hz : numpy.ndarray
+        Lines, Hz, shape (K,).
+    period_times_s : sequence of array_like
+        Per realisation, its stimulus times within one period, s.
+    fs : float
+        Sampling rate, Hz.
+    record_s : float
+        Length of the record the times were taken from, s.
+    boxcar : array_like
+        The block mean's response at each line (divided out of Y).
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        Output floor, N^2 s^2 per line, shape (K,); input floor per
+        realisation, impulses^2 per line, shape (M, K).
+
+    Examples
+    --------
+    Unit samples, 1000 per period at 1 kHz: ``c = 4 + log2(1000)``:
+
+    >>> o, i = roundoff_floor(np.ones(4000), 1000, np.array([1.0]), [np.array([0.5])], 1e3,
+    ...                       record_s=4.0)
+    >>> c = 4 + np.log2(1000)
+    >>> bool(np.isclose(o[0], 1000 * (c * np.finfo(float).eps) ** 2 / 1e6))
+    True
+    """
+    eps = float(np.finfo(float).eps)
+    f = np.asarray(frequency_hz, dtype=float)
+    n = int(samples_per_period)
+    yv = np.asarray(y, dtype=float)
+    scale = float(np.max(np.abs(yv))) if yv.size else 0.0
+    c = SAMPLE_ROUNDINGS + math.log2(max(n, 2))
+    out_var = n * (c * eps * scale) ** 2 / fs ** 2 / np.abs(np.asarray(boxcar)) ** 2
+    out_var = np.broadcast_to(out_var, f.shape).astype(float)
+    in_var = np.stack([
+        ((PHASE_ROUNDINGS * eps * 2.0 * np.pi * f[:, None]
+          * (np.abs(np.asarray(tm, dtype=float))[None, :] + record_s)) ** 2).sum(axis=1)
+        for tm in period_times_s])
+    return out_var, in_var
 
 
 def spectra_from_records(records, fs: float, period_s: float, periods: int, *,
