@@ -57,6 +57,27 @@ def noise_seed_sequence(seed: int, load: Load, noise_seed: int | None = None) ->
     return np.random.SeedSequence([int(seed), 1, *words])
 
 
+def _std(x) -> float:
+    """``np.std(x)`` without squaring tiny numbers: scaled by a power of two first.
+
+    Below ~1e-154 N a force's square underflows and ``np.std`` returns 0
+    (no noise at all). Scaling by ``2**-e`` (e the exponent of max|x|) and
+    back is exact in float64, so for ordinary forces the result is
+    bit-for-bit ``np.std(x)``.
+
+    Examples
+    --------
+    >>> float(_std(np.array([0.0, 2e-200]))) == 1e-200
+    True
+    """
+    x = np.asarray(x, dtype=float)
+    top = float(np.max(np.abs(x))) if x.size else 0.0
+    if top == 0.0 or not math.isfinite(top):
+        return float(np.std(x))
+    e = math.frexp(top)[1]
+    return math.ldexp(float(np.std(np.ldexp(x, -e))), e)
+
+
 def add_noise(rec, noise_fraction: float, seed: int, *, noise_seed: int | None = None):
     """The recording with seeded white Gaussian noise on the transducer force.
 
@@ -95,7 +116,7 @@ def add_noise(rec, noise_fraction: float, seed: int, *, noise_seed: int | None =
         return rec
     last = rec.stimulus_times_s.max() if rec.stimulus_times_s.size else rec.time_s[-1]
     train = rec.g_N[rec.time_s <= last]
-    sd = fraction * float(np.std(train if train.size > 1 else rec.g_N))
+    sd = fraction * _std(train if train.size > 1 else rec.g_N)
     rng = np.random.default_rng(noise_seed_sequence(seed, rec.load, noise_seed))
     g = rec.g_N + sd * rng.standard_normal(rec.g_N.size)
     meta = {**rec.meta, "noise_fraction": fraction, "noise_sd_N": sd,
