@@ -53,9 +53,10 @@ def paper_way_against_joint(d: dict) -> str | None:
     """The paper's way (Figs. 2-3) measured against the joint fit of the exact model.
 
     For each parameter both give (B, kp, ki, C, k), the paper's value as a
-    percentage above (+) or below (-) the value of the joint fit of the
-    method that gave the answer (``d["method"]``), and whether the paper's
-    value lies outside or inside the joint fit's 95 % interval.
+    percentage above (+) or below (-) the answer's value (``d["parameters"]``:
+    the joint fit of ``freq``, of ``time`` where only it ran, or of
+    ``sysid``), and whether the paper's value lies outside or inside the
+    answer's 95 % interval.
 
     Parameters
     ----------
@@ -70,7 +71,9 @@ def paper_way_against_joint(d: dict) -> str | None:
     pw = d.get("paper_way") or {}
     if not pw.get("available"):
         return None
-    joint = d["methods"][d["method"]]["parameters"]
+    joint = d["parameters"]
+    method = d["method"] if d["method"] == "sysid" else \
+        ("freq" if "freq" in d["methods"] else "time")
     diffs, outside, inside = [], [], []
     for key, label in _LABELS.items():
         p, j = _value(pw.get(key)), _value(joint.get(key))
@@ -87,7 +90,7 @@ def paper_way_against_joint(d: dict) -> str | None:
     if outside or inside:
         where.append("outside the joint fit's 95 % interval: " + (", ".join(outside) or "none"))
         where.append("inside it: " + (", ".join(inside) or "none"))
-    return (f"The paper's way against the joint fit of the exact model (`{d['method']}`), "
+    return (f"The paper's way against the joint fit of the exact model (`{method}`), "
             "as a difference from the joint fit's value: " + ", ".join(diffs)
             + ("; " + "; ".join(where) if where else "") + ".")
 

@@ -51,7 +51,7 @@ def test_sentence_states_the_run_s_differences_and_intervals(runs, name):
     d = runs[name]
     sentence = paper_way_against_joint(d)
     diffs, outside, inside = _parsed(sentence)
-    joint = d["methods"][d["method"]]["parameters"]
+    joint = d["methods"]["freq"]["parameters"]      # the default method's answer
     assert set(diffs) == set(_KEYS)
     for short, key in _KEYS.items():
         p, j = d["paper_way"][key]["value"], joint[key]["value"]
@@ -69,6 +69,20 @@ def test_sentence_follows_the_run(runs):
     # a fixed verdict would say the same of both
     b = {n: _parsed(paper_way_against_joint(d))[0]["B"] for n, d in runs.items()}
     assert b["long"] > 0 > b["short"]
+
+
+def test_with_both_methods_the_sentence_measures_freq_s_answer():
+    truth = rig.Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
+    loads = [rig.Load.from_paper_units(ke=ke) for ke in (10, 30, 60)] + [rig.Load.isometric()]
+    recs = [synthetic_recording(truth, ld, duration_s=2.0, seed=i, noise_fraction=0.05)
+            for i, ld in enumerate(loads)]
+    d = rig.identify(recs, method="both").to_dict()
+    sentence = paper_way_against_joint(d)
+    assert "(`freq`)" in sentence
+    p, j = d["paper_way"]["B_g_s_per_mm"]["value"], d["methods"]["freq"]["parameters"][
+        "B_g_s_per_mm"]["value"]
+    # printed to 3 significant figures: within half a unit of the third
+    assert _parsed(sentence)[0]["B"] == pytest.approx(100 * (p - j) / j, rel=5e-3)
 
 
 def test_no_sentence_without_the_paper_s_way(runs):
