@@ -48,7 +48,7 @@ from rig.io.identifiable import check_for_identify
 from rig.io.input_recording import InputRecording, from_rig_recording
 from rig.io.recording import Recording
 from rig.identify.fixed import NAMES, check_fix
-from rig.identify.adequacy.linearity import LINEAR_BANDS, meter
+from rig.identify.adequacy.linearity import LINEAR_BANDS, check_realisations, meter
 from rig.identify.adequacy.shared_beta import shared_beta
 from rig.identify.answer import method_result
 from rig.identify.paper import paper_way
@@ -199,6 +199,7 @@ def _as_inputs(inputs) -> list:
         raise ParameterError("inputs must be a non-empty list of InputRecording "
                              "(rig.identify.load_inputs) or Recording")
     check_for_identify(inputs)      # something to identify from, and each recording once
+    check_realisations(inputs)      # and each realisation of a periodic experiment once
     return inputs
 
 

@@ -293,12 +293,16 @@ class InputRecording:
 
 
 def periodic_design(where, interval_s: float, n_samples: int, *, period_s=None, periods=None,
-                    realisation=None, experiment=None) -> dict:
+                    realisation=None, experiment=None, warnings=()) -> dict:
     """The periodic-design fields of one input, checked (empty when none is given).
 
     ``period_s`` (s, a whole number of samples) and ``periods`` (>= 2) go
     together, and the record must hold ``periods + 1`` periods (the first is
     the transient); ``realisation`` (>= 1) and ``experiment`` (a name) need them.
+    A record longer than that is taken with a note added to ``warnings`` (the
+    input's own, returned with the fields): the meter (rig.analysis.bla) leaves
+    the samples after the last period out while the fits use them all, and a
+    wrong ``period_s`` or ``periods`` reads so too.
 
     Raises
     ------
@@ -333,9 +337,16 @@ def periodic_design(where, interval_s: float, n_samples: int, *, period_s=None, 
                                  "integer >= 1")
     if experiment is not None and (not isinstance(experiment, str) or not experiment):
         raise input_error(where, f"experiment = {experiment!r} must be a name (a string)")
+    need = (periods + 1) * n
+    notes = tuple(warnings)
+    if n_samples > need:
+        notes += (f"{where}: has {n_samples} samples, {n_samples - need} "
+                  f"({(n_samples - need) * interval_s:g} s) after one transient period and "
+                  f"{periods} periods of {T:g} s: the nonlinear-distortion meter leaves them "
+                  "out, the fits use them; check period_s and periods",)
     return {"period_s": n * interval_s, "periods": int(periods),
             "realisation": None if realisation is None else int(realisation),
-            "experiment": experiment}
+            "experiment": experiment, "warnings": notes}
 
 
 def from_rig_recording(rec: Recording, name: str, load: Load | None = None) -> InputRecording:

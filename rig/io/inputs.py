@@ -184,7 +184,7 @@ def _with_design(rec: InputRecording, e) -> InputRecording:
         raise input_error(e.where, "is a rig recording with its own periodic design; give "
                                    "period_s, periods, realisation, experiment only for a "
                                    "lab's files")
-    design = periodic_design(e.where, rec.interval_s, rec.n_samples,
+    design = periodic_design(e.where, rec.interval_s, rec.n_samples, warnings=rec.warnings,
                              **{k: getattr(e, k) for k in keys})
     return replace(rec, **design)
 

@@ -15,6 +15,7 @@ from rig import Load
 from rig.analysis.api import fit_eq8
 from rig.errors import ParameterError
 from rig.identify import identify
+from rig.identify.adequacy.linearity import check_realisations
 from rig.identify.api import check_options
 from rig.identify.fixed import check_fix
 from rig.io.input_recording import InputRecording
@@ -117,3 +118,76 @@ def test_from_arrays_names_a_misplaced_or_mistyped_argument(args, kw, found, nam
         InputRecording.from_arrays(*args, **kw)
     if named is not None:
         assert err.value.arguments == (named,)
+
+
+# --------------------------------------------------------------------------- realisations
+
+def lab_realisation(train_seed, noise_seed, *, realisation, extra=0, fs=1000.0,
+                    period_s=2.0, periods=2, name=None):
+    """One file of a lab's periodic experiment, as arrays: a two-rate low-pass (13 and 34
+    1/s, G0 0.3 N*s/impulse, impulse invariance) driven by a 20/s Bernoulli train repeated
+    periods + 1 times, 1 % noise; ``extra`` samples of the train's next period after it."""
+    from scipy import signal
+    n = int(period_s * fs)
+    once = (np.random.default_rng(train_seed).random(n) < 20.0 / fs).astype(float)
+    counts = np.tile(once, periods + 2)[:(periods + 1) * n + extra]
+    p1, p2 = np.exp(-13.0 / fs), np.exp(-34.0 / fs)
+    y = signal.lfilter([0.0, 0.3 * 13.0 * 34.0 / 21.0 * (p1 - p2)],
+                       [1.0, -(p1 + p2), p1 * p2], counts)
+    y = y + 0.01 * np.std(y) * np.random.default_rng(noise_seed).standard_normal(y.size)
+    times = np.repeat(np.arange(counts.size), counts.astype(int)) / fs
+    return InputRecording.from_arrays(y, fs, times, Load.from_paper_units(ke=66),
+                                      name=name or f"r{realisation}.csv", period_s=period_s,
+                                      periods=periods, realisation=realisation)
+
+
+def test_two_files_with_one_realisation_label_are_refused_naming_both():
+    recs = [lab_realisation(1, 11, realisation=1, name="a.csv"),
+            lab_realisation(2, 12, realisation=2, name="b.csv"),
+            lab_realisation(3, 13, realisation=1, name="c.csv")]
+    with pytest.raises(ParameterError, match=r"c.csv: realisation = 1 is also a.csv's") as err:
+        identify(recs)
+    assert err.value.arguments == ("realisation",)
+
+
+def test_one_train_played_twice_under_two_labels_is_refused_naming_both():
+    """Independent noise, so the samples differ (check_for_identify passes); one train."""
+    recs = [lab_realisation(1, 11, realisation=1, name="a.csv"),
+            lab_realisation(1, 12, realisation=2, name="b.csv")]
+    with pytest.raises(ParameterError, match=r"b.csv: has the same stimulus samples as a.csv"):
+        identify(recs)
+
+
+def test_distinct_realisations_pass_the_check():
+    check_realisations([lab_realisation(k, 10 + k, realisation=k) for k in (1, 2, 3)])
+
+
+def test_a_file_longer_than_its_periods_is_taken_with_a_note():
+    exact = lab_realisation(1, 11, realisation=1)
+    assert exact.warnings == ()
+    longer = lab_realisation(1, 11, realisation=1, extra=500)
+    assert longer.warnings == (
+        "r1.csv: has 6500 samples, 500 (0.5 s) after one transient period and 2 periods of "
+        "2 s: the nonlinear-distortion meter leaves them out, the fits use them; check "
+        "period_s and periods",)
+
+
+def test_rig_identify_refuses_a_repeated_realisation_label_with_exit_2(tmp_path, capsys):
+    from rig.cli import main
+    tables = []
+    for k, label in ((1, 1), (2, 1)):
+        rec = lab_realisation(k, 10 + k, realisation=label)
+        counts = np.bincount(np.round(rec.stimulus_times_s * 1000.0).astype(int),
+                             minlength=rec.n_samples)
+        (tmp_path / f"r{k}.csv").write_text("time_s,force_N,stimulus\n" + "".join(
+            f"{i / 1000.0:.4f},{f:.9f},{c}\n" for i, (f, c) in enumerate(zip(rec.g_N, counts))))
+        tables.append(f'[[recording]]\nfile = "r{k}.csv"\nke = 66\nperiod_s = 2\nperiods = 2\n'
+                      f"realisation = {label}\n")
+    (tmp_path / "lab.toml").write_text("\n".join(tables))
+    assert main(["identify", str(tmp_path / "lab.toml"), "--quiet"]) == 2
+    # the readers' notes on counted stimuli first, then the one line of the refusal
+    err = [ln for ln in capsys.readouterr().err.strip().splitlines()
+           if not ln.startswith("warning: ")]
+    assert len(err) == 1 and "r2.csv: realisation = 1 is also " in err[0], err
+    assert err[0].endswith("r1.csv's: each realisation of an experiment is one file with a "
+                           "label of its own (1, 2, ...)")

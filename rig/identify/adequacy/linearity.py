@@ -34,8 +34,8 @@ from rig.errors import ParameterError
 from rig.identify.methods.residual import Prepared
 from rig.model.periodic import PeriodicLayout
 
-__all__ = ["LINEAR_BANDS", "band_prepared", "experiments", "linear_band", "meter",
-           "periodic_fields"]
+__all__ = ["LINEAR_BANDS", "band_prepared", "check_realisations", "experiments", "linear_band",
+           "meter", "periodic_fields"]
 
 #: Values of identify's ``linear_band``: the whole band, or the meter's choice.
 LINEAR_BANDS = ("full", "auto")
@@ -86,6 +86,47 @@ def experiments(inputs) -> list[tuple[str, list[int]]]:
                                                                if ld.D else ""))
         groups.setdefault(key, (label, []))[1].append(i)
     return list(groups.values())
+
+
+def check_realisations(inputs) -> None:
+    """Refuse an experiment of a lab's files whose realisations are not distinct.
+
+    The meter's distortion is the spread between realisations, each a train of
+    its own (rig.analysis.bla): two files labelled with one ``realisation``, or
+    one train played twice (the same stimulus samples under two labels), would
+    count one realisation twice and hide the distortion. A rig file's own
+    layout holds its realisations and is not checked here.
+
+    Parameters
+    ----------
+    inputs : sequence of InputRecording
+
+    Raises
+    ------
+    ParameterError
+        ``{file}: ...`` naming both files: the same ``realisation`` label, or
+        the same stimulus samples.
+    """
+    for _label, idx in experiments(inputs):
+        if periodic_fields(inputs[idx[0]])["layout"] is not None:
+            continue
+        seen: list = []
+        for i in idx:
+            rec = inputs[i]
+            pos = np.round(np.asarray(rec.stimulus_times_s, dtype=float)
+                           / rec.sample_interval_s).astype(np.int64)
+            for other, opos in seen:
+                if (rec.realisation is not None and rec.realisation == other.realisation):
+                    raise ParameterError(
+                        f"{rec.file}: realisation = {rec.realisation} is also "
+                        f"{other.file}'s: each realisation of an experiment is one file with "
+                        "a label of its own (1, 2, ...)", arguments=("realisation",))
+                if np.array_equal(pos, opos):
+                    raise ParameterError(
+                        f"{rec.file}: has the same stimulus samples as {other.file}: one "
+                        "train played twice is one realisation (the distortion is the spread "
+                        "between different trains); give each realisation its own train")
+            seen.append((rec, pos))
 
 
 def linear_band(est, detection: dict, band_hz=bla.TEST_BAND_HZ) -> list[float] | None:
