@@ -29,8 +29,8 @@ from rig.errors import ParameterError
 from rig.model.params import Load
 
 __all__ = ["COARSE_CLOCK_S", "MAX_INTERVAL_S", "MIN_SAMPLES", "TIME_UNIFORMITY", "check_interval",
-           "check_overlap", "checked_samples", "first_off_grid", "input_error", "load_for",
-           "regular_file", "sample_grid", "usable_load"]
+           "check_overlap", "checked_samples", "decode_text", "first_off_grid", "grid_break",
+           "input_error", "load_for", "regular_file", "sample_grid", "usable_load"]
 
 #: Fewest samples a recording to identify from may have.
 MIN_SAMPLES = 64
@@ -209,6 +209,93 @@ def first_off_grid(t, start_s: float, interval_s: float) -> int | None:
                                                                    float(np.max(np.abs(t))))
     bad = ~(dev <= tol)                                # NaN is off the grid too
     return int(np.argmax(bad)) if bad.any() else None
+
+
+def grid_break(t) -> int | None:
+    """Index of the first sample whose step from the one before is not the others' step.
+
+    :func:`first_off_grid` measured against :func:`sample_grid` names the
+    first sample off a grid fitted through the first and last samples: one
+    row repeated or dropped at 3000 tilts that grid, and the first sample off
+    it is then row 2. The steps themselves say where the time grid breaks:
+    the first whose length departs from the median step by more than
+    :data:`TIME_UNIFORMITY` of it (plus :data:`TIME_ROUND_OFF` of the largest
+    time, twice: a step is a difference of two times).
+
+    Parameters
+    ----------
+    t : array_like
+        Sample times, s (at least 2).
+
+    Returns
+    -------
+    int or None
+        ``k``: sample ``k`` is where the steps break (a repeat, a gap, a
+        jitter of sample ``k``); None when every step is the median's.
+
+    Examples
+    --------
+    >>> t = np.arange(5000) * 1e-3
+    >>> int(grid_break(np.delete(t, 3000)))           # row 3001 (sample 3000) dropped
+    3000
+    >>> int(grid_break(np.insert(t, 3000, t[3000])))  # sample 3000 repeated
+    3001
+    """
+    t = np.asarray(t, dtype=float)
+    if t.size < 3:
+        return None
+    d = np.diff(t)
+    step = float(np.median(d))
+    tol = TIME_UNIFORMITY * abs(step) + 2 * TIME_ROUND_OFF * float(np.max(np.abs(t)))
+    bad = ~(np.abs(d - step) <= tol)
+    return int(np.argmax(bad)) + 1 if bad.any() else None
+
+
+def decode_text(where, data: bytes) -> str:
+    r"""A text file's bytes as text: UTF-8 (a byte-order mark allowed), or UTF-16 by its mark.
+
+    Parameters
+    ----------
+    where : str or os.PathLike
+        The file, first in the message.
+    data : bytes
+        Its contents.
+
+    Raises
+    ------
+    ParameterError
+        Naming what was found instead: the line and byte that are not UTF-8
+        and the character they are in Latin-1 (``b"\xb5"`` is "µ": a file
+        saved as Latin-1 or Windows-1252), or NUL bytes without a UTF-16 mark.
+
+    Examples
+    --------
+    >>> decode_text("a.csv", "time_s\n".encode("utf-16"))
+    'time_s\n'
+    >>> decode_text("a.csv", "# µV\ntime_s\n".encode("latin-1"))
+    Traceback (most recent call last):
+    ...
+    rig.errors.ParameterError: a.csv: is not UTF-8 at line 1 (byte 0xb5, 'µ' in Latin-1: ...
+    """
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        try:
+            return data.decode("utf-16")
+        except UnicodeDecodeError as exc:
+            raise input_error(where, f"starts with a UTF-16 byte-order mark but is not UTF-16 "
+                                     f"(byte {exc.start}); save it as UTF-8") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        byte = data[exc.start]
+        raise input_error(where, f"is not UTF-8 at line {line} (byte 0x{byte:02x}, "
+                                 f"{bytes([byte]).decode('latin-1')!r} in Latin-1: a file "
+                                 "saved as Latin-1 or Windows-1252?); save it as UTF-8") from None
+    if "\x00" in text:
+        line = text.count("\n", 0, text.index("\x00")) + 1
+        raise input_error(where, f"holds NUL bytes (line {line}): UTF-16 without a byte-order "
+                                 "mark, or not a text file; save it as UTF-8")
+    return text
 
 
 def checked_samples(where, force_N, stimulus_times_s, *, force_label: str,

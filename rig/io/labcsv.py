@@ -1,7 +1,7 @@
 """A lab's CSV recording and stimulus-events file, read as text: the rules of the format.
 
 The table (``#`` comment lines and blank lines are skipped; UTF-8, with or
-without a byte-order mark)::
+without a byte-order mark, or UTF-16 with one; rig.io.checks.decode_text)::
 
     time_s,force_N,stimulus            # or force_g (grams weight); any column order
     1712345678.000,0.0123,0            # one row per sample, uniformly sampled
@@ -44,7 +44,9 @@ from rig.io.checks import (
     check_interval,
     check_overlap,
     checked_samples,
+    decode_text,
     first_off_grid,
+    grid_break,
     input_error,
     regular_file,
 )
@@ -97,12 +99,10 @@ class LabTable:
 def _lines(p: Path) -> list[str]:
     regular_file(p, p)
     try:
-        with open(p, encoding="utf-8-sig") as fh:
-            return fh.read().splitlines()
-    except UnicodeDecodeError:
-        raise input_error(p, "is not a text file") from None
+        data = p.read_bytes()
     except OSError as exc:
         raise input_error(p, f"cannot be read ({exc.strerror})") from None
+    return decode_text(p, data).splitlines()
 
 
 def _data_lines(lines, start: int):
@@ -201,6 +201,16 @@ def read_lab_table(path, *, events_file=None) -> LabTable:
         raise input_error(p, "time_s does not increase")
     k = first_off_grid(t, 0.0, interval)
     if k is not None:
+        # the grid through the first and last rows tilts at a repeated or dropped row, and
+        # its first row off is then near the start: the steps say where time breaks
+        b = grid_break(t)
+        if b is not None:
+            step = float(np.median(np.diff(t)))
+            raise input_error(p, f"time_s is not uniformly sampled: row {b + 1} is at "
+                                 f"{col['time_s'][b]} s, {t[b] - t[b - 1]:.9g} s after row {b} "
+                                 f"where the other rows are {step:.9g} s apart (a repeated or "
+                                 "dropped row, a gap or jitter; allowed: within "
+                                 f"{TIME_UNIFORMITY:g} of a step)")
         raise input_error(p, f"time_s is not uniformly sampled: row {k + 1} is at "
                              f"{col['time_s'][k]} s, {abs(t[k] - k * interval):.3g} s off the "
                              f"grid of {interval:.9g} s steps from {col['time_s'][0]} s "

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rig.errors import ParameterError
-from rig.io.checks import input_error, regular_file
+from rig.io.checks import decode_text, input_error, regular_file
 from rig.model import units
 
 __all__ = ["TABLE_KEYS", "ManifestEntry", "read_manifest"]
@@ -107,21 +107,21 @@ def read_manifest(path, defaults: dict | None = None) -> list[ManifestEntry]:
     Raises
     ------
     ParameterError
-        Naming the manifest (and the table): missing, not TOML, unknown keys,
+        Naming the manifest (and the table): missing, not UTF-8 (or UTF-16
+        with its mark; the line named, rig.io.checks.decode_text), not TOML, unknown keys,
         no tables, no ``file``, a load value that is not a quantity.
     """
     p = Path(path)
     defaults = defaults or {}
     regular_file(p, p)
     try:
-        with open(p, "rb") as fh:
-            doc = tomllib.load(fh)
+        data = p.read_bytes()
     except OSError as exc:
         raise input_error(p, f"cannot be read ({exc.strerror})") from None
+    try:
+        doc = tomllib.loads(decode_text(p, data))
     except tomllib.TOMLDecodeError as exc:
         raise input_error(p, f"is not valid TOML ({exc})") from None
-    except UnicodeDecodeError:
-        raise input_error(p, "is not a text file") from None
     tables = doc.get("recording")
     extra = set(doc) - {"recording"}
     if extra:

@@ -19,6 +19,7 @@ from rig.identify.adequacy.linearity import check_realisations
 from rig.identify.api import check_options
 from rig.identify.fixed import check_fix
 from rig.io.input_recording import InputRecording
+from rig.io.inputs import load_inputs, read_lab_csv
 
 ISO = Load(ke=math.inf)
 
@@ -191,3 +192,63 @@ def test_rig_identify_refuses_a_repeated_realisation_label_with_exit_2(tmp_path,
     assert len(err) == 1 and "r2.csv: realisation = 1 is also " in err[0], err
     assert err[0].endswith("r1.csv's: each realisation of an experiment is one file with a "
                            "label of its own (1, 2, ...)")
+
+
+# --------------------------------------------------------------------------- lab CSV text
+
+def lab_text(n=5000, *, drop=None, repeat=None, comment=""):
+    """A lab CSV's text at 1 kHz: row k + 1 is sample k at k ms; a stimulus every 50 ms."""
+    ks = [k for k in range(n) if k != drop]
+    if repeat is not None:
+        ks.insert(ks.index(repeat), repeat)
+    return comment + "time_s,force_N,stimulus\n" + "".join(
+        f"{k / 1000:.9f},{np.sin(k / 7):.6f},{int(k % 50 == 3)}\n" for k in ks)
+
+
+def test_a_latin1_comment_is_named_with_its_line(tmp_path):
+    p = tmp_path / "uv.csv"
+    p.write_bytes(lab_text(comment="# lab rig 2\n# force in \u00b5V\n").encode("latin-1"))
+    with pytest.raises(ParameterError, match=r"uv\.csv: is not UTF-8 at line 2 \(byte 0xb5, "
+                                             r"'\u00b5' in Latin-1: a file saved as Latin-1"):
+        read_lab_csv(p, ke=100.0)
+
+
+def test_utf16_with_its_mark_is_read_as_utf8_is(tmp_path):
+    text = lab_text(comment="# force in \u00b5V\n")
+    (tmp_path / "a.csv").write_text(text, encoding="utf-8")
+    (tmp_path / "b.csv").write_text(text, encoding="utf-16")    # Python writes the mark
+    a, b = (read_lab_csv(tmp_path / n, ke=100.0) for n in ("a.csv", "b.csv"))
+    np.testing.assert_array_equal(a.g_N, b.g_N)
+    np.testing.assert_array_equal(a.stimulus_times_s, b.stimulus_times_s)
+
+
+def test_utf16_without_its_mark_is_named(tmp_path):
+    p = tmp_path / "le.csv"
+    p.write_bytes(lab_text().encode("utf-16-le"))
+    with pytest.raises(ParameterError, match=r"le\.csv: holds NUL bytes \(line 1\): UTF-16 "
+                                             r"without a byte-order mark"):
+        read_lab_csv(p, ke=100.0)
+
+
+def test_a_latin1_manifest_is_named_with_its_line(tmp_path):
+    p = tmp_path / "m.toml"
+    p.write_bytes('# \u00b5V\n[[recording]]\nfile = "a.csv"\n'.encode("latin-1"))
+    with pytest.raises(ParameterError, match=r"m\.toml: is not UTF-8 at line 1 \(byte 0xb5"):
+        load_inputs([p], ke=100.0)
+
+
+@pytest.mark.parametrize("kw, found", [
+    # sample 3000 twice: row 3002 repeats row 3001's time
+    ({"repeat": 3000}, r"row 3002 is at 3\.000000000 s, 0 s after row 3001 where the other "
+                       r"rows are 0\.001 s apart \(a repeated or dropped row"),
+    # sample 2999 (row 3000) dropped: row 3000 then holds 3 s, 2 ms after row 2999
+    ({"drop": 2999}, r"row 3000 is at 3\.000000000 s, 0\.002 s after row 2999 where the "
+                     r"other rows are 0\.001 s apart"),
+])
+def test_a_repeated_or_dropped_row_is_named_where_time_breaks(tmp_path, kw, found):
+    """The grid through the first and last rows tilts, and its first row off was row 2."""
+    p = tmp_path / "t.csv"
+    p.write_text(lab_text(**kw))
+    with pytest.raises(ParameterError, match=r"t\.csv: time_s is not uniformly sampled: "
+                                             + found):
+        read_lab_csv(p, ke=100.0)
