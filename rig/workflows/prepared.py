@@ -216,6 +216,37 @@ def _periodic_design(periods, realisations, tail_s):
     return int(periods), int(realisations)
 
 
+def _check_periodic_size(periods: int, realisations: int, duration_s, dt: float,
+                         rate_hz) -> None:
+    """Refuse a periodic design whose record would not fit in memory, from the options alone.
+
+    The record is ``realisations x (periods + 1) x duration_s`` (one transient
+    period per realisation, rig.model.periodic); checked before the design is
+    built, which for 10^8 periods alone takes a minute.
+    """
+    from rig.model.limits import MEMORY_FRACTION, available_memory_bytes, estimate_memory_bytes
+    from rig.model.periodic import TRANSIENT_PERIODS
+    try:
+        T, rate = float(duration_s), max(float(rate_hz), 0.0)
+    except (TypeError, ValueError):
+        return                                   # the design's own checks name it
+    if not (T > 0 and dt > 0):
+        return
+    record = realisations * (periods + TRANSIENT_PERIODS) * T
+    avg = analysis_average_steps(dt)
+    need = estimate_memory_bytes(record, dt, average_steps=avg, rate_hz=rate)
+    have = available_memory_bytes() * MEMORY_FRACTION
+    if need > have:
+        raise ParameterError(
+            f"periods = {periods}, realisations = {realisations} and duration_s = {T:g} s "
+            f"make a record of realisations x (periods + {TRANSIENT_PERIODS}) x duration_s = "
+            f"{record:g} s, which needs about {need / 2**30:.3g} GiB of memory, more than the "
+            f"{have / 2**30:.3g} GiB this machine can give a run; allowed: realisations x "
+            f"(periods + {TRANSIENT_PERIODS}) x duration_s <= {record * have / need:.4g} s "
+            f"at this step (dt = {dt:g} s)",
+            arguments=("periods", "realisations", "duration_s", "dt"))
+
+
 def prepare_response(muscle: Muscle, load: Load, *, duration_s: float = RESPONSE_DURATION_S,
                      rate_hz: float = RESPONSE_RATE_HZ, seed: int = 0,
                      tail_s: float | None = None, periods: int | None = None,
@@ -253,6 +284,7 @@ def prepare_response(muscle: Muscle, load: Load, *, duration_s: float = RESPONSE
                 "bins_per_band": bins_per_band}
     if design is not None:
         from rig.workflows.linearity import periodic_condition
+        _check_periodic_size(*design, duration_s, dt, rate_hz)
         cond, plan = periodic_condition(muscle, load, periods=design[0], realisations=design[1],
                                         duration_s=duration_s, dt=dt, rate_hz=rate_hz,
                                         seed=seed, integrator=integrator, name=label,

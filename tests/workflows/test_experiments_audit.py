@@ -47,3 +47,29 @@ def test_noise_on_a_force_of_1e_minus_200_newtons_is_not_lost():
                                                      rel=1e-12, abs=0.0)
     assert np.std((small.g_N - tiny.g_N) * 1e200) == pytest.approx(
         np.std(big.g_N - rec.g_N), rel=1e-9)
+
+
+def test_a_periodic_design_too_large_is_refused_from_its_options_before_it_is_built():
+    import time
+
+    from rig.errors import ParameterError
+    from rig.workflows.prepared import prepare_response
+
+    start = time.perf_counter()
+    with pytest.raises(ParameterError, match=r"periods = 10000, realisations = 10000 and "
+                                             r"duration_s = 2 s") as err:
+        prepare_response(preset("plantaris"), Load(ke=647.2), periods=10000,
+                         realisations=10000, duration_s=2.0)
+    # the design of 1e8 periods takes a minute to build; the check is arithmetic
+    assert time.perf_counter() - start < 0.5
+    assert set(err.value.arguments) >= {"periods", "realisations", "duration_s"}
+
+
+def test_rig_response_names_the_options_as_typed_when_the_design_is_too_large(capsys):
+    from rig.cli import main
+
+    code = main(["response", "--periods", "10000", "--realisations", "100",
+                 "--duration", "2", "--out", "/nonexistent-never-written"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "--periods = 10000, --realisations = 100 and --duration = 2 s" in err
