@@ -41,3 +41,84 @@ def test_a_list_for_identify_fix_is_still_a_repeated_option(tmp_path, capsys):
     code, _, _ = _sweep(tmp_path, text)
     err = capsys.readouterr().err
     assert code == 2 and "takes one value" not in err and "wobble" in err, err
+
+
+# --------------------------------------------------------------------------- --scheduler
+
+TWO_CELLS = 'task = "twitch"\n[axes]\nC = ["200", "300"]\n'
+
+
+@pytest.fixture
+def impostor():
+    """A loopback TCP server that is not a Dask scheduler; stops by itself (or at teardown).
+
+    ``impostor(kind)`` starts one and returns its address: ``"ssh"`` sends an
+    SSH banner first, ``"http"`` answers what it reads with an HTTP 400,
+    ``"silent"`` accepts and never says anything.
+    """
+    import socket
+    import threading
+
+    servers = []
+
+    def start(kind: str) -> str:
+        srv = socket.socket()
+        srv.bind(("127.0.0.1", 0))
+        srv.listen(8)
+        srv.settimeout(0.2)
+        stop = threading.Event()
+
+        def serve():
+            conns = []
+            deadline = __import__("time").monotonic() + 30      # bounded: it stops by itself
+            while not stop.is_set() and __import__("time").monotonic() < deadline:
+                try:
+                    c, _ = srv.accept()
+                except OSError:
+                    continue
+                conns.append(c)
+                try:
+                    if kind == "ssh":
+                        c.sendall(b"SSH-2.0-OpenSSH_8.9p1 Ubuntu-3\r\n")
+                    elif kind == "http":
+                        c.settimeout(2)
+                        c.recv(65536)
+                        c.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+                except OSError:
+                    pass
+            for c in conns:
+                c.close()
+            srv.close()
+
+        t = threading.Thread(target=serve, daemon=True)
+        t.start()
+        servers.append((stop, t))
+        return f"tcp://127.0.0.1:{srv.getsockname()[1]}"
+
+    yield start
+    for stop, t in servers:
+        stop.set()
+        t.join(5)
+
+
+@pytest.mark.parametrize("kind,match", [
+    ("ssh", r"is not a Dask scheduler \(it answers, but not in Dask's protocol\)"),
+    ("http", r"is not a Dask scheduler \(it answers, but not in Dask's protocol\)"),
+    ("silent", r"is not a Dask scheduler \(no answer within 1 s\)"),
+])
+def test_a_port_that_is_no_dask_scheduler_is_refused_quickly(tmp_path, capsys, monkeypatch,
+                                                             impostor, kind, match):
+    pytest.importorskip("distributed")
+    from rig.workflows.sweep import runner
+    monkeypatch.setattr(runner, "CONNECT_TIMEOUT_S", 1.0)   # the silent port: 1 s, not 20
+    address = impostor(kind)
+    t0 = __import__("time").monotonic()
+    code, _, out = _sweep(tmp_path, TWO_CELLS, "--scheduler", address, "--quiet")
+    wall = __import__("time").monotonic() - t0
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert re.search(f"--scheduler {re.escape(repr(address))}|{re.escape(address)}", err), err
+    assert re.search(match, err), err
+    assert "memory" not in err and len(err.strip().splitlines()) == 1
+    assert wall < 15                  # refused, not hung (1 s timeout plus start-up)
+    assert not out.exists()           # nothing left: no DIR, no DIR/cells/

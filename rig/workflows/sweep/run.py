@@ -123,7 +123,11 @@ def run_sweep(spec: Spec, folder, task: Task, *, scheduler: str | None = None,
 
     report()
     if todo:
-        conn = connect(scheduler, workers)
+        try:
+            conn = connect(scheduler, workers)
+        except BaseException:
+            store.discard()               # refused before any cell: leave nothing behind
+            raise
         address = conn.address
         try:
             if on_connect is not None:

@@ -156,13 +156,63 @@ def connect(scheduler: str | None, workers: int | None) -> Connection:
             shutil.rmtree(scratch, ignore_errors=True)
             raise
         return Connection(client, cluster, cluster.scheduler_address, scratch)
+    who = probe(address, CONNECT_TIMEOUT_S)
+    if who != "Scheduler":
+        raise ParameterError(f"scheduler={address!r} is not a Dask scheduler ({who}); allowed: "
+                             "the address of a running 'dask scheduler', or "
+                             "scheduler=\"local\"")
     try:
         client = dd.Client(address, timeout=CONNECT_TIMEOUT_S)
-    except (OSError, TimeoutError, ValueError) as exc:
+    except (OSError, TimeoutError, ValueError, MemoryError) as exc:
         raise ParameterError(f"scheduler={address!r}: no Dask scheduler answers there "
                              f"({type(exc).__name__}: {exc}); start one with 'dask scheduler' "
-                             "or use scheduler=\"local\"", arguments=("scheduler",)) from None
+                             "or use scheduler=\"local\"") from None
     return Connection(client, None, address)
+
+
+def probe(address: str, timeout_s: float) -> str:
+    """What answers at ``address``: ``"Scheduler"`` for a Dask scheduler, else why not.
+
+    Asks Dask's ``identity`` in Dask's own protocol, the whole exchange bounded
+    by ``timeout_s`` (s): a port that never answers (an HTTP server waiting
+    for its request) would otherwise hold ``Client`` past its own timeout, and
+    one that answers in another protocol (an SSH banner, HTTP) is read by Dask
+    as a frame of exabytes (MemoryError). Runs in a thread of its own, so a
+    caller's running event loop (a notebook) is not touched.
+    """
+    import asyncio
+    import threading
+
+    async def ask():
+        from distributed.comm import connect as open_comm
+        comm = await open_comm(address, timeout=timeout_s)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    out: dict = {}
+
+    def run() -> None:
+        try:
+            out["reply"] = asyncio.run(asyncio.wait_for(ask(), timeout_s))
+        except Exception as exc:   # noqa: BLE001 - whatever answers there, it is not Dask
+            out["error"] = exc
+
+    t = threading.Thread(target=run, name="rig-probe-scheduler", daemon=True)
+    t.start()
+    t.join(timeout_s + 5.0)
+    reply, exc = out.get("reply"), out.get("error")
+    if isinstance(reply, dict) and reply.get("type") == "Scheduler":
+        return "Scheduler"
+    if isinstance(reply, dict) and reply.get("type"):
+        return f"it is a Dask {reply['type']}"
+    if t.is_alive() or isinstance(exc, (TimeoutError, asyncio.TimeoutError)):
+        return f"no answer within {timeout_s:g} s"
+    if isinstance(exc, (MemoryError, ValueError, TypeError, KeyError)) or reply is not None:
+        return "it answers, but not in Dask's protocol"
+    return f"{type(exc).__name__}: {exc}"
 
 
 def run_cells(conn: Connection, todo: Iterable[int], submit_args: Callable[[int], tuple],

@@ -59,6 +59,7 @@ class CellStore:
         self.folder = Path(folder)
         self.dir = self.folder / CELLS_DIR
         self.spec = spec
+        self._created = False
 
     def start(self, *, resume: bool, option: str = "out",
               resume_word: str = "resume=True") -> set[int]:
@@ -94,6 +95,7 @@ class CellStore:
                     + "; run the old SPEC, or choose another folder")
         else:
             try:
+                self._created = not self.dir.exists()
                 self.dir.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
                 raise ParameterError(f"{option} {str(self.folder)!r}: cannot create "
@@ -105,6 +107,21 @@ class CellStore:
             except OSError:
                 pass
         return self.committed()
+
+    def discard(self) -> None:
+        """Remove the store :meth:`start` created if no cell was committed (a refused run)."""
+        if not self._created or self._committed_names():
+            return
+        for p in (self.dir / SWEEP_FILE, *self.dir.glob(TMP_PREFIX + "*")):
+            try:
+                p.unlink()
+            except OSError:
+                pass
+        try:
+            self.dir.rmdir()
+        except OSError:
+            pass
+        self._created = False
 
     def _committed_names(self) -> list[Path]:
         return sorted(p for p in self.dir.glob("[0-9]*.json"))
