@@ -77,6 +77,13 @@ class OutputSet:
                                  f"{'folder' if kind == 'dir' else 'file'} path")
         self.option, self.kind, self.command = option, kind, command
         self.typed = str(target)
+        try:
+            self.typed.encode("utf-8")
+        except UnicodeEncodeError:
+            # the name reaches JSON, Parquet and stdout, which carry UTF-8 text only
+            raise ParameterError(f"{option} = {self.typed!r} is not UTF-8 (its bytes: "
+                                 f"{os.fsencode(self.typed)!r}); allowed: a path whose name is "
+                                 "UTF-8 text") from None
         path = Path(target)
         if kind == "file":
             if path.exists() and path.is_dir():

@@ -122,3 +122,20 @@ def test_a_port_that_is_no_dask_scheduler_is_refused_quickly(tmp_path, capsys, m
     assert "memory" not in err and len(err.strip().splitlines()) == 1
     assert wall < 15                  # refused, not hung (1 s timeout plus start-up)
     assert not out.exists()           # nothing left: no DIR, no DIR/cells/
+
+
+# --------------------------------------------------------------------------- --out
+
+@pytest.mark.parametrize("command", [["sweep", "SPEC"], ["twitch"]])
+def test_an_out_path_that_is_not_utf8_is_refused_before_any_work(tmp_path, capsys, command):
+    import os
+    spec = tmp_path / "spec.toml"
+    spec.write_text(TWO_CELLS)
+    bad = tmp_path / os.fsdecode(b"out\xff")              # the byte 0xff: not UTF-8
+    argv = [str(spec) if w == "SPEC" else w for w in command]
+    assert main([*argv, "--out", str(bad), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"--out = '.*out\\udcff' is not UTF-8 .*b'.*out\\xff'", err), err
+    assert "stdout" not in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert sorted(os.listdir(tmp_path)) == ["spec.toml"]  # nothing made: no folder, no cells/
