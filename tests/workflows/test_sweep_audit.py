@@ -139,3 +139,52 @@ def test_an_out_path_that_is_not_utf8_is_refused_before_any_work(tmp_path, capsy
     assert "stdout" not in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
     assert sorted(os.listdir(tmp_path)) == ["spec.toml"]  # nothing made: no folder, no cells/
+
+
+# --------------------------------------------------------------------------- left behind
+
+@pytest.mark.slow
+def test_sigint_mid_identify_sweep_leaves_no_temporary_folder(tmp_path):
+    """An identify cell's recordings live in memory: a signal leaves no rig-* folder in TMPDIR.
+
+    (The audit found ``rig-sweep-cell-*`` folders of 1.5 MB each when its cells
+    wrote their recordings to disk.) TMPDIR is a fresh folder, so anything the
+    sweep, its cluster or its cells put in the temporary directory is seen.
+    """
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+    pytest.importorskip("distributed")
+    tmp = tmp_path / "tmpdir"
+    tmp.mkdir()
+    spec = tmp_path / "id.toml"
+    spec.write_text('task = "identify"\nseeds = 8\n[fixed]\nduration = "4"\nengine = "lti"\n'
+                    'noise = "5%"\n[[recording]]\nke = "20"\n[[recording]]\nke = "inf"\n')
+    out = tmp_path / "out"
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "TMPDIR": str(tmp), "PYTHONPATH": str(root)}
+    env.setdefault("MUJOCO_GL", "osmesa")
+    p = subprocess.Popen([str(Path(sys.executable).parent / "rig"), "sweep", str(spec), "--out",
+                          str(out), "--workers", "2", "--quiet"], env=env,
+                         start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 240:     # a loaded 2-core machine
+            if (out / "cells").is_dir() and any((out / "cells").glob("[0-9]*.json")):
+                break
+            assert p.poll() is None, p.communicate()[1].decode()[-2000:]
+            time.sleep(0.02)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=240)
+    finally:
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        p.wait(timeout=30)
+    assert p.returncode == 130, err.decode()[-2000:]
+    left = sorted(n.name for n in tmp.iterdir())
+    assert not [n for n in left if n.startswith("rig-")], left
