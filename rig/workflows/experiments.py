@@ -373,8 +373,9 @@ def response_result(rec: Recording, bins_per_band: int = RESPONSE_BINS_PER_BAND,
 
     Raises
     ------
-    ParameterError
-        If the force has not died out by the end of the record (skipped with
+    ParameterError, rig.errors.CheckFailed
+        If the force has not died out by the end of the record
+        (:func:`rig.workflows.trains.check_tail`; skipped with
         ``tail_checked``: a noisy record's noise-free force was checked).
     """
     if not tail_checked:

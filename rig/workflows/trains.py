@@ -14,7 +14,7 @@ import numpy as np
 
 from rig.analysis.api import AT_REST_TOLERANCE, tail_level
 from rig.engines import Condition
-from rig.errors import ParameterError
+from rig.errors import CheckFailed, ParameterError
 from rig.io.recording import Recording
 from rig.model.builder import DEFAULT_DT
 from rig.model.nonlinearity import LINEAR, Nonlinearity
@@ -78,24 +78,36 @@ def response_condition(muscle: Muscle, load: Load, *, dt: float = DEFAULT_DT,
 
 
 def check_tail(rec: Recording) -> None:
-    """Raise ParameterError if the (noise-free) force has not died out by the record's end.
+    """Refuse a record whose (noise-free) force has not died out by its end.
 
     The check judges the end of the silence after the last stimulus
     (:func:`rig.analysis.api.tail_level`), so a long train does not move it
     into the train itself.
+
+    Raises
+    ------
+    rig.errors.CheckFailed
+        With a nonlinear variant on and a tail long enough for the linear
+        model: the variant holds the force up (exit 1; nothing in the
+        options predicts it).
+    ParameterError
+        Naming ``dt`` and ``max_error`` (the step integrates the decay too
+        coarsely) or ``tail_s`` (too short a silence).
     """
     tail, silence = tail_level(rec.stimulus_times_s, rec.g_N, rec.sample_rate_hz)
     if tail > TAIL_TOLERANCE:
         need = default_tail_s(rec.muscle, rec.load)
         nl = Nonlinearity.from_dict(rec.meta.get("nonlinearity"))
         if not nl.is_linear and silence >= need * (1.0 - 1e-9):
-            # a variant may leave the load held (friction) or slow the decay: not the step
-            raise ParameterError(
+            # a variant may leave the load held (friction) or slow the decay: not the step.
+            # No rule on the options predicts it, so it is a check that failed, not bad input.
+            raise CheckFailed(
                 f"the force is still {100 * tail:.2g} % of its peak {silence:.4g} s after the "
-                f"last stimulus with {nl.names()} on (friction can hold the load displaced): "
-                "the full-record estimator needs a record that ends at rest; allowed: a "
-                "smaller variant, or an estimator that copes with a record not at rest "
-                "(rig.identify's local-polynomial method)", arguments=nl.active)
+                f"last stimulus with {nl.names()} on (a variant can hold the load displaced, "
+                "as static friction does, or slow its decay): the full-record estimator needs "
+                "a record that ends at rest; allowed: a smaller variant, or an estimator that "
+                "copes with a record not at rest (rig.identify's local-polynomial method)",
+                arguments=nl.active)
         if silence >= need * (1.0 - 1e-9):
             # the tail is long enough for the model's slowest mode: the step is to blame
             dt = rec.meta.get("dt_s")

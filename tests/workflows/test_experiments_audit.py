@@ -73,3 +73,29 @@ def test_rig_response_names_the_options_as_typed_when_the_design_is_too_large(ca
     err = capsys.readouterr().err
     assert code == 2
     assert "--periods = 10000, --realisations = 100 and --duration = 2 s" in err
+
+
+#: Variants whose record does not end at rest (issue 21: exit 2 after the
+#: work); 1 s of train at dt 1e-4 keeps each run under a second.
+NOT_AT_REST = [({"friction": 1e9}, {"ke": 66, "M": 300}), ({"fv_vmax": 1e-9}, {"ke": 66})]
+
+
+@pytest.mark.parametrize("variant, load", NOT_AT_REST)
+def test_a_variant_whose_record_does_not_end_at_rest_is_a_failed_check(variant, load):
+    import rig
+    from rig.errors import CheckFailed, ParameterError
+
+    with pytest.raises(CheckFailed, match="after the last stimulus") as err:
+        rig.response(preset("plantaris"), Load.from_paper_units(**load), duration_s=1.0,
+                     dt=1e-4, max_error=1.0, nonlinearity=Nonlinearity.from_paper_units(**variant))
+    assert not isinstance(err.value, ParameterError)      # not "bad input" (exit 2)
+
+
+def test_rig_response_exits_1_when_a_variant_leaves_the_force_up(tmp_path, capsys):
+    from rig.cli import main
+
+    code = main(["response", "--fv-vmax", "1e-9", "--duration", "1", "--dt", "1e-4",
+                 "--max-error", "100%", "--out", str(tmp_path / "r"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "--fv-vmax" in err and "friction can hold" not in err
