@@ -26,7 +26,8 @@ from rig.io.recording import Recording
 from rig.model.params import Load, Muscle
 from rig.theory.sampled import StimulusLayout
 
-__all__ = ["ARBITRARY_SUB", "InputRecording", "from_rig_recording", "periodic_design"]
+__all__ = ["ARBITRARY_SUB", "InputRecording", "block_averaging", "from_rig_recording",
+           "periodic_design"]
 
 #: The order of :meth:`InputRecording.from_arrays`'s arguments, told where one is misplaced.
 ORDER = "the arguments are from_arrays(force_N, fs_hz, stimulus_times_s, load)"
@@ -229,10 +230,7 @@ class InputRecording:
             raise input_error(where, f"fs_hz = {fs_hz!r} Hz is out of range; allowed: > 0 and "
                                      "finite Hz")
         check_interval(where, interval, f"fs_hz = {fs_hz!r} Hz")
-        if (isinstance(average_steps, bool) or not isinstance(average_steps, (int, np.integer))
-                or average_steps < 1):
-            raise input_error(where, f"average_steps = {average_steps!r} is out of range; "
-                                     "allowed: an integer >= 1 (1: point samples)")
+        averaging = block_averaging(where, average_steps, float(interval))
         if not isinstance(load, Load):
             raise input_error(where, f"load = {load!r:.60} must be a rig.Load (e.g. "
                                      "rig.Load.from_paper_units(ke=66), or rig.Load.isometric"
@@ -246,11 +244,9 @@ class InputRecording:
         design = periodic_design(where, float(interval), force.size, period_s=period_s,
                                  periods=periods, realisation=realisation,
                                  experiment=experiment)
-        steps = int(average_steps)
         return cls(file=where, g_N=force, sample_interval_s=float(interval),
                    stimulus_times_s=times, load=usable_load(where, load), source="arrays",
-                   average_steps=steps, step_s=float(interval) / steps if steps > 1 else None,
-                   meta=dict(meta or {}), **design)
+                   meta=dict(meta or {}), **averaging, **design)
 
     @property
     def n_samples(self) -> int:
@@ -290,6 +286,34 @@ class InputRecording:
         err = float(np.max(np.abs(pos * step - t))) if t.size else 0.0
         return StimulusLayout(self.n_samples - skip, self.sample_interval_s, sub,
                               pos - skip * sub, offset, block_steps=block), err
+
+
+def block_averaging(where, average_steps, interval_s: float) -> dict:
+    """``average_steps`` and ``step_s`` of an input whose samples are block means, checked.
+
+    The one convention of every path (a rig file, :meth:`InputRecording.from_arrays`,
+    a lab CSV or NWB file with ``average_steps`` in its manifest table): each
+    sample is the mean of ``average_steps`` sub-samples ``step_s = interval_s /
+    average_steps`` apart, and stands for its block's centre
+    (:meth:`InputRecording.layout`).
+
+    Returns
+    -------
+    dict
+        ``average_steps`` (int) and ``step_s`` (s; None for point samples).
+
+    Raises
+    ------
+    ParameterError
+        ``{where}: average_steps = ... is out of range; allowed: an integer >= 1``.
+    """
+    if (isinstance(average_steps, bool) or not isinstance(average_steps, (int, np.integer))
+            or average_steps < 1):
+        raise input_error(where, f"average_steps = {average_steps!r} is out of range; "
+                                 "allowed: an integer >= 1 (1: point samples)",
+                          arguments=("average_steps",))
+    steps = int(average_steps)
+    return {"average_steps": steps, "step_s": float(interval_s) / steps if steps > 1 else None}
 
 
 def periodic_design(where, interval_s: float, n_samples: int, *, period_s=None, periods=None,

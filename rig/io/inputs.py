@@ -26,7 +26,8 @@ Formats
   load, ``ke``, ``M``, ``D`` as numbers or strings in the paper's units or
   with an SI suffix (``"20"``, ``"196N/m"``, ``"inf"``), optionally
   ``force_series`` and ``stimulus_events`` for NWB files and
-  ``stimulus_events_file`` for a lab CSV (rig.io.manifest). Where each
+  ``stimulus_events_file`` for a lab CSV, ``average_steps`` for a lab's
+  file whose samples are block means (rig.io.manifest). Where each
   input's load comes from, and which contradictions are refused:
   :mod:`rig.io.loads`.
 * **NWB** (``.nwb``, optional extra ``[nwb]``): the layout read is in
@@ -57,7 +58,12 @@ from rig.io.checks import (
     regular_file,
 )
 from rig.io.identifiable import check_for_identify
-from rig.io.input_recording import InputRecording, from_rig_recording, periodic_design
+from rig.io.input_recording import (
+    InputRecording,
+    block_averaging,
+    from_rig_recording,
+    periodic_design,
+)
 from rig.io.labcsv import read_lab_table
 from rig.io.loads import given_load, resolve_load
 from rig.io.manifest import read_manifest
@@ -74,7 +80,7 @@ def _given(ke, M, D) -> dict:
 
 
 def read_lab_csv(path, *, ke=None, M=None, D=None, stimulus_events_file=None,
-                 given: dict | None = None) -> InputRecording:
+                 given: dict | None = None, average_steps: int = 1) -> InputRecording:
     """Read a lab CSV (format: rig.io.labcsv); the load is given in SI.
 
     Parameters
@@ -88,11 +94,18 @@ def read_lab_csv(path, *, ke=None, M=None, D=None, stimulus_events_file=None,
     given : dict, optional
         Instead of ``ke``, ``M``, ``D``: rig.io.loads.given_load's values
         with where each was given (``load_inputs``).
+    average_steps : int
+        Each sample is the mean of this many equally spaced sub-samples (a
+        rig recording written out as a lab's CSV, or an acquisition that
+        block-averages; manifest key ``average_steps``): the convention of
+        :func:`rig.io.input_recording.block_averaging`, as for a rig file.
+        1: point samples.
 
     Raises
     ------
     ParameterError
-        Naming the file: rig.io.labcsv.read_lab_table's refusals, no load.
+        Naming the file: rig.io.labcsv.read_lab_table's refusals, no load, a
+        bad ``average_steps``.
     """
     p = Path(path)
     tab = read_lab_table(p, events_file=stimulus_events_file)
@@ -101,7 +114,8 @@ def read_lab_csv(path, *, ke=None, M=None, D=None, stimulus_events_file=None,
             "stimulus_times": "exact" if tab.exact_times else "on samples"}
     return InputRecording(file=str(p), force_N=tab.force_N, interval_s=tab.interval_s,
                           stimulus_times_s=tab.stimulus_times_s, load=load, source="lab-csv",
-                          meta=meta, warnings=tab.warnings)
+                          meta=meta, warnings=tab.warnings,
+                          **block_averaging(p, average_steps, tab.interval_s))
 
 
 def read_nwb_input(path, *, ke=None, M=None, D=None, force_series=None,
@@ -175,6 +189,20 @@ def _read_one(p: Path, *, given, force_series, stimulus_events,
                          "(manifest)")
 
 
+def _with_averaging(rec: InputRecording, e) -> InputRecording:
+    """A manifest table's ``average_steps`` on the lab's file it names (checked)."""
+    if e.average_steps is None:
+        return rec
+    if rec.step_s is not None:          # a rig file (NPZ, CSV or NWB) says its own
+        if e.average_steps == rec.average_steps:
+            return rec
+        raise input_error(e.where, f"average_steps = {e.average_steps!r}, but {rec.file} is "
+                                   f"a rig recording with its own average_steps = "
+                                   f"{rec.average_steps}; give average_steps only for a lab's "
+                                   "files")
+    return replace(rec, **block_averaging(e.where, e.average_steps, rec.sample_interval_s))
+
+
 def _with_design(rec: InputRecording, e) -> InputRecording:
     """A manifest table's periodic design on the input it names (checked)."""
     keys = ("period_s", "periods", "realisation", "experiment")
@@ -232,11 +260,10 @@ def load_inputs(paths, *, ke: float | None = None, M: float | None = None,
     for path in paths:
         p = Path(path)
         if p.suffix.lower() == ".toml":
-            out.extend(_with_design(_read_one(e.file, given=given_load(options, e),
-                                              force_series=e.force_series,
-                                              stimulus_events=e.stimulus_events,
-                                              events_file=e.stimulus_events_file), e)
-                       for e in read_manifest(p, names))
+            out.extend(_with_design(_with_averaging(_read_one(
+                e.file, given=given_load(options, e), force_series=e.force_series,
+                stimulus_events=e.stimulus_events, events_file=e.stimulus_events_file), e), e)
+                for e in read_manifest(p, names))
         else:
             out.append(_read_one(p, given=given_load(options, None), **names))
     return out

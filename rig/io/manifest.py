@@ -16,6 +16,7 @@ A manifest holds one ``[[recording]]`` table per recording::
     file = "data/ke20.csv"       # a lab CSV without a stimulus column ...
     ke = 20
     stimulus_events_file = "data/ke20_events.csv"   # ... and its exact stimulus times
+    average_steps = 50           # each sample the mean of 50 sub-samples (default 1)
 
 :func:`read_manifest` returns the tables as :class:`ManifestEntry` objects
 (values in SI); :func:`rig.io.inputs.load_inputs` reads the files they name.
@@ -41,7 +42,7 @@ LOAD_KINDS = {"ke": "stiffness", "M": "mass", "D": "viscosity"}
 #: Keys a ``[[recording]]`` table may hold.
 TABLE_KEYS = frozenset({"file", "ke", "M", "D", "force_series", "stimulus_events",
                         "stimulus_events_file", "period_s", "periods", "realisation",
-                        "experiment"})
+                        "experiment", "average_steps"})
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,11 @@ class ManifestEntry:
     experiment : str or None
         Files with the same load and ``period_s`` form one experiment unless
         this says otherwise.
+    average_steps : int or None
+        Each sample of a lab CSV or foreign NWB file is the mean of this many
+        equally spaced sub-samples (an acquisition that block-averages, or a
+        rig recording written out as a lab's file); None: point samples, or a
+        rig file's own.
     """
 
     file: Path
@@ -86,6 +92,7 @@ class ManifestEntry:
     periods: int | None = None
     realisation: int | None = None
     experiment: str | None = None
+    average_steps: int | None = None
 
 
 def read_manifest(path, defaults: dict | None = None) -> list[ManifestEntry]:
@@ -165,7 +172,10 @@ def read_manifest(path, defaults: dict | None = None) -> list[ManifestEntry]:
 
 
 def _design(where: str, tab: dict) -> dict:
-    """The periodic-design keys of one table, typed (ranges: rig.io.input_recording.periodic_design)."""
+    """The periodic-design keys and average_steps of one table, typed.
+
+    Ranges: rig.io.input_recording.periodic_design and block_averaging.
+    """
     out = {}
     if "period_s" in tab:
         v = tab["period_s"]
@@ -175,7 +185,7 @@ def _design(where: str, tab: dict) -> dict:
             out["period_s"] = units.parse_quantity(str(v), "time", name="period_s")
         except ParameterError as exc:
             raise ParameterError(f"{where}: {exc}") from None
-    for key in ("periods", "realisation"):
+    for key in ("periods", "realisation", "average_steps"):
         if key in tab:
             v = tab[key]
             if isinstance(v, bool) or not isinstance(v, int):

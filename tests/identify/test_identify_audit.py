@@ -252,3 +252,84 @@ def test_a_repeated_or_dropped_row_is_named_where_time_breaks(tmp_path, kw, foun
     with pytest.raises(ParameterError, match=r"t\.csv: time_s is not uniformly sampled: "
                                              + found):
         read_lab_csv(p, ke=100.0)
+
+
+# --------------------------------------------------------------------------- block means
+
+def _averaged_recording():
+    """A rig response (lti engine, dt 2e-5 s, 50 steps a sample: 1 kHz) with 5 % noise."""
+    import rig
+    from rig.workflows.experiments import add_noise
+    cond = rig.Condition(rig.preset("plantaris"), Load.from_paper_units(ke=20),
+                         rig.poisson_train(20.0, 8.0, seed=3), dt=2e-5, average_steps=50)
+    return add_noise(rig.simulate(cond, engine="lti"), 0.05, 7)
+
+
+def test_a_rig_recording_as_npz_lab_csv_or_arrays_is_one_input(tmp_path):
+    """The block mean's convention is one: the NPZ's, a lab CSV's with average_steps in its
+    manifest, and from_arrays(average_steps=) give one layout and one fitted delay; read as
+    point samples the delay is half a block early."""
+    from rig.identify.prepare import analyse
+    rec = _averaged_recording()
+    W, dt = 50, 2e-5
+    rec.save(tmp_path / "r.npz")
+    n = rec.g_N.size
+    times = [repr(float(t)) for t in rec.stimulus_times_s]
+    (tmp_path / "r.csv").write_text("time_s,force_N,stimulus_time_s\n" + "".join(
+        f"{float(t)!r},{float(g)!r},{times[k] if k < len(times) else ''}\n"
+        for k, (t, g) in enumerate(zip(rec.time_s, rec.g_N))))
+    table = f'[[recording]]\nfile = "r.csv"\nke = "{rec.load.ke!r}N/m"\n'
+    (tmp_path / "m.toml").write_text(table + "average_steps = 50\n")
+    (tmp_path / "point.toml").write_text(table)
+    npz, = load_inputs([tmp_path / "r.npz"])
+    csv, = load_inputs([tmp_path / "m.toml"])
+    point, = load_inputs([tmp_path / "point.toml"])
+    arrays = InputRecording.from_arrays(rec.g_N, 1.0 / rec.sample_interval_s,
+                                        rec.stimulus_times_s, rec.load, average_steps=W)
+    assert npz.n_samples == csv.n_samples == arrays.n_samples == n
+    ref, _ = npz.layout()
+    for other in (csv, arrays):
+        lay, _ = other.layout()
+        assert (lay.sub, lay.block_steps) == (ref.sub, ref.block_steps) == (W, W)
+        np.testing.assert_array_equal(lay.positions, ref.positions)
+        # the CSV's interval is its decimal times' (t[-1] / (n - 1)), exact to round-off
+        assert lay.offset_s == pytest.approx(ref.offset_s, rel=1e-12)
+        assert ref.offset_s == pytest.approx((W - 1) * dt / 2, rel=1e-12)   # the block's centre
+    delays = [analyse(0, r, ("freq",), "auto", 100.0, 0).fits["freq"].delay.value
+              for r in (npz, csv, arrays, point)]
+    # one fit of one input three ways: equal to the fit's round-off (its stopping tolerance)
+    assert delays[1] == pytest.approx(delays[0], abs=1e-9)
+    assert delays[2] == pytest.approx(delays[0], abs=1e-9)
+    # point samples stand (W - 1) dt / 2 = 0.49 ms before their block's centre; the fit's
+    # delay moves by that, to within its noise (5 %: well under 0.05 ms on 8 s)
+    assert delays[3] - delays[0] == pytest.approx(-(W - 1) * dt / 2, abs=5e-5)
+
+
+def test_average_steps_in_a_manifest_is_checked(tmp_path):
+    rec = _averaged_recording()
+    rec.save(tmp_path / "r.npz")
+    (tmp_path / "m.toml").write_text('[[recording]]\nfile = "r.npz"\naverage_steps = 10\n')
+    with pytest.raises(ParameterError, match=r"average_steps = 10, but .*r\.npz is a rig "
+                                             r"recording with its own average_steps = 50"):
+        load_inputs([tmp_path / "m.toml"])
+    (tmp_path / "same.toml").write_text('[[recording]]\nfile = "r.npz"\naverage_steps = 50\n')
+    assert load_inputs([tmp_path / "same.toml"])[0].average_steps == 50
+    (tmp_path / "bad.toml").write_text('[[recording]]\nfile = "r.npz"\naverage_steps = 2.5\n')
+    with pytest.raises(ParameterError, match=r"average_steps = 2.5 must be a whole number"):
+        load_inputs([tmp_path / "bad.toml"])
+
+
+def test_a_negative_delay_of_point_samples_asks_whether_they_are_block_means():
+    from types import SimpleNamespace
+
+    from rig.identify.adequacy.checks import _delay_messages
+    arrays = InputRecording.from_arrays(np.sin(np.arange(4000) / 7.0), 1000.0, [0.5], ISO)
+    msgs = _delay_messages([SimpleNamespace(rec=arrays)], [(-5e-4, (-6e-4, -4e-4))])
+    assert msgs == ["arrays: the fitted delay is negative (-0.5 ms): the response comes "
+                    "before its stimulus (the stimulus clock lags the force's, or the model "
+                    "does not fit; or each sample is a block mean: give average_steps (a "
+                    "manifest key, or from_arrays(average_steps=)))"]
+    averaged = InputRecording.from_arrays(np.sin(np.arange(4000) / 7.0), 1000.0, [0.5], ISO,
+                                          average_steps=50)
+    msgs = _delay_messages([SimpleNamespace(rec=averaged)], [(-5e-4, (-6e-4, -4e-4))])
+    assert "block mean" not in msgs[0]

@@ -154,9 +154,13 @@ def _delay_messages(analyses, delays) -> list:
         if d is None or not math.isfinite(d):
             continue
         if d < -NEGATIVE_DELAY_S and (ci is None or ci[1] < 0.0):
+            # a block mean read as a point sample stands half a block late: -0.5 ms at 1 ms
+            block = ("; or each sample is a block mean: give average_steps (a manifest "
+                     "key, or from_arrays(average_steps=))"
+                     if a.rec.average_steps == 1 and a.rec.source != "rig" else "")
             out.append(f"{a.rec.file}: the fitted delay is negative ({d * 1e3:.3g} ms): the "
                        "response comes before its stimulus (the stimulus clock lags the "
-                       "force's, or the model does not fit)")
+                       f"force's, or the model does not fit{block})")
         elif d > PLAUSIBLE_DELAY_S:
             out.append(f"{a.rec.file}: the delay {d * 1e3:.4g} ms is longer than a nerve-muscle "
                        f"preparation's few ms (above {PLAUSIBLE_DELAY_S * 1e3:g} ms): a clock "
