@@ -188,3 +188,38 @@ def test_sigint_mid_identify_sweep_leaves_no_temporary_folder(tmp_path):
     assert p.returncode == 130, err.decode()[-2000:]
     left = sorted(n.name for n in tmp.iterdir())
     assert not [n for n in left if n.startswith("rig-")], left
+
+
+# --------------------------------------------------------------------------- [report] results
+
+def _table_of(records, spec):
+    from rig.workflows.sweep.table import frame
+    return frame(records, spec.axis_options)
+
+
+def _records():
+    base = {"point": 0, "rep": 0, "options": {"C": "200"}, "seeds": {}, "status": "ok",
+            "error": None, "command": "rig twitch --C 200"}
+    return [{**base, "cell": 0, "result": {"peak_force_N": 1.0, "time_to_peak_s": 0.05}},
+            {**base, "cell": 1, "point": 1, "options": {"C": "300"},
+             "result": {"peak_force_N": 1.5, "time_to_peak_s": 0.05}}]
+
+
+def test_a_misspelled_report_result_is_refused_naming_the_names_allowed():
+    import tomllib
+
+    from rig.errors import ParameterError
+    from rig.workflows.sweep import parse_spec, summarise
+    spec = parse_spec(tomllib.loads('task = "twitch"\n[axes]\nC = ["200", "300"]\n'
+                                    '[report]\nresults = ["peak_forse_N"]\n'))
+    df = _table_of(_records(), spec)
+    with pytest.raises(ParameterError, match=r"\[report\] results names 'peak_forse_N', which "
+                       r"is no numeric result .*allowed: .*peak_force_N, time_to_peak_s"):
+        summarise(df, spec, ["peak_forse_N"])
+    good = parse_spec(tomllib.loads('task = "twitch"\n[axes]\nC = ["200", "300"]\n'
+                                    '[report]\nresults = ["peak_force_N", "time_"]\n'))
+    with pytest.raises(ParameterError, match="'time_'"):   # a prefix ends in '.'
+        summarise(df, good, ["peak_force_N", "time_"])
+    ok = parse_spec(tomllib.loads('task = "twitch"\n[axes]\nC = ["200", "300"]\n'
+                                  '[report]\nresults = ["peak_force_N"]\n'))
+    assert summarise(df, ok, ["peak_force_N"])["results"] == ["peak_force_N"]

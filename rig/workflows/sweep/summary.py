@@ -57,6 +57,27 @@ def numeric_columns(df, names) -> list[str]:
     return out
 
 
+def check_results(df, names) -> None:
+    """Refuse a ``[report] results`` name that no numeric column of an ok cell matches.
+
+    Checked once cells ran (the columns are the task's JSON); the cells stay
+    committed and the SPEC's digest leaves [report] out, so a corrected name
+    only needs the sweep run again with resume.
+    """
+    from rig.errors import ParameterError
+    ok = df[df["status"] == "ok"] if "status" in df.columns else df
+    if ok.empty:
+        return                          # no result to match (every cell failed): nothing said
+    for name in names:
+        if not numeric_columns(ok.dropna(axis=1, how="all"), [name]):
+            have = [c for c in ok.columns if _is_numeric(ok[c]) and ok[c].notna().any()]
+            shown = ", ".join(have[:40]) + (", ..." if len(have) > 40 else "")
+            raise ParameterError(f"[report] results names {name!r}, which is no numeric result "
+                                 f"of this task; allowed: {shown} (or a prefix ending in '.'); "
+                                 "the cells are kept: correct the name and run again with "
+                                 "resume=True (rig sweep: --resume)")
+
+
 def _is_numeric(s) -> bool:
     import pandas as pd
     return pd.api.types.is_numeric_dtype(s) and not pd.api.types.is_bool_dtype(s)
@@ -173,6 +194,7 @@ def summarise(df, spec, results: list[str]) -> dict:
     df = labelled(df, spec)
     axes = [list(a.options) for a in spec.axes]
     all_opts = spec.axis_options
+    check_results(df, spec.report.get("results") or [])
     cols = numeric_columns(df, results)
     curves = [against_axis(df, ax, all_opts, c) for c in cols for ax in axes]
     items = interval_results(df)
