@@ -329,9 +329,11 @@ class IdentifyTask(CommandTask):
         return cols
 
     def command(self, cell) -> str:
+        # the recordings' own lines ("wrote rec0/response.npz") go to /dev/null, so the
+        # line prints identify's JSON alone, as the row holds it
         parts = ['cd "$(mktemp -d)"']
         parts += [shlex.join(["rig", *self.response_argv(cell.options, j, cell.seeds[j]),
-                              "--out", f"rec{j}"])
+                              "--out", f"rec{j}"]) + " >/dev/null"
                   for j in range(len(self.spec.recordings))]
         parts.append(shlex.join(["rig", *self.identify_argv(cell.seeds[-1])]))
         return " && ".join(parts)

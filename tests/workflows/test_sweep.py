@@ -256,7 +256,11 @@ def test_a_cells_library_call_gives_its_commands_json(text, tmp_path, monkeypatc
     for part in row["command"].split(" && "):
         if part.startswith("cd "):
             continue
-        assert main(shlex.split(part)[1:]) == 0
-    alone = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+        words = shlex.split(part)
+        quiet = words[-1] == ">/dev/null"            # a recording's own lines, not the JSON
+        assert main(words[1:-1] if quiet else words[1:]) == 0
+        if quiet:
+            capsys.readouterr()
+    alone = json.loads(capsys.readouterr().out)      # the line prints the JSON alone
     for k, v in flatten(alone).items():
         assert (pd.isna(row[k]) if v is None else v == row[k]), (k, v, row[k])

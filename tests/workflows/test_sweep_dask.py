@@ -272,8 +272,12 @@ def test_identify_cells_equal_their_commands_alone(tmp_path, monkeypatch, capsys
     monkeypatch.chdir(tmp_path / "alone")
     capsys.readouterr()
     for part in cmd[1:]:
-        assert main(shlex.split(part)[1:]) == 0
-    alone = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+        words = shlex.split(part)
+        quiet = words[-1] == ">/dev/null"            # a recording's own lines, not the JSON
+        assert main(words[1:-1] if quiet else words[1:]) == 0
+        if quiet:
+            capsys.readouterr()
+    alone = json.loads(capsys.readouterr().out)      # the line prints identify's JSON alone
     for k, v in flatten(alone).items():
         assert _same(v, row[k]), (k, v, row[k])
     summary = (out / "summary.md").read_text()
