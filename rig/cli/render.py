@@ -39,7 +39,8 @@ def register(sub) -> None:
     g = p.add_argument_group("what to show")
     g.add_argument("--recording", metavar="FILE",
                    help="a saved Recording (.npz or .csv, e.g. from rig twitch --out); "
-                        "muscle and load options are then ignored")
+                        "it fixes the muscle, load, stimuli and step, so their options are "
+                        "refused with it")
     g.add_argument("--train", choices=("regular", "poisson"),
                    help="a stimulus train instead of one twitch")
     g.add_argument("--rate", default="20", metavar="PER_S",
@@ -64,7 +65,32 @@ def register(sub) -> None:
     v.add_argument("--workers", default=None, metavar="N",
                    help="rendering processes (default 1; see scripts/bench_render.py)")
     v.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=run, threads=None)
+    p.set_defaults(func=run, threads=None, recording_fixes=_recording_fixes(p))
+
+
+#: What a recording fixes: its muscle and variants, load, stimuli, and how it was stepped.
+RECORDING_FIXES = ("muscle", *o.MUSCLE, "ke", "M", "D", *o.VARIANTS, "rate", "seed", "dt",
+                   "max_error", "integrator", "engine")
+
+
+def _recording_fixes(p) -> dict:
+    """``dest -> (flag, default)`` of the options a recording fixes, from the parser."""
+    return {a.dest: (next(s for s in a.option_strings if s.startswith("--")), a.default)
+            for a in p._actions if a.dest in RECORDING_FIXES and a.option_strings}
+
+
+def check_recording_options(args) -> None:
+    """Refuse, with ``--recording``, an option the recording fixes (exit 2 before any work).
+
+    An option counts as given when its value differs from the parser's default.
+    """
+    for dest, (flag, default) in getattr(args, "recording_fixes", {}).items():
+        value = getattr(args, dest, default)
+        if value != default:
+            raise ParameterError(
+                f"{flag} = {value!r} does not apply with --recording: the recording fixes the "
+                "muscle, load, stimuli and step it was made with, and is drawn as recorded; "
+                f"allowed: leave {flag} out, or render a new run without --recording")
 
 
 def _positive(args, option: str, high: float) -> float:
@@ -140,6 +166,7 @@ def run(args) -> int:
     if args.recording:
         if args.train:
             raise ParameterError("--recording and --train exclude each other; give one")
+        check_recording_options(args)
         try:
             rec, cond, engine = Recording.load(args.recording), None, None
         except ParameterError as exc:

@@ -99,3 +99,18 @@ def test_rig_response_exits_1_when_a_variant_leaves_the_force_up(tmp_path, capsy
     err = capsys.readouterr().err
     assert code == 1, err
     assert "--fv-vmax" in err and "friction can hold" not in err
+
+
+@pytest.mark.parametrize("option, value", [("--kp3", "100"), ("--ke", "200"), ("--dt", "1e-4"),
+                                           ("--muscle", "table1"), ("--seed", "3")])
+def test_rig_render_refuses_model_options_that_a_recording_fixes(option, value, tmp_path,
+                                                                  capsys):
+    from rig.cli import main
+
+    out = tmp_path / "v.gif"
+    code = main(["render", "--recording", str(tmp_path / "any.npz"), option, value,
+                 "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert f"{option} = '{value}'" in err[0] and "--recording" in err[0]
+    assert not out.exists()
