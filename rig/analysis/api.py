@@ -253,7 +253,7 @@ def fit_eq8(response: FrequencyResponse, *, f_lo_hz: float = 0.5, f_hi_hz: float
     (35.0, 13.0, 0.05)
     """
     if not isinstance(response, FrequencyResponse):
-        raise ParameterError(f"response = {response!r:.60} is a {type(response).__name__}; "
+        raise ParameterError(f"response = {response!r:.60} is of type {type(response).__name__}; "
                              "allowed: a rig FrequencyResponse (rig.frequency_response)",
                              arguments=("response",))
     if isinstance(weights, str):

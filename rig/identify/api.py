@@ -191,7 +191,7 @@ def _as_inputs(inputs) -> list:
                              "rig.identify.load_inputs([...]) and pass what it returns",
                              arguments=("inputs",))
     if not isinstance(inputs, Iterable):
-        raise ParameterError(f"inputs = {inputs!r} is a {type(inputs).__name__}; allowed: a "
+        raise ParameterError(f"inputs = {inputs!r} is of type {type(inputs).__name__}; allowed: a "
                              "list of InputRecording (rig.identify.load_inputs, "
                              "InputRecording.from_arrays) or Recording", arguments=("inputs",))
     inputs = [as_input(r, i) for i, r in enumerate(inputs)]

@@ -106,7 +106,7 @@ def _entries(fix) -> dict:
             out[name] = value.strip()
         return out
     if not isinstance(fix, Mapping):
-        raise ParameterError(f"fix = {fix!r} is a {type(fix).__name__}; allowed: a dict "
+        raise ParameterError(f"fix = {fix!r} is of type {type(fix).__name__}; allowed: a dict "
                              "such as {'beta': 13.05} (SI) or a string such as 'beta=13.05' "
                              "(paper units)", arguments=("fix",))
     return dict(fix)

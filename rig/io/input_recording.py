@@ -217,10 +217,10 @@ class InputRecording:
                                  "messages and the output)", arguments=("name",))
         where = name
         if meta is not None and not isinstance(meta, Mapping):
-            raise input_error(where, f"meta = {meta!r:.60} is a {type(meta).__name__}; "
+            raise input_error(where, f"meta = {meta!r:.60} is of type {type(meta).__name__}; "
                                      "allowed: None or a dict", arguments=("meta",))
         if np.ndim(fs_hz) != 0 or isinstance(fs_hz, Load):
-            raise input_error(where, f"fs_hz is a {type(fs_hz).__name__}, not one number; "
+            raise input_error(where, f"fs_hz is of type {type(fs_hz).__name__}, not one number; "
                                      f"allowed: a rate > 0 Hz ({ORDER})", arguments=("fs_hz",))
         try:
             interval = 1.0 / check_range("fs_hz", fs_hz, "Hz", low=0.0)

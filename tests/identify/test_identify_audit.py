@@ -54,8 +54,8 @@ def test_fit_eq8_names_its_response():
 
 
 @pytest.mark.parametrize("inputs, found", [
-    (None, r"inputs = None is a NoneType"),
-    (3, r"inputs = 3 is a int"),
+    (None, r"inputs = None is of type NoneType"),
+    (3, r"inputs = 3 is of type int"),
     ("a.csv", r"inputs = 'a.csv' is a path; read files with rig.identify.load_inputs"),
 ])
 def test_identify_names_inputs_that_are_no_recordings(inputs, found):
@@ -78,8 +78,8 @@ def test_fix_takes_the_command_lines_name_value_form():
     ("beta=", r"'beta=' is not NAME=VALUE"),
     ("beta=1, beta=2", r"beta is held twice"),
     ("alpha=3", r"'alpha' is not a muscle parameter"),
-    ([("beta", 13.05)], r"fix = \[\('beta', 13.05\)\] is a list; allowed: a dict"),
-    (13.05, r"fix = 13.05 is a float"),
+    ([("beta", 13.05)], r"fix = \[\('beta', 13.05\)\] is of type list; allowed: a dict"),
+    (13.05, r"fix = 13.05 is of type float"),
 ])
 def test_a_bad_fix_is_named(fix, found):
     with pytest.raises(ParameterError, match=found):
@@ -102,12 +102,12 @@ FORCE = np.zeros(4000)          # 4 s at 1 kHz, N
 
 
 @pytest.mark.parametrize("args, kw, found, named", [
-    ((1000.0, FORCE, [0.5], ISO), {}, r"fs_hz is a ndarray, not one number; allowed: a "
+    ((1000.0, FORCE, [0.5], ISO), {}, r"fs_hz is of type ndarray, not one number; allowed: a "
      r"rate > 0 Hz \(the arguments are from_arrays\(force_N, fs_hz", "fs_hz"),
     ((FORCE, 1000.0, ISO, [0.5]), {}, r"load = \[0.5\] must be a rig.Load .*\(the arguments "
      r"are from_arrays", "load"),
     ((FORCE, 1000.0, [0.5], ISO), {"name": None}, r"name = None must be a string", "name"),
-    ((FORCE, 1000.0, [0.5], ISO), {"meta": [1]}, r"meta = \[1\] is a list; allowed: None "
+    ((FORCE, 1000.0, [0.5], ISO), {"meta": [1]}, r"meta = \[1\] is of type list; allowed: None "
      r"or a dict", "meta"),
     ((None, 1000.0, [0.5], ISO), {}, r"force_N must be a 1-D array of forces in N; got one "
      r"NoneType \(None\)", None),
