@@ -202,18 +202,26 @@ class CommandTask:
 
     def _check_names(self, known: dict, where_of: dict, cmd: str) -> None:
         for k, where in where_of.items():
+            place = where if where.endswith(f" {k}") else f"{where} {k}"   # "[axes] C" names it
             if k in SWEEP_SET:
-                raise ParameterError(f"{where} {k}: the sweep sets --{k} itself on every cell "
+                raise ParameterError(f"{place}: the sweep sets --{k} itself on every cell "
                                      f"(allowed: any other option of {cmd})")
             if k not in known:
-                near = [o for o in known if o.replace("-", "_") == k.replace("-", "_")]
-                hint = f"; did you mean {near[0]!r}?" if near else \
-                    f"; see '{cmd} --help' for its options"
-                raise ParameterError(f"{where} {k}: {cmd} has no option --{k}{hint}")
+                bare = k.lstrip("-")
+                near = [o for o in known if o.replace("-", "_") == bare.replace("-", "_")]
+                if near and bare != k:
+                    hint = f"; a SPEC names an option without its dashes: {near[0]!r}"
+                elif near:
+                    hint = f"; did you mean {near[0]!r}?"
+                else:
+                    hint = f"; see '{cmd} --help' for its options"
+                flag = k if k.startswith("--") else f"--{k}"
+                raise ParameterError(f"{place}: {cmd} has no option {flag}{hint}")
 
 
 def check_lists(spec, known: dict) -> None:
-    """Refuse a list for an option that takes one value (``C = [["200", "300"]]``).
+    """Refuse a list for an option that takes one value (``C = [["200", "300"]]``), and
+    true/false for one that takes a value (``duration = true`` was a bare ``--duration``).
 
     A list is an option given once per item (``--C 200 --C 300``), which only
     an option meant to repeat takes; the parser would refuse the second, but
@@ -226,7 +234,12 @@ def check_lists(spec, known: dict) -> None:
                for a in spec.axes for vs in a.values for o, v in zip(a.options, vs)]
     places += [(f"[[recording]] {n} {k}", k, v) for n, r in enumerate(spec.recordings, 1)
                for k, v in r.items()]
+    flags = (argparse._StoreTrueAction, argparse._StoreFalseAction, argparse._StoreConstAction)
     for where, k, v in places:
+        if isinstance(v, bool) and not isinstance(known[k], flags):
+            raise ParameterError(f"{spec.source_name}: {where} = {json.dumps(v)}: --{k} takes "
+                                 f"a value, not true/false; allowed: the value as text, "
+                                 f"{k} = \"VALUE\"")
         if isinstance(v, list) and not isinstance(known[k], argparse._AppendAction):
             raise ParameterError(f"{spec.source_name}: {where} = {json.dumps(v)}: --{k} takes "
                                  "one value (a list would give it once per item); allowed: "

@@ -223,3 +223,25 @@ def test_a_misspelled_report_result_is_refused_naming_the_names_allowed():
     ok = parse_spec(tomllib.loads('task = "twitch"\n[axes]\nC = ["200", "300"]\n'
                                   '[report]\nresults = ["peak_force_N"]\n'))
     assert summarise(df, ok, ["peak_force_N"])["results"] == ["peak_force_N"]
+
+
+# --------------------------------------------------------------------------- messages
+
+@pytest.mark.parametrize("text,line", [
+    ('task = "response"\n[axes]\nquiet = [true, false]\n',
+     "[axes] quiet: the sweep sets --quiet itself on every cell"),
+    ('task = "response"\n[axes]\nwobble = ["1"]\n', "[axes] wobble: rig response has no option "
+                                                    "--wobble;"),
+    ('task = "response"\n[fixed]\n"--duration" = "2"\n',
+     "[fixed] --duration: rig response has no option --duration; a SPEC names an option "
+     "without its dashes: 'duration'"),
+    ('task = "response"\nseeds = true\n', "seeds = true; allowed: an integer >= 1"),
+    ('task = "response"\n[fixed]\nduration = true\n',
+     '[fixed] duration = true: --duration takes a value, not true/false; allowed: the value '
+     'as text, duration = "VALUE"'),
+])
+def test_messages_name_each_thing_once_as_written(tmp_path, capsys, text, line):
+    code, _, _ = _sweep(tmp_path, text)
+    err = capsys.readouterr().err
+    assert code == 2 and line in err, err
+    assert "----" not in err and "quiet quiet" not in err and "True" not in err

@@ -295,7 +295,8 @@ def _once(key: str, where: str, seen: dict) -> None:
 
 def _integer(v, where: str, low: int, high: int) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or not (low <= v <= high):
-        raise ParameterError(f"{where} = {v!r}; allowed: an integer >= {low} and <= {high:,}")
+        shown = json.dumps(v) if isinstance(v, (bool, str)) else repr(v)     # as TOML writes it
+        raise ParameterError(f"{where} = {shown}; allowed: an integer >= {low} and <= {high:,}")
     return v
 
 
