@@ -245,3 +245,11 @@ def test_messages_name_each_thing_once_as_written(tmp_path, capsys, text, line):
     err = capsys.readouterr().err
     assert code == 2 and line in err, err
     assert "----" not in err and "quiet quiet" not in err and "True" not in err
+
+
+def test_an_axis_column_holds_a_list_as_the_spec_writes_it():
+    from rig.workflows.sweep.table import axis_column
+    assert axis_column([["beta=13.05"], ["beta=13.05", "kp=90"]]) == \
+        ['["beta=13.05"]', '["beta=13.05", "kp=90"]']
+    assert axis_column(["20", "inf"]) == [20.0, float("inf")]       # numbers stay numbers
+    assert axis_column(["20", "5%"]) == ["20", "5%"]

@@ -14,6 +14,7 @@ between two runs of the same SPEC.
 
 from __future__ import annotations
 
+import json
 import math
 import numbers
 
@@ -60,7 +61,9 @@ def axis_column(values) -> list:
     try:
         return [num(v) for v in values]
     except (TypeError, ValueError):
-        return [v if isinstance(v, (bool, str)) or v is None else str(v) for v in values]
+        # a list (an option given several times) as the SPEC writes it, not Python's repr
+        return [json.dumps(v) if isinstance(v, list) else
+                v if isinstance(v, (bool, str)) or v is None else str(v) for v in values]
 
 
 def rows(records, axis_options: list[str]) -> tuple[list[dict], list[str]]:
