@@ -253,3 +253,26 @@ def test_an_axis_column_holds_a_list_as_the_spec_writes_it():
         ['["beta=13.05"]', '["beta=13.05", "kp=90"]']
     assert axis_column(["20", "inf"]) == [20.0, float("inf")]       # numbers stay numbers
     assert axis_column(["20", "5%"]) == ["20", "5%"]
+
+
+# --------------------------------------------------------------------------- --workers
+
+def test_workers_beyond_two_per_core_are_refused_stating_the_cap(tmp_path, capsys, monkeypatch):
+    from rig.workflows.sweep import runner
+    monkeypatch.setattr(runner, "default_workers", lambda: 2)       # a 2-core machine
+    code, _, out = _sweep(tmp_path, TWO_CELLS, "--workers", "5", "--quiet")
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "--workers = '5' is more than this machine can run: at most 4 (2 per core on the " \
+           "2 core(s) this process may use); allowed: an integer from 1 to 4" in err, err
+    assert not out.exists()
+
+
+def test_a_local_cluster_starts_no_more_workers_than_cells(monkeypatch):
+    from rig.workflows.sweep import runner
+    monkeypatch.setattr(runner, "default_workers", lambda: 8)
+    assert runner.local_workers(None, cells=3) == 3
+    assert runner.local_workers(16, cells=100) == 16
+    assert runner.local_workers(2) == 2
+    with pytest.raises(Exception, match=r"workers=17 .*at most 16"):
+        runner.local_workers(17, cells=100)

@@ -124,7 +124,7 @@ def run_sweep(spec: Spec, folder, task: Task, *, scheduler: str | None = None,
     report()
     if todo:
         try:
-            conn = connect(scheduler, workers)
+            conn = connect(scheduler, workers, cells=len(todo))
         except BaseException:
             store.discard()               # refused before any cell: leave nothing behind
             raise

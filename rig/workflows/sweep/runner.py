@@ -34,6 +34,9 @@ from rig.errors import OutputError, ParameterError, RigError
 
 #: Seconds to wait for a scheduler to answer before refusing the address.
 CONNECT_TIMEOUT_S = 20.0
+#: Most local worker processes per core: a cell is one thread of MuJoCo and NumPy, so
+#: beyond a few per core a worker only waits for a core, and each is a Python process.
+WORKERS_PER_CORE_MAX = 2
 #: Cells kept submitted per worker thread (enough to keep every thread busy).
 IN_FLIGHT_PER_THREAD = 2
 #: Cells kept submitted at least (a cluster that is still starting its workers).
@@ -129,15 +132,35 @@ def refuse_rerun() -> None:
                        f"the main script; {GUARD_ADVICE}")
 
 
-def connect(scheduler: str | None, workers: int | None) -> Connection:
-    """A client on a new local cluster (``scheduler`` None/"local") or on ``scheduler``."""
+def local_workers(workers: int | None, cells: int | None = None) -> int:
+    """Worker processes of a local cluster: ``workers`` (default: the cores), at most the cells.
+
+    ``workers`` above :data:`WORKERS_PER_CORE_MAX` per core is refused
+    (ParameterError naming ``workers=``, the cap and the cores); more than
+    ``cells`` (the cells left to run) start no more processes than cells.
+    """
+    cores = default_workers()
+    cap = WORKERS_PER_CORE_MAX * cores
+    n = cores if workers is None else int(workers)
+    if n > cap:
+        raise ParameterError(f"workers={n} is more than this machine can run: at most {cap} "
+                             f"({WORKERS_PER_CORE_MAX} per core on the {cores} core(s) this "
+                             f"process may use); allowed: an integer from 1 to {cap}")
+    return max(1, min(n, cells)) if cells is not None else n
+
+
+def connect(scheduler: str | None, workers: int | None, cells: int | None = None) -> Connection:
+    """A client on a new local cluster (``scheduler`` None/"local") or on ``scheduler``.
+
+    A local cluster has :func:`local_workers` processes (``cells``: the cells to run).
+    """
     dd = _distributed()
     address = scheduler_address(scheduler)
     if address is None:
         refuse_rerun()
+        n = local_workers(workers, cells)
         import tempfile
         from distributed.deploy.subprocess import SubprocessCluster
-        n = default_workers() if workers is None else int(workers)
         # the scheduler's address file in a folder of ours, removed at close (distributed
         # leaves its own in the temporary directory when it kills the scheduler)
         scratch = tempfile.mkdtemp(prefix="rig-dask-")
