@@ -257,6 +257,9 @@ def sweep(study, *, out=None, scheduler=None, workers=None, resume=False, progre
     >>> rig.sweep(f, axes={"a": [1, 2]}, workers=1)["twice"].tolist()   # doctest: +SKIP
     [2, 4]
     """
+    if not (callable(study) or isinstance(study, (dict, str, os.PathLike))):
+        raise TypeError(f"study={study!r} has type {type(study).__name__}; allowed: a function, a "
+                        "SPEC file's path (TOML) or a SPEC as a dict")
     prog = SweepProgress(enabled=bool(progress))
     if callable(study):
         from rig.workflows.sweep.function import sweep as sweep_function

@@ -276,3 +276,23 @@ def test_a_local_cluster_starts_no_more_workers_than_cells(monkeypatch):
     assert runner.local_workers(2) == 2
     with pytest.raises(Exception, match=r"workers=17 .*at most 16"):
         runner.local_workers(17, cells=100)
+
+
+# --------------------------------------------------------------------------- rig.sweep's door
+
+def _twice(a, seed):
+    return {"twice": 2 * a}
+
+
+@pytest.mark.parametrize("call,match", [
+    (lambda rig: rig.sweep(None), r"study=None has type NoneType; allowed: a function, a SPEC"),
+    (lambda rig: rig.sweep(42), r"study=42 has type int; allowed"),
+    (lambda rig: rig.sweep(_twice, axes=[1, 2]), r"axes=\[1, 2\] has type list; allowed: a dict "
+                                                 r"of argument name -> list of values"),
+    (lambda rig: rig.sweep(_twice, axes={"a": [1]}, fixed=[1]), r"fixed=\[1\] has type list; "
+                                                                 r"allowed: a dict"),
+])
+def test_rig_sweep_refuses_a_wrong_type_at_the_door_naming_the_argument(call, match):
+    import rig
+    with pytest.raises(TypeError, match=match):
+        call(rig)

@@ -18,6 +18,7 @@ import math
 import numbers
 import os
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
 
 from rig.errors import OutputError, ParameterError
@@ -53,6 +54,11 @@ def grid(func, axes: dict | None, fixed: dict | None, seeds: int, seed: int) -> 
         if isinstance(v, bool) or not isinstance(v, numbers.Integral) or not low <= v <= high:
             raise ParameterError(f"{name}={v!r}; allowed: an integer >= {low} and <= {high:,}",
                                  arguments=(name,))
+    for name, table in (("axes", axes), ("fixed", fixed)):
+        if table is not None and not isinstance(table, Mapping):
+            raise TypeError(f"{name}={table!r} has type {type(table).__name__}; allowed: a dict of "
+                            "argument name -> " + ("list of values" if name == "axes"
+                                                   else "value"))
     axes, fixed = dict(axes or {}), dict(fixed or {})
     for name, table in (("axes", axes), ("fixed", fixed)):
         for k in table:
