@@ -5,7 +5,7 @@ package itself is callable, so that ``rig.identify`` is the function whether
 or not ``rig.identify``'s modules were imported first); ``rig identify`` is
 the command over it. The flow, top to bottom::
 
-    inputs, options  -> api: as_input, check_options (refused before any work)
+    inputs, options  -> door: as_input, check_options (refused before any work)
     each recording   -> prepare: spectrum, start, Eq. (8) fit   (methods.eq8_fit)
     all recordings   -> answer: the exact model's joint fit     (methods.joint)
     can it be used?  -> adequacy: lack of fit, delays, one beta, linearity
@@ -13,7 +13,8 @@ the command over it. The flow, top to bottom::
 
 Public names, one per line below; the modules hold the rest:
 
-* :mod:`rig.identify.api` - :func:`identify`, ``check_options`` and :func:`as_input`
+* :mod:`rig.identify.api` - :func:`identify` (``check_options``, :func:`as_input` from the door)
+* :mod:`rig.identify.door` - identify's arguments and inputs, checked before any work
 * :mod:`rig.identify.prepare` - the per-recording stage (spectrum, start, Eq. 8 fits)
 * :mod:`rig.identify.answer` - one method's answer (identifiability, joint fit, estimates)
 * :mod:`rig.identify.paper` - the paper's straight lines (Figs. 2-3) beside it
