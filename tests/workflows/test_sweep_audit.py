@@ -188,6 +188,9 @@ def test_sigint_mid_identify_sweep_leaves_no_temporary_folder(tmp_path):
     assert p.returncode == 130, err.decode()[-2000:]
     left = sorted(n.name for n in tmp.iterdir())
     assert not [n for n in left if n.startswith("rig-")], left
+    # the workers' folders live in the sweep's own (removed at close); Dask keeps only its
+    # shared dask-scratch-space with its two lock files
+    assert not list(tmp.glob("dask-scratch-space/worker-*")), list(tmp.rglob("*"))
 
 
 # --------------------------------------------------------------------------- [report] results

@@ -161,13 +161,15 @@ def connect(scheduler: str | None, workers: int | None, cells: int | None = None
         n = local_workers(workers, cells)
         import tempfile
         from distributed.deploy.subprocess import SubprocessCluster
-        # the scheduler's address file in a folder of ours, removed at close (distributed
-        # leaves its own in the temporary directory when it kills the scheduler)
+        # the scheduler's address file and the workers' own folders in a folder of ours,
+        # removed at close (distributed leaves its own in the temporary directory when it
+        # kills the scheduler, and a worker-* folder in dask-scratch-space per worker)
         scratch = tempfile.mkdtemp(prefix="rig-dask-")
         try:
             cluster = SubprocessCluster(
                 n_workers=n, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
-                silence_logs=logging.ERROR, worker_kwargs={"silence_logs": logging.ERROR},
+                silence_logs=logging.ERROR,
+                worker_kwargs={"silence_logs": logging.ERROR, "local_directory": scratch},
                 scheduler_kwargs={"scheduler_file": os.path.join(scratch, "scheduler.json")})
         except BaseException:
             shutil.rmtree(scratch, ignore_errors=True)
