@@ -123,6 +123,7 @@ def test_the_out_lock_is_taken_before_the_inputs_are_read(files, tmp_path, capsy
     assert [p.name for p in out.iterdir() if p.name != LOCK_NAME] == []      # nothing written
 
 
+@pytest.mark.slow
 def test_stimuli_on_a_coarse_clock_warn_on_stderr_and_in_the_json(tmp_path, capsys):
     recs = [synthetic_recording(MUSCLE, ld, duration_s=4.0, fs_hz=500.0, seed=s,
                                 noise_fraction=0.02)

@@ -18,6 +18,7 @@ from rig.io.recording import Recording
 from rig.version import __version__
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt", ["npz", "csv"])
 def test_a_recording_file_says_which_command_made_it(tmp_path, capsys, fmt):
     out = tmp_path / "tw"

@@ -112,6 +112,7 @@ def test_a_ramp_of_three_sd_widens_instead_of_biasing(method):
         assert abs(est.value - a.parameters[name].value) < 0.1 * half, name
 
 
+@pytest.mark.slow
 def test_clean_records_change_only_by_the_dof(monkeypatch):
     """No drift term (drift_degree 0) against the default (1): same answer to a small
     fraction of its interval; the joint fit's dof lower by one per recording."""
@@ -189,6 +190,7 @@ def test_misfit_intervals_are_the_fit_s_times_its_scale(monkeypatch):
                                                               rel=1e-9)
 
 
+@pytest.mark.slow
 def test_a_clipped_transducer_gives_no_answer():
     """Clipped at half its peak the fit still matches its noise (the clipped part acts as
     noise), so the force itself is checked: many samples at the same extreme value."""
@@ -230,6 +232,7 @@ def test_exact_noise_free_records_still_fit():
 
 # --------------------------------------------------------------------------- delays, bounds
 
+@pytest.mark.slow
 def test_delays_that_cannot_be_are_reported():
     recs = plantaris_pair()
     msgs = identify(recs, fix={"beta": "20"}, nthread=1).to_dict()["diagnostics"]["messages"]

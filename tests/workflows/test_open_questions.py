@@ -212,6 +212,7 @@ def test_the_linear_control_passes_the_lack_of_fit_test(study):
         assert v == pytest.approx(t[q], rel=0.03), q
 
 
+@pytest.mark.slow
 def test_lack_of_fit_of_run_rejects_recordings_no_one_linear_muscle_made():
     # Two linear muscles (beta 13 and 30 /s) on two loads: each recording alone is linear,
     # but no one set of parameters explains both, so the joint test must reject (the

@@ -22,7 +22,10 @@ def test_there_are_shipped_studies():
     assert {"identify-montecarlo.toml", "nonlinear-bias.toml"} <= names
 
 
-@pytest.mark.parametrize("path", STUDIES, ids=lambda p: p.name)
+# the nonlinear-bias study's preflight (100 cells) takes seconds: the slow tier's
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow)
+                                  if p.name == "nonlinear-bias.toml" else p for p in STUDIES],
+                         ids=lambda p: p.name)
 def test_a_shipped_study_passes_the_preflight(path):
     spec = read_spec(str(path))
     task_for(spec).check(spec)

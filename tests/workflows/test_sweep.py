@@ -228,8 +228,10 @@ def test_a_library_refusal_in_a_worker_is_a_row_in_the_commands_words():
     'task = "twitch"\n[fixed]\nduration = "0.2"\nengine = "lti"\n[axes]\nke = ["20"]\n',
     'task = "response"\nseeds = 2\n[fixed]\nduration = "2"\nengine = "lti"\nnoise = "2%"\n'
     'periods = "2"\nrealisations = "2"\n[axes]\nke = ["66"]\n',
-    'task = "identify"\n[fixed]\nduration = "2"\nengine = "lti"\nnoise = "2%"\n'
-    '[[recording]]\nke = "20"\n[[recording]]\nke = "inf"\n[identify]\nmethod = "freq"\n',
+    pytest.param(  # two recordings and identify: seconds, the slow tier's
+        'task = "identify"\n[fixed]\nduration = "2"\nengine = "lti"\nnoise = "2%"\n'
+        '[[recording]]\nke = "20"\n[[recording]]\nke = "inf"\n[identify]\nmethod = "freq"\n',
+        marks=pytest.mark.slow),
 ], ids=["twitch", "periodic-response", "identify"])
 def test_a_cells_library_call_gives_its_commands_json(text, tmp_path, monkeypatch, capsys):
     """The worker's side of one cell, in this process, against its command line run alone."""

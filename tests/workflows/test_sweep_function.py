@@ -81,6 +81,7 @@ print(json.dumps(table.drop(columns=["wall_s", "host"]).to_dict(orient="list")))
 """
 
 
+@pytest.mark.slow
 def test_a_plain_script_without_a_main_guard_sweeps_its_own_function(tmp_path):
     script = tmp_path / "plain.py"
     script.write_text(SCRIPT)
@@ -102,6 +103,7 @@ def test_a_plain_script_without_a_main_guard_sweeps_its_own_function(tmp_path):
     assert t["command"][0] == f"f(a=1, b=10, seed={seeds[0]})"
 
 
+@pytest.mark.slow
 def test_out_keeps_the_cells_and_resume_runs_only_the_lost_one(tmp_path):
     def local(a, b, seed, c=0.0):       # by value to the workers (they cannot import tests/)
         return {"y": a * b + c, "inner": {"twice_a": 2 * a}, "seed_low": seed % 1000}
