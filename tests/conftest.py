@@ -106,3 +106,19 @@ def opengl():
     reason = opengl_unavailable()
     if reason is not None:
         pytest.skip(f"no OpenGL backend: {reason}")
+
+
+@pytest.fixture(scope="session")
+def lti_twitch():
+    """``rig.twitch`` of plantaris on 66 g/mm and 300 g, 0.3 s, lti engine (read-only)."""
+    import rig
+    return rig.twitch(rig.preset("plantaris"), rig.Load.from_paper_units(ke=66, M=300),
+                      duration_s=0.3, engine="lti")
+
+
+@pytest.fixture(scope="session")
+def lti_response():
+    """``rig.response`` of plantaris on 66 g/mm, an 8 s train, lti engine (read-only)."""
+    import rig
+    return rig.response(rig.preset("plantaris"), rig.Load.from_paper_units(ke=66),
+                        duration_s=8.0, engine="lti")

@@ -30,15 +30,14 @@ def _short(obj) -> str:
     return r
 
 
-@pytest.fixture(scope="module")
-def twitch():
-    return rig.twitch(MUSCLE, rig.Load.from_paper_units(ke=66, M=300), duration_s=0.3,
-                      engine="lti")
+@pytest.fixture
+def twitch(lti_twitch):
+    return lti_twitch
 
 
-@pytest.fixture(scope="module")
-def response():
-    return rig.response(MUSCLE, rig.Load.from_paper_units(ke=66), duration_s=8.0, engine="lti")
+@pytest.fixture
+def response(lti_response):
+    return lti_response
 
 
 def test_twitch_result_repr(twitch):

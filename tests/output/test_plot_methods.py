@@ -27,15 +27,14 @@ from rig.workflows.experiments import ResponseResult
 MUSCLE = rig.preset("plantaris")
 
 
-@pytest.fixture(scope="module")
-def twitch():
-    return rig.twitch(MUSCLE, rig.Load.from_paper_units(ke=66, M=300), duration_s=0.3,
-                      engine="lti")
+@pytest.fixture
+def twitch(lti_twitch):
+    return lti_twitch
 
 
-@pytest.fixture(scope="module")
-def response():
-    return rig.response(MUSCLE, rig.Load.from_paper_units(ke=66), duration_s=8.0, engine="lti")
+@pytest.fixture
+def response(lti_response):
+    return lti_response
 
 
 @pytest.fixture(scope="module")
