@@ -50,6 +50,7 @@ from rig.identify.adequacy.shared_beta import shared_beta
 from rig.identify.answer import method_result
 from rig.identify.paper import paper_way
 from rig.identify.result import IdentifyResult
+from rig.identify.stepped import correct as correct_step_error
 from rig.identify.prepare import Analysis, analyse
 
 __all__ = ["DEFAULT_F_MAX_HZ", "SYSID_NEEDS_DELAY", "Analysis", "as_input", "check_options",
@@ -226,6 +227,8 @@ def _freq_time(inputs, method, delay, fixed, seed, nthread, progress, f_max_hz, 
         with np.errstate(all="ignore"):
             results[m] = method_result(m, analyses, fixed, delay == "auto", seed, start,
                                        allow_misfit=allow_misfit)
+            # a rig recording's own step error out of the answer (rig.identify.stepped)
+            results[m] = correct_step_error(m, analyses, results[m], fixed, delay == "auto")
         timing[f"{m}_joint_s"] = time.perf_counter() - tm
         tick()
     src = methods[0]
@@ -259,6 +262,7 @@ def _freq_time(inputs, method, delay, fixed, seed, nthread, progress, f_max_hz, 
     first = results[methods[0]]
     diag["lack_of_fit"] = first.diagnostics.get("lack_of_fit")     # the answer's method's
     diag["misfit_rejected"] = first.diagnostics.get("misfit_rejected")
+    diag["step_error"] = first.diagnostics.get("step_error")
     diag["allow_misfit"] = bool(allow_misfit)
     with np.errstate(all="ignore"):
         diag["shared_beta"] = _shared_beta(analyses, fixed, delay, methods, first)

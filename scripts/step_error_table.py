@@ -1,0 +1,111 @@
+"""docs/data/identify_step_error.json from a run of ``rig sweep studies/identify-step-error.toml``.
+
+Usage::
+
+    rig sweep studies/identify-step-error.toml --out /tmp/se --workers 1
+    python scripts/step_error_table.py /tmp/se [--json docs/data/identify_step_error.json]
+
+One row per noise level and parameter (ki, kp, B, C, beta and k = kp ki / (kp + ki)),
+over the study's seeds: the bias and RMS of estimate / truth - 1 and the coverage of
+rig identify's 95 % intervals with its Clopper-Pearson 95 % interval ("honest" when
+that interval holds 0.95), with the rig's step error corrected (rig.identify.stepped),
+beside the same for the uncorrected answer. The uncorrected value and interval are the
+corrected ones times ``1 + diagnostics.step_error.relative_bias`` (k from ki and kp),
+which is identify's uncorrected answer to within ``remaining_relative_change`` (~5e-7,
+against intervals of ~1e-4). Every number comes from the sweep's own table
+(results.parquet); nothing is simulated here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+from datetime import date
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from rig.workflows.sweep.summary import clopper_pearson
+
+PARAMS = (("ki", "ki_g_per_mm"), ("kp", "kp_g_per_mm"), ("B", "B_g_s_per_mm"), ("C", "C_g"),
+          ("β", "beta_per_s"), ("k", "k_g_per_mm"))
+BIAS = "diagnostics.step_error.relative_bias."
+
+
+def _uncorrected_factor(g, name: str):
+    """Per row, uncorrected / corrected for one parameter (module doc)."""
+    if name != "k":
+        return 1.0 + g[BIAS + ("beta" if name == "β" else name)]
+    ki, kp = 1.0 + g[BIAS + "ki"], 1.0 + g[BIAS + "kp"]
+    a = g["parameters.ki_g_per_mm.value"]
+    b = g["parameters.kp_g_per_mm.value"]
+    return (a * ki * b * kp / (a * ki + b * kp)) / (a * b / (a + b))
+
+
+def summary(g, key: str, factor=1.0) -> dict:
+    """Bias, RMS (%), coverage and its interval of one parameter over the rows ``g``."""
+    v, t = g[f"parameters.{key}.value"] * factor, g[f"truth.{key}"]
+    lo, hi = g[f"parameters.{key}.ci95.lo"] * factor, g[f"parameters.{key}.ci95.hi"] * factor
+    ok = v.notna() & lo.notna() & hi.notna()
+    rel = (v[ok] / t[ok] - 1.0).to_numpy()
+    k = int(((lo[ok] <= t[ok]) & (t[ok] <= hi[ok])).sum())
+    n = int(ok.sum())
+    cp = clopper_pearson(k, n) if n else (None, None)
+    return {"n": n, "covered": k, "bias_pct": 100 * float(rel.mean()) if n else None,
+            "rms_pct": 100 * float(np.sqrt(np.mean(rel ** 2))) if n else None,
+            "coverage": k / n if n else None, "coverage_ci95": list(cp),
+            "honest": bool(n and cp[0] <= 0.95 <= cp[1])}
+
+
+def main(argv=None) -> int:
+    import pandas as pd
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("sweep", help="the sweep's DIR (results.parquet, spec.toml)")
+    ap.add_argument("--json", default=str(ROOT / "docs" / "data" / "identify_step_error.json"))
+    ap.add_argument("--command", default="rig sweep studies/identify-step-error.toml "
+                                          "--out /tmp/se --workers 1")
+    ap.add_argument("--wall-s", type=float, default=None, help="the sweep's wall time, s")
+    a = ap.parse_args(argv)
+    d = Path(a.sweep)
+    df = pd.read_parquet(d / "results.parquet")
+    good = df[(df["status"] == "ok") & (df["diagnostics.step_error.corrected"] == True)]  # noqa: E712
+    rows, by_noise = [], {}
+    for noise, g in good.groupby("noise", sort=False):
+        by_noise[noise] = {}
+        for name, key in PARAMS:
+            s = summary(g, key)
+            u = summary(g, key, _uncorrected_factor(g, name))
+            by_noise[noise][key] = {"corrected": s, "uncorrected": u}
+            rows.append([noise, name, s["n"], f"{s['bias_pct']:+.4f}", f"{s['rms_pct']:.4f}",
+                         f"{s['covered']}/{s['n']} [{s['coverage_ci95'][0]:.3f}, "
+                         f"{s['coverage_ci95'][1]:.3f}]",
+                         "yes" if s["honest"] else "**no**",
+                         f"{u['bias_pct']:+.4f}", f"{u['covered']}/{u['n']}"])
+    import mujoco
+    doc = {"command": a.command, "date": date.today().isoformat(),
+           "machine": (f"{platform.machine()}, 1 Dask worker (a shared 2-core machine), "
+                       f"Python {platform.python_version()}, MuJoCo {mujoco.__version__}"
+                       + (f"; {a.wall_s:.0f} s wall" if a.wall_s else "")),
+           "note": (f"{len(good)} of {len(df)} cells ok and corrected; each cell three 64 s "
+                    "rig recordings of plantaris (--engine lti, dt 2e-5 s; ke 20, 150 g/mm "
+                    "and isometric) and rig identify's frequency method."),
+           "spec": (d / "spec.toml").read_text(), "by_noise": by_noise,
+           "table": {"columns": ["noise", "parameter", "trials", "bias %", "RMS %",
+                                 "covered [Clopper–Pearson 95 %]", "honest",
+                                 "uncorrected bias %", "uncorrected covered"],
+                     "rows": rows,
+                     "caption": "Plantaris, the rig's step error corrected "
+                                "(rig.identify.stepped); honest: the coverage's "
+                                "interval holds 95 %. The uncorrected columns: the same "
+                                "cells without the correction."}}
+    Path(a.json).write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    print(f"wrote {a.json} ({len(rows)} rows)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
