@@ -93,8 +93,6 @@ def eligible(rec) -> str | None:
         return "the recording's meta does not name its integrator and dt"
     if ((meta.get("nonlinearity") or {}).get("active")):
         return "nonlinear variants are on: the lti map is of the linear model"
-    if rec.period_s is not None and rec.periods:
-        return "a periodic design (its leading period is not in the record)"
     return None
 
 
