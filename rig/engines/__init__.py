@@ -4,7 +4,9 @@
 * :mod:`.mujoco` - MuJoCo's C rollout (the physics engine, the default);
 * :mod:`.lti` - the exact discrete map of the same update (a verified shortcut
   for this linear model);
-* :mod:`.mjx` - MuJoCo XLA (extra ``[mjx]``).
+* :mod:`.mjx` - MuJoCo XLA (extra ``[mjx]``);
+* :mod:`.lever` - length control: a length program and a stimulus train through rollout
+  (mocap_pos), the force out.
 
 :func:`simulate` dispatches to them by name (:data:`ENGINES`).
 """

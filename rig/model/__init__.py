@@ -13,5 +13,6 @@ imports from the layers above.
   built from MuJoCo's own elements;
 * :mod:`.polynomial` - the variants' polynomial force laws: where they keep their sign,
   their steepest slope;
-* :mod:`.periodic` - periodic Poisson designs: M trains of period T, each played P times.
+* :mod:`.periodic` - periodic Poisson designs: M trains of period T, each played P times;
+* :mod:`.lever` - the lever model: a mocap lever and ki as a spatial tendon (length control).
 """

@@ -7,5 +7,8 @@
 * :mod:`.sampled` - the sampled (block-averaged) model that ``rig identify`` fits;
 * :mod:`.aliasing` - the aliasing floor of the block-averaged force (the meter's);
 * :mod:`.reference` - an independent solution (``solve_ivp``) of the muscle, nonlinear
-  variants included, that the engines are held to.
+  variants included, that the engines are held to;
+* :mod:`.lever` - the muscle under an imposed length (Hx, Hu from Eq. 1), exact forces and
+  work per cycle;
+* :mod:`.lever_network` - the lever's network with the node mass (the engine's stepped lever).
 """
