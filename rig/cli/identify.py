@@ -200,10 +200,21 @@ def _fmt(e) -> str:
     return f"{e['value']:.4g}" + ("" if not ci else f" [{b(ci[0])}, {b(ci[1])}]")
 
 
+def _verdict_text(diag: dict) -> str:
+    reasons = (diag.get("adequacy") or {}).get("reasons") or []
+    if diag.get("ok"):
+        if diag.get("misfit_rejected"):
+            return ("answer with the misfit allowed (--allow-misfit): the model does not fit, "
+                    "the intervals are widened and not 95 % intervals"
+                    + (f"; {reasons[0]}" if reasons else ""))
+        return "answer"
+    return "NO ANSWER" + (f": {reasons[0]}" if reasons else " (see diagnostics)")
+
+
 def _summary(d: dict, files) -> str:
     p = d["parameters"]
     lines = [f"identify ({d['method']}, {len(d['per_recording'])} recording(s)): "
-             + ("answer" if d["diagnostics"].get("ok") else "NO ANSWER (see diagnostics)")]
+             + _verdict_text(d["diagnostics"])]
     for key, label in (("ki_g_per_mm", "ki g/mm"), ("kp_g_per_mm", "kp g/mm"),
                        ("B_g_s_per_mm", "B g*s/mm"), ("C_g", "C g"), ("beta_per_s", "beta 1/s"),
                        ("k_g_per_mm", "k g/mm")):

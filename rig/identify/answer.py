@@ -329,6 +329,9 @@ def diagnostics(method, analyses, answer: JointAnswer, checks=None) -> dict:
         # the misfit rule's verdict (any fit's p below the level, or clipping): no answer
         # without allow_misfit, widened intervals with it
         diag["misfit_rejected"] = bool(checks.rejected)
+        diag["adequacy"] = None if checks.adequacy is None else checks.adequacy.to_dict()
+        diag["joint_vs_free"] = checks.joint_vs_free
+        diag["shared_beta"] = checks.shared_beta
         if joint is not None:
             diag["residual_correlation"] = joint.correlation
     if joint is not None:
@@ -357,17 +360,20 @@ def verdict(method, analyses, answer: JointAnswer, params: dict, messages,
 
 
 def method_result(method, analyses, fixed, auto, seed, start=None,
-                  allow_misfit: bool = False) -> MethodResult:
+                  allow_misfit: bool = False, distortion=None) -> MethodResult:
     """The answer of ``method`` from the per-recording analyses (see module doc).
 
     ``fixed``: name -> SI value held; ``auto``: fit the delays; ``seed``: not
     used here (the per-recording bootstrap took it); ``start``: a starting
     muscle (the other method's answer), else one from the per-recording fits;
     ``allow_misfit``: a model that does not fit (:mod:`rig.identify.adequacy.checks`)
-    gives its answer with widened intervals instead of none.
+    gives its answer with widened intervals instead of none; ``distortion``:
+    per recording the periodic meter's verdict (or None), one of the
+    adequacy rule's tests.
     """
     answer = joint_answer(method, analyses, fixed, auto, start)
-    checks = check_fit(method, analyses, answer.joint, auto, allow_misfit)
+    checks = check_fit(method, analyses, answer.joint, auto, allow_misfit, fixed=fixed,
+                       distortion=distortion)
     if answer.joint is not None and checks.joint_factor > 1.0:
         answer = replace(answer, joint=answer.joint.inflated(checks.joint_factor))
     params = parameters(answer, fixed)

@@ -177,9 +177,11 @@ def test_a_wrongly_held_parameter_gives_no_answer(fix):
 @pytest.mark.slow
 def test_misfit_intervals_are_the_fit_s_times_its_scale(monkeypatch):
     import rig.identify.adequacy.checks as checks
+    import rig.identify.adequacy.rule as rule
     recs = plantaris_pair()
     fit = identify(recs, fix={"C": "200"}, nthread=1, allow_misfit=True)
     monkeypatch.setattr(checks, "LACK_OF_FIT_ALPHA", 0.0)     # no test: the plain intervals
+    monkeypatch.setattr(rule, "FAMILY_ALPHA", 0.0)
     plain = identify(recs, fix={"C": "200"}, nthread=1)
     f = fit.primary.diagnostics["misfit_interval_factor"]
     for name in ("ki", "kp", "B", "beta"):

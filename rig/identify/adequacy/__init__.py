@@ -2,6 +2,10 @@
 
 * :mod:`rig.identify.adequacy.checks` - lack of fit against the measured noise,
   clipping, implausible delays, noise shared between recordings;
+* :mod:`rig.identify.adequacy.rule` - the one verdict from every test, at one
+  family-wise level;
+* :mod:`rig.identify.adequacy.nested` - the joint model against free
+  per-recording Eq. (8) fits (an extra-sum-of-squares F test);
 * :mod:`rig.identify.adequacy.shared_beta` - is beta one rate for every load
   (nested fits, an extra-sum-of-squares F test);
 * :mod:`rig.identify.adequacy.linearity` - the nonlinear distortion of each

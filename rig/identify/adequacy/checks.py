@@ -4,15 +4,22 @@ A fit always returns numbers; these checks say whether the model behind them
 describes the recordings within their noise (issue 13: never tight intervals
 around a wrong answer with exit 0):
 
-* **Lack of fit** (:func:`rig.identify.methods.residual.lack_of_fit`): each recording's
-  own Eq. (8) fit, and the joint model (Eq. 7 at every load), against the
-  local polynomial estimate of the noise. Below :data:`LACK_OF_FIT_ALPHA`
-  there is no answer (a held parameter that is wrong, a clipped transducer,
-  a load that is wrong, a muscle that is not the model, or a noise-free
-  simulation whose discretisation error is all there is), unless
-  ``allow_misfit``: then every interval is widened by the residual's scale,
-  ``sqrt(T / null_mean)``, and a message says that they are no longer 95 %
-  intervals of a model that fits.
+* **The adequacy rule** (:mod:`rig.identify.adequacy.rule`): the lack of fit
+  (:func:`rig.identify.methods.residual.lack_of_fit`) of the joint model (Eq. 7
+  at every load) and of each recording's own Eq. (8) fit against the local
+  polynomial estimate of the noise, the joint model against free
+  per-recording fits (:mod:`.nested`), one beta against one per load
+  (:mod:`.shared_beta`) and the periodic design's measured distortion, at
+  one family-wise level (Bonferroni, :data:`rig.identify.adequacy.rule.FAMILY_ALPHA`).
+  A rejection is no answer (a held parameter that is wrong, a load that is
+  wrong, a muscle that is not the linear model, or a noise-free simulation
+  whose discretisation error is all there is), with the reason in words,
+  unless ``allow_misfit``: then the joint intervals are widened by the
+  residual's scale ``sqrt(T / null_mean)`` where the joint lack of fit rejects,
+  else by the rejecting nested tests' largest ``sqrt(F)`` and a message says that they are no
+  longer 95 % intervals of a model that fits. :data:`LACK_OF_FIT_ALPHA` is
+  the level of the pipeline's own choices (reweighting a recording by its
+  fit only where the fit holds).
 * **Delays**: a fitted delay below -:data:`NEGATIVE_DELAY_S` whose interval
   lies below zero (the response before its stimulus) or one longer than :data:`PLAUSIBLE_DELAY_S` is
   reported in ``messages``. Not fatal on its own: a delay is a nuisance
@@ -29,7 +36,9 @@ around a wrong answer with exit 0):
   kp came out 133 [127, 140] g/mm for a truth of 90 with T = 1.005). No
   answer, unless ``allow_misfit``.
 * **Shared noise** (:func:`rig.identify.methods.joint.residual_correlation`): reported
-  here as a message; the joint fit's covariance already allows for it.
+  here as a message; the joint fit's covariance already allows for it. Where
+  the correlated recordings were driven by the same train, the message says
+  that a response the model misses repeats with the train (not shared noise).
 """
 
 from __future__ import annotations
@@ -39,13 +48,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rig.identify.adequacy.nested import joint_against_free
+from rig.identify.adequacy.rule import REASONS, Verdict, adequacy
+from rig.identify.adequacy.shared_beta import shared_beta
 from rig.identify.methods.residual import LackOfFit, lack_of_fit
 from rig.theory.sampled import muscle_state_space, second_order_state_space
 
-__all__ = ["CLIPPED_FRACTION", "FitChecks", "LACK_OF_FIT_ALPHA", "NEGATIVE_DELAY_S", "PLAUSIBLE_DELAY_S",
-           "check_fit", "joint_lack_of_fit"]
+__all__ = ["CLIPPED_FRACTION", "FitChecks", "LACK_OF_FIT_ALPHA", "MIRROR_RATIO", "NEGATIVE_DELAY_S",
+           "PLAUSIBLE_DELAY_S", "check_fit", "joint_lack_of_fit", "mirrored"]
 
-#: Level of the lack-of-fit test: a p-value below it is a model that does not fit.
+#: Level of the pipeline's own lack-of-fit choices (reweighting, the mass loads' refit);
+#: the answer's verdict is the adequacy rule's (rig.identify.adequacy.rule).
 LACK_OF_FIT_ALPHA = 1e-3
 #: Delays longer than this are implausible for a nerve-muscle preparation, s
 #: (conduction and transducer: a few ms).
@@ -84,6 +97,13 @@ class FitChecks:
         Each recording's Eq. (8) intervals' widening (1: none).
     messages : tuple of str
         What was found (misfits, delays, shared noise).
+    adequacy : rig.identify.adequacy.rule.Verdict or None
+        The adequacy rule's verdict (``diagnostics.adequacy``).
+    joint_vs_free : dict or None
+        The nested test (:func:`rig.identify.adequacy.nested.joint_against_free`).
+    shared_beta : dict or None
+        The shared-beta test (:func:`rig.identify.adequacy.shared_beta.shared_beta`),
+        None when not run.
     """
 
     per_recording: tuple
@@ -93,6 +113,9 @@ class FitChecks:
     joint_factor: float
     factors: tuple
     messages: tuple
+    adequacy: Verdict | None = None
+    joint_vs_free: dict | None = None
+    shared_beta: dict | None = None
 
 
 def joint_lack_of_fit(analyses, joint, auto: bool) -> LackOfFit:
@@ -148,6 +171,54 @@ def clipped(force_N) -> str | None:
     return None
 
 
+#: The top of a force's spectrum (the last 0.5 % of its bins below the Nyquist frequency,
+#: at least :data:`MIRROR_MIN_BINS`) holds more than this times the median power of the
+#: bins from half to 90 % of the Nyquist frequency: not noise, not a muscle's response
+#: (which falls with frequency), but a mirror of the low-frequency response (module doc).
+MIRROR_RATIO = 30.0
+#: Fewest bins in the top band (a median over fewer is too noisy to judge).
+MIRROR_MIN_BINS = 16
+
+
+def mirrored(force_N) -> str | None:
+    """Why the top of a force's spectrum looks like a mirror of its bottom, or None.
+
+    A force with every other sample zeroed (an interleaved channel),
+    ``g[n] (1 + (-1)**n) / 2``, has the spectrum ``(G(f) + G(f - fs/2)) / 2``:
+    half the response where it belongs and its mirror image at ``fs/2 - f``,
+    outside any fitted band. A muscle's response falls with frequency and
+    white noise is flat, so the median power of the top bins is at most about
+    that of the bins from fs/4 to 0.45 fs; the mirror puts the response near DC,
+    far above both, there. Aliased high-frequency content does the same.
+
+    Examples
+    --------
+    >>> from scipy.signal import lfilter
+    >>> rng = np.random.default_rng(0)
+    >>> u = (rng.random(20000) < 0.02).astype(float)          # a Poisson train, 1 kHz
+    >>> g = lfilter([1.0], [1.0, -1.95, 0.951], u) + 0.01 * rng.standard_normal(u.size)
+    >>> mirrored(g) is None
+    True
+    >>> g[1::2] = 0.0
+    >>> mirrored(g)[:40]
+    'has 1.7e+05 times the power of its mid-b'
+    """
+    g = np.asarray(force_N, dtype=float)
+    n = g.size // 2
+    top = max(MIRROR_MIN_BINS, n // 200)
+    if n < 8 * top:
+        return None
+    P = np.abs(np.fft.rfft(g - g.mean())) ** 2
+    mid = float(np.median(P[n // 2:int(0.9 * n)]))
+    hi = float(np.median(P[n - top:n]))
+    if not (mid > 0.0 and hi > MIRROR_RATIO * mid):
+        return None
+    return (f"has {hi / mid:.3g} times the power of its mid-band at the top of its spectrum "
+            "(just below the Nyquist frequency), where neither noise nor a muscle's response "
+            "puts it: a mirror of the response (every other sample zeroed, an interleaved "
+            "channel?) or aliasing; the model does not describe it")
+
+
 def _delay_messages(analyses, delays) -> list:
     out = []
     for a, (d, ci) in zip(analyses, delays):
@@ -168,8 +239,46 @@ def _delay_messages(analyses, delays) -> list:
     return out
 
 
-def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool) -> FitChecks:
-    """Lack of fit, delays and shared noise of one method's answer (see module doc).
+def _same_train(a, b) -> bool:
+    ta, tb = a.rec.stimulus_times_s, b.rec.stimulus_times_s
+    return ta.size > 0 and ta.size == tb.size and bool(np.allclose(ta, tb, rtol=0.0, atol=1e-9))
+
+
+def _correlation_messages(analyses, joint, misfit: bool) -> list:
+    out = []
+    for pr in joint.correlation.get("pairs", []):
+        if not pr["significant"]:
+            continue
+        i, j = pr["recordings"]
+        a, b = analyses[i], analyses[j]
+        head = (f"{a.rec.file} and {b.rec.file}: their residuals are correlated "
+                f"({pr['correlation']:.3g}, p = {pr['p_value']:.2g})")
+        if _same_train(a, b):
+            # one train drives both: what the model misses repeats with the train
+            out.append(head + ": both were driven by the same stimulus train, so what the "
+                       "model misses of the response (nonlinear distortion, or a model error) "
+                       "repeats in both and correlates them as shared noise would; with "
+                       "independent noise it is the model's miss (give each load its own "
+                       "train, e.g. its own --seed, to tell the two apart)")
+        elif misfit:
+            out.append(head + ": the model does not fit (above), and what it misses can "
+                       "correlate them; or the noise is shared (one noise stream for both?)")
+        else:
+            out.append(head + ": the noise is shared (one noise stream for both?); the joint "
+                       "intervals allow for it (sandwich covariance)")
+    return out
+
+
+def _meter_p(d) -> float | None:
+    """The periodic meter's family-wise p (Holm's first step: bands x smallest p)."""
+    if not d or d.get("detected") is None or d.get("min_p_value") is None:
+        return None
+    return min(1.0, float(d["min_p_value"]) * max(1, int(d.get("bands_tested") or 1)))
+
+
+def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
+              fixed=None, distortion=None) -> FitChecks:
+    """Lack of fit, the adequacy rule, delays and shared noise of one answer (module doc).
 
     Parameters
     ----------
@@ -183,46 +292,79 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool) -> F
         The delays were fitted.
     allow_misfit : bool
         Widen the intervals of a rejected fit instead of giving no answer.
+    fixed : dict, optional
+        Parameters held (SI), for the shared-beta test (None: not run).
+    distortion : sequence of dict or None, optional
+        Per recording, the periodic meter's ``nonlinear_distortion``
+        (:func:`rig.identify.adequacy.linearity.meter`), or None.
     """
     per = tuple(a.lof.get(method) for a in analyses)
-    jl = joint_lack_of_fit(analyses, joint, auto) if joint is not None and joint.success else None
+    ok_joint = joint is not None and joint.success
+    jl = joint_lack_of_fit(analyses, joint, auto) if ok_joint else None
     overall = jl if jl is not None else _combined(method, analyses, auto)
+    nested = joint_against_free(method, analyses, joint)
+    sb = (shared_beta(analyses, fixed, delay_free=auto, method=method,
+                      start=joint.muscle if ok_joint and not joint.unidentified else None)
+          if fixed is not None else None)
+    # the most specific diagnosis first: its reason leads the message
+    tests = []
+    seen = set()
+    for a, d in zip(analyses, distortion or [None] * len(analyses)):
+        label = (d or {}).get("experiment") or a.rec.file
+        if d is not None and label not in seen:
+            seen.add(label)
+            tests.append((f"distortion:{label}", _meter_p(d), f"{label}: {REASONS['distortion']}"))
+    tests.append(("shared_beta", None if sb is None else sb.get("p_value"),
+                  REASONS["shared_beta"]))
+    tests.append(("joint_vs_free", nested["p_value"], REASONS["joint_vs_free"]))
+    tests.append(("lack_of_fit", None if jl is None else jl.p_value, REASONS["lack_of_fit"]))
+    tests += [(f"eq8:{a.rec.file}", None if lof is None else lof.p_value,
+               f"{a.rec.file}: {REASONS['eq8']}") for a, lof in zip(analyses, per)]
+    clips = [(a, clipped(a.rec.g_N) or mirrored(a.rec.g_N)) for a in analyses]
+    verdict = adequacy(tests, hard=[f"{a.rec.file}: the force {why}" for a, why in clips if why])
+    rej = {t["name"] for t in verdict.tests if t["rejected"]}
     msgs = []
     factors = []
     for a, lof in zip(analyses, per):
-        bad = lof is not None and lof.rejects(LACK_OF_FIT_ALPHA)
+        bad = f"eq8:{a.rec.file}" in rej
         factors.append(max(1.0, lof.scale) if bad and allow_misfit else 1.0)
         if bad:
             msgs.append(_misfit_text(f"{a.rec.file}: Eq. (8)", lof))
-    jbad = jl is not None and jl.rejects(LACK_OF_FIT_ALPHA)
-    if jbad:
+    if "lack_of_fit" in rej:
         msgs.append(_misfit_text("the joint model (Eq. 7 at every load)", jl)
                     + ": a held parameter or a load that is wrong, or a muscle that is not "
                       "the model")
-    clips = [(a, clipped(a.rec.g_N)) for a in analyses]
+    level = next((t["level"] for t in verdict.tests if t["level"] is not None), None)
+    for name, entry in (("joint_vs_free", nested), ("shared_beta", sb)):
+        if name in rej:
+            msgs.append(f"{REASONS[name]} ({name}: D = {entry['statistic']:.3g} on "
+                        f"{entry['dof']} dof, p = {entry['p_value']:.2g} < {level:.2g}, the "
+                        f"rule's share of its family-wise level {verdict.family_alpha:g})")
+    msgs += [r for r in verdict.reasons if r.startswith(tuple(f"{label}: " for label in seen))]
     msgs += [f"{a.rec.file}: the force {why}" for a, why in clips if why]
-    rejected = (jbad or any(f is not None and f.rejects(LACK_OF_FIT_ALPHA) for f in per)
-                or any(why for _, why in clips))
-    if rejected and not allow_misfit:
-        msgs.append("no answer: a model that does not fit gives intervals that mean nothing "
-                    "(systematic error dominates the noise); allow_misfit (--allow-misfit) "
-                    "gives the fit with its intervals widened by the residual scale")
-    elif rejected:
-        msgs.append("misfit allowed: the intervals are widened by the residual scale (joint x"
-                    f"{max(1.0, jl.scale) if jbad else 1.0:.3g}); they are not 95 % intervals "
-                    "of a model that fits, and a bias (clipping) is not in them")
-    delays = (joint.delays if joint is not None and joint.success else
+    widen = 1.0
+    if allow_misfit and verdict.rejected:
+        if "lack_of_fit" in rej:                  # as before the rule: the residual's scale
+            widen = max(widen, jl.scale)
+        else:                                     # a misfit only the nested tests see
+            for name, entry in (("joint_vs_free", nested), ("shared_beta", sb)):
+                if name in rej:
+                    widen = max(widen, math.sqrt(max(entry["F"], 1.0)))
+    if verdict.rejected and not allow_misfit:
+        msgs.append("no answer: " + verdict.reasons[0] + "; a model that does not fit gives "
+                    "intervals that mean nothing (systematic error dominates the noise); "
+                    "allow_misfit (--allow-misfit) gives the fit with its intervals widened")
+    elif verdict.rejected:
+        msgs.append(f"misfit allowed: the intervals are widened (joint x{widen:.3g}, by the "
+                    "residual scale or the nested tests' sqrt(F)); they are not 95 % "
+                    "intervals of a model that fits, and a bias (a nonlinear muscle's, "
+                    "clipping's) is not in them")
+    delays = (joint.delays if ok_joint else
               [((a.fits[method].delay.value, a.fits[method].delay.ci95)
                 if a.fits[method] is not None else (None, None)) for a in analyses])
     msgs += _delay_messages(analyses, delays)
     if joint is not None:
-        for pr in joint.correlation.get("pairs", []):
-            if pr["significant"]:
-                i, j = pr["recordings"]
-                msgs.append(f"{analyses[i].rec.file} and {analyses[j].rec.file}: their residuals "
-                            f"are correlated ({pr['correlation']:.3g}, p = {pr['p_value']:.2g}): "
-                            "the noise is shared (one noise stream for both?); the joint "
-                            "intervals allow for it (sandwich covariance)")
-    return FitChecks(per_recording=per, joint=jl, overall=overall, rejected=rejected,
-                     joint_factor=max(1.0, jl.scale) if jbad and allow_misfit else 1.0,
-                     factors=tuple(factors), messages=tuple(msgs))
+        msgs += _correlation_messages(analyses, joint, verdict.rejected)
+    return FitChecks(per_recording=per, joint=jl, overall=overall, rejected=verdict.rejected,
+                     joint_factor=widen, factors=tuple(factors), messages=tuple(msgs),
+                     adequacy=verdict, joint_vs_free=nested, shared_beta=sb)

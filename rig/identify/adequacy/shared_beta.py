@@ -8,17 +8,20 @@ prepared recordings (the same weighted, transient-free residuals of
 * **restricted**: ki, kp, B, C and one beta (the joint fit, restarted from its answer);
 * **full**: ki, kp, B, C shared, and one beta per recording.
 
-With RSS_0 and RSS_1 their weighted residual sums of squares, q = n - 1
-extra parameters and nu_1 the full fit's degrees of freedom,
+Both are fitted to the method's weighted residuals, then compared on the
+lack-of-fit test's weighting (the local polynomial noise floored at the fits'
+precision, ``lof_prep``): with X_0 and X_1 their weighted residual sums
+there, mu_0 the noise estimate's null mean and q = n - 1 extra parameters,
 
-``F = ((RSS_0 - RSS_1)/q) / (RSS_1/nu_1)``, ``p = 1 - F_cdf(F; q, nu_1)``
+``D = (X_0 - X_1) / mu_0``, ``p = 1 - chi2_cdf(D; q)``
 
-(the extra-sum-of-squares F test of nested nonlinear least squares; Bates &
-Watts, *Nonlinear Regression Analysis*, 1988, Sec. 3.5). Under one beta and
-Gaussian noise independent across recordings, p is uniform
-(scripts/bench_meter.py checks it by Kolmogorov-Smirnov over seeds). The
-per-recording betas come with Wald intervals in log space from the full
-fit's covariance.
+(the extra-sum-of-squares test of nested nonlinear least squares with the
+noise measured independently of the fits; Bates & Watts, *Nonlinear
+Regression Analysis*, 1988, Sec. 3.5). ``F`` is ``D / q``. Under one beta and
+Gaussian noise independent across recordings, p is uniform; an exact,
+noise-free record is not rejected (both residuals sit below the precision
+floor). The per-recording betas come with Wald intervals in log space from
+the full fit's covariance.
 
 Needs noise that is independent across recordings and well above the
 discretisation error of the recordings (a noise-free simulation's step error
@@ -91,7 +94,18 @@ def _full_fit(preps, loads, m0: Muscle, fixed: dict, delays0, *, delay_free, n_s
     sol = solve(fun, x0, np.full(x0.size, 1e-6), blocks=blocks)
     n_real = sum(p.n_real for p in preps)
     dof = max(1, n_real - x0.size - sum(n_states) - sum(p.drift_degree for p in preps))
-    return sol, ns, dof
+    models = [(muscle_state_space(muscle_of(sol.x, r), loads[r]), delay_of(sol.x, r))
+              for r in range(nr)]
+    return sol, ns, dof, models
+
+
+def _measured(analyses, models) -> float:
+    """Weighted residual sum on the lack-of-fit test's weighting (the measured noise)."""
+    X = 0.0
+    for a, (ss, d) in zip(analyses, models):
+        r, _ = projected_residual(a.lof_prep, ss, d)
+        X += float(r @ r)
+    return X
 
 
 def shared_beta(analyses, fixed: dict, *, delay_free: bool, start: Muscle | None,
@@ -114,7 +128,8 @@ def shared_beta(analyses, fixed: dict, *, delay_free: bool, start: Muscle | None
     Returns
     -------
     dict
-        ``p_value`` (None when not tested), ``F``, ``dof`` ([q, nu_1]),
+        ``p_value`` (None when not tested), ``statistic`` (D), ``F`` (D / q),
+        ``dof`` (q),
         ``per_recording_beta`` (``file``, ``beta_per_s``, ``ci95_per_s``),
         ``beta_shared_per_s``, ``alpha`` and ``verdict`` (a sentence).
     """
@@ -135,19 +150,26 @@ def shared_beta(analyses, fixed: dict, *, delay_free: bool, start: Muscle | None
                            n_states=n_states)
     if not restricted.success or restricted.unidentified:
         return _not_tested("the one-beta fit did not converge or is not identified")
-    sol, ns, dof1 = _full_fit(preps, loads, restricted.muscle, fixed,
-                              [d for d, _ in restricted.delays], delay_free=delay_free,
-                              n_states=n_states)
-    rss0 = restricted.s2 * restricted.dof
-    rss1 = float(sol.fun @ sol.fun)
+    sol, ns, dof1, models = _full_fit(preps, loads, restricted.muscle, fixed,
+                                      [d for d, _ in restricted.delays], delay_free=delay_free,
+                                      n_states=n_states)
     q = len(analyses) - 1
-    if not (sol.success and np.all(np.isfinite(sol.x)) and rss1 > 0):
+    if not (sol.success and np.all(np.isfinite(sol.x))):
         return _not_tested("the per-recording-beta fit did not converge")
-    F = max(rss0 - rss1, 0.0) / q / (rss1 / dof1)
-    p = float(stats.f.sf(F, q, dof1))
+    X1 = _measured(analyses, models)
+    X0 = _measured(analyses, [(muscle_state_space(restricted.muscle, ld), d)
+                              for ld, (d, _) in zip(loads, restricted.delays)])
+    mu0 = (sum(float(np.sum(a.null_ratio)) for a in analyses)
+           / max(1, sum(a.lof_prep.bins.size for a in analyses)))
+    if not (np.isfinite(X0) and np.isfinite(X1)):
+        return _not_tested("a residual that is not finite")
+    D = max(X0 - X1, 0.0) / mu0
+    p = float(stats.chi2.sf(D, q))
+    F = D / q
+    rss1 = float(sol.fun @ sol.fun)
     per = []
     try:
-        cov = (rss1 / dof1) * np.linalg.inv(sol.jac.T @ sol.jac)
+        cov = (max(rss1, 1e-300) / dof1) * np.linalg.inv(sol.jac.T @ sol.jac)
         se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     except np.linalg.LinAlgError:
         se = np.full(sol.x.size, np.nan)
@@ -162,8 +184,9 @@ def shared_beta(analyses, fixed: dict, *, delay_free: bool, start: Muscle | None
                    "active-state rate constant does not describe every recording")
     else:
         verdict = (f"one beta is consistent with every load (p = {p:.3g} >= {ALPHA:g})")
-    return {"p_value": p, "F": F, "dof": [q, int(dof1)], "per_recording_beta": per,
+    return {"p_value": p, "F": F, "statistic": D, "dof": q, "per_recording_beta": per,
             "beta_shared_per_s": float(restricted.muscle.beta), "alpha": ALPHA,
             "verdict": verdict,
-            "method": "extra-sum-of-squares F test: one beta vs one beta per recording, "
-                      "ki, kp, B, C shared, on the frequency method's weighted residuals"}
+            "method": "extra-sum-of-squares test against the measured noise: one beta vs "
+                      "one beta per recording, ki, kp, B, C shared (fitted on the method's "
+                      "weighted residuals, compared on the lack-of-fit test's weighting)"}
