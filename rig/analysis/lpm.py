@@ -57,7 +57,8 @@ from rig.analysis.dft import impulse_dft, undo_block_average
 from rig.analysis.response import FrequencyResponse
 from rig.errors import ParameterError, check_range
 
-__all__ = ["LPM_DEGREE", "LPM_HALF_WIDTH", "NOISE_HALF_WIDTH", "drift_dft",
+__all__ = ["LPM_DEGREE", "LPM_HALF_WIDTH", "NOISE_HALF_WIDTH", "NULL_PROFILE_HALF_WIDTH",
+           "drift_dft",
            "estimate_frequency_response_lpm", "local_polynomial_response", "min_bins",
            "moving_mean", "null_noise_ratio"]
 
@@ -67,6 +68,9 @@ LPM_HALF_WIDTH = 6
 LPM_DEGREE = 2
 #: Half-width of the noise-variance average, bins.
 NOISE_HALF_WIDTH = 32
+#: Half-width over which :func:`null_noise_ratio` smooths the noise spectrum it
+#: draws from, bins (257 bins: 4 Hz in a 64 s record; its docstring says why).
+NULL_PROFILE_HALF_WIDTH = 4 * NOISE_HALF_WIDTH
 #: Below this relative part of D(k + r) outside the window's quadratics, D is
 #: a quadratic to round-off there and the cubic takes its place (module doc).
 DRIFT_MIN_PART = 1e-7
@@ -159,18 +163,39 @@ def _local_design(U: np.ndarray, bins: np.ndarray, n_samples: int | None, half_w
 def null_noise_ratio(U: np.ndarray, bins: np.ndarray, noise_var: np.ndarray, *,
                      n_samples: int, n_draws: int = 32, seed=0,
                      half_width: int = LPM_HALF_WIDTH, noise_half_width: int = NOISE_HALF_WIDTH,
-                     drift: bool = True) -> np.ndarray:
+                     drift: bool = True,
+                     profile_half_width: int = NULL_PROFILE_HALF_WIDTH) -> np.ndarray:
     """Per bin, the mean of ``|V(k)|**2 / noise_var_hat(k)`` for noise alone (Monte Carlo).
 
-    ``V(k)`` complex Gaussian with variance ``noise_var`` (a smooth spectrum,
-    N**2 for a force) is put through the local polynomial estimate of
+    ``V(k)`` complex Gaussian with variance ``noise_var`` smoothed over
+    ``2 * profile_half_width + 1`` bins (the noise spectrum's shape, N**2 for
+    a force) is put through the local polynomial estimate of
     :func:`local_polynomial_response` (the same ``U`` and windows), and the
     ratio of each bin's power to its estimated noise averaged over
     ``n_draws`` seeded draws. Its mean over a band is the null mean of a
     lack-of-fit statistic measured against the estimate: not exactly 1, since
     the estimate is itself random (which raises the ratio, Jensen) and
     contains bin k's own power (which lowers it); for 13-bin windows and a
-    65-bin average the two nearly cancel (0.99-1.01).
+    65-bin average white noise gives 1.0095 (512 draws, 6400 bins).
+
+    The spectrum is smoothed first because ``noise_var`` is in practice an
+    estimate (the local polynomial's own, with ~60 real degrees of freedom
+    per bin): drawn with that estimate's bin-to-bin wiggles, which sit at the
+    estimator's own scale, the mean falls to 1.0063 for white noise whose true
+    mean is 1.0095, and a lack-of-fit statistic of noise alone then reads 0.3 %
+    high, a third of its spread (issue 21, section 3:
+    ``scripts/bench_lof_independent.py``). Over 257 bins the estimate's
+    wiggles are gone (1.0094) while a smooth noise spectrum keeps its shape;
+    the ratio does not depend on the spectrum's scale.
+
+    Each draw's ratio is corrected by two control variates whose means are
+    known exactly, ``|V(k)|**2 / profile(k)`` (mean 1) and ``noise_var_hat(k) /
+    E noise_var_hat(k)`` (mean 1; the expectation from the windows' residual
+    projectors), ``ratio - first + second``: unbiased, and the band mean's
+    spread per draw falls from 0.0099 to 0.0019 (white noise, 6400 bins), so
+    32 draws fix the null mean to 3e-4 (plain draws: 1.7e-3, and the one fixed
+    seed shared that error by every recording: 32 plain draws gave 1.0064
+    where 512 give 1.0095).
 
     Returns
     -------
@@ -189,14 +214,24 @@ def null_noise_ratio(U: np.ndarray, bins: np.ndarray, noise_var: np.ndarray, *,
     idx, Kmat, q = _local_design(U, bins, n_samples, half_width, drift)
     Q, _ = np.linalg.qr(Kmat)
     rng = np.random.default_rng(seed)
-    sd = np.sqrt(np.asarray(noise_var, dtype=float) / 2.0)
+    profile = np.asarray(noise_var, dtype=float)
+    if int(profile_half_width) > 0:
+        profile = moving_mean(profile, int(profile_half_width))
+    profile = np.maximum(profile, 1e-300)
+    sd = np.sqrt(profile / 2.0)
+    # control variates (module doc of the function): E|V|**2 / profile = 1 and
+    # E nv / nv_mean = 1 exactly, nv_mean = the moving mean of (1/q) sum_w (1 - |Q_w|**2) profile_w
+    leverage = 1.0 - np.sum(np.abs(Q) ** 2, axis=2)
+    nv_mean = np.maximum(moving_mean(np.sum(leverage * profile[idx], axis=1) / q,
+                                     int(noise_half_width)), 1e-300)
     acc = np.zeros(bins.size)
     for _ in range(int(n_draws)):
         V = sd * (rng.standard_normal(bins.size) + 1j * rng.standard_normal(bins.size))
         Vw = V[idx]
         res = Vw - np.einsum("kwp,kp->kw", Q, np.einsum("kwp,kw->kp", Q.conj(), Vw))
         nv = moving_mean(np.sum(np.abs(res) ** 2, axis=1) / q, int(noise_half_width))
-        acc += np.abs(V) ** 2 / np.maximum(nv, 1e-300)
+        power = np.abs(V) ** 2
+        acc += power / np.maximum(nv, 1e-300) - power / profile + nv / nv_mean
     return acc / int(n_draws)
 
 

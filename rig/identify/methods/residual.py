@@ -292,11 +292,15 @@ class LackOfFit:
         Real residuals less the fitted parameters (nonlinear and linear).
     p_value : float
         ``P(chi2(dof) > dof * T / null_mean)``: the chance of a ``T`` this
-        large if the model fits (conservative: the statistic's own spread is
-        about 0.75 of chi2's, its noise estimate sharing bins with it).
+        large if the model fits. Its median is right (on records of the
+        paper's closed form, half the p-values fall below 0.5:
+        ``scripts/bench_lof_independent.py``) and it is conservative in both
+        tails: the statistic's own spread is about 0.85 of chi2's, its noise
+        estimate sharing bins with it.
     null_mean : float
         The mean of ``T`` for noise alone through the same estimate
-        (:func:`rig.analysis.lpm.null_noise_ratio`; seeded Monte Carlo).
+        (:func:`rig.analysis.lpm.null_noise_ratio`; seeded Monte Carlo with
+        control variates, ~3e-4), about 1.009 for white noise.
     n_bins : int
         DFT bins compared.
     effective_dof : float
