@@ -7,8 +7,24 @@ A lab records the transducer force and the stimulus times; ``rig identify``
 is the exact continuous model of a muscle that is not a preset, sampled at
 1 kHz with 5 % noise (an independent path, not MuJoCo), under two loads: a
 30 g/mm spring and the isometric clamp. Each recording is written as a lab CSV
-(``time_s,force_N,stimulus``) and read back exactly as the command line reads
-it (:func:`rig.identify.load_inputs`).
+with the stimuli's exact times (``time_s,force_N,stimulus_time_s``) and read back
+exactly as the command line reads it (:func:`rig.identify.load_inputs`).
+
+The stimuli here are delivered on the 1 kHz sample clock, so counting them on
+samples (a ``stimulus`` column) would be exact too, but identify cannot know
+that and warns that a counted stimulus may sit up to 0.5 ms off; exact times
+need no such warning, and a train delivered between samples needs them.
+
+One realisation's intervals are one draw: in this one B's and β's (and nearly
+C's) lie just above the truth together, their lower ends +0.12 % and +0.01 %
+(half-widths 0.47 % and 0.53 %). Their estimates are
+correlated, so one unlucky record moves the three at once. Over 40 pairs of
+records of this design (this pair among them) the 95 % intervals covered ki 36,
+kp 40, B 34, C 33 and β 36 of 40, with standardised errors spreading 1.13-1.18
+for B, C and β: on two 16 s records these intervals are about 15 % too narrow,
+which makes a miss like this one likelier than 1 in 20
+(``python scripts/bench_lof_independent.py --example-coverage 40``,
+``example_coverage`` in ``docs/data/identify_lof_independent.json``).
 """
 
 import tempfile
@@ -26,16 +42,16 @@ paths, loads = [], []
 for i, load in enumerate((rig.Load.from_paper_units(ke=30), rig.Load.isometric())):
     lab = rig.identify.synthetic_recording(truth, load, duration_s=16, seed=i,
                                            noise_fraction=0.05)
-    # A lab CSV: one row per sample, the force in newtons, the stimuli at that sample.
-    n = lab.n_samples
-    stimulus = np.bincount(np.round(lab.stimulus_times_s / lab.interval_s).astype(int),
-                           minlength=n)[:n]
+    # A lab CSV: one row per sample, the force in newtons; the stimulus times, s, one
+    # per cell of the stimulus_time_s column (here in the first rows, the rest empty).
+    n, times = lab.n_samples, lab.stimulus_times_s
     path = folder / f"ke{load.to_paper_units()['ke']:g}.csv"
-    np.savetxt(path, np.column_stack([np.arange(n) * lab.interval_s, lab.force_N, stimulus]),
-               delimiter=",", header="time_s,force_N,stimulus", comments="", fmt="%.9g")
+    rows = [f"{k * lab.interval_s:.9g},{f:.9g}," + (f"{times[k]:.9g}" if k < times.size else "")
+            for k, f in enumerate(lab.force_N)]
+    path.write_text("time_s,force_N,stimulus_time_s\n" + "\n".join(rows) + "\n")
     paths.append(path)
     loads.append(load)
-    print(f"{path.name}: {n} samples, {int(stimulus.sum())} stimuli")
+    print(f"{path.name}: {n} samples, {times.size} stimuli")
 
 # the load of a lab CSV is given (in SI), as ``rig identify FILE --ke ...`` gives it
 inputs = [rig.identify.load_inputs([p], ke=ld.ke)[0] for p, ld in zip(paths, loads)]
@@ -60,6 +76,7 @@ for k, name in enumerate(names):
 ax.axhline(0, color="0.6", lw=0.8)
 ax.set_xticks(range(len(names)), names)
 ax.set_ylabel("estimate / truth − 1 (%)")
-ax.set_title("Two 16 s lab CSVs, 5 % noise: 95 % intervals", fontsize=9)
+ax.set_title("Two 16 s lab CSVs, 5 % noise: one realisation's 95 % intervals\n"
+             "(B, C and β err together; over 40 realisations 33-40 of 40 cover)", fontsize=9)
 result.plot(ax2)            # the report's Fig. 2: alpha against ke, the joint fit's Eq. (9)
 plt.show()

@@ -10,9 +10,12 @@ without a byte-order mark, or UTF-16 with one; rig.io.checks.decode_text)::
 The stimuli are given in one of three ways:
 
 * ``stimulus``: the number of stimuli delivered at each sample's time (whole
-  numbers >= 0). A stimulus between two samples can only be put on one of
-  them; on a clock of :data:`rig.io.checks.COARSE_CLOCK_S` (1 ms) or coarser
-  that biases the fit, and the reader warns.
+  numbers >= 0). A count in row k is a stimulus at exactly ``t_k``, the time
+  of that point sample: exact for a train delivered on the sample clock. A
+  stimulus between two samples can only be put on one of them; on a clock of
+  :data:`rig.io.checks.COARSE_CLOCK_S` (1 ms) or coarser that biases the fit,
+  the lack-of-fit test does not see it, and the reader warns (it cannot tell
+  the two trains apart).
 * ``stimulus_time_s``: exact stimulus times, s, on the clock of ``time_s``:
   every non-empty cell of the column is one stimulus (in any rows; a repeated
   time is several stimuli), and the column's other cells are left empty.
@@ -229,11 +232,14 @@ def read_lab_table(path, *, events_file=None) -> LabTable:
         times = np.repeat(np.arange(t.size) * interval, stim.astype(np.int64))
         label, exact = "column stimulus", False
         if interval >= COARSE_CLOCK_S * (1 - 1e-9):
-            warnings = (f"{p}: stimuli are counted on samples {interval * 1e3:.6g} ms apart, "
-                        f"so each may sit up to {interval * 500:.6g} ms off its true time, "
-                        "which biases the fit and narrows its intervals too much (on 64 s at "
-                        "2 % noise: at 2 ms ki -1.2 % and 1 of 60 95 % intervals covering, at "
-                        "1 ms 11 of 30); give exact times (a stimulus_time_s column, or "
+            warnings = (f"{p}: stimuli are counted on samples {interval * 1e3:.6g} ms apart "
+                        "and placed at their samples' times: exact for stimuli delivered on "
+                        "the sample clock, but one delivered between samples sits up to "
+                        f"{interval * 500:.6g} ms off its true time, which biases the fit and "
+                        "narrows its intervals too much (on 64 s at 2 % noise: at 2 ms ki "
+                        "-1.2 % and 1 of 60 95 % intervals covering, at 1 ms 11 of 30), and "
+                        "the lack-of-fit test does not see it (the timing error passes for "
+                        "noise); give exact times (a stimulus_time_s column, or "
                         "stimulus_events_file in a manifest)",)
     else:
         if ev >= 0:
