@@ -295,7 +295,7 @@ class LackOfFit:
         large if the model fits. Its median is right (on records of the
         paper's closed form, half the p-values fall below 0.5:
         ``scripts/bench_lof_independent.py``) and it is conservative in both
-        tails: the statistic's own spread is about 0.85 of chi2's, its noise
+        tails: the statistic's own spread is about 0.87 of chi2's, its noise
         estimate sharing bins with it.
     null_mean : float
         The mean of ``T`` for noise alone through the same estimate
