@@ -14,7 +14,7 @@ The stimuli are given in one of three ways:
   of that point sample: exact for a train delivered on the sample clock. A
   stimulus between two samples can only be put on one of them; on a clock of
   :data:`rig.io.checks.COARSE_CLOCK_S` (1 ms) or coarser that biases the fit,
-  the lack-of-fit test does not see it, and the reader warns (it cannot tell
+  the lack-of-fit test hardly sees it, and the reader warns (it cannot tell
   the two trains apart).
 * ``stimulus_time_s``: exact stimulus times, s, on the clock of ``time_s``:
   every non-empty cell of the column is one stimulus (in any rows; a repeated
@@ -238,7 +238,7 @@ def read_lab_table(path, *, events_file=None) -> LabTable:
                         f"{interval * 500:.6g} ms off its true time, which biases the fit and "
                         "narrows its intervals too much (on 64 s at 2 % noise: at 2 ms ki "
                         "-1.2 % and 1 of 60 95 % intervals covering, at 1 ms 11 of 30), and "
-                        "the lack-of-fit test does not see it (the timing error passes for "
+                        "the lack-of-fit test hardly sees it (the timing error passes for "
                         "noise); give exact times (a stimulus_time_s column, or "
                         "stimulus_events_file in a manifest)",)
     else:
