@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from rig.errors import ParameterError
-from rig.io.checks import first_off_grid, input_error, sample_grid
+from rig.io.checks import first_off_grid, grid_break, input_error, sample_grid
 from rig.model import units
 
 __all__ = ["FORCE_SERIES", "NWB_META_PREFIX", "NWBForce", "RIG_FORCE_SERIES",
@@ -268,10 +268,17 @@ def read_force_and_stimuli(path, *, force_series: str | None = None,
             t0, interval = sample_grid(tt) if tt.size > 1 else (0.0, 0.0)
             k = first_off_grid(tt, t0, interval)
             if not interval > 0 or k is not None:
+                # the steps say where the grid breaks (a fitted grid tilts: a dropped
+                # timestamp at 3000 would be named near the start)
+                b = grid_break(tt) if tt.size > 2 else None
+                where = (f": timestamp {b} breaks the steps of the timestamps before it "
+                         f"(step {tt[b] - tt[b - 1]:.9g} s where the others are "
+                         f"{float(np.median(np.diff(tt))):.9g} s)" if b is not None else
+                         "" if k is None else
+                         f": timestamp {k} is off the grid of {interval:.9g} s steps from "
+                         f"{t0:.9g} s")
                 raise input_error(p, f"force series {fs_name!r} is not uniformly sampled"
-                                  + ("" if k is None else
-                                     f": timestamp {k} is off the grid of {interval:.9g} s "
-                                     f"steps from {t0:.9g} s"))
+                                  + where)
         ev = events[ev_name]
         if hasattr(ev, "timestamps") and ev.timestamps is not None:
             st = np.asarray(ev.timestamps[:], dtype=float)

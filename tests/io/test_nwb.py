@@ -42,7 +42,7 @@ def test_response_format_nwb_then_identify_needs_no_load(tmp_path, capsys):
     assert len(rec["rates_per_s"]) == 2
 
 
-def _foreign(path, n_force=1):
+def _foreign(path, n_force=1, timestamps=None):
     import datetime
     import warnings
 
@@ -55,8 +55,13 @@ def _foreign(path, n_force=1):
                             session_start_time=datetime.datetime(2020, 1, 1,
                                                                  tzinfo=datetime.timezone.utc))
         for i in range(n_force):
-            nwb.add_acquisition(pynwb.TimeSeries(name=f"force{i}", data=rng.normal(size=4000),
-                                                 unit="g", rate=1000.0))
+            if timestamps is None:
+                ts = pynwb.TimeSeries(name=f"force{i}", data=rng.normal(size=4000), unit="g",
+                                      rate=1000.0)
+            else:
+                ts = pynwb.TimeSeries(name=f"force{i}", data=rng.normal(size=timestamps.size),
+                                      unit="g", timestamps=timestamps)
+            nwb.add_acquisition(ts)
         nwb.add_acquisition(EventsTable(name="stim", description="stimuli", columns=[
             TimestampVectorData(name="timestamp", description="s",
                                 data=np.sort(rng.uniform(0, 3.9, 60)))]))
@@ -82,3 +87,13 @@ def test_a_rig_reader_refuses_a_foreign_nwb(tmp_path):
     from rig.errors import ParameterError
     with pytest.raises(ParameterError, match="not a rig-written NWB file"):
         Recording.load(_foreign(tmp_path / "f.nwb"))
+
+
+def test_a_dropped_timestamp_is_named_where_it_is(tmp_path, capsys):
+    """A timestamp dropped at 3000 is named there, not near the start (a grid fitted
+    through the first and last samples tilts, and its first sample off is the second)."""
+    t = np.delete(np.arange(5000) * 1e-3, 3000)
+    path = _foreign(tmp_path / "gap.nwb", timestamps=t)
+    assert main(["identify", str(path), "--ke", "20", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "gap.nwb" in err and "timestamp 3000 breaks the steps" in err, err
