@@ -1,0 +1,37 @@
+"""The lab's protocols on the rig: work loop, tetanus, force-frequency (issue 22).
+
+Each protocol is a plain function returning a frozen result with ``to_dict()``
+(the lab's units: mm, mN, J, W) and ``.plot()``; everything a command prints is
+computed here.
+
+* :mod:`.trains` - the lab's train rule (floor(f T) pulses) and the work loop's train per cycle;
+* :mod:`.lab_units` - m -> mm and N -> mN, in one place;
+* :mod:`.lever_run` - a length program on the lever, the muscle's variants included;
+* :mod:`.workloop` - the work loop: work and net power per cycle, the closed-form reference;
+* :mod:`.timing` - workloopR's isometric timing table, on arrays;
+* :mod:`.isometric` - the tetanus and the force-frequency curve (isometric model);
+* :mod:`.sigmoid` - the force-frequency sigmoid, only where the curve saturates;
+* :mod:`.drawing` - the standard figures.
+"""
+
+from rig.protocols.isometric import ForceFrequencyResult as ForceFrequencyResult
+from rig.protocols.isometric import TetanusResult as TetanusResult
+from rig.protocols.isometric import force_frequency as force_frequency
+from rig.protocols.isometric import plateau_force as plateau_force
+from rig.protocols.isometric import tetanus as tetanus
+from rig.protocols.sigmoid import Sigmoid as Sigmoid
+from rig.protocols.sigmoid import fit_sigmoid as fit_sigmoid
+from rig.protocols.timing import IsometricTiming as IsometricTiming
+from rig.protocols.timing import SetPoint as SetPoint
+from rig.protocols.timing import isometric_timing as isometric_timing
+from rig.protocols.trains import cycle_offsets as cycle_offsets
+from rig.protocols.trains import cycle_train as cycle_train
+from rig.protocols.trains import pulse_count as pulse_count
+from rig.protocols.trains import train_times as train_times
+from rig.protocols.workloop import WorkLoopResult as WorkLoopResult
+from rig.protocols.workloop import workloop as workloop
+
+__all__ = ["ForceFrequencyResult", "IsometricTiming", "SetPoint", "Sigmoid", "TetanusResult",
+           "WorkLoopResult", "cycle_offsets", "cycle_train", "fit_sigmoid", "force_frequency",
+           "isometric_timing", "plateau_force", "pulse_count", "tetanus", "train_times",
+           "workloop"]

@@ -1,0 +1,120 @@
+"""A length program on the lever, the muscle's nonlinear variants included.
+
+The linear muscle runs through :func:`rig.engines.lever.run_length_program`
+unchanged. With variants (:class:`rig.model.nonlinearity.Nonlinearity`) the
+lever model is built as :func:`rig.model.lever.build_lever` builds it and the
+variants written in by :func:`rig.model.builder.apply_nonlinearity` (the
+series spring is the lever's spatial tendon ``ki_series``, so its polynomial
+is the spring's), then stepped by the lever engine's own rollout loop. That
+loop is private to rig.engines.lever: this module is the one place that
+calls it, until the engine takes ``nonlinearity=`` itself (issue 22).
+
+Checks before work: ``friction`` (the load pulley's) is refused under the
+lever; a polynomial spring or dashpot must keep its sign (z f(z) >= 0) over
+the range the *linear* model reaches for this program, from the exact
+force of :func:`rig.theory.lever.force_imposed` (x2 = F/ki, x1 = x - x2,
+x1' by differences), as the other commands check it with
+rig.theory.reference.linear_ranges. After the run the same check on what was
+reached (DivergenceError), as rig.engines.base does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from rig.engines.base import logged_ranges
+from rig.engines.lever import LengthProgramResult, program_steps, run_length_program
+from rig.errors import ParameterError
+from rig.model.builder import DEFAULT_DT, check_dt
+from rig.model.nonlinearity import Nonlinearity
+from rig.model.params import Muscle
+from rig.theory.lever import force_imposed
+
+__all__ = ["linear_lever_ranges", "check_variants", "run_lever"]
+
+
+def linear_lever_ranges(muscle: Muscle, x_m: np.ndarray, stimulus_times_s, dt: float) -> dict:
+    """Ranges of x2, x1 (m) and x1' (m/s) the linear muscle reaches under the program.
+
+    ``x_m`` holds one length per step t_k = k*dt (m); the force is the exact
+    first-order-hold solution of Eq. (1) with x imposed (rig.theory.lever).
+    """
+    t = np.arange(np.size(x_m)) * dt
+    force = force_imposed(muscle, t, x_m, stimulus_times_s)
+    x2 = force / muscle.ki
+    x1 = np.asarray(x_m, dtype=float) - x2
+    v1 = np.diff(x1) / dt if x1.size > 1 else np.zeros(1)
+    return {k: (float(min(0.0, v.min())), float(max(0.0, v.max())))
+            for k, v in (("x2", x2), ("x1", x1), ("v1", v1))}
+
+
+def check_variants(muscle: Muscle, nonlinearity: Nonlinearity | None, x_m: np.ndarray,
+                   stimulus_times_s, dt: float, *, program: tuple = ()) -> Nonlinearity | None:
+    """Refuse variants the lever cannot run, before work (ParameterError).
+
+    ``program`` names the arguments that set the length (e.g. ``("amplitude_m",)``)
+    and their text (``"amplitude_m = 0.002 m"``) as ``(names, text)``, so that a
+    sign loss names what to change. Returns the variants (None when linear).
+    """
+    if nonlinearity is None or nonlinearity.is_linear:
+        return None
+    if not isinstance(nonlinearity, Nonlinearity):
+        raise ParameterError(f"nonlinearity = {nonlinearity!r} is not a Nonlinearity; allowed: "
+                             "rig.model.nonlinearity.Nonlinearity(...) or None",
+                             arguments=("nonlinearity",))
+    if nonlinearity.friction:
+        raise ParameterError("friction is the load pulley's Coulomb friction; the lever holds "
+                             "the muscle's length itself and has no pulley; allowed: friction 0 "
+                             "under the lever", arguments=("friction",))
+    ranges = linear_lever_ranges(muscle, x_m, stimulus_times_s, dt)
+    try:
+        nonlinearity.check_ranges(muscle, ranges, before_run=True)
+    except ParameterError as exc:
+        names, text = program if program else ((), "this length program")
+        raise ParameterError(f"{text}: {exc}; or a smaller program",
+                             arguments=tuple(names) + exc.arguments) from None
+    return nonlinearity
+
+
+def run_lever(muscle: Muscle, x_m, stimulus_times_s=(), *, dt: float = DEFAULT_DT,
+              duration_s: float | None = None, integrator: str = "implicitfast",
+              nonlinearity: Nonlinearity | None = None) -> LengthProgramResult:
+    """Run a length program, with the variants when there are any.
+
+    Parameters and result as :func:`rig.engines.lever.run_length_program`;
+    ``nonlinearity`` must have passed :func:`check_variants` (the caller names
+    its own arguments in that check). The force of a ki2/ki3 series spring is
+    its own law (Nonlinearity.series_force), not ki*x2.
+    """
+    if nonlinearity is None or nonlinearity.is_linear:
+        return run_length_program(muscle, x_m, stimulus_times_s, dt, duration_s, integrator)
+    import mujoco
+
+    from rig.engines import lever as engine
+    from rig.engines.mujoco import CHUNK_STEPS, mujoco_warnings_captured
+    from rig.model.builder import apply_nonlinearity, node_masses
+    from rig.model.lever import SERIES_TENDON, LeverModel, build_lever_spec
+    from rig.model.params import Load
+    from rig.model.stimulus import StimulusTrain
+
+    dt = check_dt(dt)
+    x = program_steps(x_m, dt, duration_s)
+    train = StimulusTrain(np.asarray(stimulus_times_s, dtype=float).ravel(), x.size * dt)
+    iso = Load.isometric()
+    spec = build_lever_spec(muscle, dt, integrator)
+    apply_nonlinearity(spec, muscle, iso, nonlinearity, dt)
+    model = spec.compile()
+    tid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, SERIES_TENDON)
+    lever = LeverModel(model=model, muscle=muscle, load=iso, dt=dt, integrator=integrator,
+                       masses=node_masses(muscle, iso, dt, integrator),
+                       nonlinearity=nonlinearity,
+                       rest_length_m=float(model.tendon_lengthspring[tid][0]))
+    with mujoco_warnings_captured():
+        res = engine._run(lever, x, train.step_indices(dt), CHUNK_STEPS)
+    if nonlinearity.ki2 or nonlinearity.ki3:
+        res = replace(res, force_N=nonlinearity.series_force(muscle.ki, res.x2_m))
+    nonlinearity.check_ranges(muscle, logged_ranges(res.x1_m, res.x_m, dt, False),
+                              before_run=False)
+    return res
