@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import subprocess
 import sys
 from datetime import date
 from pathlib import Path
@@ -69,6 +70,7 @@ def main(argv=None) -> int:
     ap.add_argument("--command", default="rig sweep studies/identify-step-error.toml "
                                           "--out /tmp/se --workers 1")
     ap.add_argument("--wall-s", type=float, default=None, help="the sweep's wall time, s")
+    ap.add_argument("--commit", default=None, help="the commit the sweep ran (default HEAD)")
     a = ap.parse_args(argv)
     d = Path(a.sweep)
     df = pd.read_parquet(d / "results.parquet")
@@ -86,7 +88,9 @@ def main(argv=None) -> int:
                          "yes" if s["honest"] else "**no**",
                          f"{u['bias_pct']:+.4f}", f"{u['covered']}/{u['n']}"])
     import mujoco
-    doc = {"command": a.command, "date": date.today().isoformat(),
+    commit = a.commit or subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+                                        capture_output=True, text=True).stdout.strip()
+    doc = {"command": a.command, "date": date.today().isoformat(), "commit": commit,
            "machine": (f"{platform.machine()}, 1 Dask worker (a shared 2-core machine), "
                        f"Python {platform.python_version()}, MuJoCo {mujoco.__version__}"
                        + (f"; {a.wall_s:.0f} s wall" if a.wall_s else "")),
