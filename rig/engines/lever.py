@@ -54,6 +54,35 @@ FATAL_WARNINGS = {
 }
 
 
+@dataclass(frozen=True)
+class LeverState:
+    """The muscle's mechanical state at one instant (SI), carried across a rollout split.
+
+    Attributes
+    ----------
+    x_m, v_m_per_s : float
+        Whole-muscle length change and its rate (the lever's position and velocity).
+    x1_m, v1_m_per_s : float
+        The contractile node's length change and rate.
+    activation : float
+        The active state a (impulses; the force is C*a).
+    """
+
+    x_m: float = 0.0
+    v_m_per_s: float = 0.0
+    x1_m: float = 0.0
+    v1_m_per_s: float = 0.0
+    activation: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("x_m", "v_m_per_s", "x1_m", "v1_m_per_s", "activation"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) \
+                    or not math.isfinite(v):
+                raise ParameterError(f"initial_state.{name} = {v!r} is not a finite number",
+                                     arguments=("initial_state",))
+
+
 @dataclass(frozen=True, eq=False)
 class LengthProgramResult:
     """What one length-controlled run logged, one row per step (t_k = k*dt).
@@ -88,6 +117,10 @@ class LengthProgramResult:
         MuJoCo integrator.
     masses : NodeMasses
         Node masses simulated (m1 = (ki + kp)*dt**2; m2 nan: the lever is a mocap body).
+    final_state : LeverState or None
+        The state at t_n = n*dt, after the last step: x1, v1 and the activation
+        MuJoCo left there; x_m and v_m_per_s are the program's last value and
+        last slope (the lever is data, not state).
     """
 
     time_s: np.ndarray
@@ -103,6 +136,7 @@ class LengthProgramResult:
     dt: float
     integrator: str
     masses: NodeMasses
+    final_state: LeverState | None = None
 
     @property
     def max_tracking_error_m(self) -> float:
@@ -215,7 +249,17 @@ def run_length_program(muscle: Muscle, x_m: np.ndarray | Callable[[np.ndarray], 
     train = StimulusTrain(np.asarray(stimulus_times_s, dtype=float).ravel(), n * dt)
     lever = build_lever(muscle, dt, integrator)
     with mujoco_warnings_captured():
-        return _run(lever, x, train.step_indices(dt), int(chunk_steps))
+        return run_length_steps(lever, x, train.step_indices(dt), int(chunk_steps))
+
+
+def run_length_steps(lever: LeverModel, x: np.ndarray, idx: np.ndarray,
+                     chunk: int = CHUNK_STEPS) -> LengthProgramResult:
+    """Run checked inputs on a built lever (the engine's core, for :mod:`rig.engines.lever_fv`).
+
+    ``idx`` are the stimuli's step indices; one at step len(x) goes into the last
+    step's control, so that ``final_state`` holds it (a rollout split there).
+    """
+    return _run(lever, x, idx, chunk)
 
 
 def _run(lever: LeverModel, x: np.ndarray, idx: np.ndarray, chunk: int) -> LengthProgramResult:
@@ -254,11 +298,17 @@ def _run(lever: LeverModel, x: np.ndarray, idx: np.ndarray, chunk: int) -> Lengt
         raise DivergenceError(f"the lever run diverged at t = {k * dt:.6g} s (non-finite state) "
                               f"with dt = {dt:g} s and integrator {lever.integrator}; "
                               "check the parameters or try a smaller dt")
+    final = state0[0]                    # full physics state: time, qpos, qvel, act, ...
+    oq = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)
+    ov, oa = oq + model.nq, oq + model.nq + model.nv
+    slope = float(x[-1] - x[-2]) / dt if n > 1 else 0.0
     return LengthProgramResult(
         time_s=np.arange(n) * dt, x_m=x_followed, x_command_m=x.copy(), x1_m=out["x1"],
         x2_m=x2, force_N=lever.series_force(out["L"]), active_N=out["act"],
-        stimulus_counts=stimulus_counts(idx, 0, n), stimulus_times_s=idx * dt,
-        muscle=lever.muscle, dt=dt, integrator=lever.integrator, masses=lever.masses)
+        stimulus_counts=stimulus_counts(idx, 0, n), stimulus_times_s=idx[idx < n] * dt,
+        muscle=lever.muscle, dt=dt, integrator=lever.integrator, masses=lever.masses,
+        final_state=LeverState(x_m=float(x[-1]), v_m_per_s=slope, x1_m=float(final[oq]),
+                               v1_m_per_s=float(final[ov]), activation=float(final[oa])))
 
 
 def _check_health(data, start: int, dt: float) -> None:

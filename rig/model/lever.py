@@ -32,6 +32,18 @@ A distance has no sign: L must stay positive, so |x| is held to
 Node mass: the contractile node keeps the rig's rule, m1 = (ki + kp)*dt**2
 (:func:`rig.model.builder.node_masses`); the lever has none (a mocap body is
 not integrated).
+
+Force mode (:func:`build_force_lever`): the lever commands the force and x
+moves. The model is the existing load form (:func:`rig.model.builder.build_spec`
+with ``Load(ke=0, M=lever_inertia_kg)``): the load slider x stays, ki stays the
+fixed tendon (x - x1), the external spring ke and damper D are deleted, and a
+``motor`` actuator ``lever_motor`` on x (gear +1, gain 1, no dynamics) applies
+the commanded force, so a positive command stretches the muscle. The load node
+carries m2 = max(lever_inertia_kg, ki*dt**2) (the node-mass rule with ke = 0;
+0 inertia: the ideal lever). Its equation, m2 x'' = F_cmd - ki*(x - x1), says
+the transducer ki*x2 reads the command minus the lever's inertial force m2 x''.
+``mujoco.rollout`` drives it with ``control_spec = mjSTATE_CTRL``: per step
+``[active_state, lever_motor]``.
 """
 
 from __future__ import annotations
@@ -41,7 +53,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from rig.errors import ParameterError
+from rig.errors import ParameterError, check_range
 from rig.model.builder import DEFAULT_DT, INTEGRATORS, RigModel, build_spec, node_masses
 from rig.model.compat import set_tendon_stiffness
 from rig.model.params import Load, Muscle
@@ -66,6 +78,11 @@ SERIES_LENGTH_SENSOR = "series_length"
 #: The state components ``mujoco.rollout`` takes per step under length control, in the
 #: order of the control vector (bit order): ctrl (1, the active state), mocap_pos (3).
 CONTROL_SPEC = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_MOCAP_POS)
+
+#: Force mode: the motor on the load slider x, and the control components per step,
+#: ctrl only: [active_state, lever_motor] (actuator order).
+FORCE_MOTOR = "lever_motor"
+FORCE_CONTROL_SPEC = int(mujoco.mjtState.mjSTATE_CTRL)
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,3 +187,104 @@ def build_lever(muscle: Muscle, dt: float = DEFAULT_DT,
                       integrator=integrator,
                       masses=node_masses(muscle, Load.isometric(), dt, integrator),
                       rest_length_m=float(lo))
+
+
+# --------------------------------------------------------------------------- force mode
+
+@dataclass(frozen=True, eq=False)
+class ForceLeverModel(RigModel):
+    """The compiled force-mode lever (a :class:`~rig.model.builder.RigModel` with a motor on x).
+
+    ``load`` is ``Load(ke=0, M=lever_inertia_kg)``; ``masses.m2`` the lever node's
+    mass max(lever_inertia_kg, ki*dt**2), kg.
+
+    Attributes
+    ----------
+    lever_inertia_kg : float
+        The lever's own inertia (as a mass on x) asked for, kg; 0 is the ideal lever.
+    """
+
+    lever_inertia_kg: float = 0.0
+
+    @property
+    def isometric(self) -> bool:
+        """False: x moves under the commanded force."""
+        return False
+
+    @property
+    def motor_index(self) -> int:
+        """Index of the lever's motor in ``MjData.ctrl``."""
+        return int(mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, FORCE_MOTOR))
+
+    def joint_address(self, name: str) -> tuple[int, int]:
+        """(qpos, qvel) addresses of the slider ``name`` ("x1" or "x")."""
+        jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        return int(self.model.jnt_qposadr[jid]), int(self.model.jnt_dofadr[jid])
+
+
+def check_lever_inertia(lever_inertia_kg) -> float:
+    """Validate the lever's inertia, kg (None: 0, the ideal lever; else finite and >= 0)."""
+    if lever_inertia_kg is None:
+        return 0.0
+    return check_range("lever_inertia_kg", lever_inertia_kg, "kg", low=0.0, low_inclusive=True)
+
+
+def build_force_spec(muscle: Muscle, dt: float = DEFAULT_DT, integrator: str = "implicitfast",
+                     lever_inertia_kg: float | None = None) -> mujoco.MjSpec:
+    """The force-mode lever as an ``MjSpec`` (not compiled).
+
+    Parameters
+    ----------
+    muscle : Muscle
+        Parameters (SI).
+    dt : float
+        Timestep, s (0 < dt <= 1e-3).
+    integrator : {"implicitfast", "implicit"}
+        MuJoCo integrator (the dashpot B must be implicit, as in length mode).
+    lever_inertia_kg : float, optional
+        The lever's inertia as a mass on x, kg (>= 0; default None: the ideal
+        lever, only the node mass ki*dt**2).
+
+    Returns
+    -------
+    mujoco.MjSpec
+        models/muscle.xml's load form without ke and D, with the motor
+        ``lever_motor`` on x and the sensor ``lever_force`` (its actuator force).
+
+    Raises
+    ------
+    ParameterError
+        A bad integrator, dt or lever_inertia_kg.
+    """
+    if not isinstance(integrator, str) or integrator not in INTEGRATORS:
+        raise ParameterError(f"integrator = {integrator!r} is not supported by the lever; "
+                             f"allowed: {', '.join(INTEGRATORS)}", arguments=("integrator",))
+    inertia = check_lever_inertia(lever_inertia_kg)
+    spec = build_spec(muscle, Load(ke=0.0, M=inertia), dt, integrator)
+    for name in ("ke_external", "D_external"):
+        spec.delete(spec.tendon(name))
+    motor = spec.add_actuator(name=FORCE_MOTOR, target="x",
+                              trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    motor.set_to_motor()
+    spec.add_sensor(name="lever_force", type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
+                    objtype=mujoco.mjtObj.mjOBJ_ACTUATOR, objname=FORCE_MOTOR)
+    return spec
+
+
+def build_force_lever(muscle: Muscle, dt: float = DEFAULT_DT, integrator: str = "implicitfast",
+                      lever_inertia_kg: float | None = None) -> ForceLeverModel:
+    """Build and compile the force-mode lever (see :func:`build_force_spec`).
+
+    Examples
+    --------
+    >>> import rig
+    >>> lever = build_force_lever(rig.preset("plantaris"))
+    >>> lever.model.nu, lever.motor_index, lever.masses.m2 == lever.muscle.ki * 2e-5 ** 2
+    (2, 1, True)
+    """
+    inertia = check_lever_inertia(lever_inertia_kg)
+    model = build_force_spec(muscle, dt, integrator, inertia).compile()
+    load = Load(ke=0.0, M=inertia)
+    return ForceLeverModel(model=model, muscle=muscle, load=load, dt=dt, integrator=integrator,
+                           masses=node_masses(muscle, load, dt, integrator),
+                           lever_inertia_kg=inertia)
