@@ -25,7 +25,7 @@ import numpy as np
 
 from rig.errors import OutputError, ParameterError
 from rig.io import nwb
-from rig.io.checks import TIME_UNIFORMITY, first_off_grid, input_error
+from rig.io.checks import TIME_UNIFORMITY, decode_text, first_off_grid, input_error
 from rig.model.params import Load, Muscle
 
 #: Per-sample columns, in file order, with their units in the name.
@@ -262,21 +262,21 @@ def _read_npz(path: Path, name: str) -> tuple[dict, dict]:
 
 def _read_csv(path: Path, name: str) -> tuple[dict, dict]:
     try:
-        with open(path, encoding="utf-8-sig") as fh:
-            first = fh.readline()
-            if not first.startswith("# meta: "):
-                raise input_error(name, "is not a rig CSV (no '# meta:' first line); a lab "
-                                        "recording goes to rig identify")
-            meta = _parse_meta(name, first[len("# meta: "):])
-            header = fh.readline().strip()
-            if header != ",".join(COLUMNS):
-                raise input_error(name, f"has the header {header!r}; expected "
-                                        f"{','.join(COLUMNS)!r}")
-            rows = [line for line in fh if line.strip()]
-    except UnicodeDecodeError:
-        raise input_error(name, "is not a text file") from None
+        data = path.read_bytes()
     except OSError as exc:
         raise input_error(name, f"cannot be read ({exc.strerror})") from None
+    # UTF-8 (a mark allowed) or UTF-16 by its mark; else the line and byte named
+    lines = decode_text(name, data).splitlines()
+    first = lines[0] if lines else ""
+    if not first.startswith("# meta: "):
+        raise input_error(name, "is not a rig CSV (no '# meta:' first line); a lab "
+                                "recording goes to rig identify")
+    meta = _parse_meta(name, first[len("# meta: "):])
+    header = lines[1].strip() if len(lines) > 1 else ""
+    if header != ",".join(COLUMNS):
+        raise input_error(name, f"has the header {header!r}; expected "
+                                f"{','.join(COLUMNS)!r}")
+    rows = [line for line in lines[2:] if line.strip()]
     if not rows:
         raise input_error(name, "has a header but no samples")
     table = np.empty((len(rows), len(COLUMNS)))

@@ -64,7 +64,7 @@ def malformed(tmp, rec):
         "empty npz": (tmp / "empty.npz", "is not a readable NPZ file"),
         "empty csv": (tmp / "empty.csv", "is not a rig CSV"),
         "binary garbage npz": (tmp / "garbage.npz", "is not a readable NPZ file"),
-        "binary garbage csv": (tmp / "garbage.csv", "not a"),
+        "binary garbage csv": (tmp / "garbage.csv", "is not UTF-8 at line 2 (byte 0x80"),
         "truncated npz": (tmp / "truncated.npz", "is not a readable NPZ file"),
         "npz without meta": (_rewrite_npz(good_npz, tmp / "nometa.npz",
                                           lambda d: d.pop("meta")), "no 'meta' entry"),
@@ -101,7 +101,17 @@ def malformed(tmp, rec):
                                         lambda ls: ls[:4] + ["x" + ls[4]] + ls[5:]),
                            "not a number"),
         "unknown suffix": (tmp / "good.txt", "unknown format"),
+        "latin-1 csv": (_latin1(good_csv, tmp / "latin1.csv"),
+                        "is not UTF-8 at line 1 (byte 0xb5, 'µ' in Latin-1"),
     }
+
+
+def _latin1(src, dst):
+    """The rig CSV with a 'µ' written in Latin-1 into its meta line (saved by an editor)."""
+    lines = src.read_text().splitlines()
+    lines[0] = lines[0].replace('"name": "', '"name": "µ', 1)
+    dst.write_bytes(("\n".join(lines) + "\n").encode("latin-1"))
+    return dst
 
 
 def test_good_files_round_trip(tmp_path, rec):
