@@ -8,18 +8,22 @@ runs steps 0 .. r-1 (its last control holds the stimuli of step r), and its
 state at t_r (x1, x1', the activation) starts the force mode, with x = the
 held length and x' = 0 (the command's velocity), so that row r of the force
 run is the state the length mode would have logged there. The motor's command
-is the clamp from step r on.
+ramps from F_r to the clamp over ``release_steps`` steps from step r on.
 
 The velocity after the series spring's recoil (:func:`recoil_velocity`): at
-the release the series spring shortens at once by (F_r - F_c)/ki (the recoil;
-on the rig the lever node rings at its own frequency while it settles, an
-oscillation of period ``RINGING_PERIOD_STEPS`` = 6 steps for the ideal lever:
-ki*dt**2/m2 = 1 puts semi-implicit Euler's eigenvalues at e^(+-i pi/3)). The
-velocity is the mean dx/dt over the window [t_r + w0, t_r + w1] (default
-``VELOCITY_WINDOW_S`` = 1 to 6 ms after the release), taken as the difference
-of x averaged over the 6 steps ending at each edge, divided by w1 - w0: the
-6-step mean removes the ringing. For the linear model the muscle then obeys
-B x1' + kp x1 = F_c - C a(t), x = x1 + F_c/ki (docs/lever.md).
+the release the series spring shortens at once by (F_r - F_c)/ki (the recoil).
+On the rig the ideal lever node (m2 = ki*dt**2) has its own mode at
+ki*dt**2/m2 = 1, where semi-implicit Euler's eigenvalues are e^(+-i pi/3): a
+ringing of period ``RINGING_PERIOD_STEPS`` = 6 steps, decaying at ~27/s, which
+a bare command step would start at the full step's amplitude. So the command
+goes from F_r to F_c linearly over ``release_steps`` = 6 steps (a 6-step boxcar
+has its zero at that frequency). The velocity is the mean dx/dt over the window
+[t_r + w0, t_r + w1], by default w0 = ``VELOCITY_WINDOW_START_S`` = 1 ms and
+w1 = w0 + one stimulus period (the tetanus's ripple averages out), taken as the
+difference of x averaged over the 6 steps ending at each edge (removing what
+ringing is left), divided by w1 - w0. For the linear model the muscle then
+obeys B x1' + kp x1 = F_c - C a(t), x = x1 + F_c/ki: right after the recoil
+x' = (F_c - F_r)/B at a plateau, decaying at kp/B (docs/lever.md).
 
 Isovelocity (:func:`run_isovelocity`): during a tetanus, the length program
 x = v (t - t_c) (held at its start value before the ramp starts and at its end
@@ -185,8 +189,12 @@ def run_isotonic(muscle: Muscle, *, rate_hz: float, train_duration_s: float,
         Timestep, s.
     lever_inertia_kg : float, optional
         The force-mode lever's inertia, kg (None: ideal).
-    velocity_window_s : (float, float)
-        Where the velocity is read, s after the release.
+    velocity_window_s : (float, float), optional
+        Where the velocity is read, s after the release (default 1 ms to
+        1 ms + 1/rate_hz: one stimulus period).
+    release_steps : int
+        Steps over which the command goes from F_r to the clamp (default 6, the
+        ideal lever node's ringing period; 1: a bare step).
     integrator : {"implicitfast", "implicit"}
         MuJoCo integrator.
 

@@ -130,6 +130,14 @@ def test_the_length_followed_is_the_command_to_round_off():
     assert np.all(res.force_N == PLANTARIS.ki * res.x2_m)
 
 
+@pytest.mark.parametrize("f_hz", [1.0, 28.0, 100.0, 1000.0])
+def test_a_sine_is_tracked_to_round_off_up_to_and_past_100_hz(f_hz):
+    res = run_length_program(PLANTARIS, sine(f_hz), duration_s=max(0.05, 3.0 / f_hz))
+    # the issue asks 0.1 % of the amplitude up to 100 Hz; a mocap lever has no servo
+    # and no bandwidth: measured 6.9e-15 of the amplitude at every frequency
+    assert res.max_tracking_error_m <= 1e-12 * AMPLITUDE_M       # round-off of 0.10 m + x
+
+
 # --------------------------------------------------------------------------- (b) isometric
 
 @pytest.mark.parametrize("muscle", [PLANTARIS, TABLE1], ids=["plantaris", "table1"])
@@ -222,3 +230,12 @@ def test_bad_programs_are_refused_before_work(kwargs, match):
 def test_a_constant_callable_is_held():
     res = run_length_program(PLANTARIS, lambda t: 1e-4, duration_s=0.001)
     assert res.x_command_m.shape == (50,) and np.all(res.x_command_m == 1e-4)
+
+
+def test_the_final_state_is_where_the_last_step_left_the_muscle():
+    full = run_length_program(PLANTARIS, sine(28.0), [0.01, 0.02], duration_s=0.03)
+    part = run_length_program(PLANTARIS, sine(28.0), [0.01], duration_s=0.02)
+    s = part.final_state                  # t = 0.02 s: the stimulus at 0.02 s is not in it
+    assert s.x1_m == full.x1_m[1000] and s.activation * PLANTARIS.C == pytest.approx(
+        full.active_N[1000] - PLANTARIS.C, rel=1e-13)            # round-off of a*C
+    assert s.x_m == part.x_command_m[-1]

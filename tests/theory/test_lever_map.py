@@ -28,7 +28,8 @@ T = np.arange(N) * DEFAULT_DT
 #: Round-off of a stable float64 map over 1e4 steps, relative to the peak: the
 #: engine forms x2 from world positions 0.10 + x - (0.05 + x1) (ulp(0.1 m) = 1.4e-17 m
 #: on x2 ~ 1e-3 m) and MuJoCo's factorisation rounds differently from numpy's solve
-#: (measured <= 2.7e-12 of the peak over every case here)
+#: (measured <= 1.8e-12 of the peak over every case here: table1's force mode, where
+#: x2 = x - x1 cancels two lengths a Poisson train moves together; 1e-13 elsewhere)
 ROUND_OFF = 1e-11
 
 
@@ -62,8 +63,8 @@ def test_a_wrong_map_is_told_from_the_engine():
     heavy = run_lever_map(length_map(PLANTARIS, DEFAULT_DT, m1=1.01 * m1), x, res.stimulus_counts)
     late = run_lever_map(length_map(PLANTARIS, DEFAULT_DT), np.append(0.0, x[:-1]),
                          res.stimulus_counts)
-    # a 1 % heavier node moves the force by ~1e-6 of the peak, a one-step delay by ~4e-3:
-    # both far above ROUND_OFF
+    # a 1 % heavier node moves the force by 1.5e-8 of the peak, a one-step delay by 2.2e-3
+    # (measured): both far above ROUND_OFF
     assert rel(res.force_N, heavy.force_N) > 100 * ROUND_OFF    # the check can fail
     assert rel(res.force_N, late.force_N) > 100 * ROUND_OFF     # the check can fail
 
