@@ -168,7 +168,9 @@ def run_force_program(muscle: Muscle, F_N: np.ndarray | Callable[[np.ndarray], n
         MuJoCo integrator.
     initial_state : LeverState, optional
         State at t = 0 (default: at rest at x = 0 with a_0 = the stimuli of step 0).
-        Given, the stimuli of step 0 are taken to be in its activation already.
+        Given, the stimuli of step 0 add to its activation, so that a run split
+        at t_s (the second part from the first's ``final_state``, its stimuli
+        shifted by t_s) is the whole run, a stimulus at t_s included.
     chunk_steps : int
         Steps per rollout call (bounds memory).
 
@@ -218,7 +220,8 @@ def run_force_steps(lever: ForceLeverModel, F: np.ndarray, idx: np.ndarray,
                     first_step: int = 0) -> ForceProgramResult:
     """Run checked inputs on a built lever (the engine's core, for :mod:`rig.engines.lever_fv`).
 
-    ``idx`` are the stimuli's step indices on the run's own clock; ``first_step``
+    ``idx`` are the stimuli's step indices on the run's own clock (those on step 0
+    join the activation, with or without ``initial_state``); ``first_step``
     numbers row 0 (the time column starts at first_step*dt).
     """
     model, dt, n = lever.model, lever.dt, F.size
@@ -229,7 +232,7 @@ def run_force_steps(lever: ForceLeverModel, F: np.ndarray, idx: np.ndarray,
     else:
         data.qpos[q1], data.qpos[qx] = initial_state.x1_m, initial_state.x_m
         data.qvel[v1], data.qvel[vx] = initial_state.v1_m_per_s, initial_state.v_m_per_s
-        data.act[0] = initial_state.activation
+        data.act[0] = initial_state.activation + np.count_nonzero(idx == 0)
     data.time = first_step * dt
     state0 = np.empty(mujoco.mj_stateSize(model, _FULL))
     mujoco.mj_getState(model, data, state0, _FULL)

@@ -22,8 +22,8 @@ has its zero at that frequency). The velocity is the mean dx/dt over the window
 w1 = w0 + one stimulus period (the tetanus's ripple averages out), taken as the
 difference of x averaged over the 6 steps ending at each edge (removing what
 ringing is left), divided by w1 - w0. For the linear model the muscle then
-obeys B x1' + kp x1 = F_c - C a(t), x = x1 + F_c/ki: right after the recoil
-x' = (F_c - F_r)/B at a plateau, decaying at kp/B (docs/lever.md).
+obeys B x1' + kp x1 = F_c - C a(t), x = x1 + F_c/ki: the release changes x1'
+by (F_c - F_r)/B at once, and the velocity then decays at kp/B (docs/lever.md).
 
 Isovelocity (:func:`run_isovelocity`): during a tetanus, the length program
 x = v (t - t_c) (held at its start value before the ramp starts and at its end

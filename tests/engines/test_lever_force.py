@@ -128,6 +128,23 @@ def test_the_ideal_levers_inertial_force_is_its_node_ringing():
         ringing(PLANTARIS.C / PLANTARIS.B), rel=0.01)         # measured 0.999
 
 
+def test_a_force_program_split_in_two_is_the_whole_run():
+    n = 5_000
+    t = np.arange(2 * n) * DEFAULT_DT
+    F = 0.15 * (1 - np.cos(2 * np.pi * 28 * t))
+    stim = [0.03, 0.1, 0.13]                         # one on the split step (t = 0.1 s)
+    whole = run_force_program(PLANTARIS, F, stim)
+    first = run_force_program(PLANTARIS, F[:n], stim[:1])
+    second = run_force_program(PLANTARIS, F[n:], [0.0, stim[2] - n * DEFAULT_DT],
+                               initial_state=first.final_state)
+    joined = np.concatenate([first.x_m, second.x_m])
+    # the carried state is MuJoCo's own, as floats: the same steps from the same numbers,
+    # but the last stimulus time is 0.13 - 0.1 s, rounded to its step as 0.13 s is
+    assert np.max(np.abs(joined - whole.x_m)) <= 1e-12 * np.max(np.abs(whole.x_m))  # round-off
+    assert np.array_equal(second.stimulus_counts.nonzero()[0] + n,
+                          whole.stimulus_counts.nonzero()[0][1:])
+
+
 # --------------------------------------------------------------------------- (b)
 
 @pytest.mark.parametrize("muscle", MUSCLES, ids=IDS)
@@ -150,7 +167,8 @@ def test_the_isotonic_state_is_continuous_across_the_split(muscle):
     res = run_isotonic(muscle, rate_hz=100.0, train_duration_s=0.3, release_time_s=0.2,
                        clamp_fraction=1.0)
     r, n = res.release_step, res.time_s.size
-    held = run_length_program(muscle, np.zeros(n), tetanus_times(100.0, 0.3)[:22])
+    train = tetanus_times(100.0, 0.3)
+    held = run_length_program(muscle, np.zeros(n), train[train < n * DEFAULT_DT])
     assert np.array_equal(res.force_N[:r], held.force_N[:r])      # the same rollout, bit for bit
     scale = np.max(np.abs(held.x1_m))
     # row r is the carried state (the force mode forms x2 = x - x1 from joints,
@@ -172,9 +190,8 @@ def isotonic_reference(muscle, res):
     the clamp; the engine's 6-step command ramp as a step at t_r + 2.5 dt (equal area)."""
     t, r = res.time_s, res.release_step
     tr = t[r]
-    stim = res.isometric.stimulus_times_s.tolist() + res.isotonic.stimulus_times_s.tolist()
-    stim = np.unique(np.concatenate([stim, tetanus_times(100.0, 0.3)[np.isclose(
-        tetanus_times(100.0, 0.3), tr)]]))
+    train = tetanus_times(100.0, 0.3)                  # the run's train, from its definition
+    stim = train[train < t[-1] + DEFAULT_DT]
     F_r = float(theory.force_impulses(muscle, stim, [tr])[0])        # x held at 0
     x1_r = -F_r / muscle.ki
     t_step = tr + (RINGING_PERIOD_STEPS - 1) / 2.0 * DEFAULT_DT
