@@ -217,7 +217,7 @@ def run_isotonic(muscle: Muscle, *, rate_hz: float, train_duration_s: float,
             or release_steps < 1:
         raise ParameterError(f"release_steps = {release_steps!r} is out of range; allowed: an "
                              "integer >= 1 (steps)", arguments=("release_steps",))
-    f = check_range("rate_hz", rate_hz, "Hz")
+    f = _check_rate(rate_hz, dt)
     w0, w1 = _window((VELOCITY_WINDOW_START_S, VELOCITY_WINDOW_START_S + 1.0 / f)
                      if velocity_window_s is None else velocity_window_s, dt)
     total = tr + w1 + 1e-3 if duration_s is None else duration_s
@@ -233,7 +233,8 @@ def run_isotonic(muscle: Muscle, *, rate_hz: float, train_duration_s: float,
     if clamp_force_N is not None:
         check_range("clamp_force_N", clamp_force_N, "N", low_inclusive=True)
     else:
-        check_range("clamp_fraction", clamp_fraction, "", low_inclusive=True)
+        check_range("clamp_fraction", clamp_fraction, "(of the force at release)",
+                    low_inclusive=True)
     hold = program_steps(np.full(r, float(hold_length_m)), dt, None) if r else None
     times = tetanus_times(rate_hz, train_duration_s, train_start_s)
     train = StimulusTrain(times[times < n * dt], n * dt)      # a train past the record is cut
@@ -258,6 +259,15 @@ def run_isotonic(muscle: Muscle, *, rate_hz: float, train_duration_s: float,
         release_step=r, force_at_release_N=float(F_r), clamp_force_N=clamp,
         velocity_m_per_s=recoil_velocity(x, dt, r, (w0, w1)), velocity_window_s=(w0, w1),
         isometric=iso, isotonic=ton)
+
+
+def _check_rate(rate_hz, dt: float) -> float:
+    """A tetanus rate in Hz: > 0 and at most the step rate 1/dt (one stimulus per step)."""
+    f = check_range("rate_hz", rate_hz, "Hz")
+    if f > 1.0 / dt:
+        raise ParameterError(f"rate_hz = {f:g} Hz is out of range; allowed: > 0 and <= 1/dt = "
+                             f"{1.0 / dt:g} Hz (one stimulus per step)", arguments=("rate_hz",))
+    return f
 
 
 def isovelocity_program(velocity_m_per_s: float, crossing_time_s: float, ramp_start_s: float,
@@ -296,7 +306,12 @@ def run_isovelocity(muscle: Muscle, *, velocity_m_per_s: float, crossing_time_s:
     + 10 ms; times in s, the velocity in m/s (shortening < 0).
     """
     dt = check_dt(dt)
+    _check_rate(rate_hz, dt)
     tc = check_range("crossing_time_s", crossing_time_s, "s")
+    if abs(tc / dt - round(tc / dt)) > 1e-6:
+        raise ParameterError(f"crossing_time_s = {tc:g} s is not on the step grid (dt = {dt:g} s); "
+                             "allowed: a whole number of steps, where the force at L0 is sampled",
+                             arguments=("crossing_time_s", "dt"))
     total = tc + 0.01 if duration_s is None else check_range("duration_s", duration_s, "s")
     if total <= tc:
         raise ParameterError(f"duration_s = {total:g} s ends before crossing_time_s = {tc:g} s",

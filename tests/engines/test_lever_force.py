@@ -287,6 +287,9 @@ ISO = dict(rate_hz=100.0, train_duration_s=0.3, release_time_s=0.2)
      r"velocity_window_s = \(0, 0.001\) s is out of range"),
     ({"clamp_fraction": 0.5, "release_steps": 0}, r"release_steps = 0 is out of range"),
     ({"clamp_fraction": 0.5, "rate_hz": -5.0}, r"rate_hz = -5 Hz is out of range"),
+    ({"clamp_fraction": 0.5, "rate_hz": 1e5}, r"rate_hz = 100000 Hz is out of range; allowed: "
+                                              r"> 0 and <= 1/dt = 50000 Hz"),
+    ({"clamp_fraction": -0.5}, r"clamp_fraction = -0.5 \(of the force at release\) is out"),
     ({"clamp_fraction": 0.5, "hold_length_m": 0.05}, r"x_m = 0.05 m at t = 0 s is out of range"),
 ])
 def test_bad_releases_are_refused_before_work(kwargs, match):
@@ -294,10 +297,21 @@ def test_bad_releases_are_refused_before_work(kwargs, match):
         run_isotonic(PLANTARIS, **{**ISO, **kwargs})
 
 
-def test_a_ramp_past_the_levers_range_is_refused():
-    with pytest.raises(ParameterError, match=r"velocity_m_per_s = -0.5 m/s over the ramp"):
-        run_isovelocity(PLANTARIS, velocity_m_per_s=-0.5, crossing_time_s=0.3, ramp_start_s=0.2,
-                        rate_hz=100.0, train_duration_s=0.4)
+RAMP = dict(velocity_m_per_s=-0.05, crossing_time_s=0.3, ramp_start_s=0.2, rate_hz=100.0,
+            train_duration_s=0.4)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"velocity_m_per_s": -0.5}, r"velocity_m_per_s = -0.5 m/s over the ramp"),
+    ({"velocity_m_per_s": np.nan}, r"velocity_m_per_s = nan m/s is not finite"),
+    ({"crossing_time_s": 0.300001}, r"crossing_time_s = 0.300001 s is not on the step grid"),
+    ({"ramp_start_s": 0.35}, r"allowed: ramp_start_s < crossing_time_s < ramp_end_s"),
+    ({"duration_s": 0.25}, r"duration_s = 0.25 s ends before crossing_time_s = 0.3 s"),
+    ({"rate_hz": 0.0}, r"rate_hz = 0 Hz is out of range"),
+])
+def test_bad_ramps_are_refused_before_work(kwargs, match):
+    with pytest.raises(ParameterError, match=match):
+        run_isovelocity(PLANTARIS, **{**RAMP, **kwargs})
 
 
 def test_tetanus_counts_as_the_lab_does():
