@@ -173,10 +173,8 @@ def run(args) -> int:
         emit(dumps(d) if args.json else _summary(d, files))
         out.commit()
     if not res.ok:
-        # the first of the answer's own messages (the readers' warnings come before them)
-        own = res.answer.diagnostics.get("messages") or []
-        raise CheckFailed("the fit could not give an answer"
-                          + (f" ({own[0]})" if own else "") + "; see diagnostics in the JSON")
+        raise CheckFailed(f"the fit could not give an answer ({res.reason}); see "
+                          "diagnostics in the JSON")
     return 0
 
 
@@ -203,6 +201,10 @@ def _fmt(e) -> str:
 def _verdict_text(diag: dict) -> str:
     reasons = (diag.get("adequacy") or {}).get("reasons") or []
     if diag.get("ok"):
+        if (diag.get("step_error") or {}).get("answered"):
+            return ("answer from the stepped model: no measurement noise, the residual is the "
+                    "engine's step error, and the stepped model at these values reproduces "
+                    "every recording (no intervals; see diagnostics.step_error)")
         if diag.get("misfit_rejected"):
             return ("answer with the misfit allowed (--allow-misfit): the model does not fit, "
                     "the intervals are widened and not 95 % intervals"

@@ -379,8 +379,12 @@ def method_result(method, analyses, fixed, auto, seed, start=None,
     params = parameters(answer, fixed)
     per = per_recording(method, analyses, params, answer, checks.factors)
     diag = diagnostics(method, analyses, answer, checks)
-    ok, params = verdict(method, analyses, answer, params, diag["messages"],
-                         misfit=checks.rejected and not allow_misfit)
+    refused = checks.rejected and not allow_misfit
+    # a refusal's reason is the rule's first (the rest are in diagnostics.messages)
+    why = ([checks.adequacy.reasons[0] + " (diagnostics.adequacy)"]
+           if refused and checks.adequacy is not None and checks.adequacy.reasons
+           else diag["messages"])
+    ok, params = verdict(method, analyses, answer, params, why, misfit=refused)
     j = answer.joint
     return MethodResult(name=method, ok=ok, parameters=params, per_recording=per,
                         loads_used=loads_used(analyses, answer, fixed), diagnostics=diag,

@@ -46,7 +46,6 @@ from rig.identify.door import (DEFAULT_F_MAX_HZ, SYSID_NEEDS_DELAY, as_input, as
                                check_options)
 from rig.identify.fixed import NAMES
 from rig.identify.adequacy.linearity import meter
-from rig.identify.adequacy.shared_beta import shared_beta
 from rig.identify.answer import method_result
 from rig.identify.paper import paper_way
 from rig.identify.result import IdentifyResult
@@ -184,6 +183,9 @@ def _freq_time(inputs, method, delay, fixed, seed, nthread, progress, f_max_hz, 
     distortion = meter(inputs)
     bands = [(d or {}).get("linear_band_hz") if linear_band == "auto" else None
              for d in distortion]
+    # the meter's verdict joins the adequacy rule, except where linear_band="auto" fits a
+    # recording only on the band the meter found linear
+    judged = [None if b is not None else d for d, b in zip(distortion, bands)]
     methods = METHODS if method == "both" else (method,)
     t0 = time.perf_counter()
     total = len(inputs) + len(methods) + 1
@@ -226,7 +228,7 @@ def _freq_time(inputs, method, delay, fixed, seed, nthread, progress, f_max_hz, 
             start = Muscle(**{n: prev.parameters[n].value for n in NAMES})
         with np.errstate(all="ignore"):
             results[m] = method_result(m, analyses, fixed, delay == "auto", seed, start,
-                                       allow_misfit=allow_misfit)
+                                       allow_misfit=allow_misfit, distortion=judged)
             # a rig recording's own step error out of the answer (rig.identify.stepped)
             results[m] = correct_step_error(m, analyses, results[m], fixed, delay == "auto")
         timing[f"{m}_joint_s"] = time.perf_counter() - tm
@@ -264,15 +266,10 @@ def _freq_time(inputs, method, delay, fixed, seed, nthread, progress, f_max_hz, 
     diag["misfit_rejected"] = first.diagnostics.get("misfit_rejected")
     diag["step_error"] = first.diagnostics.get("step_error")
     diag["allow_misfit"] = bool(allow_misfit)
-    with np.errstate(all="ignore"):
-        diag["shared_beta"] = _shared_beta(analyses, fixed, delay, methods, first)
+    # the adequacy rule's verdict and its nested tests, the answer's method's
+    diag["adequacy"] = first.diagnostics.get("adequacy")
+    diag["joint_vs_free"] = first.diagnostics.get("joint_vs_free")
+    diag["shared_beta"] = first.diagnostics.get("shared_beta")
     timing["total_s"] = time.perf_counter() - t0
     return IdentifyResult(ok=ok, method=method, methods=results, paper_way=pw,
                           diagnostics=diag, analyses=tuple(analyses), timing_s=timing)
-
-
-def _shared_beta(analyses, fixed, delay, methods, first):
-    # from the joint fit even where it is no answer: one beta for every load that does
-    # not fit is what the test is for
-    return shared_beta(analyses, fixed, delay_free=delay == "auto", method=methods[0],
-                       start=first.fit_muscle)

@@ -238,6 +238,18 @@ class IdentifyResult:
         return self.methods["sysid"] if self.method == "sysid" else self.primary
 
     @property
+    def reason(self) -> str | None:
+        """Why there is no answer, in one line (None when there is one): the adequacy
+        rule's first reason where it refused, else the answer's first message."""
+        if self.ok:
+            return None
+        adequacy = self.answer.diagnostics.get("adequacy") or {}
+        if adequacy.get("rejected") and adequacy.get("reasons"):
+            return adequacy["reasons"][0]
+        own = self.answer.diagnostics.get("messages") or []
+        return own[0] if own else "a fit failed"
+
+    @property
     def parameters(self) -> dict:
         """The answer's ki, kp, B, C, beta and k: name -> :class:`Estimate` (SI), with reasons."""
         return self.answer.parameters

@@ -61,7 +61,8 @@ def test_good_recordings_answer_and_fit(pair, capsys):
     assert main(["identify", *pair, "--json", "--quiet"]) == 0
     d = json.loads(capsys.readouterr().out)["diagnostics"]
     assert d["lack_of_fit"]["p_value"] > 1e-3
-    assert not d["messages"]
+    # rig recordings: the one message says the engine's step error was corrected
+    assert all(m.startswith("the rig's step error") for m in d["messages"]), d["messages"]
 
 
 @pytest.mark.slow
@@ -98,7 +99,8 @@ def test_a_noise_free_rig_response_is_exit_1(tmp_path, capsys):
                  "--max-error", "2%", "--out", str(tmp_path / "rx"), "--quiet"]) == 0
     capsys.readouterr()
     err, _ = one_line_exit(capsys, [str(tmp_path / "rx" / "response.npz")], 1)
-    assert "Eq. (8) does not fit within the measured noise" in err
+    # one load: no joint fit for the stepped model; the reason says what the misfit is
+    assert "no measurement noise: the residual is the engine's step error at dt 0.00025 s" in err
 
 
 @pytest.mark.slow

@@ -181,19 +181,20 @@ def test_rig_recordings_from_mujoco(tmp_path):
     for i, r in enumerate(simulate(conds)):
         paths.append(r.save(tmp_path / f"r{i}.npz"))
     recs = load_inputs(paths)
-    # noise-free: the simulation's own error (0.1-0.2 %) is all the residual there is, far
-    # above the noise estimate, so the model does not fit within it: no answer by default
+    # noise-free: the engine's step error (0.1-0.2 %) is all the residual there is; identify
+    # fits the stepped model these recordings came from (rig.identify.stepped) and answers
     res = identify(recs)
-    assert not res.ok and res.to_dict()["diagnostics"]["lack_of_fit"]["p_value"] < 1e-3
-    d = identify(recs, allow_misfit=True).to_dict()
-    # the rig's node-mass idealisation (0.1-0.2 %) and its 1 ms block means (0.4 % of gain
-    # at 50 Hz, represented by the block centre) bound what can be recovered
-    check_within(d, truth_paper(STIFF_FAST), 0.01)
+    d = res.to_dict()
+    assert res.ok and d["diagnostics"]["step_error"]["corrected"], d["diagnostics"]["messages"]
+    assert any("no measurement noise" in m for m in d["diagnostics"]["messages"])
+    # the stepped model's fit leaves the solver's tolerance and the correction's second
+    # order (measured ~3e-9 on MuJoCo recordings); 1e-6 is far below the 0.1-0.2 % step error
+    check_within(d, truth_paper(STIFF_FAST), 1e-6)
     for r in d["methods"]["freq"]["diagnostics"]["per_recording"]:
         assert abs(r["joint_delay_s"]) < 2e-5            # no delay in a rig recording
     other = Muscle.from_paper_units(ki=1, kp=1, B=1, C=1, beta=1)
-    d2 = identify([replace(r, truth=other) for r in recs], allow_misfit=True).to_dict()
-    assert json.dumps(d2) == json.dumps(d)
+    d2 = identify([replace(r, truth=other) for r in recs]).to_dict()
+    assert json.dumps(d2) == json.dumps(d)                # the stored truth is never read
 
 
 @pytest.mark.slow

@@ -43,7 +43,7 @@ def test_shared_beta_accepts_one_beta_on_a_pinned_seed():
     lows = [r["ci95_per_s"][0] for r in sb["per_recording_beta"]]
     highs = [r["ci95_per_s"][1] for r in sb["per_recording_beta"]]
     assert max(lows) < 40.0 < min(highs)
-    assert sb["dof"][0] == 2
+    assert sb["dof"] == 2                          # three loads: two extra betas
 
 
 def test_shared_beta_not_tested_with_one_recording_or_beta_fixed():

@@ -25,7 +25,11 @@ def test_method_result_leaves_its_inputs_alone():
     for a, (pr, scale) in zip(res.analyses, before):
         assert a.preps["freq"] is pr
         assert (a.preps["freq"].scale == scale).all()
-    assert json.dumps(again.to_dict()) == json.dumps(res.methods["freq"].to_dict())
+    # identify adds step_error after the method's answer (rig.identify.stepped): not
+    # method_result's
+    d = res.methods["freq"].to_dict()
+    assert d["diagnostics"].pop("step_error")["corrected"] is False
+    assert json.dumps(again.to_dict()) == json.dumps(d)
 
 
 def test_one_load_has_no_joint_fit_and_says_why():

@@ -269,6 +269,18 @@ def _correlation_messages(analyses, joint, misfit: bool) -> list:
     return out
 
 
+def _noise_free_text(analyses) -> str | None:
+    """The reason for every test when each recording is the rig's own without noise."""
+    from rig.identify.stepped import NOISE_FREE_TEXT, noise_free     # stepped imports checks
+    recs = [a.rec for a in analyses]
+    if not recs or not all(r.source == "rig" and noise_free(r) for r in recs):
+        return None
+    meta = recs[0].meta or {}
+    if meta.get("dt_s") is None:
+        return None
+    return NOISE_FREE_TEXT.format(dt=float(meta["dt_s"]), integrator=meta.get("integrator", "?"))
+
+
 def _meter_p(d) -> float | None:
     """The periodic meter's family-wise p (Holm's first step: bands x smallest p)."""
     if not d or d.get("detected") is None or d.get("min_p_value") is None:
@@ -306,6 +318,10 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
     sb = (shared_beta(analyses, fixed, delay_free=auto, method=method,
                       start=joint.muscle if ok_joint and not joint.unidentified else None)
           if fixed is not None else None)
+    reasons = dict(REASONS)
+    noise_free = _noise_free_text(analyses)
+    if noise_free:                  # a rig recording without noise: the misfit is the engine's
+        reasons = {k: noise_free for k in reasons}
     # the most specific diagnosis first: its reason leads the message
     tests = []
     seen = set()
@@ -313,13 +329,13 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
         label = (d or {}).get("experiment") or a.rec.file
         if d is not None and label not in seen:
             seen.add(label)
-            tests.append((f"distortion:{label}", _meter_p(d), f"{label}: {REASONS['distortion']}"))
+            tests.append((f"distortion:{label}", _meter_p(d), f"{label}: {reasons['distortion']}"))
     tests.append(("shared_beta", None if sb is None else sb.get("p_value"),
-                  REASONS["shared_beta"]))
-    tests.append(("joint_vs_free", nested["p_value"], REASONS["joint_vs_free"]))
-    tests.append(("lack_of_fit", None if jl is None else jl.p_value, REASONS["lack_of_fit"]))
+                  reasons["shared_beta"]))
+    tests.append(("joint_vs_free", nested["p_value"], reasons["joint_vs_free"]))
+    tests.append(("lack_of_fit", None if jl is None else jl.p_value, reasons["lack_of_fit"]))
     tests += [(f"eq8:{a.rec.file}", None if lof is None else lof.p_value,
-               f"{a.rec.file}: {REASONS['eq8']}") for a, lof in zip(analyses, per)]
+               f"{a.rec.file}: {reasons['eq8']}") for a, lof in zip(analyses, per)]
     clips = [(a, clipped(a.rec.g_N) or mirrored(a.rec.g_N)) for a in analyses]
     verdict = adequacy(tests, hard=[f"{a.rec.file}: the force {why}" for a, why in clips if why])
     rej = {t["name"] for t in verdict.tests if t["rejected"]}
@@ -337,7 +353,7 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
     level = next((t["level"] for t in verdict.tests if t["level"] is not None), None)
     for name, entry in (("joint_vs_free", nested), ("shared_beta", sb)):
         if name in rej:
-            msgs.append(f"{REASONS[name]} ({name}: D = {entry['statistic']:.3g} on "
+            msgs.append(f"{reasons[name]} ({name}: D = {entry['statistic']:.3g} on "
                         f"{entry['dof']} dof, p = {entry['p_value']:.2g} < {level:.2g}, the "
                         f"rule's share of its family-wise level {verdict.family_alpha:g})")
     msgs += [r for r in verdict.reasons if r.startswith(tuple(f"{label}: " for label in seen))]

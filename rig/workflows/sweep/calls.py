@@ -100,9 +100,8 @@ def identify_cell(job: dict) -> dict:
     res = identify(inputs, **job["kwargs"])
     doc = _with_provenance(res.to_dict(), job.get("provenance"))
     if not res.ok:
-        own = res.answer.diagnostics.get("messages") or []
-        return doc, CheckFailed("the fit could not give an answer"
-                                + (f" ({own[0]})" if own else "") + "; see diagnostics in the JSON")
+        return doc, CheckFailed(f"the fit could not give an answer ({res.reason}); see "
+                                "diagnostics in the JSON")
     return doc, None
 
 
