@@ -47,6 +47,13 @@ def _on_sigterm(signum, frame) -> None:
     raise Terminated()
 
 
+def _commands(parser) -> set:
+    """The subcommands' names of the top-level parser."""
+    import argparse
+    return {name for a in parser._actions if isinstance(a, argparse._SubParsersAction)
+            for name in a.choices}
+
+
 def build_parser():
     """The ``rig`` parser with every sub-command registered."""
     import importlib
@@ -179,6 +186,9 @@ def main(argv: list[str] | None = None) -> int:
             _check_environment()
             _import_mujoco()
             parser = build_parser()
+            words = list(sys.argv[1:] if argv is None else argv)
+            if words and words[0] in _commands(parser):     # its parse errors name it too
+                prog = f"rig {words[0]}"
             args = parser.parse_args(argv)
             prog = f"rig {args.command}"
             from rig.cli.provenance import command_line

@@ -16,8 +16,8 @@ from rig.errors import ParameterError
 def test_a_repeated_option_is_refused_with_both_values(capsys):
     assert main(["twitch", "--C", "200", "--C", "300"]) == EXIT_BAD_INPUT
     err = capsys.readouterr().err.strip().splitlines()
-    # one line, as every option refused by the parser (its prefix is the parser's, "rig:")
-    assert len(err) == 1 and err[0].endswith("error: --C given twice (200, 300); give it once")
+    # one line, as every option refused by the parser, prefixed by the command typed
+    assert err == ["rig twitch: error: --C given twice (200, 300); give it once"]
 
 
 def test_the_equals_form_counts_as_a_second_time():
