@@ -6,7 +6,10 @@
   for this linear model);
 * :mod:`.mjx` - MuJoCo XLA (extra ``[mjx]``);
 * :mod:`.lever` - length control: a length program and a stimulus train through rollout
-  (mocap_pos), the force out.
+  (mocap_pos), the force out;
+* :mod:`.lever_force` - force control: a force program on the lever (a motor), the length out;
+* :mod:`.lever_fv` - the force-velocity programs: the isotonic quick release (a rollout split
+  from length to force control) and isovelocity ramps.
 
 :func:`simulate` dispatches to them by name (:data:`ENGINES`).
 """

@@ -17,9 +17,12 @@ Public names, one per line below; the modules hold the rest:
 * :mod:`rig.identify.door` - identify's arguments and inputs, checked before any work
 * :mod:`rig.identify.prepare` - the per-recording stage (spectrum, start, Eq. 8 fits)
 * :mod:`rig.identify.answer` - one method's answer (identifiability, joint fit, estimates)
+* :mod:`rig.identify.stepped` - a rig recording's own step error out of the answer (the
+  stepped model's fit)
 * :mod:`rig.identify.paper` - the paper's straight lines (Figs. 2-3) beside it
 * :mod:`rig.identify.methods` - the freq and time fits (residual, Eq. 8, joint)
-* :mod:`rig.identify.adequacy` - lack of fit, delays, shared noise, shared beta, linearity
+* :mod:`rig.identify.adequacy` - the adequacy rule: lack of fit, nested tests (joint vs free,
+  shared beta), linearity, clipping, delays, shared noise
 * :mod:`rig.identify.sysid` - the rig's MuJoCo model in the loop (extra ``[sysid]``)
 * :mod:`rig.identify.fixed` - the parameters and the one check of ``fix``
 * :mod:`rig.identify.result` - the result dataclasses and the JSON

@@ -11,4 +11,6 @@
 * :mod:`.lever` - the muscle under an imposed length (Hx, Hu from Eq. 1), exact forces and
   work per cycle;
 * :mod:`.lever_network` - the lever's network with the node mass (the engine's stepped lever).
+* :mod:`.lever_map` - the exact discrete map of MuJoCo's update on the lever, length and
+  force mode.
 """
