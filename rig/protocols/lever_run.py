@@ -58,12 +58,14 @@ def check_variants(muscle: Muscle, nonlinearity: Nonlinearity | None, x_m: np.nd
     and their text (``"amplitude_m = 0.002 m"``) as ``(names, text)``, so that a
     sign loss names what to change. Returns the variants (None when linear).
     """
-    if nonlinearity is None or nonlinearity.is_linear:
+    if nonlinearity is None:
         return None
     if not isinstance(nonlinearity, Nonlinearity):
         raise ParameterError(f"nonlinearity = {nonlinearity!r} is not a Nonlinearity; allowed: "
                              "rig.model.nonlinearity.Nonlinearity(...) or None",
                              arguments=("nonlinearity",))
+    if nonlinearity.is_linear:
+        return None
     if nonlinearity.friction:
         raise ParameterError("friction is the load pulley's Coulomb friction; the lever holds "
                              "the muscle's length itself and has no pulley; allowed: friction 0 "

@@ -91,6 +91,7 @@ def test_stimulated_work_per_cycle_against_the_exact_force(muscle, phase_pct):
     assert res.max_rel_difference <= tol / np.max(np.abs(expected))
 
 
+@pytest.mark.slow           # 0.2 s each, 0.9 s the four: kept out of the fast tier's budget
 @pytest.mark.parametrize("muscle", [PLANTARIS, TABLE1], ids=["plantaris", "table1"])
 @pytest.mark.parametrize("f_hz, offset_s, cycles, sign", [
     (28.0, 0.016, 60, -1),     # stimulated while lengthening: the muscle absorbs work
@@ -140,6 +141,16 @@ def test_json_cycles_units_and_recording():
     assert rec.meta["lever"]["program"]["cycle_frequency_hz"] == F_HZ
 
 
+@pytest.mark.parametrize("ext", ["npz", "csv"])
+def test_recording_round_trips_with_its_program(tmp_path, ext):
+    res = workloop(PLANTARIS, cycle_frequency_hz=F_HZ, amplitude_m=A_M, cycles=1,
+                   phase_pct=10.0, stim_rate_hz=300.0, pulses=2)
+    back = Recording.load(res.recording.save(tmp_path / f"wl.{ext}"))
+    np.testing.assert_array_equal(back.x_m, res.x_m)        # %.17g and npz: exact
+    np.testing.assert_array_equal(back.f_N, res.force_N)
+    assert back.meta["lever"]["program"]["pulses"] == 2
+
+
 def test_lengthening_first_and_cycles_from_t0():
     res = workloop(PLANTARIS, cycle_frequency_hz=F_HZ, amplitude_m=A_M, cycles=2, t0_s=0.01)
     k = np.searchsorted(res.time_s, 0.01 + 0.25 / F_HZ)
@@ -168,6 +179,7 @@ def test_plot_draws_loops_and_power():
     (dict(phase_pct=10.0), "with pulses = 0"),
     (dict(pulses=2), "needs stim_rate_hz"),
     (dict(nonlinearity=Nonlinearity(friction=0.01)), "friction"),
+    (dict(nonlinearity="kp3"), "is not a Nonlinearity"),
 ])
 def test_refused_before_work(monkeypatch, kw, match):
     def no_run(*a, **k):
