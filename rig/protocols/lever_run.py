@@ -5,9 +5,10 @@ unchanged. With variants (:class:`rig.model.nonlinearity.Nonlinearity`) the
 lever model is built as :func:`rig.model.lever.build_lever` builds it and the
 variants written in by :func:`rig.model.builder.apply_nonlinearity` (the
 series spring is the lever's spatial tendon ``ki_series``, so its polynomial
-is the spring's), then stepped by the lever engine's own rollout loop. That
-loop is private to rig.engines.lever: this module is the one place that
-calls it, until the engine takes ``nonlinearity=`` itself (issue 22).
+is the spring's), then stepped by the lever engine's core on a built lever
+(:func:`rig.engines.lever.run_length_steps`). This module is the one place that
+builds the lever with variants, until the engine takes ``nonlinearity=`` itself
+(issue 22).
 
 Checks before work: ``friction`` (the load pulley's) is refused under the
 lever; a polynomial spring or dashpot must keep its sign (z f(z) >= 0) over
@@ -94,8 +95,8 @@ def run_lever(muscle: Muscle, x_m, stimulus_times_s=(), *, dt: float = DEFAULT_D
         return run_length_program(muscle, x_m, stimulus_times_s, dt, duration_s, integrator)
     import mujoco
 
-    from rig.engines import lever as engine
-    from rig.engines.mujoco import CHUNK_STEPS, mujoco_warnings_captured
+    from rig.engines.lever import run_length_steps
+    from rig.engines.mujoco import mujoco_warnings_captured
     from rig.model.builder import apply_nonlinearity, node_masses
     from rig.model.lever import SERIES_TENDON, LeverModel, build_lever_spec
     from rig.model.params import Load
@@ -114,7 +115,7 @@ def run_lever(muscle: Muscle, x_m, stimulus_times_s=(), *, dt: float = DEFAULT_D
                        nonlinearity=nonlinearity,
                        rest_length_m=float(model.tendon_lengthspring[tid][0]))
     with mujoco_warnings_captured():
-        res = engine._run(lever, x, train.step_indices(dt), CHUNK_STEPS)
+        res = run_length_steps(lever, x, train.step_indices(dt))
     if nonlinearity.ki2 or nonlinearity.ki3:
         res = replace(res, force_N=nonlinearity.series_force(muscle.ki, res.x2_m))
     nonlinearity.check_ranges(muscle, logged_ranges(res.x1_m, res.x_m, dt, False),
