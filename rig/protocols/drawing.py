@@ -103,8 +103,9 @@ def draw_force_frequency(res, ax=None):
         a.plot(ff, mN(res.sigmoid.evaluate(ff)), "--", color="k",
                label=f"sigmoid: f50 {res.sigmoid.f50_hz:.3g} Hz")
     else:
-        a.text(0.02, 0.95, "no sigmoid: " + res.sigmoid_reason, transform=a.transAxes,
-               fontsize="x-small", va="top", wrap=True)
+        import textwrap
+        a.text(0.02, 0.97, textwrap.fill("no sigmoid: " + res.sigmoid_reason, 80),
+               transform=a.transAxes, fontsize="x-small", va="top")
     a.set_xlabel("stimulus rate (Hz)")
     a.set_ylabel("force (mN)")
     a.set_title("force-frequency (isometric)")

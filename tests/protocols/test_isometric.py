@@ -126,6 +126,8 @@ def test_linear_curve_follows_the_closed_form_and_the_sigmoid_is_refused(m):
     assert d["sigmoid"] is None and d["sigmoid_reason"] == res.sigmoid_reason
     assert [row["rate_hz"] for row in d["rows"]] == rates
     assert set(d["rows"][0]) == {"rate_hz", "peak_force_mN", "plateau_force_mN"}
+    ax = res.plot()
+    assert len(ax.get_lines()) == 2 and ax.texts[0].get_text().startswith("no sigmoid")
 
 
 @pytest.mark.slow
