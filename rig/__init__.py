@@ -14,6 +14,7 @@ Layers, lowest first (each imports only those before it):
 * :mod:`.io` - recordings and the files they come in;
 * :mod:`.engines` - a Condition in, a Recording out (MuJoCo, lti, mjx);
 * :mod:`.identify` - a muscle's parameters from recordings, with 95 % intervals;
+* :mod:`.protocols` - the lab's lever protocols: work loops, tetanus, force-frequency;
 * :mod:`.workflows` - the experiments the commands run, and the sweeps;
 * :mod:`.output` - figures, reports and videos of the workflows' results;
 * :mod:`.cli` - the ``rig`` command, a thin layer over the above.
@@ -38,6 +39,7 @@ _EXPORTS = {
     "identify": ("rig.identify", None),          # the package, callable: rig.identify(inputs)
     "poisson_train": ("rig.model.stimulus", "poisson_train"),
     "preset": ("rig.model.params", "preset"),
+    "protocols": ("rig.protocols", None),
     "regular_train": ("rig.model.stimulus", "regular_train"),
     "response": ("rig.workflows.prepared", "response"),
     "simulate": ("rig.engines", "simulate"),

@@ -16,7 +16,7 @@ from pathlib import Path
 RIG = Path(__file__).resolve().parents[1] / "rig"
 
 #: Bottom to top. ``rig`` itself (the public API) sits above everything.
-LAYERS = ["errors", "version", "model", "analysis", "theory", "io", "engines", "identify",
+LAYERS = ["errors", "version", "model", "analysis", "theory", "io", "engines", "identify", "protocols",
           "workflows", "output", "cli"]
 
 

@@ -26,7 +26,7 @@ STIFF = rig.Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
 TESTED = {"Condition", "DivergenceError", "FrequencyResponse", "IdentifyResult",
           "InputRecording", "Load", "Muscle", "ParameterError", "Recording", "RigError",
           "closed_form", "fit_eq8", "frequency_response", "identify", "poisson_train", "preset",
-          "regular_train", "response", "simulate", "single_stimulus", "sweep", "twitch"}
+          "protocols", "regular_train", "response", "simulate", "single_stimulus", "sweep", "twitch"}
 
 
 def test_every_public_name_is_tested():
@@ -341,3 +341,20 @@ def test_identify_refuses_what_is_not_a_recording():
 def test_sweep():
     with pytest.raises(rig.ParameterError):
         rig.sweep({"task": "no such task"})
+
+
+def test_protocols():
+    """A passive work loop in steady state absorbs -pi A**2 Im Hx(i w) per cycle (the series
+    spring against the parallel spring and dashpot, Eq. 1 with x imposed); the lab's train
+    rule gives 22 pulses for 275 Hz over 0.081 s (floor(f T), as Aurora's DMC)."""
+    m = rig.preset("plantaris")
+    A, f = 1e-3, 10.0
+    res = rig.protocols.workloop(m, cycle_frequency_hz=f, amplitude_m=A, cycles=30)
+    w = 2 * math.pi * f
+    hx = m.ki * (1j * w * m.B + m.kp) / (1j * w * m.B + m.kp + m.ki)
+    last = res.to_dict()["cycles"][-1]
+    assert last["cycle"] == 30
+    # 30 cycles at 10 Hz leave e**-(3 s * alpha_iso) of the start's transient; the step
+    # error (first order, alpha dt / 2 ~ 8e-4) bounds the rest: 2e-3
+    assert last["work_J"] == pytest.approx(-math.pi * A * A * hx.imag, rel=2e-3)
+    assert rig.protocols.pulse_count(275.0, 0.081) == 22

@@ -34,7 +34,7 @@ import numpy as np
 
 from rig.errors import ParameterError
 
-__all__ = ["draw_bla", "draw_frequency_response", "draw_twitch", "subplots"]
+__all__ = ["axes_target", "draw_bla", "draw_frequency_response", "draw_twitch", "subplots"]
 
 #: Keyword arguments of :func:`subplots` that belong to the Figure, not to its axes.
 _FIGURE_KW = ("figsize", "dpi", "facecolor", "edgecolor", "layout")
@@ -72,7 +72,7 @@ def subplots(nrows: int = 1, ncols: int = 1, **kw):
     return fig, fig.subplots(nrows, ncols, **kw)
 
 
-def _target(ax, panels: tuple[str, ...], **figure_kw):
+def axes_target(ax, panels: tuple[str, ...], **figure_kw):
     """(axes to draw on, what to return, the new Figure or None) for ``ax``.
 
     ``ax`` None: a new Figure with one row per panel (``figure_kw`` as for
@@ -117,7 +117,7 @@ def draw_twitch(time_s, force_N, closed_form_N, ax=None, *, peak_N: float,
     matplotlib.axes.Axes or numpy.ndarray of Axes
         ``ax`` when given; else the new Figure's two axes.
     """
-    axes, out, fig = _target(ax, ("traces", "error"), figsize=(7, 5.5), sharex=True,
+    axes, out, fig = axes_target(ax, ("traces", "error"), figsize=(7, 5.5), sharex=True,
                              gridspec_kw={"height_ratios": [3, 1]})
     force_N, closed_form_N = np.asarray(force_N), np.asarray(closed_form_N)
     t_ms = np.asarray(time_s) * 1e3
@@ -165,7 +165,7 @@ def draw_frequency_response(fr, ax=None, *, closed_form=None, f_max_hz: float = 
     matplotlib.axes.Axes or numpy.ndarray of Axes
         ``ax`` when given; else the new Figure's two axes.
     """
-    axes, out, fig = _target(ax, ("gain", "phase"), figsize=(7, 6), sharex=True)
+    axes, out, fig = axes_target(ax, ("gain", "phase"), figsize=(7, 6), sharex=True)
     f_all = np.asarray(fr.frequency_hz)
     keep = (f_all > 0) & (f_all <= f_max_hz)
     f, H = f_all[keep], np.asarray(fr.H)[keep]
@@ -228,7 +228,7 @@ def draw_bla(est, ax=None, *, closed_form=None, detection: dict | None = None,
     -------
     matplotlib.axes.Axes
     """
-    axes, out, fig = _target(ax, ("BLA",), figsize=(7, 4.8))
+    axes, out, fig = axes_target(ax, ("BLA",), figsize=(7, 4.8))
     a = axes[0]
     f = est.frequency_hz
     keep = (f > 0) & (f <= f_max_hz)

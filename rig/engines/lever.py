@@ -167,14 +167,14 @@ def program_steps(x_m, dt: float, duration_s: float | None) -> np.ndarray:
         if duration_s is None:
             raise ParameterError("x_m is a callable of t but duration_s is None; allowed: "
                                  "duration_s > 0 s", arguments=("duration_s",))
-        n = _steps(duration_s, dt)
+        n = step_count(duration_s, dt)
         x = np.broadcast_to(np.asarray(x_m(np.arange(n) * dt), dtype=float), (n,)).copy()
     else:
         x = np.asarray(x_m, dtype=float)
         if x.ndim != 1 or x.size == 0:
             raise ParameterError(f"x_m has shape {x.shape}; allowed: a 1-D array, one length "
                                  "(m) per step, or a callable of t", arguments=("x_m",))
-        n = x.size if duration_s is None else _steps(duration_s, dt)
+        n = x.size if duration_s is None else step_count(duration_s, dt)
         if x.size != n:
             raise ParameterError(f"x_m has {x.size} values but duration_s = {duration_s:g} s at "
                                  f"dt = {dt:g} s is {n} steps; allowed: one value per step",
@@ -188,7 +188,7 @@ def program_steps(x_m, dt: float, duration_s: float | None) -> np.ndarray:
     return x
 
 
-def _steps(duration_s: float, dt: float) -> int:
+def step_count(duration_s: float, dt: float) -> int:
     if isinstance(duration_s, bool) or not isinstance(duration_s, (int, float, np.floating)) \
             or not math.isfinite(duration_s) or duration_s <= 0:
         raise ParameterError(f"duration_s = {duration_s!r} is out of range; allowed: > 0 s",
@@ -284,7 +284,7 @@ def _run(lever: LeverModel, x: np.ndarray, idx: np.ndarray, chunk: int) -> Lengt
             control[0, :, 0] = stimulus_counts(idx, start + 1, m) * lever.impulse_control
             control[0, :, mocap] = LEVER_X0_M + x[start:start + m]
             state, sens = pool.rollout(model, [data], state0, control, control_spec=CONTROL_SPEC)
-            _check_health(data, start, dt)
+            check_health(data, start, dt)
             for key, sl_ in (("x", sp), ("x1", s1), ("L", sl), ("act", sa)):
                 out[key][start:start + m] = sens[0, :, sl_.start]
             state0 = np.ascontiguousarray(state[:, -1, :])
@@ -311,7 +311,7 @@ def _run(lever: LeverModel, x: np.ndarray, idx: np.ndarray, chunk: int) -> Lengt
                                v1_m_per_s=float(final[ov]), activation=float(final[oa])))
 
 
-def _check_health(data, start: int, dt: float) -> None:
+def check_health(data, start: int, dt: float) -> None:
     """MuJoCo's own instability flags (:data:`FATAL_WARNINGS`) after a chunk."""
     for i, name in FATAL_WARNINGS.items():
         w = data.warning[i]

@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from rig.engines.lever import LeverState, _check_health, _steps
+from rig.engines.lever import LeverState, check_health, step_count
 from rig.engines.mujoco import CHUNK_STEPS, mujoco_warnings_captured
 from rig.errors import DivergenceError, ParameterError
 from rig.model.builder import DEFAULT_DT, NodeMasses, check_dt
@@ -120,14 +120,14 @@ def force_steps(F_N, dt: float, duration_s: float | None) -> np.ndarray:
         if duration_s is None:
             raise ParameterError("F_N is a callable of t but duration_s is None; allowed: "
                                  "duration_s > 0 s", arguments=("duration_s",))
-        n = _steps(duration_s, dt)
+        n = step_count(duration_s, dt)
         F = np.broadcast_to(np.asarray(F_N(np.arange(n) * dt), dtype=float), (n,)).copy()
     else:
         F = np.asarray(F_N, dtype=float)
         if F.ndim != 1 or F.size == 0:
             raise ParameterError(f"F_N has shape {F.shape}; allowed: a 1-D array, one force "
                                  "(N) per step, or a callable of t", arguments=("F_N",))
-        n = F.size if duration_s is None else _steps(duration_s, dt)
+        n = F.size if duration_s is None else step_count(duration_s, dt)
         if F.size != n:
             raise ParameterError(f"F_N has {F.size} values but duration_s = {duration_s:g} s at "
                                  f"dt = {dt:g} s is {n} steps; allowed: one value per step",
@@ -250,7 +250,7 @@ def run_force_steps(lever: ForceLeverModel, F: np.ndarray, idx: np.ndarray,
             control[0, :, motor] = F[start:start + m]
             state, _ = pool.rollout(model, [data], state0, control,
                                     control_spec=FORCE_CONTROL_SPEC)
-            _check_health(data, start, dt)
+            check_health(data, start, dt)
             s = state[0]
             Z[start + 1:start + m + 1] = np.column_stack(
                 [s[:, oq + q1], s[:, oq + qx], s[:, ov + v1], s[:, ov + vx], s[:, oa]])

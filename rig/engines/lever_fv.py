@@ -41,7 +41,7 @@ import numpy as np
 
 from rig.engines.lever import (
     LengthProgramResult,
-    _steps,
+    step_count,
     program_steps,
     run_length_program,
     run_length_steps,
@@ -221,7 +221,7 @@ def run_isotonic(muscle: Muscle, *, rate_hz: float, train_duration_s: float,
     w0, w1 = _window((VELOCITY_WINDOW_START_S, VELOCITY_WINDOW_START_S + 1.0 / f)
                      if velocity_window_s is None else velocity_window_s, dt)
     total = tr + w1 + 1e-3 if duration_s is None else duration_s
-    n = _steps(total, dt)
+    n = step_count(total, dt)
     if r + int(round(w1 / dt)) >= n:
         raise ParameterError(f"duration_s = {total:g} s ends before the velocity window "
                              f"(release_time_s = {tr:g} s + {w1:g} s); allowed: > {tr + w1:g} s",
@@ -319,6 +319,6 @@ def run_isovelocity(muscle: Muscle, *, velocity_m_per_s: float, crossing_time_s:
     prog = isovelocity_program(velocity_m_per_s, tc, ramp_start_s,
                                total if ramp_end_s is None else ramp_end_s)
     times = tetanus_times(rate_hz, train_duration_s, train_start_s)
-    res = run_length_program(muscle, prog, times[times < _steps(total, dt) * dt], dt, total,
+    res = run_length_program(muscle, prog, times[times < step_count(total, dt) * dt], dt, total,
                              integrator)
     return float(res.force_N[int(round(tc / dt))]), res

@@ -32,7 +32,7 @@ continuous fit and of a stepped one differ by the same 4e-4).
 
 A noise-free rig recording (no ``noise_fraction`` in its meta, or 0) fails
 the lack-of-fit test: its residual is the step error alone, many times a
-noise estimate that is round-off. :data:`NOISE_FREE_TEXT` says so. Where
+noise estimate that is round-off. :data:`rig.identify.adequacy.checks.NOISE_FREE_TEXT` says so. Where
 the stepped model at the corrected parameters reproduces every recording
 within :data:`ROUND_OFF_REL` of its force (relative rms), the corrected
 values are the answer (``ok`` True), without intervals: there is no noise
@@ -47,7 +47,7 @@ from dataclasses import replace
 import numpy as np
 
 from rig.engines import Condition
-from rig.identify.adequacy.checks import LACK_OF_FIT_ALPHA
+from rig.identify.adequacy.checks import LACK_OF_FIT_ALPHA, NOISE_FREE_TEXT, noise_free
 from rig.engines.lti import simulate_lti
 from rig.identify.fixed import NAMES
 from rig.identify.methods.joint import fit_joint
@@ -73,12 +73,6 @@ ITERATIONS = 2
 #: model misses by ~4e-4 of the parameters, the correction's own precision is ~1e-7).
 ROUND_OFF_REL = 1e-5
 
-#: The lack-of-fit message of a noise-free rig recording (module doc); formatted
-#: with ``dt`` (s) and ``integrator``.
-NOISE_FREE_TEXT = ("no measurement noise: the residual is the engine's step error at dt {dt:g} s "
-                   "({integrator}), not noise; add noise (`--noise 1%`) to have intervals, or a "
-                   "smaller --dt to shrink the step error")
-
 
 def eligible(rec) -> str | None:
     """Why the step error of recording ``rec`` cannot be corrected, or None when it can."""
@@ -94,11 +88,6 @@ def eligible(rec) -> str | None:
     if ((meta.get("nonlinearity") or {}).get("active")):
         return "nonlinear variants are on: the lti map is of the linear model"
     return None
-
-
-def noise_free(rec) -> bool:
-    """A rig recording made without measurement noise (meta ``noise_fraction`` 0 or absent)."""
-    return not float((rec.meta or {}).get("noise_fraction") or 0.0)
 
 
 def stepped_force(rec, muscle: Muscle) -> np.ndarray:

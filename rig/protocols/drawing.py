@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rig.analysis.drawing import _target
+from rig.analysis.drawing import axes_target
 from rig.protocols.lab_units import mm, mN
 
 __all__ = ["draw_workloop", "draw_tetanus", "draw_force_frequency"]
@@ -21,7 +21,7 @@ STIMULUS_LINES = 30
 
 def draw_workloop(res, ax=None):
     """Force against length per cycle (coloured; stimulated part thick) and -F dx/dt."""
-    axes, out, fig = _target(ax, ("loops", "power"), figsize=(6.5, 7.0), layout="constrained")
+    axes, out, fig = axes_target(ax, ("loops", "power"), figsize=(6.5, 7.0), layout="constrained")
     a0 = axes[0]
     t, x, F = res.time_s, mm(res.x_m), mN(res.force_N)
     from matplotlib import colormaps
@@ -66,7 +66,7 @@ def _stimulated(res) -> np.ndarray:
 
 def draw_tetanus(res, ax=None):
     """Force against time with the timing table's points (stimulus, peak, set points)."""
-    axes, out, fig = _target(ax, ("force",), figsize=(6.5, 4.0), layout="constrained")
+    axes, out, fig = axes_target(ax, ("force",), figsize=(6.5, 4.0), layout="constrained")
     a = axes[0]
     a.plot(res.time_s, mN(res.force_N), color="k", lw=1.0, label="force")
     tm = res.timing
@@ -93,7 +93,7 @@ def draw_tetanus(res, ax=None):
 
 def draw_force_frequency(res, ax=None):
     """Peak and plateau force against rate, with the sigmoid where one was fitted."""
-    axes, out, fig = _target(ax, ("curve",), figsize=(6.0, 4.0), layout="constrained")
+    axes, out, fig = axes_target(ax, ("curve",), figsize=(6.0, 4.0), layout="constrained")
     a = axes[0]
     r = res.rates_hz
     a.plot(r, mN(res.peak_force_N), "o-", label="peak")

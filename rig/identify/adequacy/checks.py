@@ -55,7 +55,8 @@ from rig.identify.methods.residual import LackOfFit, lack_of_fit
 from rig.theory.sampled import muscle_state_space, second_order_state_space
 
 __all__ = ["CLIPPED_FRACTION", "FitChecks", "LACK_OF_FIT_ALPHA", "MIRROR_RATIO", "NEGATIVE_DELAY_S",
-           "PLAUSIBLE_DELAY_S", "check_fit", "joint_lack_of_fit", "mirrored"]
+           "NOISE_FREE_TEXT", "PLAUSIBLE_DELAY_S", "check_fit", "joint_lack_of_fit", "mirrored",
+           "noise_free"]
 
 #: Level of the pipeline's own lack-of-fit choices (reweighting, the mass loads' refit);
 #: the answer's verdict is the adequacy rule's (rig.identify.adequacy.rule).
@@ -269,9 +270,20 @@ def _correlation_messages(analyses, joint, misfit: bool) -> list:
     return out
 
 
+#: Why a rig recording without noise does not fit (rig.identify.stepped answers it
+#: where the stepped model reproduces it); formatted with ``dt`` (s) and ``integrator``.
+NOISE_FREE_TEXT = ("no measurement noise: the residual is the engine's step error at dt {dt:g} s "
+                   "({integrator}), not noise; add noise (`--noise 1%`) to have intervals, or a "
+                   "smaller --dt to shrink the step error")
+
+
+def noise_free(rec) -> bool:
+    """A rig recording made without measurement noise (meta ``noise_fraction`` 0 or absent)."""
+    return not float((rec.meta or {}).get("noise_fraction") or 0.0)
+
+
 def _noise_free_text(analyses) -> str | None:
     """The reason for every test when each recording is the rig's own without noise."""
-    from rig.identify.stepped import NOISE_FREE_TEXT, noise_free     # stepped imports checks
     recs = [a.rec for a in analyses]
     if not recs or not all(r.source == "rig" and noise_free(r) for r in recs):
         return None
