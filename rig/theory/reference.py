@@ -30,6 +30,11 @@ x2 = -x1. Elastic (M = D = 0): (2') is algebraic, ke x + Fs(x - x1) = 0.
 With the linear laws this is the paper's Eq. (4) system and its twitch is
 Eq. (7) (checked in the tests).
 
+Imposed length (the lever's length mode, :func:`solve_imposed_length`): x(t)
+is given and (2') is dropped; (1') with x2 = x(t) - x1 moves x1, and the
+force on the lever is Fs(x2). Linear, this is rig.theory.lever's
+F = Hx X + Hu U (tests/theory/test_reference_lever.py).
+
 :func:`linear_ranges` gives, before a run, the range of each element's
 extension and of the dashpot's velocity that the linear model reaches for a
 stimulus train (Eqs. 5, 21 superposed), for the variants' sign checks.
@@ -91,8 +96,8 @@ class ReferenceSolution:
 class _Model:
     """Right-hand side of (1')-(2') for one muscle, load and variant set."""
 
-    def __init__(self, muscle: Muscle, load: Load, nl: Nonlinearity) -> None:
-        self.m, self.load, self.nl = muscle, load, nl
+    def __init__(self, muscle: Muscle, load: Load, nl: Nonlinearity, length=None) -> None:
+        self.m, self.load, self.nl, self.length = muscle, load, nl, length
         if nl.friction:
             raise ParameterError("friction is not a smooth variant: the reference solves "
                                  "the smooth ones only (ki2 ki3 kp2 kp3 B2 B3 fv_vmax act_max)")
@@ -101,9 +106,11 @@ class _Model:
                 f"B2 = {nl.B2:g} N*s^2/m^2, B3 = {nl.B3:g} N*s^3/m^3: the dashpot's force must "
                 "rise with v (B3 >= 0 and B2 >= 0 or B2^2 < 3 B B3) for the massless node's "
                 "velocity to be unique")
-        self.iso = load.is_isometric
+        self.imposed = length is not None            # x(t) given (the lever's length mode)
+        self.iso = load.is_isometric and not self.imposed
         self.algebraic_x = not self.iso and load.M == 0.0 and load.D == 0.0
-        self.n = 1 if (self.iso or self.algebraic_x) else (2 if load.M == 0.0 else 3)
+        self.n = 1 if (self.iso or self.algebraic_x or self.imposed) else \
+            (2 if load.M == 0.0 else 3)
         self._v = 0.0
 
     # element laws, written out (scalars)
@@ -172,19 +179,21 @@ class _Model:
         return brentq(lambda z: ke * z + self.Fs(z - x1), min(x1, 0.0), max(x1, 0.0),
                       xtol=1e-22, rtol=4 * np.finfo(float).eps, maxiter=200)
 
-    def unpack(self, y):
+    def unpack(self, y, t: float = 0.0):
         x1 = y[0]
+        if self.imposed:
+            return x1, float(self.length(t)), 0.0
         if self.iso:
             return x1, 0.0, 0.0
         if self.algebraic_x:
             return x1, self.load_length(x1), 0.0
         return x1, y[1], (y[2] if self.n == 3 else 0.0)
 
-    def rhs(self, a: float, y) -> tuple[list, float]:
-        x1, x, xd = self.unpack(y)
+    def rhs(self, a: float, y, t: float = 0.0) -> tuple[list, float]:
+        x1, x, xd = self.unpack(y, t)
         fs = self.Fs(x - x1)
         v1 = self.node_velocity(fs - self.Fp(x1), a)
-        if self.iso or self.algebraic_x:
+        if self.iso or self.algebraic_x or self.imposed:
             return [v1], v1
         ld = self.load
         if self.n == 2:                                  # M = 0, D > 0
@@ -231,9 +240,83 @@ def solve_reference(muscle: Muscle, load: Load, stimulus_times_s, t_eval,
     True
     """
     nl = Nonlinearity() if nonlinearity is None else nonlinearity
+    _check_rtol(rtol)
+    return _solve(_Model(muscle, load, nl), stimulus_times_s, t_eval, rtol, method)
+
+
+def solve_imposed_length(muscle: Muscle, length_m, stimulus_times_s, t_eval,
+                         nonlinearity: Nonlinearity | None = None, *, rtol: float = RTOL,
+                         method: str = "LSODA") -> ReferenceSolution:
+    """Integrate (1') with the muscle's length x(t) imposed (the lever's length mode).
+
+    (2') is replaced by the program: x2 = x(t) - x1 and (1') alone moves x1,
+    as rig.theory.lever's Eq. (1) with x given; with the linear laws its force
+    is F = Hx X + Hu U (rig.theory.lever, checked in the tests). The muscle
+    rests at x1 = 0 at t = 0 (a nonzero x(0) is a step there).
+
+    Parameters
+    ----------
+    muscle : Muscle
+        Parameters (SI).
+    length_m : callable or (array_like, array_like)
+        x(t), m (lengthening positive): a callable of a scalar t in s, or the
+        pair ``(time_s, x_m)`` of samples, taken as linear between them (a
+        first-order hold, as rig.theory.lever.force_imposed takes them; each
+        kink costs the integrator a few steps, so prefer a callable).
+    stimulus_times_s, t_eval, rtol, method
+        As :func:`solve_reference`.
+    nonlinearity : Nonlinearity, optional
+        The muscle's smooth variants (ki2 ki3 kp2 kp3 B2 B3 fv_vmax act_max);
+        ``friction`` is the load pulley's and is refused (the lever has none).
+
+    Returns
+    -------
+    ReferenceSolution
+        ``x_m`` is the program, ``f_N`` = ``g_N`` the series spring's force
+        Fs(x2), what the lever's transducer reads, N.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.model.params import preset
+    >>> from rig.theory import lever
+    >>> m, t = preset("plantaris"), np.linspace(0.0, 0.1, 101)
+    >>> ref = solve_imposed_length(m, lambda s: 1e-3 * np.sin(60.0 * s), [0.02], t)
+    >>> want = lever.force_sine(m, 1e-3, 60.0 / (2 * np.pi), t) + lever.force_impulses(m, [0.02], t)
+    >>> bool(np.max(np.abs(ref.f_N - want)) < 1e-8 * np.max(np.abs(want)))
+    True
+    """
+    nl = Nonlinearity() if nonlinearity is None else nonlinearity
+    if nl.friction:
+        raise ParameterError(f"friction = {nl.friction:g} N is the load pulley's Coulomb "
+                             "friction; under an imposed length there is no pulley; allowed: 0",
+                             arguments=("friction",))
+    _check_rtol(rtol)
+    if callable(length_m):
+        length = length_m
+    else:
+        ts, xs = (np.asarray(v, dtype=float) for v in length_m)
+        if ts.ndim != 1 or xs.shape != ts.shape or ts.size < 2 or np.any(np.diff(ts) <= 0) \
+                or not np.all(np.isfinite(xs)):
+            raise ParameterError("length_m = (time_s, x_m) must be two 1-D arrays of one "
+                                 "length (>= 2), time_s increasing (s), x_m finite (m)",
+                                 arguments=("length_m",))
+        def length(t, _ts=ts, _xs=xs):
+            return np.interp(t, _ts, _xs)
+    return _solve(_Model(muscle, Load.isometric(), nl, length), stimulus_times_s, t_eval,
+                  rtol, method)
+
+
+def _check_rtol(rtol: float) -> None:
     if not rtol <= 1e-9:
-        raise ParameterError(f"rtol = {rtol:g} is out of range; allowed: <= 1e-9")
-    model = _Model(muscle, load, nl)
+        raise ParameterError(f"rtol = {rtol:g} is out of range; allowed: <= 1e-9",
+                             arguments=("rtol",))
+
+
+def _solve(model: _Model, stimulus_times_s, t_eval, rtol: float,
+           method: str) -> ReferenceSolution:
+    """Integrate the model between stimuli (the active state in closed form on each)."""
+    muscle, nl = model.m, model.nl
     t_eval = np.asarray(t_eval, dtype=float)
     if t_eval.ndim != 1 or t_eval.size == 0 or t_eval[0] < 0 or np.any(np.diff(t_eval) <= 0):
         raise ParameterError("t_eval must be increasing times >= 0 s")
@@ -255,7 +338,7 @@ def solve_reference(muscle: Muscle, load: Load, stimulus_times_s, t_eval,
         a_out[sel] = a0 * np.exp(-beta * (t_eval[sel] - t0))
         if t1 > t0:
             def f(t, yy, _a0=a0, _t0=t0):
-                return model.rhs(_a0 * math.exp(-beta * (t - _t0)), yy)[0]
+                return model.rhs(_a0 * math.exp(-beta * (t - _t0)), yy, t)[0]
             times = np.append(t_eval[sel], t1) if not (sel.any() and t_eval[sel][-1] == t1) \
                 else t_eval[sel]
             sol = solve_ivp(f, (t0, t1), y, method=method, rtol=rtol, atol=ATOL_M,
@@ -275,13 +358,13 @@ def _assemble(model: _Model, t, out, a_out) -> ReferenceSolution:
     n = t.size
     x1, x, v1, act = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     for k in range(n):
-        xk1, xk, _ = model.unpack(out[:, k])
+        xk1, xk, _ = model.unpack(out[:, k], t[k])
         x1[k], x[k] = xk1, xk
-        v1[k] = model.rhs(a_out[k], out[:, k])[1]
+        v1[k] = model.rhs(a_out[k], out[:, k], t[k])[1]
         act[k] = model.Fa(a_out[k], v1[k])
     x2 = (x - x1) if not model.iso else -x1
     f = np.array([model.Fs(z) for z in x2])
-    g = f.copy() if model.iso else -model.load.ke * x
+    g = f.copy() if (model.iso or model.imposed) else -model.load.ke * x
     return ReferenceSolution(time_s=t, x1_m=x1, x_m=x, x2_m=x2, v1_m_per_s=v1, a=a_out,
                              active_N=act, f_N=f, g_N=g)
 
