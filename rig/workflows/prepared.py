@@ -8,12 +8,22 @@ and run the preflight (rig.engines.check_condition); :meth:`Prepared.run`
 simulates and analyses. ``twitch(**kw)`` is ``prepare_twitch(**kw).run()``,
 and its ``to_dict()`` is ``rig twitch --json`` without ``format_version`` and
 ``files`` (the same for ``response``).
+
+A twitch's result carries the lab's timing table (:class:`TimedTwitchResult`,
+``isometric_timing`` in its JSON; rig.protocols.timing, workloopR's
+definition) for the isometric load only, and ``None`` for any other: the
+definition times the muscle's own isometric force (rise from the stimulus to
+the peak, relaxation back), while under a load the transducer reads the
+load spring's force, which an inertial load makes ring and cross its set
+points many times (the last crossing is then a ring, not the relaxation).
 """
 
 from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass, replace
+
+import numpy as np
 
 from rig.engines import Condition, ProgressFn, check_condition, check_engine, simulate
 from rig.engines.base import check_muscle_load
@@ -22,6 +32,7 @@ from rig.model.builder import DEFAULT_DT
 from rig.model.limits import check_engine_limits, check_run_size
 from rig.model.nonlinearity import LINEAR, Nonlinearity
 from rig.model.params import Load, Muscle
+from rig.protocols.timing import IsometricTiming, isometric_timing
 from rig.theory.predict import DEFAULT_MAX_ERROR, Prediction, resolve_dt
 from rig.workflows.experiments import (
     RESPONSE_BINS_PER_BAND,
@@ -40,10 +51,43 @@ from rig.workflows.trains import (
     response_condition,
 )
 
-__all__ = ["Prepared", "prepare_response", "prepare_twitch", "response", "twitch"]
+__all__ = ["Prepared", "TimedTwitchResult", "prepare_response", "prepare_twitch", "response",
+           "twitch", "twitch_timing"]
 
 #: Largest count of periods or realisations of the periodic design.
 PERIODIC_MAX = 10_000
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class TimedTwitchResult(TwitchResult):
+    """A :class:`TwitchResult` with the lab's timing table (``rig twitch``'s result).
+
+    Attributes
+    ----------
+    isometric_timing : rig.protocols.timing.IsometricTiming or None
+        Time (s) and force at the stimulus, the peak, the rising 10/90 % and
+        relaxing 90/50 % set points of the simulated force (workloopR's
+        ``isometric_timing``); None unless the load is isometric (see the
+        module docstring). ``to_dict()`` gives it in mN as ``isometric_timing``.
+    """
+
+    isometric_timing: IsometricTiming | None = None
+
+    def to_dict(self, every: int = 1) -> dict:
+        d = super().to_dict(every)
+        tail = {} if self.prediction is None else self.prediction.to_dict()
+        for k in tail:                   # the prediction's keys stay at the end
+            d.pop(k)
+        timing = None if self.isometric_timing is None else self.isometric_timing.to_dict()
+        return {**d, "isometric_timing": timing, **tail}
+
+
+def twitch_timing(result: TwitchResult) -> IsometricTiming | None:
+    """The timing table of an isometric twitch's simulated force; None for another load."""
+    rec = result.recording
+    if not rec.load.is_isometric:
+        return None
+    return isometric_timing(rec.time_s, rec.g_N, np.asarray(rec.stimulus_counts))
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,6 +125,8 @@ class Prepared:
         a = self.analysis or {}
         if self.kind == "twitch":
             res = twitch_result(rec)
+            res = TimedTwitchResult(**{f: getattr(res, f) for f in res.__dataclass_fields__},
+                                    isometric_timing=twitch_timing(res))
         elif self.kind == "periodic":
             from rig.workflows.linearity import analyse_periodic
             res = analyse_periodic(rec, a["design"], noise_fraction=a["noise_fraction"],
@@ -144,7 +190,7 @@ def twitch(muscle: Muscle, load: Load, *, duration_s: float = TWITCH_DURATION_S,
            dt: float | str = DEFAULT_DT, integrator: str = "implicitfast",
            engine: str = "mujoco", nthread: int | None = None,
            nonlinearity: Nonlinearity | None = None, max_error: float = DEFAULT_MAX_ERROR,
-           progress: ProgressFn | None = None, name: str | None = None) -> TwitchResult:
+           progress: ProgressFn | None = None, name: str | None = None) -> TimedTwitchResult:
     """Simulate one twitch and compare it with the closed form (``rig twitch``).
 
     Parameters
@@ -176,10 +222,11 @@ def twitch(muscle: Muscle, load: Load, *, duration_s: float = TWITCH_DURATION_S,
 
     Returns
     -------
-    TwitchResult
-        The recording, Eq. (7) at its times, peak, time to peak, period and
-        the prediction; ``to_dict(every=N)`` is ``rig twitch --json --every N``
-        without ``format_version`` and ``files``.
+    TimedTwitchResult
+        The recording, Eq. (7) at its times, peak, time to peak, period,
+        the timing table (isometric load only) and the prediction;
+        ``to_dict(every=N)`` is ``rig twitch --json --every N`` without
+        ``format_version`` and ``files``.
 
     Examples
     --------
