@@ -52,7 +52,7 @@ def test_isometric_twitch_timing_is_eq7s(iso):
         for p in rows:
             level = p.percent / 100 * g_peak
             lo, hi = (1e-9, t_star) if side == 0 else (t_star, 0.5)
-            t_cross = brentq(lambda t: G(t) - level, lo, hi, xtol=1e-12)
+            t_cross = brentq(lambda t, lv=level: G(t) - lv, lo, hi, xtol=1e-12)
             slope = abs((G(t_cross + 1e-7) - G(t_cross - 1e-7)) / 2e-7)
             # the level and the trace each off by at most err of the peak, over the slope,
             # plus one sample (first sample above, last sample above)
