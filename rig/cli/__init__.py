@@ -19,7 +19,9 @@ cheap: the heavy modules load inside :func:`main`, where Ctrl-C is handled.
 * :mod:`.identify` - ``rig identify``: a muscle's parameters from recordings;
 * :mod:`.render` - ``rig render``: a video of a twitch, a train or a Recording;
 * :mod:`.sweep` - ``rig sweep``: grids and Monte Carlo studies on Dask;
-* :mod:`.sweep_tasks` - a SPEC's cells as library calls, their option words parsed once.
+* :mod:`.sweep_tasks` - a SPEC's cells as library calls, their option words parsed once;
+* :mod:`.protocol` - ``rig protocol NAME``: the lab's protocols (work loop, tetanus, ...);
+* :mod:`.protocol_options` - its options: lengths in mm, percents, comma lists.
 
 ``python -m rig.cli`` (``__main__``) is the same as the ``rig`` command.
 """

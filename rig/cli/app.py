@@ -25,7 +25,8 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 1, 2, 3
 EXIT_SIGINT, EXIT_SIGTERM, EXIT_PIPE = 130, 143, 141
 
 #: Sub-command modules of rig.cli, each with ``register(subparsers)``.
-COMMANDS = ("twitch", "response", "verify", "reproduce", "render", "regress", "identify", "sweep")
+COMMANDS = ("twitch", "response", "verify", "reproduce", "render", "regress", "identify", "sweep",
+            "protocol")
 
 
 #: What to change when a command runs out of memory (only options the command takes).

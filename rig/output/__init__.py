@@ -9,5 +9,6 @@ the user's matplotlib backend is never changed.
 * :mod:`.bla_figure` - ``bla.png``: the best linear approximation, noise and distortion;
 * :mod:`.sweep_report` - a sweep's summary.md and figures;
 * :mod:`.reproduce` - the reproduction's figures and report.md;
-* :mod:`.render` - offscreen videos (OSMesa/EGL).
+* :mod:`.render` - offscreen videos (OSMesa/EGL);
+* :mod:`.protocol_report` - ``rig protocol``'s figure and text line.
 """

@@ -1,0 +1,276 @@
+"""``rig protocol NAME``: the lab's protocols on the rig's lever (issue 22).
+
+``rig protocol NAME [muscle and variant options] [protocol options] --out DIR
+[--json] [--quiet]`` parses its options (:mod:`rig.cli.protocol_options`:
+the rig's units with suffixes, comma lists), makes one library call
+(``rig.protocols.workloop``, ``tetanus``, ``force_frequency``) and writes, all
+or nothing (:mod:`rig.cli.output`):
+
+* ``protocol.json``: ``format_version``, the result's ``to_dict()`` (mm, mN,
+  J, W), the muscle's parameters, ``files`` and the command line's provenance;
+* ``protocol.png``: the result's standard figure (its ``.plot()``);
+* the recording, ``protocol.<format>`` (NPZ by default; CSV, NWB): length
+  ``x_m``, force and stimulus channels, the program in its metadata; for
+  ``force-frequency`` one recording per rate, ``protocol-<rate>Hz.<format>``.
+
+``--json`` prints the same document on one line. The command computes
+nothing itself. A library refusal (:class:`rig.errors.ParameterError` with its
+``arguments``) is written with the flags typed (exit 2); divergence is exit 3.
+``isovelocity``, ``isotonic`` and ``impedance`` are named but refused (exit
+2, "not yet built") until ``rig.protocols`` has them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+from types import SimpleNamespace
+
+from rig.cli import options as o
+from rig.cli import protocol_options as po
+from rig.errors import ParameterError
+
+#: NAME -> the function of rig.protocols it calls.
+FUNCTIONS = {"workloop": "workloop", "tetanus": "tetanus", "force-frequency": "force_frequency",
+             "isovelocity": "isovelocity", "isotonic": "isotonic", "impedance": "impedance"}
+#: Named by issue 22 but not wired here yet (refused with exit 2).
+NOT_WIRED = ("isovelocity", "isotonic", "impedance")
+#: Defaults of the work loop: the gallery example's 1 mm sine at 10 Hz.
+WORKLOOP_DEFAULTS = {"cycle_frequency": "10", "amplitude": "1", "cycles": "4", "pulses": "0"}
+#: Defaults of the isometric protocols.
+TETANUS_RATE, TRAIN_DURATION = "100", "0.3"
+FORCE_FREQUENCY_RATES = "10,20,30,50,80,100,150,200"
+
+
+def register(sub) -> None:
+    p = sub.add_parser("protocol", help="run a lab protocol on the lever: workloop, tetanus, "
+                                        "force-frequency",
+                       description="Run one of the lab's protocols (issue 22) and write its "
+                                   "recording, protocol.json and its standard figure.")
+    names = p.add_subparsers(dest="protocol", required=True, metavar="NAME",
+                             parser_class=o.Parser)
+    helps = {"workloop": "Josephson's work loop: sinusoidal length change, phased train",
+             "tetanus": "isometric train and workloopR's timing table",
+             "force-frequency": "isometric peak and plateau force against rate",
+             "isovelocity": "force-velocity by constant-velocity ramps (not yet built)",
+             "isotonic": "force-velocity by quick releases (not yet built)",
+             "impedance": "dynamic stiffness by a small length perturbation (not yet built)"}
+    for name, text in helps.items():
+        q = names.add_parser(name, help=text, description=f"rig protocol {name}: {text}.")
+        o.add_muscle_options(q)
+        _ADD[name](q)
+        _add_output(q, isometric=name in ("tetanus", "force-frequency"))
+        q.set_defaults(func=run, protocol_parser=q)
+
+
+def _add_output(q, *, isometric: bool) -> None:
+    from rig.cli.run import add_format_option
+    from rig.model.builder import DEFAULT_DT, INTEGRATORS
+    g = q.add_argument_group("simulation and output")
+    if isometric:
+        o.add_dt_option(g, auto=False)
+        g.add_argument("--integrator", default="implicitfast", choices=list(INTEGRATORS),
+                       help="MuJoCo integrator (default implicitfast)")
+        o.add_output_options(g)
+    else:
+        g.add_argument("--dt", default=repr(DEFAULT_DT), metavar="SECONDS",
+                       help=f"timestep, s (default {DEFAULT_DT:g}; allowed > 0 and <= "
+                            f"{o.DT_MAX_S:g}; the lever runs on MuJoCo's rollout)")
+        g.add_argument("--integrator", default="implicitfast",
+                       choices=["implicitfast", "implicit"],
+                       help="MuJoCo integrator of the lever (default implicitfast)")
+        g.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+        g.add_argument("--out", metavar="DIR",
+                       help="write protocol.json, protocol.png and the recording here")
+        g.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_format_option(q)
+
+
+def _add_workloop(q) -> None:
+    g = q.add_argument_group("work loop: x = A sin(2 pi f (t - t0)), lengthening first")
+    d = WORKLOOP_DEFAULTS
+    g.add_argument("--cycle-frequency", default=d["cycle_frequency"], metavar="HZ",
+                   help=f"cycle frequency f, Hz (default {d['cycle_frequency']})")
+    g.add_argument("--amplitude", default=d["amplitude"], metavar="MM",
+                   help="A, half the peak-to-peak length change, mm (or SI 'm'; default "
+                        f"{d['amplitude']} mm; <= the lever's 20 mm)")
+    g.add_argument("--cycles", default=d["cycles"], metavar="N",
+                   help=f"whole cycles, numbered from 1 (default {d['cycles']})")
+    g.add_argument("--stim-offset", default=None, metavar="SECONDS",
+                   help="the train's start from each cycle's start, s (or --phase)")
+    g.add_argument("--phase", default=None, metavar="PERCENT",
+                   help="the train's start in %% of the cycle (e.g. 10%%; or --stim-offset)")
+    g.add_argument("--stim-rate", default=None, metavar="HZ",
+                   help="pulse rate of each cycle's train, Hz (<= 1/dt)")
+    g.add_argument("--pulses", default=d["pulses"], metavar="N",
+                   help="pulses per cycle (default 0: the passive muscle, no stimulation)")
+
+
+def _add_isometric(q, *, rates: bool) -> None:
+    g = q.add_argument_group("isometric train: floor(f T) pulses at k/f (the lab's rule)")
+    if rates:
+        g.add_argument("--rates", default=FORCE_FREQUENCY_RATES, metavar="HZ,HZ,...",
+                       help="stimulus rates, Hz, comma-separated and increasing (default "
+                            f"{FORCE_FREQUENCY_RATES})")
+    else:
+        g.add_argument("--rate", default=TETANUS_RATE, metavar="HZ",
+                       help=f"stimulus rate, Hz (default {TETANUS_RATE}; <= 1/dt)")
+    g.add_argument("--train-duration", default=TRAIN_DURATION, metavar="SECONDS",
+                   help=f"train duration T, s (default {TRAIN_DURATION})")
+    g.add_argument("--tail", default=None, metavar="SECONDS",
+                   help="relaxation recorded after the train, s (default 5 time constants of "
+                        "the slowest decay)")
+    if not rates:
+        g.add_argument("--rising", default="10%,90%", metavar="PERCENTS",
+                       help="rising set points, %% of the rise from the force at the stimulus "
+                            "to the peak, increasing (default 10%%,90%%)")
+        g.add_argument("--relaxing", default="90%,50%", metavar="PERCENTS",
+                       help="relaxing set points, %% of the peak, decreasing (default 90%%,50%%)")
+
+
+def _add_not_wired(q) -> None:
+    g = q.add_argument_group("protocol options (issue 22; not yet built)")
+    for flag in ("--velocities", "--forces", "--rms", "--band", "--rate", "--seed"):
+        g.add_argument(flag, default=None, metavar="VALUE", help=argparse.SUPPRESS)
+    g.add_argument("--active", action="store_true", help=argparse.SUPPRESS)
+
+
+_ADD = {"workloop": _add_workloop,
+        "tetanus": lambda q: _add_isometric(q, rates=False),
+        "force-frequency": lambda q: _add_isometric(q, rates=True),
+        "isovelocity": _add_not_wired, "isotonic": _add_not_wired, "impedance": _add_not_wired}
+
+
+# --------------------------------------------------------------------------- options -> call
+
+def _workloop_kwargs(args) -> dict:
+    offset = None if args.stim_offset is None else po.quantity("--stim-offset", args.stim_offset,
+                                                               "time", zero=True)
+    phase = None if args.phase is None else po.percent("--phase", args.phase)
+    rate = None if args.stim_rate is None else po.quantity("--stim-rate", args.stim_rate, "rate")
+    from rig.model.lever import LEVER_RANGE_M
+    amplitude = po.length_m("--amplitude", args.amplitude)
+    if amplitude > LEVER_RANGE_M:                 # the library refuses it too, in m
+        raise ParameterError(f"--amplitude = {args.amplitude!r} is out of range; allowed: > 0 "
+                             f"and <= {1e3 * LEVER_RANGE_M:g} mm (the lever's range)")
+    return {"cycle_frequency_hz": po.quantity("--cycle-frequency", args.cycle_frequency, "rate"),
+            "amplitude_m": amplitude,
+            "cycles": po.integer("--cycles", args.cycles, low=1),
+            "stim_offset_s": offset, "phase_pct": phase, "stim_rate_hz": rate,
+            "pulses": po.integer("--pulses", args.pulses, low=0),
+            "dt": o.DT.parse(args.dt), "integrator": args.integrator}
+
+
+def _isometric_kwargs(args, *, rates: bool) -> dict:
+    kw = {"train_duration_s": po.quantity("--train-duration", args.train_duration, "time"),
+          "tail_s": None if args.tail is None else po.quantity("--tail", args.tail, "time"),
+          **{k: v for k, v in o.sim_kwargs(args).items()}, "nthread": o.threads_option(args)}
+    if rates:
+        return {"rates_hz": po.rates_list("--rates", args.rates), **kw}
+    return {"rate_hz": po.quantity("--rate", args.rate, "rate"),
+            "rising": tuple(po.percent_list("--rising", args.rising)),
+            "relaxing": tuple(po.percent_list("--relaxing", args.relaxing)), **kw}
+
+
+def library_kwargs(args) -> dict:
+    """The parsed options as ``rig.protocols.<NAME>``'s keyword arguments (SI, validated).
+
+    The muscle and its variants (``muscle``, ``nonlinearity``) and the
+    protocol's own options; ranges that depend on the program are the
+    library's to check.
+    """
+    name = args.protocol
+    if name in NOT_WIRED:
+        raise ParameterError(f"rig protocol {name} is not yet built (rig.protocols.{FUNCTIONS[name]}"
+                             " is not wired to the command); allowed NAME: workloop, tetanus, "
+                             "force-frequency")
+    nl = o.nonlinearity_from_args(args)
+    kw = {"muscle": o.muscle_from_args(args), "nonlinearity": None if nl.is_linear else nl}
+    if name == "workloop":
+        return {**kw, **_workloop_kwargs(args)}
+    return {**kw, **_isometric_kwargs(args, rates=name == "force-frequency")}
+
+
+def library_function(name: str):
+    """``rig.protocols.<function>`` for ``rig protocol NAME``."""
+    import rig.protocols as protocols
+    return getattr(protocols, FUNCTIONS[name])
+
+
+def in_flags(exc: ParameterError, args) -> str:
+    """A library message with its Python arguments written as the flags of ``rig protocol NAME``."""
+    from rig.cli.messages import PYTHON_TO_DEST, option_strings, translate
+    parser = getattr(args, "protocol_parser", None)
+    own = set(option_strings(parser).values()) if parser is not None else set()
+    flags, typed = dict(option_strings(parser)) if parser is not None else {}, {}
+    for py, flag in po.PYTHON_FLAGS.items():
+        if flag in own:
+            dest = PYTHON_TO_DEST.get(py, py)
+            flags[dest] = flag
+            typed[dest] = po.typed(args, flag)
+    text = str(exc)
+    named = [py for py in po.PYTHON_FLAGS if re.search(rf"(?<![\w.\-/]){py} = ", text)]
+    return translate(text, (*getattr(exc, "arguments", ()), *named), flags=flags,
+                     typed=SimpleNamespace(**{**vars(args), **typed}))
+
+
+# --------------------------------------------------------------------------- run and write
+
+def _recordings(name: str, res, fmt: str) -> dict:
+    """File name -> Recording (the isometric ones gain their program in the metadata)."""
+    from dataclasses import replace
+    if name == "workloop":
+        return {f"protocol.{fmt}": res.recording}
+
+    def with_program(t):
+        program = {"protocol": name, "rate_hz": t.rate_hz, "train_duration_s":
+                   t.train_duration_s, "pulses": t.pulses, "mode": "isometric"}
+        return replace(t.recording, meta={**t.recording.meta, "program": program})
+
+    if name == "tetanus":
+        return {f"protocol.{fmt}": with_program(res)}
+    return {f"protocol-{t.rate_hz:g}Hz.{fmt}": with_program(t) for t in res.tetani}
+
+
+def document(res, muscle) -> dict:
+    """protocol.json without ``files``: format_version, the result's to_dict(), the muscle."""
+    from rig.cli.output import FORMAT_VERSION
+    return {"format_version": FORMAT_VERSION, **res.to_dict(),
+            "muscle_si": muscle.to_si(), "muscle_paper_units": muscle.to_paper_units()}
+
+
+def run(args) -> int:
+    try:
+        return _run(args)
+    except ParameterError as exc:
+        raise ParameterError(in_flags(exc, args)) from None
+
+
+def _run(args) -> int:
+    from rig.cli.output import dumps, emit, output_set
+    from rig.cli.provenance import stamped
+    from rig.cli.run import recording_format
+    from rig.output.protocol_report import plot_protocol, protocol_line
+    name = args.protocol
+    kwargs = library_kwargs(args)
+    call = library_function(name)
+    fmt = recording_format(args)
+    with output_set(args.out, command=f"rig protocol {name}") as out:
+        res = call(**kwargs)
+        d = document(res, kwargs["muscle"])
+        if out.staging is not None:
+            recs = _recordings(name, res, fmt)
+            names = ["protocol.json", "protocol.png", *recs]
+            d["files"] = [str(out.final(n)) for n in names]
+            out.write_json("protocol.json", d)
+            out.write_with("protocol.png", lambda p: plot_protocol(res, p))
+            for file, rec in recs.items():
+                out.write_with(file, lambda p, rec=rec: stamped(rec).save(p, format=fmt))
+        out.ready()
+        if args.json:
+            emit(dumps(d))
+        else:
+            emit("\n".join([protocol_line(d), *(f"wrote {f}" for f in d.get("files", []))]))
+        if out.staging is not None:
+            out.commit()
+    return 0

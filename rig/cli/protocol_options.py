@@ -1,0 +1,122 @@
+"""The options of ``rig protocol NAME``: lengths, percents and comma lists, read before any work.
+
+Each protocol's options take the rig's units with suffixes, as the other
+commands' do (:mod:`rig.cli.options`): a bare frequency or rate is in Hz
+(``28``, ``28Hz``, ``28/s``), a time in s, a length in mm (``0.5``,
+``0.5mm``, or SI ``5e-4m``: the lab's unit, as its lever writes it), a
+velocity in mm/s (or ``m/s``), and a percent needs its ``%`` sign (``10%``:
+the rig's one rule, so that 0.5 cannot mean 50 %). Lists are comma-separated
+(``--rates 10,20,50``), each item read as one value of the option.
+
+Only the form of each value is checked here (a number, its unit, > 0 where
+no other value makes sense); the ranges that depend on the program (a
+stimulus offset past its cycle, a rate above the step rate, an amplitude past
+a variant's sign-preserving range) are the library's
+(:mod:`rig.protocols`), whose messages :data:`PYTHON_FLAGS` turns into the
+flags typed.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+from rig.errors import ParameterError
+from rig.model.units import parse_quantity
+
+#: The library's argument -> the flag of ``rig protocol NAME`` (for its messages).
+PYTHON_FLAGS = {
+    "cycle_frequency_hz": "--cycle-frequency", "amplitude_m": "--amplitude",
+    "cycles": "--cycles", "stim_offset_s": "--stim-offset", "phase_pct": "--phase",
+    "stim_rate_hz": "--stim-rate", "pulses": "--pulses", "rate_hz": "--rate",
+    "rates_hz": "--rates", "train_duration_s": "--train-duration", "rising": "--rising",
+    "relaxing": "--relaxing", "tail_s": "--tail", "dt": "--dt", "integrator": "--integrator",
+    "engine": "--engine", "nthread": "--threads", "duration_s": "--train-duration",
+}
+
+#: A number and what follows it (the unit), as typed.
+_NUMBER = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?inf(?:inity)?|"
+                     r"[+-]?nan)\s*(.*?)\s*$", re.IGNORECASE)
+#: Length suffixes -> metres per unit (a bare number is in mm).
+_LENGTH = {"": 1e-3, "mm": 1e-3, "m": 1.0}
+
+
+def typed(args, option: str) -> str:
+    """The text typed for ``option`` (``--cycle-frequency`` -> ``args.cycle_frequency``)."""
+    return getattr(args, option.lstrip("-").replace("-", "_"))
+
+
+def _positive(option: str, text: str, value: float, unit: str, *, zero: bool = False) -> float:
+    if not math.isfinite(value) or value < 0 or (value == 0 and not zero):
+        raise ParameterError(f"{option} = {text!r} is out of range; allowed: "
+                             f"{'>=' if zero else '>'} 0 {unit} (finite)")
+    return value
+
+
+def length_m(option: str, text: str) -> float:
+    """A length in m from mm (bare or ``mm``) or SI ``m``; > 0 and finite.
+
+    >>> length_m("--amplitude", "0.5"), length_m("--amplitude", "5e-4m")
+    (0.0005, 0.0005)
+    """
+    m = _NUMBER.match(str(text))
+    unit = m.group(2).lower() if m else None
+    if not m or not str(text).strip() or unit not in _LENGTH:
+        raise ParameterError(f"{option} = {str(text)!r} is not a length; give a bare number or "
+                             "an 'mm' suffix in mm, or an SI suffix 'm'")
+    return _positive(option, str(text), float(m.group(1)) * _LENGTH[unit], "mm")
+
+
+def quantity(option: str, text: str, kind: str, *, zero: bool = False) -> float:
+    """A value of a :mod:`rig.model.units` kind in SI (``rate``: Hz; ``time``: s); > 0, finite."""
+    v = parse_quantity(text, kind, name=option)
+    return _positive(option, str(text), v, {"rate": "Hz", "time": "s",
+                                             "velocity": "mm/s"}.get(kind, kind), zero=zero)
+
+
+def percent(option: str, text: str) -> float:
+    """A percent typed with its sign (``15%``) as the number of percent (15.0)."""
+    t = str(text).strip()
+    if not t.endswith("%"):
+        raise ParameterError(f"{option} = {str(text)!r} needs a percent sign (e.g. '15%'); a "
+                             "bare number is refused so that 0.5 cannot mean 50 %")
+    try:
+        v = float(t[:-1])
+    except ValueError:
+        raise ParameterError(f"{option} = {str(text)!r} is not a percent; give a number "
+                             "followed by '%'") from None
+    if not math.isfinite(v):
+        raise ParameterError(f"{option} = {str(text)!r} is not a finite percent")
+    return v
+
+
+def integer(option: str, text: str, *, low: int) -> int:
+    """An integer >= ``low``."""
+    try:
+        v = int(str(text).strip())
+    except (TypeError, ValueError):
+        raise ParameterError(f"{option} = {str(text)!r} is not an integer; allowed: an integer "
+                             f">= {low}") from None
+    if v < low:
+        raise ParameterError(f"{option} = {str(text)!r} is out of range; allowed: an integer "
+                             f">= {low}")
+    return v
+
+
+def items(option: str, text: str) -> list[str]:
+    """The comma-separated items of a list option; an empty list or item is refused."""
+    parts = [p.strip() for p in str(text).split(",")]
+    if not str(text).strip() or any(p == "" for p in parts):
+        raise ParameterError(f"{option} = {str(text)!r} is an empty list or has an empty item; "
+                             "allowed: comma-separated values (e.g. 10,20,50)")
+    return parts
+
+
+def rates_list(option: str, text: str) -> list[float]:
+    """A comma list of rates, Hz, each > 0 (the order and the step rate: the library's)."""
+    return [quantity(option, p, "rate") for p in items(option, text)]
+
+
+def percent_list(option: str, text: str) -> list[float]:
+    """A comma list of percents, each with its sign (``10%,90%``)."""
+    return [percent(option, p) for p in items(option, text)]
