@@ -16,25 +16,22 @@ or nothing (:mod:`rig.cli.output`):
 ``--json`` prints the same document on one line. The command computes
 nothing itself. A library refusal (:class:`rig.errors.ParameterError` with its
 ``arguments``) is written with the flags typed (exit 2); divergence is exit 3.
-``isovelocity``, ``isotonic`` and ``impedance`` are named but refused (exit
-2, "not yet built") until ``rig.protocols`` has them.
+``isovelocity``, ``isotonic`` and ``impedance``: :mod:`rig.cli.protocol_fv`.
 """
 
 from __future__ import annotations
 
-import argparse
 import re
 from types import SimpleNamespace
 
 from rig.cli import options as o
+from rig.cli import protocol_fv as fv
 from rig.cli import protocol_options as po
 from rig.errors import ParameterError
 
 #: NAME -> the function of rig.protocols it calls.
 FUNCTIONS = {"workloop": "workloop", "tetanus": "tetanus", "force-frequency": "force_frequency",
              "isovelocity": "isovelocity", "isotonic": "isotonic", "impedance": "impedance"}
-#: Named by issue 22 but not wired here yet (refused with exit 2).
-NOT_WIRED = ("isovelocity", "isotonic", "impedance")
 #: Defaults of the work loop: the gallery example's 1 mm sine at 10 Hz.
 WORKLOOP_DEFAULTS = {"cycle_frequency": "10", "amplitude": "1", "cycles": "4", "pulses": "0"}
 #: Defaults of the isometric protocols.
@@ -52,9 +49,9 @@ def register(sub) -> None:
     helps = {"workloop": "Josephson's work loop: sinusoidal length change, phased train",
              "tetanus": "isometric train and workloopR's timing table",
              "force-frequency": "isometric peak and plateau force against rate",
-             "isovelocity": "force-velocity by constant-velocity ramps (not yet built)",
-             "isotonic": "force-velocity by quick releases (not yet built)",
-             "impedance": "dynamic stiffness by a small length perturbation (not yet built)"}
+             "isovelocity": "force-velocity by constant-velocity ramps through L0",
+             "isotonic": "force-velocity by quick releases to a force clamp",
+             "impedance": "dynamic stiffness by a small length perturbation"}
     for name, text in helps.items():
         q = names.add_parser(name, help=text, description=f"rig protocol {name}: {text}.")
         o.add_muscle_options(q)
@@ -128,17 +125,11 @@ def _add_isometric(q, *, rates: bool) -> None:
                        help="relaxing set points, %% of the peak, decreasing (default 90%%,50%%)")
 
 
-def _add_not_wired(q) -> None:
-    g = q.add_argument_group("protocol options (issue 22; not yet built)")
-    for flag in ("--velocities", "--forces", "--rms", "--band", "--rate", "--seed"):
-        g.add_argument(flag, default=None, metavar="VALUE", help=argparse.SUPPRESS)
-    g.add_argument("--active", action="store_true", help=argparse.SUPPRESS)
-
-
 _ADD = {"workloop": _add_workloop,
         "tetanus": lambda q: _add_isometric(q, rates=False),
         "force-frequency": lambda q: _add_isometric(q, rates=True),
-        "isovelocity": _add_not_wired, "isotonic": _add_not_wired, "impedance": _add_not_wired}
+        "isovelocity": fv.add_isovelocity, "isotonic": fv.add_isotonic,
+        "impedance": fv.add_impedance}
 
 
 # --------------------------------------------------------------------------- options -> call
@@ -180,21 +171,26 @@ def library_kwargs(args) -> dict:
     library's to check.
     """
     name = args.protocol
-    if name in NOT_WIRED:
-        raise ParameterError(f"rig protocol {name} is not yet built (rig.protocols.{FUNCTIONS[name]}"
-                             " is not wired to the command); allowed NAME: workloop, tetanus, "
-                             "force-frequency")
+    library_function(name)                    # refused at once where it is not built
     nl = o.nonlinearity_from_args(args)
     kw = {"muscle": o.muscle_from_args(args), "nonlinearity": None if nl.is_linear else nl}
-    if name == "workloop":
-        return {**kw, **_workloop_kwargs(args)}
-    return {**kw, **_isometric_kwargs(args, rates=name == "force-frequency")}
+    own = {"workloop": _workloop_kwargs,
+           "tetanus": lambda a: _isometric_kwargs(a, rates=False),
+           "force-frequency": lambda a: _isometric_kwargs(a, rates=True),
+           "isovelocity": fv.isovelocity_kwargs, "isotonic": fv.isotonic_kwargs,
+           "impedance": fv.impedance_kwargs}[name]
+    return {**kw, **own(args)}
 
 
 def library_function(name: str):
-    """``rig.protocols.<function>`` for ``rig protocol NAME``."""
+    """``rig.protocols.<function>`` for ``rig protocol NAME`` (refused where not built yet)."""
     import rig.protocols as protocols
-    return getattr(protocols, FUNCTIONS[name])
+    call = getattr(protocols, FUNCTIONS[name], None)
+    if call is None:
+        raise ParameterError(f"rig protocol {name} is not yet built (rig.protocols has no "
+                             f"{FUNCTIONS[name]}); allowed NAME: "
+                             + ", ".join(n for n in FUNCTIONS if hasattr(protocols, FUNCTIONS[n])))
+    return call
 
 
 def in_flags(exc: ParameterError, args) -> str:
@@ -203,8 +199,9 @@ def in_flags(exc: ParameterError, args) -> str:
     parser = getattr(args, "protocol_parser", None)
     own = set(option_strings(parser).values()) if parser is not None else set()
     flags, typed = dict(option_strings(parser)) if parser is not None else {}, {}
-    for py, flag in po.PYTHON_FLAGS.items():
-        if flag in own:
+    for py, candidates in po.PYTHON_FLAGS.items():
+        flag = next((f for f in candidates if f in own), None)
+        if flag is not None:
             dest = PYTHON_TO_DEST.get(py, py)
             flags[dest] = flag
             typed[dest] = po.typed(args, flag)
@@ -219,8 +216,9 @@ def in_flags(exc: ParameterError, args) -> str:
 def _recordings(name: str, res, fmt: str) -> dict:
     """File name -> Recording (the isometric ones gain their program in the metadata)."""
     from dataclasses import replace
-    if name == "workloop":
-        return {f"protocol.{fmt}": res.recording}
+    if name not in ("tetanus", "force-frequency"):       # the lever's: the library's own
+        rec = getattr(res, "recording", None)
+        return {} if rec is None else {f"protocol.{fmt}": rec}
 
     def with_program(t):
         program = {"protocol": name, "rate_hz": t.rate_hz, "train_duration_s":

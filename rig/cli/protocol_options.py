@@ -24,14 +24,22 @@ import re
 from rig.errors import ParameterError
 from rig.model.units import parse_quantity
 
-#: The library's argument -> the flag of ``rig protocol NAME`` (for its messages).
+#: The library's argument -> the flags of ``rig protocol NAME`` it may be (the first one
+#: the protocol has is used in its messages).
 PYTHON_FLAGS = {
-    "cycle_frequency_hz": "--cycle-frequency", "amplitude_m": "--amplitude",
-    "cycles": "--cycles", "stim_offset_s": "--stim-offset", "phase_pct": "--phase",
-    "stim_rate_hz": "--stim-rate", "pulses": "--pulses", "rate_hz": "--rate",
-    "rates_hz": "--rates", "train_duration_s": "--train-duration", "rising": "--rising",
-    "relaxing": "--relaxing", "tail_s": "--tail", "dt": "--dt", "integrator": "--integrator",
-    "engine": "--engine", "nthread": "--threads", "duration_s": "--train-duration",
+    "cycle_frequency_hz": ("--cycle-frequency",), "amplitude_m": ("--amplitude",),
+    "cycles": ("--cycles",), "stim_offset_s": ("--stim-offset",), "phase_pct": ("--phase",),
+    "stim_rate_hz": ("--stim-rate",), "pulses": ("--pulses",), "rate_hz": ("--rate",),
+    "rates_hz": ("--rates",), "train_duration_s": ("--train-duration",),
+    "rising": ("--rising",), "relaxing": ("--relaxing",), "tail_s": ("--tail",),
+    "dt": ("--dt",), "integrator": ("--integrator",), "engine": ("--engine",),
+    "nthread": ("--threads",), "duration_s": ("--train-duration", "--duration"),
+    "velocities_m_per_s": ("--velocities",), "velocity_m_per_s": ("--velocities",),
+    "crossing_time_s": ("--crossing-time",),
+    "ramp_start_s": ("--ramp-start",), "forces_N": ("--forces",), "fractions": ("--forces",),
+    "release_time_s": ("--release-time",), "lever_inertia_kg": ("--lever-inertia",),
+    "rms_m": ("--rms",), "band_hz": ("--band",), "seed": ("--seed",), "active": ("--active",),
+    "period_s": ("--period",),
 }
 
 #: A number and what follows it (the unit), as typed.
@@ -115,6 +123,64 @@ def items(option: str, text: str) -> list[str]:
 def rates_list(option: str, text: str) -> list[float]:
     """A comma list of rates, Hz, each > 0 (the order and the step rate: the library's)."""
     return [quantity(option, p, "rate") for p in items(option, text)]
+
+
+def velocity_list(option: str, text: str) -> list[float]:
+    """A comma list of velocities, m/s, from mm/s (bare or ``mm/s``) or ``m/s``; any sign."""
+    out = []
+    for p in items(option, text):
+        v = parse_quantity(p, "velocity", name=option)
+        if not math.isfinite(v):
+            raise ParameterError(f"{option} = {p!r} is not finite; allowed: finite velocities "
+                                 "in mm/s (shortening negative)")
+        out.append(v)
+    return out
+
+
+#: Force suffixes -> N per unit (a unit is needed: a bare number is refused).
+_FORCE = {"mn": 1e-3, "n": 1.0, "g": 9.80665e-3}
+
+
+def forces_list(option: str, text: str) -> tuple[str, list[float]]:
+    """A comma list of forces: ``("forces_N", [N ...])`` or, all in %, ``("fractions", [...])``.
+
+    Each item needs its unit (``500mN``, ``0.5N``, ``50g`` weight, or ``40%`` of the
+    isometric force): a bare number is refused, since the rig's bare force is g
+    weight and the lab's is mN. Mixing % with forces is refused.
+    """
+    forces, fractions = [], []
+    for p in items(option, text):
+        if p.endswith("%"):
+            v = percent(option, p)
+            if not 0.0 <= v <= 100.0:
+                raise ParameterError(f"{option} = {p!r} is out of range; allowed: 0% to 100% "
+                                     "of the isometric force at the release")
+            fractions.append(v / 100.0)
+            continue
+        m = _NUMBER.match(p)
+        unit = m.group(2).lower() if m else None
+        if not m or unit not in _FORCE:
+            raise ParameterError(f"{option} = {p!r} needs a unit; allowed: a force with 'mN', "
+                                 "'N' or 'g' (weight), or a percent of the isometric force "
+                                 "('40%')")
+        forces.append(float(m.group(1)) * _FORCE[unit])
+    if forces and fractions:
+        raise ParameterError(f"{option} = {str(text)!r} mixes forces and percents; allowed: "
+                             "all forces (mN, N, g) or all percents")
+    return ("forces_N", forces) if forces else ("fractions", fractions)
+
+
+def band(option: str, text: str) -> tuple[float, float]:
+    """Two frequencies, Hz, ``LOW,HIGH`` (their range against the step: the library's)."""
+    parts = items(option, text)
+    if len(parts) != 2:
+        raise ParameterError(f"{option} = {str(text)!r} is not two frequencies; allowed: "
+                             "LOW,HIGH in Hz with 0 < LOW < HIGH (e.g. 1,100)")
+    low, high = (quantity(option, p, "rate") for p in parts)
+    if not low < high:
+        raise ParameterError(f"{option} = {str(text)!r} is not increasing; allowed: LOW,HIGH "
+                             "in Hz with 0 < LOW < HIGH")
+    return low, high
 
 
 def percent_list(option: str, text: str) -> list[float]:

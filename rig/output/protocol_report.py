@@ -67,7 +67,41 @@ def _force_frequency(d: dict) -> str:
             f"{rows[-1]['plateau_force_mN']:.6g} mN; {fit}")
 
 
-_LINES = {"workloop": _workloop, "tetanus": _tetanus, "force-frequency": _force_frequency}
+def _reference(d: dict) -> str:
+    ref = d.get("reference")
+    return ("" if ref is None else f"; vs the linear closed form: largest difference "
+            f"{100 * ref['max_rel_difference']:.3g} %")
+
+
+def _isovelocity(d: dict) -> str:
+    rows, fit = d["rows"], d["fitted_line"]
+    return (f"isovelocity, {len(rows)} ramps {rows[0]['velocity_mm_per_s']:g} to "
+            f"{rows[-1]['velocity_mm_per_s']:g} mm/s through L0 at {d['crossing_time_s']:g} s "
+            f"of a {d['rate_hz']:g} Hz tetanus: force at L0 {rows[0]['force_mN']:.6g} to "
+            f"{rows[-1]['force_mN']:.6g} mN, fitted slope {fit['slope_mN_per_mm_per_s']:.6g} "
+            f"mN/(mm/s)" + _reference(d))
+
+
+def _isotonic(d: dict) -> str:
+    rows = d["rows"]
+    hill = "Hill fit" if d["hill"] is not None else f"no Hill fit: {d['hill_reason']}"
+    return (f"isotonic, {len(rows)} clamps {rows[0]['force_mN']:.6g} to "
+            f"{rows[-1]['force_mN']:.6g} mN released at {d['release_time_s']:g} s from "
+            f"{d['force_at_release_mN']:.6g} mN: velocity {rows[0]['velocity_mm_per_s']:.6g} to "
+            f"{rows[-1]['velocity_mm_per_s']:.6g} mm/s; {hill}")
+
+
+def _impedance(d: dict) -> str:
+    rows = d["rows"]
+    return (f"impedance, rms {d['rms_mm']:g} mm over {d['band_hz'][0]:g}-{d['band_hz'][1]:g} "
+            f"Hz, stimulus {d['stimulus']}: {len(rows)} frequencies, gain "
+            f"{rows[0]['gain_mN_per_mm']:.6g} to {rows[-1]['gain_mN_per_mm']:.6g} mN/mm "
+            f"(closed form {rows[0]['closed_gain_mN_per_mm']:.6g} to "
+            f"{rows[-1]['closed_gain_mN_per_mm']:.6g})")
+
+
+_LINES = {"workloop": _workloop, "tetanus": _tetanus, "force-frequency": _force_frequency,
+          "isovelocity": _isovelocity, "isotonic": _isotonic, "impedance": _impedance}
 
 
 def protocol_line(d: dict) -> str:

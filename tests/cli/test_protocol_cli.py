@@ -17,6 +17,7 @@ import pytest
 
 import rig
 from rig.cli import main
+from rig.io.jsonable import jsonable
 from rig.io.recording import Recording
 from rig.model.nonlinearity import Nonlinearity
 from rig.protocols import force_frequency, tetanus, workloop
@@ -52,7 +53,8 @@ def refused(capsys, *argv) -> str:
 
 
 def as_json(d: dict) -> dict:
-    return json.loads(json.dumps(d))
+    """As the command writes it: JSON has no infinity (null, rig.io.jsonable)."""
+    return json.loads(json.dumps(jsonable(d), allow_nan=False))
 
 
 def library_part(cli: dict, library: dict) -> None:
@@ -158,6 +160,17 @@ def test_text_line_names_the_result(capsys):
     (("force-frequency", "--rates", "10,,20"), "--rates = '10,,20'", ("empty",)),
     (("force-frequency", "--rates", "10,20", "--train-duration", "0.1"), "--rates = 10 Hz",
      ("--train-duration", ">= 20 Hz")),
+    (("isovelocity", "--velocities", "10,-10"), "--velocities = [0.01, -0.01] m/s",
+     ("increasing",)),
+    (("isovelocity", "--velocities", "-30000,0"), "--velocities = -30 m/s", ("0.02 m",)),
+    (("isotonic", "--forces", "500,600"), "--forces = '500'", ("needs a unit",)),
+    (("isotonic", "--forces", "50%,20mN"), "--forces = '50%,20mN'", ("mixes",)),
+    (("isotonic", "--forces", "120%"), "--forces = '120%'", ("100%",)),
+    (("isotonic", "--forces", "1000N"), "--forces = 1000 N", ("--release-time",)),
+    (("impedance", "--rms", "10"), "--rms = 0.01 m", ("lever's range",)),
+    (("impedance", "--band", "100,1"), "--band = '100,1'", ("increasing",)),
+    (("impedance", "--duration", "2.5"), "--duration = 2.5 s", ("--period",)),
+    (("impedance", "--active"), "--active", ("--rate",)),
 ])
 def test_bad_input_is_refused_with_the_flag_as_typed(capsys, tmp_path, argv, start, words):
     out = tmp_path / "out"
@@ -175,10 +188,47 @@ def test_another_protocols_option_is_refused(capsys, argv):
     assert "unrecognized arguments" in line and argv[1] in line
 
 
-@pytest.mark.parametrize("name", ["isovelocity", "isotonic", "impedance"])
-def test_protocols_not_yet_built_are_refused(capsys, name):
-    line = refused(capsys, "protocol", name)
-    assert f"rig protocol {name} is not yet built" in line
+def test_isovelocity_json_is_the_library_call(capsys):
+    from rig.protocols import isovelocity          # issue 22 part 2 (another module)
+    d = cli_json(capsys, "protocol", "isovelocity", "--velocities", "-10,10mm/s", "--rate",
+                 "200", "--train-duration", "0.1")
+    lib = isovelocity(PLANTARIS, velocities_m_per_s=[-0.01, 0.01], rate_hz=200.0,
+                      train_duration_s=0.1)
+    library_part(d, lib.to_dict())
+    assert [sorted(r) for r in d["rows"]] == [["force_mN", "velocity_mm_per_s"]] * 2
+    assert [r["velocity_mm_per_s"] for r in d["rows"]] == [-10.0, 10.0]
+
+
+@pytest.mark.parametrize("forces, key, values", [
+    ("30%,60%", "fractions", [0.3, 0.6]),
+    ("3000mN,6N", "forces_N", [3.0, 6.0]),
+])
+def test_isotonic_json_is_the_library_call(capsys, forces, key, values):
+    from rig.protocols import isotonic
+    d = cli_json(capsys, "protocol", "isotonic", "--forces", forces, "--rate", "200",
+                 "--train-duration", "0.1", "--release-time", "0.08")
+    lib = isotonic(PLANTARIS, **{key: values}, rate_hz=200.0, train_duration_s=0.1,
+                   release_time_s=0.08)
+    library_part(d, lib.to_dict())
+    assert [sorted(r) for r in d["rows"]] == [["force_mN", "velocity_mm_per_s"]] * 2
+
+
+def test_impedance_json_is_the_library_call(capsys):
+    from rig.protocols import impedance
+    d = cli_json(capsys, "protocol", "impedance", "--rms", "0.05", "--band", "2,50",
+                 "--duration", "0.4", "--period", "0.2", "--rate", "20", "--seed", "3")
+    lib = impedance(PLANTARIS, rms_m=5e-5, band_hz=(2.0, 50.0), duration_s=0.4, period_s=0.2,
+                    rate_hz=20.0, seed=3)
+    library_part(d, lib.to_dict())
+    assert {"frequency_hz", "gain_mN_per_mm", "phase_deg", "coherence"} <= set(d["rows"][0])
+    assert d["seed"] == 3 and d["stimulus"] == "poisson"
+
+
+def test_a_protocol_the_library_lacks_is_refused(capsys, monkeypatch):
+    import rig.protocols
+    monkeypatch.delattr(rig.protocols, "impedance")
+    line = refused(capsys, "protocol", "impedance")
+    assert "rig protocol impedance is not yet built" in line and "workloop" in line
 
 
 @pytest.mark.slow
