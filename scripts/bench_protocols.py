@@ -116,6 +116,23 @@ def isometric_rollout(muscle, dt: float) -> tuple[float, int]:
     return time.perf_counter() - t0, nstep * len(RATES_HZ)
 
 
+def table(res: dict) -> dict:
+    """The docs' table (docs/_ext's generic renderer: columns, rows, caption)."""
+    rows = []
+    for key, label in (("workloop", "work loop: 6 cycles at 28 Hz, 1 mm, 4 pulses at 300 Hz"),
+                       ("force_frequency", "force-frequency: 8 rates 10-200 Hz, 0.5 s trains")):
+        r = res[key]
+        rows.append([label, r["steps"], r["median_s"], r["rollout"]["median_s"],
+                     r["ratio_to_rollout"], f"< {r['goal_s']:g} s: "
+                     + ("met" if r["meets_goal"] else "missed")])
+    return {"columns": ["protocol (plantaris, dt 2e-5 s, one core)", "steps", "wall s (median)",
+                        "plain rollout s (median)", "ratio", "goal"],
+            "rows": rows,
+            "caption": "Wall time of the library call (run and analysis, no figure) against one "
+                       "mujoco.rollout of the same steps and controls, measured in the same run; "
+                       "the ratio is what carries over between machines."}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=5, help="timed runs after one warm-up")
@@ -155,6 +172,7 @@ def main() -> int:
                             "goal_s": GOALS_S["force_frequency"],
                             "meets_goal": statistics.median(ff_walls) < GOALS_S["force_frequency"]},
     }
+    res["table"] = table(res)
     for k in ("workloop", "force_frequency"):
         r = res[k]
         print(f"{k:16s} {r['steps']:>8d} steps  median {r['median_s']:.3f} s "
