@@ -10,8 +10,10 @@ mean bias over its seeds of rig identify's ki, kp, B, C and beta and of the pape
 straight lines (ki, kp, B) against the linear muscle simulated (the ``truth.*``
 columns), how many of identify's 95 % intervals (widened by the misfit, as
 ``--allow-misfit`` does) hold the truth, in how many of its cells rig identify would
-exit 1 without ``--allow-misfit`` (its misfit rule: any of its fits below p 0.001, or no
-answer), and how many reject one shared beta (p < 0.05).
+exit 1 without ``--allow-misfit`` (its adequacy rule, ``diagnostics.misfit_rejected``:
+docs/identify.md, "The adequacy rule"; or no answer), in how many it would answer
+(exit 0) with an interval that misses the linear truth (the case the rule is for:
+none is the goal), and how many reject one shared beta at the rule's level.
 Every number is the sweep's own table (results.parquet); nothing is simulated here.
 """
 
@@ -29,8 +31,10 @@ OFF = {"fv-vmax": "inf", "act-max": "inf"}
 PARAMS = (("ki", "ki_g_per_mm"), ("kp", "kp_g_per_mm"), ("B", "B_g_s_per_mm"), ("C", "C_g"),
           ("beta", "beta_per_s"))
 PAPER = (("ki", "ki_g_per_mm"), ("kp", "kp_g_per_mm"), ("B", "B_g_s_per_mm"))
-LACK_OF_FIT_ALPHA = 1e-3         # rig.identify.adequacy.checks.LACK_OF_FIT_ALPHA
-SHARED_BETA_ALPHA = 0.05         # diagnostics.shared_beta's verdict level
+#: the adequacy rule's share of its family-wise level 1e-3 for one test of seven (the study's
+#: four loads: the joint lack of fit, four Eq. 8 fits, the nested test, shared beta;
+#: rig.identify.adequacy.rule)
+SHARED_BETA_ALPHA = 1e-3 / 7
 
 
 def _variant(row) -> tuple[str, str]:
@@ -49,12 +53,13 @@ def rows(df) -> list[list]:
         name, value = _variant(g.iloc[0])
         p = g["diagnostics.lack_of_fit.p_value"]
         sb = g["diagnostics.shared_beta.p_value"]
-        # identify's misfit rule: any of its fits (the joint model, each recording's Eq. 8)
-        # below the level; with no answer at all (ok false) a lab is warned too
-        fits = [p] + [g[c] for c in g.columns if c.startswith(
-            "methods.freq.diagnostics.per_recording.") and c.endswith("lack_of_fit.p_value")]
-        rejected = sum((f < LACK_OF_FIT_ALPHA).fillna(False) for f in fits) > 0
+        # identify's adequacy rule (diagnostics.misfit_rejected); no answer at all warns too
+        rejected = g["diagnostics.misfit_rejected"].astype(bool)
         warned = rejected | ~g["diagnostics.ok"].astype(bool)
+        missing = sum(~((g[f"parameters.{k}.ci95.lo"] <= g[f"truth.{k}"])
+                        & (g[f"truth.{k}"] <= g[f"parameters.{k}.ci95.hi"]))
+                      for _, k in PARAMS) > 0
+        answered_missing = int((~warned & missing).sum())
         cover = sum(int(((g[f"parameters.{k}.ci95.lo"] <= g[f"truth.{k}"])
                          & (g[f"truth.{k}"] <= g[f"parameters.{k}.ci95.hi"])).sum())
                     for _, k in PARAMS)
@@ -62,7 +67,7 @@ def rows(df) -> list[list]:
                    + [_bias(g, f"parameters.{k}.value", f"truth.{k}") for _, k in PARAMS]
                    + [f"{cover} / {len(PARAMS) * len(g)}"]
                    + [_bias(g, f"paper_way.{k}.value", f"truth.{k}") for _, k in PAPER]
-                   + [f"{int(warned.sum())} / {len(g)}",
+                   + [f"{int(warned.sum())} / {len(g)}", f"{answered_missing} / {len(g)}",
                       f"{float(p.median()):.2g}",
                       f"{int((sb < SHARED_BETA_ALPHA).sum())} / {int(sb.notna().sum())}"])
     return out
@@ -85,17 +90,20 @@ def main(argv=None) -> int:
                        f"{platform.python_version()}, MuJoCo {mujoco.__version__}"
                        + (f"; {a.wall_s:.0f} s wall" if a.wall_s else "")),
            "note": (f"{n_ok} of {len(df)} cells ok. Bias: the mean over the point's seeds of "
-                    "estimate / linear truth - 1 (plantaris), in %; identify warns: cells "
-                    "where rig identify without --allow-misfit exits 1 (any of its fits, "
-                    "the joint model or a recording's Eq. 8, below p 0.001, or no answer), "
-                    "and the joint model's median p; shared beta: cells where one beta for "
-                    "every load is rejected (p < 0.05)."),
+                    "estimate / linear truth - 1 (plantaris), in %; identify refuses: cells "
+                    "where rig identify without --allow-misfit exits 1 (its adequacy rule, "
+                    "diagnostics.misfit_rejected, or no answer); answered, an interval "
+                    "missing: cells it would answer (exit 0) with at least one of the five "
+                    "95 % intervals excluding the linear truth; the joint model's median "
+                    "lack-of-fit p; shared beta: cells where one beta for every load is "
+                    f"rejected at the rule's share of its level ({SHARED_BETA_ALPHA:.3g})."),
            "spec": (d / "spec.toml").read_text(),
            "table": {"columns": ["variant", "value (paper units)"]
                      + [f"identify {n} %" for n, _ in PARAMS]
                      + ["intervals covering the truth"]
                      + [f"paper's way {n} %" for n, _ in PAPER]
-                     + ["identify warns (exit 1)", "median joint p", "one beta rejected"],
+                     + ["identify refuses (exit 1)", "answered, an interval missing",
+                        "median joint p", "one beta rejected"],
                      "rows": rows(df),
                      "caption": "Each point: 4 seeds, four 16 s recordings (ke 10, 30, 100 "
                                 "g/mm and isometric) at 1 % noise on MuJoCo; identify run "
