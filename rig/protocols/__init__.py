@@ -11,9 +11,22 @@ computed here.
 * :mod:`.timing` - workloopR's isometric timing table, on arrays;
 * :mod:`.isometric` - the tetanus and the force-frequency curve (isometric model);
 * :mod:`.sigmoid` - the force-frequency sigmoid, only where the curve saturates;
-* :mod:`.drawing` - the standard figures.
+* :mod:`.drawing` - the standard figures;
+* :mod:`.forcevelocity` - isovelocity ramps and isotonic quick releases (the force-velocity
+  curve), :mod:`.isotonic_variants` (the release with fv_vmax, act_max), :mod:`.hill`
+  (Hill's hyperbola, only where meaningful);
+* :mod:`.impedance` - the dynamic stiffness from a multisine length perturbation,
+  :mod:`.hx_fit` (ki, kp, B fitted to it); :mod:`.fv_drawing` - their figures.
 """
 
+from rig.protocols.forcevelocity import IsotonicResult as IsotonicResult
+from rig.protocols.forcevelocity import IsovelocityResult as IsovelocityResult
+from rig.protocols.forcevelocity import isotonic as isotonic
+from rig.protocols.forcevelocity import isovelocity as isovelocity
+from rig.protocols.hill import Hill as Hill
+from rig.protocols.hx_fit import HxFit as HxFit
+from rig.protocols.impedance import ImpedanceResult as ImpedanceResult
+from rig.protocols.impedance import impedance as impedance
 from rig.protocols.isometric import ForceFrequencyResult as ForceFrequencyResult
 from rig.protocols.isometric import TetanusResult as TetanusResult
 from rig.protocols.isometric import force_frequency as force_frequency
@@ -34,4 +47,7 @@ from rig.protocols.workloop import workloop as workloop
 __all__ = ["ForceFrequencyResult", "IsometricTiming", "SetPoint", "Sigmoid", "TetanusResult",
            "WorkLoopResult", "cycle_offsets", "cycle_train", "fit_sigmoid", "force_frequency",
            "isometric_timing", "plateau_force", "pulse_count", "tetanus", "train_times",
-           "workloop"]
+           "workloop",
+           # issue 22, part 2: force-velocity and impedance
+           "Hill", "HxFit", "ImpedanceResult", "IsotonicResult", "IsovelocityResult",
+           "impedance", "isotonic", "isovelocity"]
