@@ -44,68 +44,21 @@ from rig.engines.lever import step_count
 from rig.engines.lever_fv import isovelocity_program, run_isotonic, tetanus_times
 from rig.errors import ParameterError, check_range
 from rig.model.builder import DEFAULT_DT, check_dt
-from rig.model.nonlinearity import LINEAR, Nonlinearity
+from rig.model.nonlinearity import Nonlinearity
 from rig.model.params import Muscle
+from rig.protocols.fv_checks import checked_muscle, checked_tetanus, increasing_list
 from rig.protocols.hill import Hill, fit_hill
 from rig.protocols.lab_units import mm, mN
 from rig.protocols.lever_run import check_variants, run_lever
-from rig.protocols.trains import check_rate, pulse_count
 from rig.theory.closed_form import alpha_isometric
 from rig.theory.lever import force_imposed, force_impulses
 
-__all__ = ["IsovelocityResult", "IsotonicResult", "isovelocity", "isotonic",
-           "increasing_list"]
+__all__ = ["IsovelocityResult", "IsotonicResult", "isovelocity", "isotonic"]
 
 #: The default ramp starts this many isometric time constants (1/alpha_iso) before L0.
 RAMP_TIME_CONSTANTS = 5.0
 #: The default crossing, as a fraction of the train's duration (inside the plateau).
 CROSSING_FRACTION = 0.9
-
-
-def increasing_list(name: str, values, unit: str, *, low: float | None = None,
-                    low_inclusive: bool = True, high: float | None = None) -> np.ndarray:
-    """A non-empty, finite, strictly increasing 1-D list (ParameterError naming ``name``)."""
-    try:
-        v = np.atleast_1d(np.asarray(values, dtype=float))
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} = {values!r} is not a list of numbers in {unit}",
-                             arguments=(name,)) from None
-    rng = (f"{'>=' if low_inclusive else '>'} {low:g} {unit}" if low is not None else "finite") \
-        + (f" and <= {high:g} {unit}" if high is not None else "")
-    if v.ndim != 1 or v.size == 0:
-        raise ParameterError(f"{name} = {values!r} is empty; allowed: one or more values in "
-                             f"{unit}, strictly increasing, each {rng}", arguments=(name,))
-    bad = [float(e) for e in v if not math.isfinite(e)
-           or (low is not None and (e < low or (e == low and not low_inclusive)))
-           or (high is not None and e > high)]
-    if bad:
-        raise ParameterError(f"{name} = {bad[0]:g} {unit} is out of range; allowed: each {rng}",
-                             arguments=(name,))
-    if np.any(np.diff(v) <= 0):
-        raise ParameterError(f"{name} = {v.tolist()} {unit} is not strictly increasing; "
-                             "allowed: strictly increasing values", arguments=(name,))
-    return v
-
-
-def _muscle_nl(muscle, nonlinearity):
-    if not isinstance(muscle, Muscle):
-        raise TypeError(f"muscle = {muscle!r} is not a Muscle (rig.preset(...) or rig.Muscle(...))")
-    nl = LINEAR if nonlinearity is None else nonlinearity
-    if not isinstance(nl, Nonlinearity):
-        raise ParameterError(f"nonlinearity = {nonlinearity!r} is not a Nonlinearity; allowed: "
-                             "rig.model.nonlinearity.Nonlinearity(...) or None",
-                             arguments=("nonlinearity",))
-    return nl
-
-
-def _tetanus(rate_hz, train_duration_s, dt) -> tuple[float, float]:
-    f = check_rate("rate_hz", rate_hz, dt)
-    T = check_range("train_duration_s", train_duration_s, "s")
-    if pulse_count(f, T) < 1:
-        raise ParameterError(f"rate_hz = {f:g} Hz for train_duration_s = {T:g} s gives no "
-                             "pulse; allowed: rate_hz * train_duration_s >= 1",
-                             arguments=("rate_hz", "train_duration_s"))
-    return f, T
 
 
 # --------------------------------------------------------------------------- isovelocity
@@ -223,9 +176,9 @@ def isovelocity(muscle: Muscle, *, velocities_m_per_s, rate_hz: float, train_dur
         Before work: bad lists, rates, times; ramps beyond the lever's range or
         taking a variant's polynomial past its sign-preserving range.
     """
-    nl = _muscle_nl(muscle, nonlinearity)
+    nl = checked_muscle(muscle, nonlinearity)
     dt = check_dt(dt)
-    f, T = _tetanus(rate_hz, train_duration_s, dt)
+    f, T = checked_tetanus(rate_hz, train_duration_s, dt)
     v = increasing_list("velocities_m_per_s", velocities_m_per_s, "m/s")
     tc = (round(CROSSING_FRACTION * T / dt) * dt if crossing_time_s is None
           else check_range("crossing_time_s", crossing_time_s, "s"))
@@ -372,10 +325,10 @@ def isotonic(muscle: Muscle, *, forces_N=None, fractions=None, rate_hz: float,
     -------
     IsotonicResult
     """
-    nl = _muscle_nl(muscle, nonlinearity)
+    nl = checked_muscle(muscle, nonlinearity)
     variants = _isotonic_variants(muscle, nl)
     dt = check_dt(dt)
-    f, T = _tetanus(rate_hz, train_duration_s, dt)
+    f, T = checked_tetanus(rate_hz, train_duration_s, dt)
     tr = check_range("release_time_s", release_time_s, "s")
     if (forces_N is None) == (fractions is None):
         raise ParameterError("give exactly one of forces_N (N) and fractions (of the force at "
