@@ -10,8 +10,9 @@ or nothing (:mod:`rig.cli.output`):
   J, W), the muscle's parameters, ``files`` and the command line's provenance;
 * ``protocol.png``: the result's standard figure (its ``.plot()``);
 * the recording, ``protocol.<format>`` (NPZ by default; CSV, NWB): length
-  ``x_m``, force and stimulus channels, the program in its metadata; for
-  ``force-frequency`` one recording per rate, ``protocol-<rate>Hz.<format>``.
+  ``x_m``, force and stimulus channels, the program in its metadata; one per
+  run where a protocol has several: ``protocol-<rate>Hz`` (force-frequency),
+  ``protocol-ramp<n>`` (isovelocity), ``protocol-clamp<n>`` (isotonic).
 
 ``--json`` prints the same document on one line. The command computes
 nothing itself. A library refusal (:class:`rig.errors.ParameterError` with its
@@ -213,12 +214,15 @@ def in_flags(exc: ParameterError, args) -> str:
 
 # --------------------------------------------------------------------------- run and write
 
-def _recordings(name: str, res, fmt: str) -> dict:
+def _recordings(name: str, res, muscle, fmt: str) -> dict:
     """File name -> Recording (the isometric ones gain their program in the metadata)."""
     from dataclasses import replace
-    if name not in ("tetanus", "force-frequency"):       # the lever's: the library's own
-        rec = getattr(res, "recording", None)
-        return {} if rec is None else {f"protocol.{fmt}": rec}
+    if name not in ("tetanus", "force-frequency"):
+        rec = getattr(res, "recording", None)           # the work loop's: the library's own
+        if rec is not None:
+            return {f"protocol.{fmt}": rec}
+        from rig.output.protocol_recordings import lever_recordings
+        return lever_recordings(name, res, muscle, fmt)
 
     def with_program(t):
         program = {"protocol": name, "rate_hz": t.rate_hz, "train_duration_s":
@@ -257,7 +261,7 @@ def _run(args) -> int:
         res = call(**kwargs)
         d = document(res, kwargs["muscle"])
         if out.staging is not None:
-            recs = _recordings(name, res, fmt)
+            recs = _recordings(name, res, kwargs["muscle"], fmt)
             names = ["protocol.json", "protocol.png", *recs]
             d["files"] = [str(out.final(n)) for n in names]
             out.write_json("protocol.json", d)

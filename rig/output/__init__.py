@@ -10,5 +10,6 @@ the user's matplotlib backend is never changed.
 * :mod:`.sweep_report` - a sweep's summary.md and figures;
 * :mod:`.reproduce` - the reproduction's figures and report.md;
 * :mod:`.render` - offscreen videos (OSMesa/EGL);
-* :mod:`.protocol_report` - ``rig protocol``'s figure and text line.
+* :mod:`.protocol_report` - ``rig protocol``'s figure and text line;
+* :mod:`.protocol_recordings` - the lever protocols' runs as Recordings.
 """

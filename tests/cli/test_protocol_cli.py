@@ -273,3 +273,35 @@ def test_tetanus_figure_with_a_set_point_not_reached(capsys, tmp_path):
     # 30 % of the peak is not reached within a 0.05 s tail: the table says null
     main(["protocol", "tetanus", "--rate", "275", "--train-duration", "0.081", "--tail", "0.05",
           "--relaxing", "80%,30%", "--out", str(tmp_path / "t"), "--quiet"])
+
+
+@pytest.mark.slow
+def test_lever_protocols_write_their_runs_as_recordings(capsys, tmp_path):
+    from rig.protocols import impedance, isotonic, isovelocity
+    out = tmp_path / "iv"
+    d = cli_json(capsys, "protocol", "isovelocity", "--velocities", "-10,10", "--rate", "200",
+                 "--train-duration", "0.1", "--out", str(out), "--format", "csv")
+    assert d["files"][2:] == [str(out / "protocol-ramp1.csv"), str(out / "protocol-ramp2.csv")]
+    lib = isovelocity(PLANTARIS, velocities_m_per_s=[-0.01, 0.01], rate_hz=200.0,
+                      train_duration_s=0.1)
+    rec = Recording.load(out / "protocol-ramp1.csv")
+    assert rec.meta["lever"]["program"]["velocity_m_per_s"] == -0.01
+    # CSV writes each float with repr: the samples come back exactly
+    assert np.array_equal(rec.x_m, lib.runs[0].x_m) and np.array_equal(rec.g_N,
+                                                                       lib.runs[0].force_N)
+    out = tmp_path / "it"
+    cli_json(capsys, "protocol", "isotonic", "--forces", "30%,60%", "--rate", "200",
+             "--train-duration", "0.1", "--release-time", "0.08", "--out", str(out))
+    lib = isotonic(PLANTARIS, fractions=[0.3, 0.6], rate_hz=200.0, train_duration_s=0.1,
+                   release_time_s=0.08)
+    rec = Recording.load(out / "protocol-clamp2.npz")
+    assert np.array_equal(rec.x_m, lib.runs[1].x_m) and rec.meta["lever"]["release_step"] == 4000
+    # 200 Hz from t = 0 in a record of 4350 steps (0.087 s): pulses at k/200 < 0.087, k = 0..17,
+    # the one on the release step (0.08 s, step 4000) included
+    assert int(rec.stimulus_counts.sum()) == 18 and rec.stimulus_counts[4000] == 1
+    out = tmp_path / "im"
+    cli_json(capsys, "protocol", "impedance", "--rms", "0.05", "--band", "2,50", "--duration",
+             "0.4", "--period", "0.2", "--out", str(out))
+    lib = impedance(PLANTARIS, rms_m=5e-5, band_hz=(2.0, 50.0), duration_s=0.4, period_s=0.2)
+    rec = Recording.load(out / "protocol.npz")
+    assert np.array_equal(rec.x_m, lib.run.x_m) and rec.meta["lever"]["program"]["rms_mm"] == 0.05
