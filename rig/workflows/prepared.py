@@ -20,6 +20,7 @@ points many times (the last crossing is then a ring, not the relaxation).
 
 from __future__ import annotations
 
+import math
 import numbers
 from dataclasses import dataclass, replace
 
@@ -33,6 +34,7 @@ from rig.model.limits import check_engine_limits, check_run_size
 from rig.model.nonlinearity import LINEAR, Nonlinearity
 from rig.model.params import Load, Muscle
 from rig.protocols.timing import IsometricTiming, isometric_timing
+from rig.theory import closed_form as cf
 from rig.theory.predict import DEFAULT_MAX_ERROR, Prediction, resolve_dt
 from rig.workflows.experiments import (
     RESPONSE_BINS_PER_BAND,
@@ -160,6 +162,30 @@ def _check_seed(name: str, value, *, optional: bool = False):
     return int(value)
 
 
+#: A twitch record must reach this many times the closed form's time to peak (its
+#: features, the peak and its time, need the rise and the turn inside the record).
+TWITCH_MIN_PEAKS = 1.5
+
+
+def _check_twitch_duration(muscle: Muscle, load: Load, duration_s) -> None:
+    """Refuse a record that ends before the twitch turns (Eq. 7's time to peak x 1.5)."""
+    try:
+        T = float(duration_s)
+    except (TypeError, ValueError):
+        return                                   # the Condition names a bad type itself
+    if not math.isfinite(T) or T <= 0.0:
+        return
+    t = np.linspace(0.0, max(5.0, 2.0 * T), 100001)
+    g = np.abs(cf.twitch(muscle, load, t, "g"))
+    t_peak = float(t[int(np.argmax(g))])
+    if T < TWITCH_MIN_PEAKS * t_peak:
+        raise ParameterError(
+            f"duration_s = {T:g} s ends before the twitch has turned: the closed form (Eq. 7) "
+            f"peaks at {t_peak * 1e3:.4g} ms; allowed: duration_s >= "
+            f"{TWITCH_MIN_PEAKS * t_peak:.3g} s ({TWITCH_MIN_PEAKS:g} x the time to peak)",
+            arguments=("duration_s",))
+
+
 def prepare_twitch(muscle: Muscle, load: Load, *, duration_s: float = TWITCH_DURATION_S,
                    dt: float | str = DEFAULT_DT, integrator: str = "implicitfast",
                    engine: str = "mujoco", nthread: int | None = None,
@@ -177,6 +203,7 @@ def prepare_twitch(muscle: Muscle, load: Load, *, duration_s: float = TWITCH_DUR
     """
     check_muscle_load(muscle, load)
     nl = _check_run_options(engine, nthread, nonlinearity)
+    _check_twitch_duration(muscle, load, duration_s)
     pred = resolve_dt(muscle, load, dt, integrator, max_error=max_error, duration_s=duration_s,
                       nonlinearity=nl)
     cond = twitch_condition(muscle, load, dt=pred.dt_s, duration_s=duration_s,

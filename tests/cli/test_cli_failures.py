@@ -288,3 +288,12 @@ def test_a_folder_in_the_way_is_exit_1_and_nothing_is_replaced(tmp_path, capsys)
 def test_out_under_proc_is_exit_2(capsys):
     assert main(["twitch", "--duration", "0.02", "--out", "/proc/rig-test/x", "--quiet"]) == 2
     assert "--out = '/proc/rig-test/x'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("duration", ["0.001", "1e-4", "0.02"])
+def test_a_twitch_that_ends_before_its_peak_is_exit_2(capsys, duration):
+    """Before: a traceback in the features (1 ms, the filter longer than the record); the
+    isometric plantaris twitch peaks at 28.1 ms (Eq. 7: ln(alpha/beta)/(alpha - beta))."""
+    assert main(["twitch", "--ke", "inf", "--duration", duration, "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--duration" in err[0] and "peaks at 28.1 ms" in err[0], err
