@@ -36,6 +36,7 @@ _MEMORY_ADVICE = {
     "rig reproduce": "use --quick or a larger --dt",
     "rig verify": "use a larger --dt",
     "rig sweep": "use fewer --workers",
+    "rig protocol": "use a larger --dt, or fewer cycles, rates, ramps or clamps",
 }
 _MEMORY_DEFAULT = "shorten --duration or use a larger --dt"
 

@@ -305,3 +305,29 @@ def test_lever_protocols_write_their_runs_as_recordings(capsys, tmp_path):
     lib = impedance(PLANTARIS, rms_m=5e-5, band_hz=(2.0, 50.0), duration_s=0.4, period_s=0.2)
     rec = Recording.load(out / "protocol.npz")
     assert np.array_equal(rec.x_m, lib.run.x_m) and rec.meta["lever"]["program"]["rms_mm"] == 0.05
+
+
+def test_out_of_memory_advice_names_the_protocols_options(monkeypatch, capsys):
+    import rig.cli.protocol as protocol_cli
+
+    def no_memory(**kwargs):
+        raise MemoryError()
+
+    monkeypatch.setattr(protocol_cli, "library_function", lambda name: no_memory)
+    assert main([*WORKLOOP, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "out of memory" in err and "--dt" in err and "--duration" not in err
+
+
+def test_divergence_is_exit_3_and_leaves_nothing(monkeypatch, capsys, tmp_path):
+    import rig.cli.protocol as protocol_cli
+    from rig.errors import DivergenceError
+
+    def diverges(**kwargs):
+        raise DivergenceError("the lever's run diverged at step 7")
+
+    monkeypatch.setattr(protocol_cli, "library_function", lambda name: diverges)
+    out = tmp_path / "out"
+    assert main([*WORKLOOP, "--out", str(out), "--quiet"]) == 3
+    assert "engine instability" in capsys.readouterr().err
+    assert not out.exists()                     # all or nothing: the folder it made is gone
