@@ -162,13 +162,14 @@ def _check_seed(name: str, value, *, optional: bool = False):
     return int(value)
 
 
-#: A twitch record must reach this many times the closed form's time to peak (its
-#: features, the peak and its time, need the rise and the turn inside the record).
-TWITCH_MIN_PEAKS = 1.5
+#: A twitch record must reach past the closed form's time to peak (its features, the peak
+#: and its time, need the turn inside the record; one that ends on the rise would report
+#: its last sample as the peak).
+TWITCH_MIN_PEAKS = 1.0
 
 
 def _check_twitch_duration(muscle: Muscle, load: Load, duration_s) -> None:
-    """Refuse a record that ends before the twitch turns (Eq. 7's time to peak x 1.5)."""
+    """Refuse a record that ends before the twitch turns (Eq. 7's time to peak)."""
     try:
         T = float(duration_s)
     except (TypeError, ValueError):
@@ -178,11 +179,11 @@ def _check_twitch_duration(muscle: Muscle, load: Load, duration_s) -> None:
     t = np.linspace(0.0, max(5.0, 2.0 * T), 100001)
     g = np.abs(cf.twitch(muscle, load, t, "g"))
     t_peak = float(t[int(np.argmax(g))])
-    if T < TWITCH_MIN_PEAKS * t_peak:
+    if T <= TWITCH_MIN_PEAKS * t_peak:
         raise ParameterError(
             f"duration_s = {T:g} s ends before the twitch has turned: the closed form (Eq. 7) "
-            f"peaks at {t_peak * 1e3:.4g} ms; allowed: duration_s >= "
-            f"{TWITCH_MIN_PEAKS * t_peak:.3g} s ({TWITCH_MIN_PEAKS:g} x the time to peak)",
+            f"peaks at {t_peak * 1e3:.4g} ms; allowed: duration_s > {t_peak:.4g} s (past the "
+            "time to peak; a second or so shows the whole twitch)",
             arguments=("duration_s",))
 
 

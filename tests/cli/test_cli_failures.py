@@ -278,7 +278,7 @@ def test_a_folder_in_the_way_is_exit_1_and_nothing_is_replaced(tmp_path, capsys)
     out = tmp_path / "out"
     (out / "twitch.png").mkdir(parents=True)
     (out / "twitch.json").write_text("earlier")
-    assert main(["twitch", "--duration", "0.02", "--out", str(out), "--quiet"]) == 1
+    assert main(["twitch", "--duration", "0.05", "--out", str(out), "--quiet"]) == 1
     cap = capsys.readouterr()
     assert cap.out == "" and "in the way" in cap.err          # no "wrote ..." for files not written
     assert (out / "twitch.json").read_text() == "earlier" and _leftovers(out) == ["twitch.json",
@@ -286,11 +286,11 @@ def test_a_folder_in_the_way_is_exit_1_and_nothing_is_replaced(tmp_path, capsys)
 
 
 def test_out_under_proc_is_exit_2(capsys):
-    assert main(["twitch", "--duration", "0.02", "--out", "/proc/rig-test/x", "--quiet"]) == 2
+    assert main(["twitch", "--duration", "0.05", "--out", "/proc/rig-test/x", "--quiet"]) == 2
     assert "--out = '/proc/rig-test/x'" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("duration", ["0.001", "1e-4", "0.02"])
+@pytest.mark.parametrize("duration", ["0.001", "1e-4", "0.028"])
 def test_a_twitch_that_ends_before_its_peak_is_exit_2(capsys, duration):
     """Before: a traceback in the features (1 ms, the filter longer than the record); the
     isometric plantaris twitch peaks at 28.1 ms (Eq. 7: ln(alpha/beta)/(alpha - beta))."""
