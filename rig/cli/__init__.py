@@ -22,7 +22,8 @@ cheap: the heavy modules load inside :func:`main`, where Ctrl-C is handled.
 * :mod:`.sweep_tasks` - a SPEC's cells as library calls, their option words parsed once;
 * :mod:`.protocol` - ``rig protocol NAME``: the lab's protocols (work loop, tetanus, ...);
 * :mod:`.protocol_options` - its options: lengths in mm, percents, comma lists;
-* :mod:`.protocol_fv` - the options of its isovelocity, isotonic and impedance protocols.
+* :mod:`.protocol_fv` - the options of its isovelocity, isotonic and impedance protocols;
+* :mod:`.sweep_protocol` - ``task = "protocol"`` in a sweep SPEC: a cell is ``rig protocol NAME``.
 
 ``python -m rig.cli`` (``__main__``) is the same as the ``rig`` command.
 """
