@@ -12,8 +12,8 @@ refusal is the cell's status ``refused`` in the flags' words). A cell calls
 document ``rig protocol NAME ... --json`` prints (less ``files``): the
 ``command`` column reruns it alone.
 
-The sweep's task table (:func:`rig.cli.sweep_tasks.task_for`) maps
-``"protocol"`` to :class:`ProtocolTask`.
+:func:`rig.cli.sweep_tasks.task_for` maps ``task = "protocol"`` to
+:class:`ProtocolTask`.
 """
 
 from __future__ import annotations

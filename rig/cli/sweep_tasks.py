@@ -401,7 +401,9 @@ class IdentifyTask(CommandTask):
 
 def task_for(spec):
     """The task of a SPEC (exit 2 for one the sweep cannot run)."""
-    tasks = {"twitch": CommandTask, "response": CommandTask, "identify": IdentifyTask}
+    from rig.cli.sweep_protocol import ProtocolTask
+    tasks = {"twitch": CommandTask, "response": CommandTask, "identify": IdentifyTask,
+             "protocol": ProtocolTask}
     if spec.task not in tasks:
         raise ParameterError(f"{spec.source_name}: task = {spec.task!r} is not a task a sweep "
                              f"runs; allowed: {', '.join(tasks)}")

@@ -1,8 +1,8 @@
 """``task = "protocol"`` sweeps: each cell is ``rig protocol NAME`` (rig.cli.sweep_protocol).
 
-The sweep's task table (rig.cli.sweep_tasks.task_for) does not map "protocol"
-yet (that module is not this change's); the tests put :class:`ProtocolTask`
-in it for their run. A cell's row holds what its own command line prints.
+A cell's row holds what its own command line prints; a SPEC's bad option or
+value is refused before any work (exit 2), a program the library refuses is
+the cell's status ``refused`` in the flags' words.
 """
 
 from __future__ import annotations
@@ -31,15 +31,6 @@ phase = ["10%", "50%"]
 '''
 
 
-@pytest.fixture
-def protocol_task(monkeypatch):
-    import rig.cli.sweep_tasks as st
-    from rig.cli.sweep_protocol import ProtocolTask
-    real = st.task_for
-    monkeypatch.setattr(st, "task_for",
-                        lambda spec: ProtocolTask(spec) if spec.task == "protocol" else real(spec))
-
-
 def write(tmp_path, text: str):
     p = tmp_path / "spec.toml"
     p.write_text(text)
@@ -47,7 +38,7 @@ def write(tmp_path, text: str):
 
 
 @pytest.mark.slow
-def test_a_cell_is_its_command_line(protocol_task, tmp_path, capsys):
+def test_a_cell_is_its_command_line(tmp_path, capsys):
     import pandas as pd
     out = tmp_path / "out"
     assert main(["sweep", write(tmp_path, SPEC), "--out", str(out), "--workers", "1",
@@ -73,7 +64,7 @@ def test_a_cell_is_its_command_line(protocol_task, tmp_path, capsys):
     (("seeds = 1", "seeds = 3"), ("no --seed",)),
     (('phase = ["10%", "50%"]', 'phase = ["10%", "50"]'), ("phase", "'50'", "percent sign")),
 ])
-def test_bad_specs_are_refused_before_any_work(protocol_task, tmp_path, capsys, change, words):
+def test_bad_specs_are_refused_before_any_work(tmp_path, capsys, change, words):
     out = tmp_path / "out"
     text = SPEC.replace(*change)
     assert text != SPEC
@@ -84,8 +75,7 @@ def test_bad_specs_are_refused_before_any_work(protocol_task, tmp_path, capsys, 
 
 
 @pytest.mark.slow
-def test_a_cell_the_library_refuses_is_refused_in_the_flags_words(protocol_task, tmp_path,
-                                                                     capsys):
+def test_a_cell_the_library_refuses_is_refused_in_the_flags_words(tmp_path, capsys):
     # 90 % of a 10 Hz cycle plus two pulses at 300 Hz runs past the cycle: the library's check
     import pandas as pd
     out = tmp_path / "out"
