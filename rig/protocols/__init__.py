@@ -1,4 +1,4 @@
-"""The lab's protocols on the rig: work loop, tetanus, force-frequency (issue 22).
+"""The lab's protocols on the rig: work loops, tetanus, force-frequency, force-velocity, impedance.
 
 Each protocol is a plain function returning a frozen result with ``to_dict()``
 (the lab's units: mm, mN, J, W) and ``.plot()``; everything a command prints is
@@ -13,10 +13,13 @@ computed here.
 * :mod:`.sigmoid` - the force-frequency sigmoid, only where the curve saturates;
 * :mod:`.drawing` - the standard figures;
 * :mod:`.forcevelocity` - isovelocity ramps and isotonic quick releases (the force-velocity
-  curve), :mod:`.isotonic_variants` (the release with fv_vmax, act_max), :mod:`.hill`
-  (Hill's hyperbola, only where meaningful);
-* :mod:`.impedance` - the dynamic stiffness from a multisine length perturbation,
-  :mod:`.hx_fit` (ki, kp, B fitted to it); :mod:`.fv_drawing` - their figures.
+  curve);
+* :mod:`.isotonic_variants` - the quick release with the fv_vmax and act_max variants;
+* :mod:`.hill` - Hill's hyperbola, fitted only where meaningful;
+* :mod:`.fv_checks` - the force-velocity and impedance protocols' checks, before work;
+* :mod:`.impedance` - the dynamic stiffness from a multisine length perturbation;
+* :mod:`.hx_fit` - ki, kp and B fitted to the dynamic stiffness (Hx);
+* :mod:`.fv_drawing` - the force-velocity and impedance figures.
 """
 
 from rig.protocols.forcevelocity import IsotonicResult as IsotonicResult
