@@ -45,7 +45,8 @@ def add_isotonic(q) -> None:
     g = q.add_argument_group("isotonic: quick release from an isometric tetanus to a force clamp")
     g.add_argument("--forces", default=FORCES, metavar="FORCES",
                    help="clamps, increasing: each with its unit (500mN, 0.5N, 50g) or all in "
-                        f"%% of the isometric force at the release (default {FORCES})")
+                        "%% of the isometric force at the release (default "
+                        f"{FORCES.replace('%', '%%')})")
     _tetanus_options(g)
     g.add_argument("--release-time", default=RELEASE_TIME, metavar="SECONDS",
                    help=f"t_r, the release, s (default {RELEASE_TIME})")

@@ -224,6 +224,17 @@ def test_impedance_json_is_the_library_call(capsys):
     assert d["seed"] == 3 and d["stimulus"] == "poisson"
 
 
+@pytest.mark.parametrize("name", ["workloop", "tetanus", "force-frequency", "isovelocity",
+                                  "isotonic", "impedance"])
+def test_every_help_page_renders(capsys, name):
+    # argparse formats help strings with %: a stray percent sign (a default 20%) breaks it
+    with pytest.raises(SystemExit) as exc:
+        main(["protocol", name, "--help"])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    assert text.startswith(f"usage: rig protocol {name}") and "--out" in text
+
+
 def test_a_protocol_the_library_lacks_is_refused(capsys, monkeypatch):
     import rig.protocols
     monkeypatch.delattr(rig.protocols, "impedance")
