@@ -64,11 +64,15 @@ class ProtocolTask(CommandTask):
         self.headline = tuple(spec.report.get("results") or self._headline())
         self._last = None
 
-    def _protocol_options(self) -> dict:
+    def _sub_parser(self):
+        """``rig protocol NAME``'s own parser."""
         from rig.cli.sweep_tasks import task_parser
         top = task_parser("protocol")
-        sub = next(a for a in top._actions if a.dest == "protocol").choices[self.protocol]
-        return {s[2:]: a for a in sub._actions for s in a.option_strings if s.startswith("--")}
+        return next(a for a in top._actions if a.dest == "protocol").choices[self.protocol]
+
+    def _protocol_options(self) -> dict:
+        return {s[2:]: a for a in self._sub_parser()._actions for s in a.option_strings
+                if s.startswith("--")}
 
     def _headline(self) -> tuple:
         cycles = self.fixed.get("cycles", "4")
@@ -85,8 +89,10 @@ class ProtocolTask(CommandTask):
         return [*words, "--quiet", "--json"]
 
     def _args(self, argv):
-        from rig.cli.sweep_tasks import _parser
-        return _parser().parse_args(argv)
+        """``rig protocol NAME ...``'s words parsed by its own parser (as the command does)."""
+        args = self._sub_parser().parse_args(argv[2:])
+        args.command, args.protocol = "protocol", self.protocol
+        return args
 
     def _call(self, argv) -> dict:
         from rig.cli.protocol import in_flags, library_kwargs

@@ -401,10 +401,14 @@ class IdentifyTask(CommandTask):
 
 def task_for(spec):
     """The task of a SPEC (exit 2 for one the sweep cannot run)."""
-    from rig.cli.sweep_protocol import ProtocolTask
+    import importlib
+    # rig.cli.sweep_protocol builds on this module: found by name, as rig.cli.app finds commands
     tasks = {"twitch": CommandTask, "response": CommandTask, "identify": IdentifyTask,
-             "protocol": ProtocolTask}
+             "protocol": ("rig.cli.sweep_protocol", "ProtocolTask")}
     if spec.task not in tasks:
         raise ParameterError(f"{spec.source_name}: task = {spec.task!r} is not a task a sweep "
                              f"runs; allowed: {', '.join(tasks)}")
-    return tasks[spec.task](spec)
+    task = tasks[spec.task]
+    if isinstance(task, tuple):
+        task = getattr(importlib.import_module(task[0]), task[1])
+    return task(spec)
