@@ -72,12 +72,13 @@ def draw_tetanus(res, ax=None):
     tm = res.timing
     a.plot([tm.time_stim_s], [mN(tm.force_stim_N)], "v", color="tab:blue", label="stimulus")
     a.plot([tm.time_peak_s], [mN(tm.force_peak_N)], "o", color="tab:red", label="peak")
-    for p in tm.rising:
-        a.plot([p.time_s], [mN(p.force_N)], "^", color="tab:green")
-        a.annotate(f"{p.percent:g} %", (p.time_s, mN(p.force_N)), fontsize="small")
-    for p in tm.relaxing:
-        a.plot([p.time_s], [mN(p.force_N)], "s", color="tab:purple")
-        a.annotate(f"{p.percent:g} %", (p.time_s, mN(p.force_N)), fontsize="small")
+    for points, marker, colour in ((tm.rising, "^", "tab:green"),
+                                   (tm.relaxing, "s", "tab:purple")):
+        for p in points:
+            if p.time_s is None:               # never reached in the record (null in the JSON)
+                continue
+            a.plot([p.time_s], [mN(p.force_N)], marker, color=colour)
+            a.annotate(f"{p.percent:g} %", (p.time_s, mN(p.force_N)), fontsize="small")
     stim = res.stimulus_times_s
     if stim.size <= STIMULUS_LINES:
         for s in stim:

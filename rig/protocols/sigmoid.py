@@ -112,6 +112,13 @@ def fit_sigmoid(rates_hz, force_N) -> tuple[Sigmoid | None, str | None]:
     se = np.sqrt(np.clip(np.diag(cov), 0.0, np.inf))
     if not np.all(np.isfinite(se)):
         return None, "the sigmoid's parameters are not determined by these rates"
+    if not (r[0] <= p[2] <= r[-1]):
+        # the half-way rate outside the rates tested: the data hold one flank of the
+        # sigmoid at most, and its four parameters trade against each other (act-max 1.5
+        # at 10-200 Hz gave f50 0.03 Hz and Fmin -4e6 mN)
+        return None, (f"the fitted half-way rate f50 = {p[2]:.3g} Hz lies outside the rates "
+                      f"tested ({r[0]:g}-{r[-1]:g} Hz): these rates do not hold the sigmoid's "
+                      "rise; test lower rates")
     q = float(student_t.ppf(0.975, dof))
     keys = ("Fmin", "Fmax", "f50", "slope")
     ci = {k: (float(v - q * s), float(v + q * s)) for k, v, s in zip(keys, p, se)}

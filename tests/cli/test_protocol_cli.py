@@ -277,13 +277,16 @@ def test_isometric_protocols_write_their_recordings_as_csv(capsys, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=TypeError,
-                   reason="rig.protocols.drawing.draw_tetanus annotates a set point the record "
-                          "never reaches (time_s None); the JSON holds it as null")
 def test_tetanus_figure_with_a_set_point_not_reached(capsys, tmp_path):
-    # 30 % of the peak is not reached within a 0.05 s tail: the table says null
-    main(["protocol", "tetanus", "--rate", "275", "--train-duration", "0.081", "--tail", "0.05",
-          "--relaxing", "80%,30%", "--out", str(tmp_path / "t"), "--quiet"])
+    # 30 % of the peak is not reached within a 0.05 s tail: the table says null, the figure
+    # leaves the point out (it was a TypeError in the figure)
+    assert main(["protocol", "tetanus", "--rate", "275", "--train-duration", "0.081",
+                 "--tail", "0.05", "--relaxing", "80%,30%", "--out", str(tmp_path / "t"),
+                 "--json", "--quiet"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    relax = d["isometric_timing"]["relaxing"]
+    assert [r["percent"] for r in relax] == [80, 30] and relax[1]["time_s"] is None
+    assert (tmp_path / "t" / "protocol.png").stat().st_size > 0
 
 
 @pytest.mark.slow

@@ -201,3 +201,14 @@ def test_force_frequency_refusals(monkeypatch, kw, match):
 def test_tetanus_refusals(kw, match):
     with pytest.raises(ParameterError, match=match):
         tetanus(PLANTARIS, **kw)
+
+
+def test_a_sigmoid_whose_half_way_rate_lies_outside_the_rates_is_refused():
+    """act-max 1.5 saturates below 10 Hz: 10-200 Hz hold only the plateau; the fit's f50
+    came out 0.03 Hz with Fmin -4e6 mN. Refused with the reason, not reported."""
+    from rig.protocols.sigmoid import fit_sigmoid
+    r = np.array([10.0, 20.0, 40.0, 80.0, 120.0, 160.0, 200.0])
+    # a known sigmoid with f50 = 3 Hz, sampled where it is all but flat (independent values)
+    F = 1.0 + 9.0 * r ** 2 / (r ** 2 + 3.0 ** 2)
+    sig, why = fit_sigmoid(r, F)
+    assert sig is None and "outside the rates tested" in why, why
