@@ -283,6 +283,7 @@ def test_fit_eq8(at_rest):
 
 # --------------------------------------------------------------------------- identify
 
+@pytest.mark.slow
 def test_identify(two_loads, tmp_path):
     import rig.identify as package                  # the package first: still the function
     assert rig.identify is package and callable(rig.identify)

@@ -156,8 +156,8 @@ def test_good_records_fit():
         assert r["lack_of_fit"]["p_value"] > 1e-3, r
 
 
-@pytest.mark.parametrize("fix", [pytest.param({"C": "200"}, marks=pytest.mark.slow),
-                                 {"beta": "20"}], ids=["C=200", "beta=20"])
+@pytest.mark.slow
+@pytest.mark.parametrize("fix", [{"C": "200"}, {"beta": "20"}], ids=["C=200", "beta=20"])
 def test_a_wrongly_held_parameter_gives_no_answer(fix):
     """The issue: ki 466-470 +-1.5 % (truth 220) with --fix C=200, exit 0. Now no answer,
     the lack of fit named; with allow_misfit the fit, intervals widened by its scale."""

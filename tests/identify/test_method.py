@@ -7,6 +7,8 @@ were (the mass load's reweighted preparation is a new object, not written back).
 
 import json
 
+import pytest
+
 from rig import Load, Muscle
 from rig.identify import identify, synthetic_recording
 from rig.identify.answer import joint_answer, method_result, verdict
@@ -15,6 +17,7 @@ M = Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
 TABLE1 = Muscle.from_paper_units(ki=380, kp=103, B=6.4, C=999, beta=13.08)
 
 
+@pytest.mark.slow
 def test_method_result_leaves_its_inputs_alone():
     recs = [synthetic_recording(TABLE1, ld, duration_s=16, seed=30 + i, noise_fraction=0.01)
             for i, ld in enumerate([Load.from_paper_units(ke=66, M=300), Load.isometric()])]

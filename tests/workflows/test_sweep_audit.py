@@ -104,7 +104,8 @@ def impostor():
 @pytest.mark.parametrize("kind,match", [
     ("ssh", r"is not a Dask scheduler \(it answers, but not in Dask's protocol\)"),
     ("http", r"is not a Dask scheduler \(it answers, but not in Dask's protocol\)"),
-    ("silent", r"is not a Dask scheduler \(no answer within 1 s\)"),
+    pytest.param("silent", r"is not a Dask scheduler \(no answer within 1 s\)",
+                 marks=pytest.mark.slow),                       # waits out its 1 s timeout
 ])
 def test_a_port_that_is_no_dask_scheduler_is_refused_quickly(tmp_path, capsys, monkeypatch,
                                                              impostor, kind, match):
