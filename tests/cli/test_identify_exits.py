@@ -70,7 +70,9 @@ def test_good_recordings_answer_and_fit(pair, capsys):
 def test_a_wrongly_held_parameter_is_exit_1(pair, capsys, fix):
     """Before: ki 466-470 [+-1.5 %] (truth 220) with --fix C=200, messages empty, exit 0."""
     err, out = one_line_exit(capsys, [*pair, "--fix", fix, "--json"], 1)
-    assert "does not fit within the measured noise" in err
+    name = fix.split("=")[0]
+    # the adequacy rule's first reason names the held value among the causes
+    assert f"a held value ({name}) is" in err or "a held parameter" in err, err
     d = json.loads(out)
     assert d["diagnostics"]["lack_of_fit"]["p_value"] < 1e-3
     assert d["parameters"]["ki_g_per_mm"]["value"] is None

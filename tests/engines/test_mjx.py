@@ -170,8 +170,10 @@ def test_json_on_stdout_stays_clean_with_the_mjx_engine(tmp_path):
     import json
     import subprocess
     import sys
+    # the isometric twitch peaks at 28 ms: 30 ms is the shortest record twitch takes
     r = subprocess.run([sys.executable, "-m", "rig.cli", "twitch", "--engine", "mjx",
-                        "--duration", "0.01", "--json", "--quiet"], capture_output=True,
+                        "--ke", "inf", "--duration", "0.03", "--json", "--quiet"],
+                       capture_output=True,
                        text=True, cwd=tmp_path, timeout=300)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["provenance"]["engine"] == "mjx"

@@ -331,6 +331,11 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
                       start=joint.muscle if ok_joint and not joint.unidentified else None)
           if fixed is not None else None)
     reasons = dict(REASONS)
+    if fixed:                       # a held value that is wrong breaks one muscle too
+        held = ", ".join(sorted(fixed))
+        for k in ("shared_beta", "joint_vs_free"):
+            reasons[k] = reasons[k].replace(", or a load is wrong",
+                                            f", a load is wrong, or a held value ({held}) is")
     noise_free = _noise_free_text(analyses)
     if noise_free:                  # a rig recording without noise: the misfit is the engine's
         reasons = {k: noise_free for k in reasons}
