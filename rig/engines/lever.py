@@ -163,22 +163,7 @@ def program_steps(x_m, dt: float, duration_s: float | None) -> np.ndarray:
         A length of the wrong size, non-finite, or beyond +-``LEVER_RANGE_M``; a
         callable without duration_s.
     """
-    if callable(x_m):
-        if duration_s is None:
-            raise ParameterError("x_m is a callable of t but duration_s is None; allowed: "
-                                 "duration_s > 0 s", arguments=("duration_s",))
-        n = step_count(duration_s, dt)
-        x = np.broadcast_to(np.asarray(x_m(np.arange(n) * dt), dtype=float), (n,)).copy()
-    else:
-        x = np.asarray(x_m, dtype=float)
-        if x.ndim != 1 or x.size == 0:
-            raise ParameterError(f"x_m has shape {x.shape}; allowed: a 1-D array, one length "
-                                 "(m) per step, or a callable of t", arguments=("x_m",))
-        n = x.size if duration_s is None else step_count(duration_s, dt)
-        if x.size != n:
-            raise ParameterError(f"x_m has {x.size} values but duration_s = {duration_s:g} s at "
-                                 f"dt = {dt:g} s is {n} steps; allowed: one value per step",
-                                 arguments=("x_m", "duration_s"))
+    x = per_step(x_m, "x_m", "length (m)", dt, duration_s)
     bad = ~np.isfinite(x) | (np.abs(x) > LEVER_RANGE_M)
     if bad.any():
         k = int(np.argmax(bad))
@@ -186,6 +171,31 @@ def program_steps(x_m, dt: float, duration_s: float | None) -> np.ndarray:
                              f"finite, |x| <= {LEVER_RANGE_M:g} m ({1e3 * LEVER_RANGE_M:g} mm)",
                              arguments=("x_m",))
     return x
+
+
+def per_step(program, name: str, what: str, dt: float, duration_s: float | None) -> np.ndarray:
+    """A program as one value per step: an array, or a vectorised callable of t.
+
+    ``name`` is the argument's name and ``what`` its quantity with its unit, for the
+    messages; ``duration_s`` is needed with a callable and, with an array, must match it.
+    """
+    if callable(program):
+        if duration_s is None:
+            raise ParameterError(f"{name} is a callable of t but duration_s is None; allowed: "
+                                 "duration_s > 0 s", arguments=("duration_s",))
+        n = step_count(duration_s, dt)
+        return np.broadcast_to(np.asarray(program(np.arange(n) * dt), dtype=float),
+                               (n,)).copy()
+    v = np.asarray(program, dtype=float)
+    if v.ndim != 1 or v.size == 0:
+        raise ParameterError(f"{name} has shape {v.shape}; allowed: a 1-D array, one {what} "
+                             "per step, or a callable of t", arguments=(name,))
+    n = v.size if duration_s is None else step_count(duration_s, dt)
+    if v.size != n:
+        raise ParameterError(f"{name} has {v.size} values but duration_s = {duration_s:g} s at "
+                             f"dt = {dt:g} s is {n} steps; allowed: one value per step",
+                             arguments=(name, "duration_s"))
+    return v
 
 
 def step_count(duration_s: float, dt: float) -> int:

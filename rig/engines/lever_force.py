@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from rig.engines.lever import LeverState, check_health, step_count
+from rig.engines.lever import LeverState, check_health, per_step
 from rig.engines.mujoco import CHUNK_STEPS, mujoco_warnings_captured
 from rig.errors import DivergenceError, ParameterError
 from rig.model.builder import DEFAULT_DT, NodeMasses, check_dt
@@ -116,22 +116,7 @@ def force_steps(F_N, dt: float, duration_s: float | None) -> np.ndarray:
     ParameterError
         A force of the wrong size or non-finite; a callable without duration_s.
     """
-    if callable(F_N):
-        if duration_s is None:
-            raise ParameterError("F_N is a callable of t but duration_s is None; allowed: "
-                                 "duration_s > 0 s", arguments=("duration_s",))
-        n = step_count(duration_s, dt)
-        F = np.broadcast_to(np.asarray(F_N(np.arange(n) * dt), dtype=float), (n,)).copy()
-    else:
-        F = np.asarray(F_N, dtype=float)
-        if F.ndim != 1 or F.size == 0:
-            raise ParameterError(f"F_N has shape {F.shape}; allowed: a 1-D array, one force "
-                                 "(N) per step, or a callable of t", arguments=("F_N",))
-        n = F.size if duration_s is None else step_count(duration_s, dt)
-        if F.size != n:
-            raise ParameterError(f"F_N has {F.size} values but duration_s = {duration_s:g} s at "
-                                 f"dt = {dt:g} s is {n} steps; allowed: one value per step",
-                                 arguments=("F_N", "duration_s"))
+    F = per_step(F_N, "F_N", "force (N)", dt, duration_s)
     bad = ~np.isfinite(F)
     if bad.any():
         k = int(np.argmax(bad))
