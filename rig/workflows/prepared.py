@@ -177,7 +177,10 @@ def _check_twitch_duration(muscle: Muscle, load: Load, duration_s) -> None:
     if not math.isfinite(T) or T <= 0.0:
         return
     t = np.linspace(0.0, max(5.0, 2.0 * T), 100001)
-    g = np.abs(cf.twitch(muscle, load, t, "g"))
+    with np.errstate(all="ignore"):     # a wild load overflows here; its own check names it
+        g = np.abs(cf.twitch(muscle, load, t, "g"))
+    if not np.all(np.isfinite(g)):
+        return
     t_peak = float(t[int(np.argmax(g))])
     if T <= TWITCH_MIN_PEAKS * t_peak:
         raise ParameterError(
