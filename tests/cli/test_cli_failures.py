@@ -258,10 +258,16 @@ def test_no_mujoco_log_in_the_working_folder(tmp_path, monkeypatch):
 def test_long_response_runs_with_bounded_memory(tmp_path):
     # 600 s at dt 1e-4 (6e6 steps; predicted twitch error 0.64 %, so --max-error 1%): the
     # tail check judges the silent tail, memory stays small
+    # the child's own peak: VmHWM of its address space (exec starts a new one); ru_maxrss
+    # survives exec and so reports the forking pytest worker's size (1.3-1.5 GB late in a
+    # full run), not the command's
     code = ("import resource, sys; from rig.cli import main; "
             "rc = main(['response', '--duration', '600', '--dt', '1e-4', '--max-error', '1%', "
             "'--json', '--quiet']); "
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr); "
+            "hwm = [int(l.split()[1]) for l in open('/proc/self/status') "
+            "if l.startswith('VmHWM:')]; "
+            "print(hwm[0] if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "
+            "file=sys.stderr); "
             "sys.exit(rc)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        env=_env(), timeout=300)
