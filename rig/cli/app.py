@@ -191,8 +191,11 @@ def main(argv: list[str] | None = None) -> int:
             words = list(sys.argv[1:] if argv is None else argv)
             if words and words[0] in _commands(parser):     # its parse errors name it too
                 prog = f"rig {words[0]}"
+                if words[0] == "protocol" and len(words) > 1 and not words[1].startswith("-"):
+                    prog += f" {words[1]}"                   # rig protocol workloop: ...
             args = parser.parse_args(argv)
-            prog = f"rig {args.command}"
+            prog = " ".join(["rig", args.command] + ([args.protocol]
+                                                    if getattr(args, "protocol", None) else []))
             from rig.cli.provenance import command_line
             with command_line(["rig", *(sys.argv[1:] if argv is None else argv)]):
                 return int(args.func(args) or 0)
@@ -206,7 +209,8 @@ def main(argv: list[str] | None = None) -> int:
             say(f"{prog}: error: {_in_flags(exc, parser, args)}")
             return EXIT_BAD_INPUT
         except MemoryError:
-            say(f"{prog}: error: out of memory; {_MEMORY_ADVICE.get(prog, _MEMORY_DEFAULT)}")
+            advice = _MEMORY_ADVICE.get(" ".join(prog.split()[:2]), _MEMORY_DEFAULT)
+            say(f"{prog}: error: out of memory; {advice}")
             return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         say(f"{prog}: interrupted")

@@ -175,7 +175,7 @@ def test_text_line_names_the_result(capsys):
 def test_bad_input_is_refused_with_the_flag_as_typed(capsys, tmp_path, argv, start, words):
     out = tmp_path / "out"
     line = refused(capsys, "protocol", *argv, "--out", str(out))
-    assert line.startswith(f"rig protocol: error: {start}"), line
+    assert line.startswith(f"rig protocol {argv[0]}: error: {start}"), line
     assert all(w in line for w in words), line
     assert not out.exists()                     # refused before any output
 
