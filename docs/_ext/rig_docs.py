@@ -120,6 +120,15 @@ def render_verify(d: dict) -> list[str]:
                   f"from {g(lo)} to {g(hi)} Hz wherever coherence > {g(t['min_coherence'])} "
                   f"({n_f} frequencies per case). "
                   f"Verdict: {'passed' if d['passed'] else 'FAILED'}."]
+    lever = d.get("lever_cases") or []
+    if lever:
+        lines += ["", *table(["lever case (length imposed)", "program", "force error (% of peak)",
+                              "tracking error (m)"],
+                             [[c["name"], c["program"], pct(c["max_rel_error_force"]),
+                               sci(c["max_tracking_error_m"])] for c in lever]),
+                  "", "The lever's force against rig.theory.lever's closed form (Eq. 1 with x "
+                      "given, Hx and Hu); tolerance "
+                      f"{g(100 * t.get('lever_force_rel_error', float('nan')))} % of peak."]
     return lines
 
 
