@@ -40,6 +40,7 @@ no samples are missing.
 
 from __future__ import annotations
 
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -209,7 +210,7 @@ def _channel(cal, volts, kind: str, unit: str):
     return (volts[:, idx[0]] + c.offset_V) * c.scale * UNIT_TO_SI[unit]
 
 
-def _bad_row(p, rows_text: str, first_line: int, width: int) -> str:
+def _bad_row(rows_text: str, first_line: int, width: int) -> str:
     """The first malformed row's message (the slow path, after the fast one failed)."""
     for j, row in enumerate(rows_text.split("\n")):
         cells = row.split("\t")
@@ -224,22 +225,35 @@ def _bad_row(p, rows_text: str, first_line: int, width: int) -> str:
     return f"line {first_line}: the sample table cannot be read as numbers"
 
 
-def _table(p, text: str, first_line: int) -> np.ndarray:
+def _table(p, raw: bytes, start: int, first_line: int) -> np.ndarray:
+    """The sample rows of ``raw`` from byte ``start`` (line ``first_line``), checked.
+
+    The fast path is numpy.loadtxt on the bytes themselves (C, chunked: no
+    copy of a 600 MB file); only a file it cannot read is decoded and split by
+    line, to name the first bad row.
+    """
     width = len(CHANNELS) + 2
-    rows_text = text.rstrip("\n")
-    if not rows_text.strip():
+    end = len(raw)
+    while end > start and raw[end - 1] in b" \t\r\n":
+        end -= 1
+    if end <= start:
         raise input_error(p, f"line {first_line}: the sample table has no rows (a truncated file?)")
-    blank = rows_text.find("\n\n")
-    if blank >= 0:
-        raise input_error(p, f"line {first_line + rows_text.count(chr(10), 0, blank) + 1}: a blank "
-                             "line inside the sample table")
+    for gap in (b"\n\n", b"\n\r\n"):
+        blank = raw.find(gap, start, end)
+        if blank >= 0:
+            line = first_line + raw.count(b"\n", start, blank) + 1
+            raise input_error(p, f"line {line}: a blank line inside the sample table")
+    f = io.BytesIO(raw)
+    f.seek(start)
     try:
-        data = np.loadtxt(rows_text.split("\n"), delimiter="\t", dtype=float, comments=None,
-                          ndmin=2)
-    except ValueError:
-        raise input_error(p, _bad_row(p, rows_text, first_line, width)) from None
-    if data.shape[1] != width:
-        raise input_error(p, _bad_row(p, rows_text, first_line, width))
+        data = np.loadtxt(f, delimiter="\t", dtype=float, comments=None, ndmin=2,
+                          encoding="utf-8")
+        ok = data.shape[1] == width
+    except ValueError:                          # a bad number or width (or not UTF-8)
+        ok = False
+    if not ok:
+        lines = decode_text(p, raw[:end]).replace("\r\n", "\n").split("\n")   # names a non-UTF-8 line
+        raise input_error(p, _bad_row("\n".join(lines[first_line - 1:]), first_line, width))
     bad = ~np.isfinite(data)
     if bad.any():
         j = int(np.argmax(bad.any(axis=1)))
@@ -255,6 +269,12 @@ def _table(p, text: str, first_line: int) -> np.ndarray:
         j = int(np.argmax(off))
         raise input_error(p, f"line {first_line + j}: Stim is {stim[j]:g}; it must be 0 or 1")
     return data
+
+
+def _line_end(raw: bytes, i: int) -> int:
+    """The index just past the line that starts at byte ``i`` (len(raw) at the end)."""
+    j = raw.find(b"\n", i)
+    return len(raw) if j < 0 else j + 1
 
 
 def read_ddf(path) -> DdfFile:
@@ -285,9 +305,12 @@ def read_ddf(path) -> DdfFile:
         raw = p.read_bytes()
     except OSError as exc:
         raise input_error(p, f"cannot be read ({exc.strerror})") from None
-    text = decode_text(p, raw).replace("\r\n", "\n")
-    mark = text.find("\nTest Data in Volts:")
-    head = (text if mark < 0 else text[:mark + 1]).split("\n")
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):    # UTF-16: decoded whole (rare, slow)
+        raw = decode_text(p, raw).encode("utf-8")
+    elif raw[:3] == b"\xef\xbb\xbf":
+        raw = raw[3:]
+    mark = raw.find(b"\nTest Data in Volts:")
+    head = decode_text(p, raw if mark < 0 else raw[:mark + 1]).replace("\r\n", "\n").split("\n")
     version, fs, refs = _header(p, head)
     cal, n = _calibration(p, head, 5)
     c = _find(p, head, n, "Test Comments:")
@@ -297,16 +320,19 @@ def read_ddf(path) -> DdfFile:
     if mark < 0:
         raise input_error(p, f"has no 'Test Data in Volts:' line after line {pa + 1} (a missing "
                              "section or a truncated file)")
-    rest = text[mark + 1:].split("\n", 3)       # title, blank, header, rows
-    title_line = len(head)
-    if len(rest) < 3 or rest[1].strip():
+    title_line = len(head)                       # line number of "Test Data in Volts:"
+    i1 = _line_end(raw, mark + 1)
+    i2 = _line_end(raw, i1)
+    i3 = _line_end(raw, i2)
+    if raw[i1:i2].strip() or i2 == i1:
         raise input_error(p, f"line {title_line + 1}: expected a blank line after 'Test Data in "
                              "Volts:'")
     want = "\t".join(("Sample", *CHANNELS, "Stim"))
-    if rest[2].rstrip() != want:
+    got = decode_text(p, raw[i2:i3]).rstrip()
+    if got != want:
         raise input_error(p, f"line {title_line + 2}: expected the header {want!r}, got "
-                             f"{rest[2][:80]!r}")
-    data = _table(p, rest[3] if len(rest) > 3 else "", title_line + 3)
+                             f"{got[:80]!r}")
+    data = _table(p, raw, i3, title_line + 3)
     _check_length(p, actions, fs, data.shape[0], title_line + 2 + data.shape[0])
     volts = np.ascontiguousarray(data[:, 1:-1])
     length, force = _channel(cal, volts, "AI", "mm"), _channel(cal, volts, "AI", "mN")

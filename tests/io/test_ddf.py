@@ -234,3 +234,24 @@ def test_latin1_file_is_refused(tmp_path):
     p.write_bytes(("\n".join(_head(TWITCH, comments=("5 \u00b5m", ""))) + "\n").encode("latin-1"))
     with pytest.raises(ParameterError, match="line 13"):
         read_ddf(p)
+
+
+def test_crlf_and_byte_order_mark_read_the_same(tmp_path):
+    lines = _head(TWITCH) + _rows(4001)
+    plain = read_ddf(_write(tmp_path, lines, name="a.ddf"))
+    p = tmp_path / "b.ddf"
+    p.write_bytes(b"\xef\xbb\xbf" + ("\r\n".join(lines) + "\r\n").encode())
+    other = read_ddf(p)
+    assert np.array_equal(plain.volts, other.volts) and plain.protocol == other.protocol
+
+
+def test_bad_byte_or_blank_line_in_the_table_names_its_line(tmp_path):
+    head, rows = _head(TWITCH), _rows(4001)
+    p = tmp_path / "c.ddf"
+    rows[40] = rows[40].replace("0.600000", "0.6\u00b5", 1)
+    p.write_bytes(("\n".join(head + rows) + "\n").encode("latin-1"))
+    with pytest.raises(ParameterError, match=f"line {len(head) + 41} "):
+        read_ddf(p)
+    rows = _rows(4001)
+    with pytest.raises(ParameterError, match=f"line {len(head) + 11}: a blank line"):
+        read_ddf(_write(tmp_path, head + rows[:10] + [""] + rows[10:], name="d.ddf"))
