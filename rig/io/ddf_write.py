@@ -162,7 +162,7 @@ def write_ddf(path, *, sample_frequency_hz: float, length_m, force_N, stimulus,
             raise ParameterError(f"comments has a line {line.strip()!r}, a section title of the "
                                  "format", arguments=("comments",))
     program = _with_stop(tuple(protocol), fs, n)
-    head = ["DMCv5.3 Data File", f"Sample Frequency (Hz): {fs:g}",
+    head = ["DMCv5.3 Data File", f"Sample Frequency (Hz): {fs:.10g}",
             "Reference Area: NaN sq. mm", "Reference Force: NaN mN", "Reference Length: NaN mm",
             "Calibration Data:", "\t".join(("Channel", *CHANNELS)),
             "\t".join(("Units", *(c.units for c in cal))),
