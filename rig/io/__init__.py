@@ -18,5 +18,9 @@ Bottom to top (each imports only those before it):
 * :mod:`.input_recording` - :class:`~rig.io.input_recording.InputRecording`, one
   recording to identify from (arrays, a simulation), and the periodic design;
 * :mod:`.inputs` - ``rig identify``'s readers: rig files, lab CSVs, NWB files,
-  manifests.
+  manifests;
+* :mod:`.ddf` - Aurora Scientific's ``.ddf`` files (DMC v5): read into SI, and written;
+* :mod:`.ddf_format` - the ``.ddf`` format's pieces: calibration, the protocol array's
+  actions, the list's timing;
+* :mod:`.ddf_write` - a ``.ddf`` file written from SI arrays and a protocol.
 """

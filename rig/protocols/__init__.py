@@ -19,7 +19,8 @@ computed here.
 * :mod:`.fv_checks` - the force-velocity and impedance protocols' checks, before work;
 * :mod:`.impedance` - the dynamic stiffness from a multisine length perturbation;
 * :mod:`.hx_fit` - ki, kp and B fitted to the dynamic stiffness (Hx);
-* :mod:`.fv_drawing` - the force-velocity and impedance figures.
+* :mod:`.fv_drawing` - the force-velocity and impedance figures;
+* :mod:`.ddf_program` - a ``.ddf`` protocol array's events on the sample grid (DMC's timing).
 """
 
 from rig.protocols.forcevelocity import IsotonicResult as IsotonicResult
