@@ -143,7 +143,7 @@ def test_an_interleaved_channel_is_refused():
 def test_mirror_check_passes_point_sampled_and_block_mean_forces():
     """A noise-free point-sampled record (its response reaches the Nyquist frequency) and a
     rig recording (block means) are not mirrors."""
-    from rig.identify.adequacy.checks import mirrored
+    from rig.identify.adequacy.damage import mirrored
     assert mirrored(synth(OTHER, LOADS[0], seed=1, noise=0.0, seconds=8.0).g_N) is None
     cond = response_condition(OTHER, LOADS[1], duration_s=4.0, seed=2)
     assert mirrored(simulate([cond], engine="lti")[0].g_N) is None
