@@ -9,13 +9,13 @@ simulates and analyses. ``twitch(**kw)`` is ``prepare_twitch(**kw).run()``,
 and its ``to_dict()`` is ``rig twitch --json`` without ``format_version`` and
 ``files`` (the same for ``response``).
 
-A twitch's result carries the lab's timing table (:class:`TimedTwitchResult`,
-``isometric_timing`` in its JSON; rig.protocols.timing, workloopR's
-definition) for the isometric load only, and ``None`` for any other: the
-definition times the muscle's own isometric force (rise from the stimulus to
-the peak, relaxation back), while under a load the transducer reads the
-load spring's force, which an inertial load makes ring and cross its set
-points many times (the last crossing is then a ring, not the relaxation).
+A twitch's result carries the lab's timing table
+(:class:`~rig.workflows.twitch_timing.TimedTwitchResult`, ``isometric_timing`` in its JSON;
+rig.protocols.timing, workloopR's definition) for the isometric load only, and ``None`` for
+any other: the definition times the muscle's own isometric force (rise from the stimulus to
+the peak, relaxation back), while under a load the transducer reads the load spring's
+force, which an inertial load makes ring and cross its set points many times (the last
+crossing is then a ring, not the relaxation).
 """
 
 from __future__ import annotations
@@ -33,9 +33,9 @@ from rig.model.builder import DEFAULT_DT
 from rig.model.limits import check_engine_limits, check_run_size
 from rig.model.nonlinearity import LINEAR, Nonlinearity
 from rig.model.params import Load, Muscle
-from rig.protocols.timing import IsometricTiming, isometric_timing
 from rig.theory import closed_form as cf
 from rig.theory.predict import DEFAULT_MAX_ERROR, Prediction, resolve_dt
+from rig.workflows.twitch_timing import TimedTwitchResult, twitch_timing
 from rig.workflows.experiments import (
     RESPONSE_BINS_PER_BAND,
     TWITCH_DURATION_S,
@@ -58,38 +58,6 @@ __all__ = ["Prepared", "TimedTwitchResult", "prepare_response", "prepare_twitch"
 
 #: Largest count of periods or realisations of the periodic design.
 PERIODIC_MAX = 10_000
-
-
-@dataclass(frozen=True, eq=False, repr=False)
-class TimedTwitchResult(TwitchResult):
-    """A :class:`TwitchResult` with the lab's timing table (``rig twitch``'s result).
-
-    Attributes
-    ----------
-    isometric_timing : rig.protocols.timing.IsometricTiming or None
-        Time (s) and force at the stimulus, the peak, the rising 10/90 % and
-        relaxing 90/50 % set points of the simulated force (workloopR's
-        ``isometric_timing``); None unless the load is isometric (see the
-        module docstring). ``to_dict()`` gives it in mN as ``isometric_timing``.
-    """
-
-    isometric_timing: IsometricTiming | None = None
-
-    def to_dict(self, every: int = 1) -> dict:
-        d = super().to_dict(every)
-        tail = {} if self.prediction is None else self.prediction.to_dict()
-        for k in tail:                   # the prediction's keys stay at the end
-            d.pop(k)
-        timing = None if self.isometric_timing is None else self.isometric_timing.to_dict()
-        return {**d, "isometric_timing": timing, **tail}
-
-
-def twitch_timing(result: TwitchResult) -> IsometricTiming | None:
-    """The timing table of an isometric twitch's simulated force; None for another load."""
-    rec = result.recording
-    if not rec.load.is_isometric:
-        return None
-    return isometric_timing(rec.time_s, rec.g_N, np.asarray(rec.stimulus_counts))
 
 
 @dataclass(frozen=True, eq=False)
