@@ -31,16 +31,20 @@ PARAMS = (("ki", "ki_g_per_mm"), ("kp", "kp_g_per_mm"), ("B", "B_g_s_per_mm"), (
           ("β", "beta_per_s"), ("k", "k_g_per_mm"))
 
 
-def summary(g, key: str) -> dict:
-    """Bias, RMS (%), coverage and its interval of one parameter over the rows ``g``."""
-    v, t = g[f"parameters.{key}.value"], g[f"truth.{key}"]
-    lo, hi = g[f"parameters.{key}.ci95.lo"], g[f"parameters.{key}.ci95.hi"]
+def summary(g, key: str, factor=1.0) -> dict:
+    """Bias, RMS (%), coverage and its interval of one parameter over the rows ``g``.
+
+    ``factor`` scales the estimate and its interval first (per row or one number:
+    scripts/step_error_table.py rebuilds the uncorrected answer with it).
+    """
+    v, t = g[f"parameters.{key}.value"] * factor, g[f"truth.{key}"]
+    lo, hi = g[f"parameters.{key}.ci95.lo"] * factor, g[f"parameters.{key}.ci95.hi"] * factor
     ok = v.notna() & lo.notna() & hi.notna()
     rel = (v[ok] / t[ok] - 1.0).to_numpy()
     k = int(((lo[ok] <= t[ok]) & (t[ok] <= hi[ok])).sum())
     n = int(ok.sum())
     cp = clopper_pearson(k, n) if n else (None, None)
-    return {"n": n, "bias_pct": 100 * float(rel.mean()) if n else None,
+    return {"n": n, "covered": k, "bias_pct": 100 * float(rel.mean()) if n else None,
             "rms_pct": 100 * float(np.sqrt(np.mean(rel ** 2))) if n else None,
             "coverage": k / n if n else None, "coverage_ci95": list(cp),
             "honest": bool(n and cp[0] <= 0.95 <= cp[1])}

@@ -26,14 +26,12 @@ import sys
 from datetime import date
 from pathlib import Path
 
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from rig.workflows.sweep.summary import clopper_pearson
+sys.path.insert(0, str(ROOT / "scripts"))
+from montecarlo_table import PARAMS, summary   # the Monte Carlo table's own definitions
 
-PARAMS = (("ki", "ki_g_per_mm"), ("kp", "kp_g_per_mm"), ("B", "B_g_s_per_mm"), ("C", "C_g"),
-          ("β", "beta_per_s"), ("k", "k_g_per_mm"))
 BIAS = "diagnostics.step_error.relative_bias."
 
 
@@ -45,21 +43,6 @@ def _uncorrected_factor(g, name: str):
     a = g["parameters.ki_g_per_mm.value"]
     b = g["parameters.kp_g_per_mm.value"]
     return (a * ki * b * kp / (a * ki + b * kp)) / (a * b / (a + b))
-
-
-def summary(g, key: str, factor=1.0) -> dict:
-    """Bias, RMS (%), coverage and its interval of one parameter over the rows ``g``."""
-    v, t = g[f"parameters.{key}.value"] * factor, g[f"truth.{key}"]
-    lo, hi = g[f"parameters.{key}.ci95.lo"] * factor, g[f"parameters.{key}.ci95.hi"] * factor
-    ok = v.notna() & lo.notna() & hi.notna()
-    rel = (v[ok] / t[ok] - 1.0).to_numpy()
-    k = int(((lo[ok] <= t[ok]) & (t[ok] <= hi[ok])).sum())
-    n = int(ok.sum())
-    cp = clopper_pearson(k, n) if n else (None, None)
-    return {"n": n, "covered": k, "bias_pct": 100 * float(rel.mean()) if n else None,
-            "rms_pct": 100 * float(np.sqrt(np.mean(rel ** 2))) if n else None,
-            "coverage": k / n if n else None, "coverage_ci95": list(cp),
-            "honest": bool(n and cp[0] <= 0.95 <= cp[1])}
 
 
 def main(argv=None) -> int:
