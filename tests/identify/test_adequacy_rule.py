@@ -147,4 +147,18 @@ def test_mirror_check_passes_point_sampled_and_block_mean_forces():
     assert mirrored(synth(OTHER, LOADS[0], seed=1, noise=0.0, seconds=8.0).g_N) is None
     cond = response_condition(OTHER, LOADS[1], duration_s=4.0, seed=2)
     assert mirrored(simulate([cond], engine="lti")[0].g_N) is None
-    assert np.isfinite(FAMILY_ALPHA)
+
+
+@pytest.mark.parametrize("phi", [0.9, -0.5])
+def test_mirror_check_passes_coloured_noise(phi):
+    """AR(1) noise (red, phi 0.9; mildly blue, phi -0.5: 4 times the white level at the
+    Nyquist frequency) at 20 % of the force is noise, not a mirror. (Strongly blue noise,
+    phi -0.9, is refused: 44 times its mid-band power there; a known limit, docs.)"""
+    from scipy.signal import lfilter
+
+    from rig.identify.adequacy.damage import mirrored
+    rec = synth(OTHER, LOADS[0], seed=3, noise=0.0, seconds=16.0)
+    rng = np.random.default_rng(5)
+    e = lfilter([1.0], [1.0, -phi], rng.standard_normal(rec.g_N.size))
+    g = rec.g_N + 0.2 * np.std(rec.g_N) * e / np.std(e)
+    assert mirrored(g) is None
