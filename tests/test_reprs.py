@@ -104,3 +104,29 @@ def test_condition_repr():
 def test_parameter_reprs_are_short_and_evaluable(obj):
     r = _short(obj)
     assert eval(r, {"Muscle": rig.Muscle, "Load": rig.Load, "inf": np.inf}) == obj
+
+
+def _protocol_results():
+    P = rig.protocols
+    return [
+        ("WorkLoopResult", "cycles of 10 Hz", lambda: P.workloop(
+            MUSCLE, cycle_frequency_hz=10, amplitude_m=1e-3, cycles=2, stim_rate_hz=200,
+            pulses=2, phase_pct=10)),
+        ("TetanusResult", "pulses at 100 Hz", lambda: P.tetanus(
+            MUSCLE, rate_hz=100, train_duration_s=0.1)),
+        ("ForceFrequencyResult", "no sigmoid", lambda: P.force_frequency(
+            MUSCLE, rates_hz=[10, 20, 40], train_duration_s=0.2)),
+        ("IsovelocityResult", "force at L0", lambda: P.isovelocity(
+            MUSCLE, velocities_m_per_s=[-0.01, 0.01], rate_hz=100, train_duration_s=0.1)),
+        ("IsotonicResult", "velocity", lambda: P.isotonic(
+            MUSCLE, fractions=[0.5], rate_hz=100, train_duration_s=0.2, release_time_s=0.15)),
+        ("ImpedanceResult", "dynamic stiffness", lambda: P.impedance(
+            MUSCLE, rms_m=5e-5, band_hz=(2.0, 50.0), duration_s=0.4, period_s=0.2)),
+    ]
+
+
+@pytest.mark.parametrize("name,words,make", _protocol_results(),
+                         ids=[n for n, _, _ in _protocol_results()])
+def test_protocol_results_have_short_reprs(name, words, make):
+    r = _short(make())
+    assert r.startswith(f"<{name} ") and words in r, r

@@ -134,6 +134,13 @@ class IsovelocityResult:
                 "max_rel_difference": diff / scale if scale > 0 else 0.0}
         return out
 
+    def __repr__(self) -> str:
+        v = 1e3 * np.asarray(self.velocities_m_per_s, dtype=float)
+        F = 1e3 * np.asarray(self.force_N, dtype=float)
+        return (f"<IsovelocityResult {v.size} ramps, {v.min():g} to {v.max():g} mm/s, through "
+                f"L0 at {self.crossing_time_s:.4g} s of a {self.rate_hz:g} Hz tetanus\n force "
+                f"at L0 {F.min():.5g}-{F.max():.5g} mN>")
+
     def plot(self, ax=None):
         """Force at L0 against velocity, with the law's line; returns the axes."""
         from rig.protocols.fv_drawing import draw_isovelocity
@@ -276,6 +283,14 @@ class IsotonicResult:
                 "hill": None if self.hill is None else self.hill.to_dict(),
                 "hill_reason": self.hill_reason,
                 "nonlinearity": self.nonlinearity.to_dict()}
+
+    def __repr__(self) -> str:
+        F = 1e3 * np.asarray(self.force_N, dtype=float)
+        v = 1e3 * np.asarray(self.velocity_m_per_s, dtype=float)
+        hill = "Hill fit" if self.hill is not None else f"no Hill fit: {self.hill_reason}"
+        return (f"<IsotonicResult {F.size} clamps, {F.min():.5g}-{F.max():.5g} mN, released "
+                f"from {1e3 * self.force_at_release_N:.5g} mN at {self.release_time_s:.4g} s\n "
+                f"velocity {v.min():.4g} to {v.max():.4g} mm/s; {hill}"[:560] + ">")
 
     def plot(self, ax=None):
         """Velocity against force with the hyperbola where fitted; returns the axes."""

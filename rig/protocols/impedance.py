@@ -185,6 +185,15 @@ class ImpedanceResult:
                 "rows": rows, "fit": self.fit.to_dict(),
                 "nonlinearity": self.nonlinearity.to_dict()}
 
+    def __repr__(self) -> str:
+        f = np.asarray(self.frequency_hz, dtype=float)
+        g = np.abs(np.asarray(self.H))                  # N/m is mN/mm
+        fit = ("" if self.fit is None else f"\n fit ki {self.fit.ki:.5g}, kp {self.fit.kp:.5g} "
+               f"N/m, B {self.fit.B:.4g} N*s/m")
+        return (f"<ImpedanceResult {f.size} frequencies, {f.min():g}-{f.max():g} Hz, rms "
+                f"{1e3 * self.rms_m:g} mm ({self.stimulus})\n dynamic stiffness "
+                f"{g.min():.5g}-{g.max():.5g} mN/mm" + fit + ">")
+
     def plot(self, ax=None):
         """Gain and phase against frequency with Hx and the fit; returns the axes."""
         from rig.protocols.fv_drawing import draw_impedance

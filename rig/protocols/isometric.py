@@ -107,6 +107,12 @@ class TetanusResult:
                                      else mN(self.plateau_force_N)),
                 "nonlinearity": self.nonlinearity.to_dict()}
 
+    def __repr__(self) -> str:
+        tm = self.timing
+        return (f"<TetanusResult {self.pulses} pulses at {self.rate_hz:g} Hz for "
+                f"{self.train_duration_s:g} s (isometric)\n peak {1e3 * tm.force_peak_N:.5g} mN "
+                f"at {tm.time_peak_s:.4g} s, plateau {1e3 * self.plateau_force_N:.5g} mN>")
+
     def plot(self, ax=None):
         """Force against time with the timing table's points; returns the axes."""
         from rig.protocols.drawing import draw_tetanus
@@ -150,6 +156,15 @@ class ForceFrequencyResult:
                 "sigmoid_fitted_to": "plateau_force",
                 "sigmoid_reason": self.sigmoid_reason,
                 "nonlinearity": self.nonlinearity.to_dict()}
+
+    def __repr__(self) -> str:
+        r = np.asarray(self.rates_hz, dtype=float)
+        p = np.asarray(self.plateau_force_N, dtype=float)
+        sig = (f"sigmoid f50 {self.sigmoid.f50_hz:.4g} Hz, Fmax {1e3 * self.sigmoid.Fmax_N:.5g} mN"
+               if self.sigmoid is not None else f"no sigmoid: {self.sigmoid_reason}")
+        return (f"<ForceFrequencyResult {r.size} rates, {r.min():g}-{r.max():g} Hz, trains of "
+                f"{self.train_duration_s:g} s\n plateau {1e3 * p.min():.5g}-{1e3 * p.max():.5g} "
+                f"mN; {sig}>")
 
     def plot(self, ax=None):
         """Peak and plateau against rate with the sigmoid; returns the axes."""

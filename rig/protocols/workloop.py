@@ -170,6 +170,14 @@ class WorkLoopResult:
                 "max_rel_difference": self.max_rel_difference}
         return out
 
+    def __repr__(self) -> str:
+        w = np.asarray(self.work_J, dtype=float)
+        last = f"{w[-1]:.4g} J ({w[-1] * self.cycle_frequency_hz:.4g} W)" if w.size else "none"
+        return (f"<WorkLoopResult {w.size} cycles of {self.cycle_frequency_hz:g} Hz, "
+                f"amplitude {1e3 * self.amplitude_m:g} mm, {len(self.offsets_s)} pulses a "
+                f"cycle\n work per cycle, last {last}; -closed integral F dx, positive when "
+                "the muscle works on the lever>")
+
     def plot(self, ax=None):
         """Force against length by cycle (stimulated part marked) and the power trace.
 
