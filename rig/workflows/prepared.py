@@ -144,12 +144,21 @@ def _check_twitch_duration(muscle: Muscle, load: Load, duration_s) -> None:
         return                                   # the Condition names a bad type itself
     if not math.isfinite(T) or T <= 0.0:
         return
-    t = np.linspace(0.0, max(5.0, 2.0 * T), 100001)
-    with np.errstate(all="ignore"):     # a wild load overflows here; its own check names it
-        g = np.abs(cf.twitch(muscle, load, t, "g"))
-    if not np.all(np.isfinite(g)):
+
+    def peak_time(t_end: float, n: int) -> float | None:
+        t = np.linspace(0.0, t_end, n)
+        with np.errstate(all="ignore"):     # a wild load overflows; its own check names it
+            g = np.abs(cf.twitch(muscle, load, t, "g"))
+        return float(t[int(np.argmax(g))]) if np.all(np.isfinite(g)) else None
+
+    # cheap on the record itself (the peak inside it is all that matters); the peak's time
+    # is looked for further only for the message
+    inside = peak_time(T, 2001)
+    if inside is None or inside < T * (1.0 - 1e-3):
         return
-    t_peak = float(t[int(np.argmax(g))])
+    t_peak = peak_time(max(5.0, 2.0 * T), 100001)
+    if t_peak is None:
+        return
     if T <= TWITCH_MIN_PEAKS * t_peak:
         raise ParameterError(
             f"duration_s = {T:g} s ends before the twitch has turned: the closed form (Eq. 7) "
