@@ -3,6 +3,7 @@
 * :mod:`.experiments` - a twitch and a frequency response, with their results;
 * :mod:`.trains` - a random train's condition and silent tail;
 * :mod:`.prepared` - ``rig.twitch`` and ``rig.response``: checked, then run;
+* :mod:`.periodic_checks` - the periodic design's periods and realisations, checked;
 * :mod:`.twitch_timing` - a twitch's result with the lab's timing table;
 * :mod:`.verify` - the engine against the closed form;
 * :mod:`.regress` - the engine against the exact discrete map (regression matrix);

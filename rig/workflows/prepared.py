@@ -46,6 +46,7 @@ from rig.workflows.experiments import (
     twitch_condition,
     twitch_result,
 )
+from rig.workflows.periodic_checks import check_periodic_size, periodic_design
 from rig.workflows.trains import (
     RESPONSE_DURATION_S,
     RESPONSE_RATE_HZ,
@@ -56,8 +57,6 @@ from rig.workflows.trains import (
 __all__ = ["Prepared", "TimedTwitchResult", "prepare_response", "prepare_twitch", "response",
            "twitch", "twitch_timing"]
 
-#: Largest count of periods or realisations of the periodic design.
-PERIODIC_MAX = 10_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -249,59 +248,6 @@ def twitch(muscle: Muscle, load: Load, *, duration_s: float = TWITCH_DURATION_S,
                           max_error=max_error, progress=progress, name=name).run()
 
 
-def _periodic_design(periods, realisations, tail_s):
-    if periods is None and realisations is None:
-        return None
-    if periods is None or realisations is None:
-        given, missing = (("periods", "realisations") if realisations is None
-                          else ("realisations", "periods"))
-        raise ParameterError(f"{given} needs {missing} too (the periodic design takes both); "
-                             "allowed: both integers >= 2, or neither",
-                             arguments=("periods", "realisations"))
-    if tail_s is not None:
-        raise ParameterError(f"tail_s={tail_s!r} does not apply to the periodic design "
-                             "(periods, realisations): one period follows the next with no "
-                             "silent tail; allowed: leave tail_s out",
-                             arguments=("tail_s", "periods", "realisations"))
-    for n, v in (("periods", periods), ("realisations", realisations)):
-        if isinstance(v, bool) or not isinstance(v, numbers.Integral) \
-                or not 2 <= v <= PERIODIC_MAX:
-            raise ParameterError(f"{n}={v!r} is out of range; allowed: an integer >= 2 and "
-                                 f"<= {PERIODIC_MAX}", arguments=(n,))
-    return int(periods), int(realisations)
-
-
-def _check_periodic_size(periods: int, realisations: int, duration_s, dt: float,
-                         rate_hz) -> None:
-    """Refuse a periodic design whose record would not fit in memory, from the options alone.
-
-    The record is ``realisations x (periods + 1) x duration_s`` (one transient
-    period per realisation, rig.model.periodic); checked before the design is
-    built, which for 10^8 periods alone takes a minute.
-    """
-    from rig.model.limits import MEMORY_FRACTION, available_memory_bytes, estimate_memory_bytes
-    from rig.model.periodic import TRANSIENT_PERIODS
-    try:
-        T, rate = float(duration_s), max(float(rate_hz), 0.0)
-    except (TypeError, ValueError):
-        return                                   # the design's own checks name it
-    if not (T > 0 and dt > 0):
-        return
-    record = realisations * (periods + TRANSIENT_PERIODS) * T
-    avg = analysis_average_steps(dt)
-    need = estimate_memory_bytes(record, dt, average_steps=avg, rate_hz=rate)
-    have = available_memory_bytes() * MEMORY_FRACTION
-    if need > have:
-        raise ParameterError(
-            f"periods = {periods}, realisations = {realisations} and duration_s = {T:g} s "
-            f"make a record of realisations x (periods + {TRANSIENT_PERIODS}) x duration_s = "
-            f"{record:g} s, which needs about {need / 2**30:.3g} GiB of memory, more than the "
-            f"{have / 2**30:.3g} GiB this machine can give a run; allowed: realisations x "
-            f"(periods + {TRANSIENT_PERIODS}) x duration_s <= {record * have / need:.4g} s "
-            f"at this step (dt = {dt:g} s)",
-            arguments=("periods", "realisations", "duration_s", "dt"))
-
-
 def prepare_response(muscle: Muscle, load: Load, *, duration_s: float = RESPONSE_DURATION_S,
                      rate_hz: float = RESPONSE_RATE_HZ, seed: int = 0,
                      tail_s: float | None = None, periods: int | None = None,
@@ -333,13 +279,13 @@ def prepare_response(muscle: Muscle, load: Load, *, duration_s: float = RESPONSE
     pred = resolve_dt(muscle, load, dt, integrator, max_error=max_error, nonlinearity=nl)
     dt = pred.dt_s
     check_engine_limits(muscle, load, dt, integrator=integrator)
-    design = _periodic_design(periods, realisations, tail_s)
+    design = periodic_design(periods, realisations, tail_s)
     label = load_label(load) if name is None else name
     analysis = {"noise_fraction": float(noise_fraction), "seed": seed, "noise_seed": noise_seed,
                 "bins_per_band": bins_per_band}
     if design is not None:
         from rig.workflows.linearity import periodic_condition
-        _check_periodic_size(*design, duration_s, dt, rate_hz)
+        check_periodic_size(*design, duration_s, dt, rate_hz)
         cond, plan = periodic_condition(muscle, load, periods=design[0], realisations=design[1],
                                         duration_s=duration_s, dt=dt, rate_hz=rate_hz,
                                         seed=seed, integrator=integrator, name=label,
