@@ -24,7 +24,7 @@ list's own timing):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -32,7 +32,7 @@ from rig.errors import ParameterError
 from rig.io.ddf_format import SineWave, Stop, Tetanus, Train, Twitch, action_starts, event_sample
 from rig.protocols.trains import pulse_count
 
-__all__ = ["DdfEvents", "program_events", "sine_command", "stimulus_channel"]
+__all__ = ["DdfEvents", "program_events", "sine_at", "sine_command", "stimulus_channel"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,6 +55,8 @@ class DdfEvents:
         Each sine with its first and last sample.
     stop_sample : int or None
         The Stop's sample: the number of samples the file holds (None: no Stop).
+    pulse_action : ndarray of int
+        The index in the protocol array of the action each pulse comes from.
     """
 
     action_start_s: tuple
@@ -64,6 +66,7 @@ class DdfEvents:
     pulse_width_samples: np.ndarray
     sines: tuple
     stop_sample: int | None
+    pulse_action: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 def _end_of(actions, starts, k: int) -> float:
@@ -112,7 +115,7 @@ def program_events(actions, sample_frequency_hz: float) -> DdfEvents:
     fs = float(sample_frequency_hz)
     actions = tuple(actions)
     starts = action_starts(actions)
-    times, widths, sines, stop = [], [], [], None
+    times, widths, owner, sines, stop = [], [], [], [], None
     for k, (a, t) in enumerate(zip(actions, starts)):
         if isinstance(a, Twitch):
             ts = [t + a.delay_s]
@@ -130,11 +133,13 @@ def program_events(actions, sample_frequency_hz: float) -> DdfEvents:
                 stop = event_sample(t, fs)
         times += ts
         widths += [round(getattr(a, "width_s", 0.0) * fs)] * len(ts)
+        owner += [k] * len(ts)
     order = np.argsort(np.asarray(times, dtype=float), kind="stable")
     pulse_s = np.asarray(times, dtype=float)[order]
     return DdfEvents(tuple(starts), tuple(event_sample(t, fs) for t in starts), pulse_s,
                      np.array([event_sample(t, fs) for t in pulse_s], dtype=np.int64),
-                     np.asarray(widths, dtype=np.int64)[order], tuple(sines), stop)
+                     np.asarray(widths, dtype=np.int64)[order], tuple(sines), stop,
+                     np.asarray(owner, dtype=np.int64)[order])
 
 
 def stimulus_channel(events: DdfEvents, n_samples: int) -> np.ndarray:
@@ -147,10 +152,21 @@ def stimulus_channel(events: DdfEvents, n_samples: int) -> np.ndarray:
 
 def sine_command(events: DdfEvents, n_samples: int, sample_frequency_hz: float) -> np.ndarray:
     """The sines' command per sample, SI (m on Length Out), 0 outside them."""
-    out = np.zeros(int(n_samples))
-    k = np.arange(int(n_samples))
+    return sine_at(events, np.arange(int(n_samples)), sample_frequency_hz)
+
+
+def sine_at(events: DdfEvents, samples, sample_frequency_hz: float) -> np.ndarray:
+    """The sines' command at (fractional) sample positions ``samples``, SI, 0 outside them.
+
+    Position u is the time u / fs: ``samples = arange(n) / m`` gives the
+    command on a grid m times finer than the file's (the lever's steps, for
+    :mod:`rig.protocols.replay`); on whole samples it is :func:`sine_command`.
+    Each sine is A sin(2 pi f (u - s0) / fs) for s0 <= u <= s1.
+    """
+    u = np.asarray(samples, dtype=float)
+    out = np.zeros(u.shape)
     for a, s0, s1 in events.sines:
-        on = (k >= s0) & (k <= s1)
-        out[on] = a.amplitude * np.sin(2 * np.pi * a.frequency_hz * (k[on] - s0)
+        on = (u >= s0) & (u <= s1)
+        out[on] = a.amplitude * np.sin(2 * np.pi * a.frequency_hz * (u[on] - s0)
                                        / sample_frequency_hz)
     return out
