@@ -23,6 +23,7 @@ cheap: the heavy modules load inside :func:`main`, where Ctrl-C is handled.
 * :mod:`.protocol` - ``rig protocol NAME``: the lab's protocols (work loop, tetanus, ...);
 * :mod:`.protocol_options` - its options: lengths in mm, percents, comma lists;
 * :mod:`.protocol_fv` - the options of its isovelocity, isotonic and impedance protocols;
+* :mod:`.sweep_identify` - ``task = "identify"`` in a sweep SPEC: recordings in memory, then identify;
 * :mod:`.sweep_protocol` - ``task = "protocol"`` in a sweep SPEC: a cell is ``rig protocol NAME``.
 
 ``python -m rig.cli`` (``__main__``) is the same as the ``rig`` command.
