@@ -20,9 +20,24 @@ computed here.
 * :mod:`.impedance` - the dynamic stiffness from a multisine length perturbation;
 * :mod:`.hx_fit` - ki, kp and B fitted to the dynamic stiffness (Hx);
 * :mod:`.fv_drawing` - the force-velocity and impedance figures;
-* :mod:`.ddf_program` - a ``.ddf`` protocol array's events on the sample grid (DMC's timing).
+* :mod:`.ddf_program` - a ``.ddf`` protocol array's events on the sample grid (DMC's timing);
+* :mod:`.trial` - one trial for ``rig analyze`` (a ``.ddf``, a rig recording, a lab CSV), in SI;
+* :mod:`.trial_csv` - a lab's CSV trial (time, length, force, stimulus columns);
+* :mod:`.cycles` - work-loop cycles of a recorded length (workloopR's ``select_cycles``), the
+  gear ratio;
+* :mod:`.analyze_work` - work and net power per recorded cycle (and workloopR's net power);
+* :mod:`.analyze_session` - several trials: workloopR's ``time_correct``, the CSV tables;
+* :mod:`.analyze` - ``rig analyze``: the classic analyses on a lab's files
+  (``rig.protocols.analyze.analyze``; the module keeps that name, so the function is not
+  re-exported here);
+* :mod:`.analyze_drawing` - ``rig analyze``'s figure.
 """
 
+from rig.protocols.analyze import AnalyzeResult as AnalyzeResult
+from rig.protocols.analyze import TrialAnalysis as TrialAnalysis
+from rig.protocols.cycles import Cycles as Cycles
+from rig.protocols.cycles import gear_ratio_correct as gear_ratio_correct
+from rig.protocols.cycles import select_cycles as select_cycles
 from rig.protocols.forcevelocity import IsotonicResult as IsotonicResult
 from rig.protocols.forcevelocity import IsovelocityResult as IsovelocityResult
 from rig.protocols.forcevelocity import isotonic as isotonic
@@ -42,6 +57,8 @@ from rig.protocols.timing import IsometricTiming as IsometricTiming
 from rig.protocols.timing import SetPoint as SetPoint
 from rig.protocols.timing import isometric_timing as isometric_timing
 from rig.protocols.trains import cycle_offsets as cycle_offsets
+from rig.protocols.trial import Trial as Trial
+from rig.protocols.trial import load_trial as load_trial
 from rig.protocols.trains import cycle_train as cycle_train
 from rig.protocols.trains import pulse_count as pulse_count
 from rig.protocols.trains import train_times as train_times
@@ -54,4 +71,7 @@ __all__ = ["ForceFrequencyResult", "IsometricTiming", "SetPoint", "Sigmoid", "Te
            "workloop",
            # issue 22, part 2: force-velocity and impedance
            "Hill", "HxFit", "ImpedanceResult", "IsotonicResult", "IsovelocityResult",
-           "impedance", "isotonic", "isovelocity"]
+           "impedance", "isotonic", "isovelocity",
+           # issue 23: rig analyze (the function is rig.protocols.analyze.analyze)
+           "AnalyzeResult", "Cycles", "Trial", "TrialAnalysis", "gear_ratio_correct",
+           "load_trial", "select_cycles"]
