@@ -18,10 +18,20 @@ or nothing (:mod:`rig.cli.output`):
 nothing itself. A library refusal (:class:`rig.errors.ParameterError` with its
 ``arguments``) is written with the flags typed (exit 2); divergence is exit 3.
 ``isovelocity``, ``isotonic`` and ``impedance``: :mod:`rig.cli.protocol_fv`.
+
+``rig protocol --from FILE.ddf [muscle and variant options] [--dt] [--integrator]
+--out DIR [--json] [--quiet]`` (no NAME: the file's program is the protocol)
+calls :func:`rig.protocols.replay.replay` and writes ``replay.ddf`` (the
+model's run, the file's protocol array), ``protocol.json`` (the replay's
+``to_dict()``, ``analysis: {lab, model}`` from ``rig.protocols.analyze`` on the
+lab's file and on replay.ddf, ``files``) and ``protocol.png`` (the lab's trace
+and the model's). NAME with ``--from`` is refused (exit 2), as is a NAME's
+option typed before NAME.
 """
 
 from __future__ import annotations
 
+import argparse
 import re
 from types import SimpleNamespace
 
@@ -45,7 +55,8 @@ def register(sub) -> None:
                                         "force-frequency",
                        description="Run one of the lab's protocols (issue 22) and write its "
                                    "recording, protocol.json and its standard figure.")
-    names = p.add_subparsers(dest="protocol", required=True, metavar="NAME",
+    _add_from(p)
+    names = p.add_subparsers(dest="protocol", required=False, metavar="NAME",
                              parser_class=o.Parser)
     helps = {"workloop": "Josephson's work loop: sinusoidal length change, phased train",
              "tetanus": "isometric train and workloopR's timing table",
@@ -58,6 +69,7 @@ def register(sub) -> None:
         o.add_muscle_options(q)
         _ADD[name](q)
         _add_output(q, isometric=name in ("tetanus", "force-frequency"))
+        q.add_argument("--from", dest="from_after_name", default=None, help=argparse.SUPPRESS)
         q.set_defaults(func=run, protocol_parser=q)
 
 
@@ -242,6 +254,13 @@ def document(res, muscle) -> dict:
 
 
 def run(args) -> int:
+    if getattr(args, "from_after_name", None) is not None or getattr(args, "from_file", None):
+        raise ParameterError(f"rig protocol {args.protocol} and --from together: --from FILE.ddf "
+                             "replays the file's own program; allowed: NAME or --from, not both")
+    typed = getattr(args, "parent_typed", None)
+    if typed:
+        raise ParameterError(f"{', '.join(typed)} typed before NAME {args.protocol!r}; allowed: "
+                             f"rig protocol {args.protocol} [options] (a NAME's options follow it)")
     try:
         return _run(args)
     except ParameterError as exc:
@@ -273,6 +292,123 @@ def _run(args) -> int:
             emit(dumps(d))
         else:
             emit("\n".join([protocol_line(d), *(f"wrote {f}" for f in d.get("files", []))]))
+        if out.staging is not None:
+            out.commit()
+    return 0
+
+
+# --------------------------------------------------------------------------- --from FILE.ddf
+
+class _Typed(argparse.Action):
+    """Marks an option typed on ``rig protocol`` itself (before any NAME), then stores it."""
+
+    def __init__(self, *a, inner=None, **kw):
+        super().__init__(*a, **kw)
+        self.inner = inner
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        namespace.parent_typed = [*(getattr(namespace, "parent_typed", None) or []), option_string]
+        self.inner(parser, namespace, values, option_string)
+
+
+def _add_from(p) -> None:
+    """``--from FILE.ddf`` and its options on ``rig protocol`` itself (no NAME)."""
+    from rig.model.builder import INTEGRATORS  # noqa: F401  (the lever's two are listed here)
+    first = len(p._actions)
+    g = p.add_argument_group("replay a lab's trial (no NAME): rig protocol --from FILE.ddf")
+    g.add_argument("--from", dest="from_file", metavar="FILE.ddf", default=None,
+                   help="run the file's protocol array (twitch, trains, tetanus, sine-wave "
+                        "length) on the virtual muscle, on the file's own samples")
+    o.add_muscle_options(p)
+    h = p.add_argument_group("replay: simulation and output")
+    h.add_argument("--dt", default=None, metavar="SECONDS",
+                   help="timestep, s, dividing the file's 1/fs (default: the largest 1/(m fs) "
+                        "<= 2e-5 s)")
+    h.add_argument("--integrator", default="implicitfast", choices=["implicitfast", "implicit"],
+                   help="MuJoCo integrator of the lever (default implicitfast)")
+    h.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    h.add_argument("--out", metavar="DIR",
+                   help="write replay.ddf, protocol.json and protocol.png here")
+    h.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    for a in p._actions[first:]:
+        if a.option_strings and a.dest != "help":
+            w = _Typed(a.option_strings, a.dest, nargs=0 if a.nargs == 0 else None,
+                       inner=a, default=a.default, help=a.help, metavar=a.metavar,
+                       choices=a.choices)
+            for s in a.option_strings:
+                p._option_string_actions[s] = w
+    p.set_defaults(func=run_from, protocol=None, protocol_parser=p)
+
+
+def replay_kwargs(args) -> dict:
+    """The parsed options of ``--from`` as :func:`rig.protocols.replay.replay`'s keywords."""
+    nl = o.nonlinearity_from_args(args)
+    return {"muscle": o.muscle_from_args(args), "nonlinearity": None if nl.is_linear else nl,
+            "dt": None if args.dt is None else o.DT.parse(args.dt),
+            "integrator": args.integrator}
+
+
+def _source(text: str):
+    from pathlib import Path
+    p = Path(text)
+    if p.suffix.lower() != ".ddf":
+        raise ParameterError(f"--from = {text!r} is not a .ddf file; allowed: a DMC trial "
+                             "FILE.ddf (rig analyze reads the rig's recordings and lab CSVs)")
+    from rig.io.ddf import read_ddf
+    return read_ddf(p)
+
+
+def analyses(lab_path, model_path) -> dict:
+    """``{"lab": ..., "model": ...}``: ``rig.protocols.analyze.analyze`` on both files.
+
+    The hook for the analyses of ``rig analyze``: where that module is not
+    built yet, both are None and ``note`` says so.
+    """
+    try:
+        from rig.protocols.analyze import analyze
+    except ImportError:
+        return {"lab": None, "model": None,
+                "note": "rig.protocols.analyze is not built yet: no analyses"}
+    return {"lab": analyze([lab_path]).to_dict(), "model": analyze([model_path]).to_dict()}
+
+
+def run_from(args) -> int:
+    """``rig protocol --from FILE.ddf``: replay, analyse both files, write all or nothing."""
+    if args.from_file is None:
+        raise ParameterError("rig protocol needs NAME (" + ", ".join(FUNCTIONS) + ") or "
+                             "--from FILE.ddf")
+    try:
+        return _run_from(args)
+    except ParameterError as exc:
+        raise ParameterError(in_flags(exc, args)) from None
+
+
+def _run_from(args) -> int:
+    import tempfile
+    from pathlib import Path
+
+    from rig.cli.output import FORMAT_VERSION, dumps, emit, output_set
+    from rig.output.protocol_report import plot_protocol, protocol_line
+    from rig.protocols.replay import replay
+    kwargs = replay_kwargs(args)
+    ddf = _source(args.from_file)
+    with output_set(args.out, command="rig protocol") as out:
+        res = replay(ddf, **kwargs)
+        d = {"format_version": FORMAT_VERSION, **res.to_dict(),
+             "muscle_paper_units": kwargs["muscle"].to_paper_units()}
+        if out.staging is not None:
+            names = ["replay.ddf", "protocol.json", "protocol.png"]
+            d["files"] = [str(out.final(n)) for n in names]
+            out.write_with("replay.ddf", res.to_ddf)
+            d["analysis"] = analyses(ddf.path, out.path("replay.ddf"))
+            out.write_json("protocol.json", d)
+            out.write_with("protocol.png", lambda p: plot_protocol(res, p))
+        else:
+            with tempfile.TemporaryDirectory() as tmp:
+                d["analysis"] = analyses(ddf.path, res.to_ddf(Path(tmp) / "replay.ddf"))
+        out.ready()
+        emit(dumps(d) if args.json else "\n".join(
+            [protocol_line(d), *(f"wrote {f}" for f in d.get("files", []))]))
         if out.staging is not None:
             out.commit()
     return 0

@@ -100,8 +100,17 @@ def _impedance(d: dict) -> str:
             f"{rows[-1]['closed_gain_mN_per_mm']:.6g})")
 
 
-_LINES = {"workloop": _workloop, "tetanus": _tetanus, "force-frequency": _force_frequency,
-          "isovelocity": _isovelocity, "isotonic": _isotonic, "impedance": _impedance}
+def _replay(d: dict) -> str:
+    lab, model = d["lab"], d["model"]
+    match = "on" if d["stimulus_matches_file"] else "NOT on"
+    return (f"replay of {d['source']}: {d['samples']} samples at {d['sample_frequency_hz']:g} Hz, "
+            f"{d['pulses']} pulses ({match} the file's Stim edges), {len(d['sines'])} sines; "
+            f"peak force lab {lab['peak_force_mN']:.6g} mN (resting {lab['resting_force_mN']:.6g}"
+            f" mN), model {model['peak_force_mN']:.6g} mN")
+
+
+_LINES = {"replay": _replay, "workloop": _workloop, "tetanus": _tetanus,
+          "force-frequency": _force_frequency, "isovelocity": _isovelocity, "isotonic": _isotonic, "impedance": _impedance}
 
 
 def protocol_line(d: dict) -> str:
