@@ -39,6 +39,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
+import numpy as np
+
 from rig.model import units
 from rig.errors import ParameterError, check_range
 
@@ -67,6 +69,21 @@ def paper_to_si(name: str, value, kind: str) -> float:
                              f"or a string with its unit ('66g/mm', '647N/m')",
                              arguments=(name,))
     return float(value) * units.QUANTITIES[kind][2]
+
+
+def _no_words(cls: str, obj, names) -> None:
+    """Refuse a string or bool where the SI constructor takes a number.
+
+    ``Load(ke="66")`` would otherwise read as 66 N/m, while ``"66"`` on the
+    command line means 66 g/mm; strings with units go through
+    ``from_paper_units``.
+    """
+    for name in names:
+        v = getattr(obj, name)
+        if isinstance(v, (str, bytes, bool, np.bool_)):
+            raise ParameterError(
+                f"{name} = {v!r}: {cls}() takes numbers in SI; allowed: a float, or a string "
+                f"with its unit through {cls}.from_paper_units({name}=...)", arguments=(name,))
 
 
 @dataclass(frozen=True)
@@ -100,6 +117,7 @@ class Muscle:
     beta: float
 
     def __post_init__(self) -> None:
+        _no_words("Muscle", self, ("ki", "kp", "B", "C", "beta"))
         for name, unit, low, inclusive in (("ki", "N/m", 0.0, False), ("kp", "N/m", 0.0, True),
                                            ("B", "N*s/m", 0.0, False), ("C", "N", 0.0, False),
                                            ("beta", "1/s", 0.0, False)):
@@ -161,6 +179,7 @@ class Load:
     D: float = 0.0
 
     def __post_init__(self) -> None:
+        _no_words("Load", self, ("ke", "M", "D"))
         object.__setattr__(self, "ke", check_range("ke", self.ke, "N/m", low=0.0,
                                                    low_inclusive=True, allow_inf=True))
         object.__setattr__(self, "M", check_range("M", self.M, "kg", low=0.0, low_inclusive=True))

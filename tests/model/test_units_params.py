@@ -2,6 +2,8 @@
 
 import math
 
+import numpy as np
+
 import pytest
 
 from rig.model import units
@@ -162,3 +164,17 @@ def test_load_from_bad_dict(d, form, error, match):
 def test_load_to_dict_unknown_form():
     with pytest.raises(ParameterError, match="form = 'cgs'.*allowed: si, paper, paper_named"):
         Load(ke=1.0).to_dict("cgs")
+
+
+@pytest.mark.parametrize("make, name", [
+    (lambda: Load(ke="66"), "ke"),            # "66" on the command line is g/mm, not N/m
+    (lambda: Load(ke=20.0, M=True), "M"),
+    (lambda: Muscle(ki="2157", kp=1.0, B=1.0, C=1.0, beta=1.0), "ki"),
+])
+def test_the_si_constructors_refuse_words_and_bools(make, name):
+    with pytest.raises(ParameterError, match=rf"{name} = .*takes numbers in SI.*from_paper_units"):
+        make()
+
+
+def test_numpy_numbers_are_still_numbers():
+    assert Load(ke=np.float64(3.0)).ke == 3.0 and Load(ke=np.int64(3)).ke == 3.0
