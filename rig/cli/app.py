@@ -26,7 +26,7 @@ EXIT_SIGINT, EXIT_SIGTERM, EXIT_PIPE = 130, 143, 141
 
 #: Sub-command modules of rig.cli, each with ``register(subparsers)``.
 COMMANDS = ("twitch", "response", "verify", "reproduce", "render", "regress", "identify", "sweep",
-            "protocol")
+            "protocol", "analyze")
 
 
 #: What to change when a command runs out of memory (only options the command takes).
