@@ -55,7 +55,8 @@ def register(sub) -> None:
                                         "force-frequency",
                        description="Run one of the lab's protocols (issue 22) and write its "
                                    "recording, protocol.json and its standard figure.")
-    _add_from(p)
+    po.add_from(p)
+    p.set_defaults(func=run_from, protocol=None, protocol_parser=p)
     names = p.add_subparsers(dest="protocol", required=False, metavar="NAME",
                              parser_class=o.Parser)
     helps = {"workloop": "Josephson's work loop: sinusoidal length change, phased train",
@@ -299,55 +300,6 @@ def _run(args) -> int:
 
 # --------------------------------------------------------------------------- --from FILE.ddf
 
-class _Typed(argparse.Action):
-    """Marks an option typed on ``rig protocol`` itself (before any NAME), then stores it."""
-
-    def __init__(self, *a, inner=None, **kw):
-        super().__init__(*a, **kw)
-        self.inner = inner
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        namespace.parent_typed = [*(getattr(namespace, "parent_typed", None) or []), option_string]
-        self.inner(parser, namespace, values, option_string)
-
-
-def _add_from(p) -> None:
-    """``--from FILE.ddf`` and its options on ``rig protocol`` itself (no NAME)."""
-    from rig.model.builder import INTEGRATORS  # noqa: F401  (the lever's two are listed here)
-    first = len(p._actions)
-    g = p.add_argument_group("replay a lab's trial (no NAME): rig protocol --from FILE.ddf")
-    g.add_argument("--from", dest="from_file", metavar="FILE.ddf", default=None,
-                   help="run the file's protocol array (twitch, trains, tetanus, sine-wave "
-                        "length) on the virtual muscle, on the file's own samples")
-    o.add_muscle_options(p)
-    h = p.add_argument_group("replay: simulation and output")
-    h.add_argument("--dt", default=None, metavar="SECONDS",
-                   help="timestep, s, dividing the file's 1/fs (default: the largest 1/(m fs) "
-                        "<= 2e-5 s)")
-    h.add_argument("--integrator", default="implicitfast", choices=["implicitfast", "implicit"],
-                   help="MuJoCo integrator of the lever (default implicitfast)")
-    h.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    h.add_argument("--out", metavar="DIR",
-                   help="write replay.ddf, protocol.json and protocol.png here")
-    h.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    for a in p._actions[first:]:
-        if a.option_strings and a.dest != "help":
-            w = _Typed(a.option_strings, a.dest, nargs=0 if a.nargs == 0 else None,
-                       inner=a, default=a.default, help=a.help, metavar=a.metavar,
-                       choices=a.choices)
-            for s in a.option_strings:
-                p._option_string_actions[s] = w
-    p.set_defaults(func=run_from, protocol=None, protocol_parser=p)
-
-
-def replay_kwargs(args) -> dict:
-    """The parsed options of ``--from`` as :func:`rig.protocols.replay.replay`'s keywords."""
-    nl = o.nonlinearity_from_args(args)
-    return {"muscle": o.muscle_from_args(args), "nonlinearity": None if nl.is_linear else nl,
-            "dt": None if args.dt is None else o.DT.parse(args.dt),
-            "integrator": args.integrator}
-
-
 def _source(text: str):
     from pathlib import Path
     p = Path(text)
@@ -390,7 +342,7 @@ def _run_from(args) -> int:
     from rig.cli.output import FORMAT_VERSION, dumps, emit, output_set
     from rig.output.protocol_report import plot_protocol, protocol_line
     from rig.protocols.replay import replay
-    kwargs = replay_kwargs(args)
+    kwargs = po.replay_kwargs(args)
     ddf = _source(args.from_file)
     with output_set(args.out, command="rig protocol") as out:
         res = replay(ddf, **kwargs)

@@ -14,10 +14,16 @@ stimulus offset past its cycle, a rate above the step rate, an amplitude past
 a variant's sign-preserving range) are the library's
 (:mod:`rig.protocols`), whose messages :data:`PYTHON_FLAGS` turns into the
 flags typed.
+
+``rig protocol --from FILE.ddf`` (no NAME) has its options on ``rig protocol``
+itself (:func:`add_from`); each marks itself typed there, so that a NAME's
+option typed before NAME is refused rather than silently replaced by the
+NAME's default.
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 import re
 
@@ -186,3 +192,54 @@ def band(option: str, text: str) -> tuple[float, float]:
 def percent_list(option: str, text: str) -> list[float]:
     """A comma list of percents, each with its sign (``10%,90%``)."""
     return [percent(option, p) for p in items(option, text)]
+
+
+# --------------------------------------------------------------------------- --from FILE.ddf
+
+class _Typed(argparse.Action):
+    """Marks an option typed on ``rig protocol`` itself (before any NAME), then stores it."""
+
+    def __init__(self, *a, inner=None, **kw):
+        super().__init__(*a, **kw)
+        self.inner = inner
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        namespace.parent_typed = [*(getattr(namespace, "parent_typed", None) or []), option_string]
+        self.inner(parser, namespace, values, option_string)
+
+
+def add_from(p) -> None:
+    """``--from FILE.ddf`` and its options on ``rig protocol`` itself (no NAME)."""
+    from rig.cli import options as o
+    first = len(p._actions)
+    g = p.add_argument_group("replay a lab's trial (no NAME): rig protocol --from FILE.ddf")
+    g.add_argument("--from", dest="from_file", metavar="FILE.ddf", default=None,
+                   help="run the file's protocol array (twitch, trains, tetanus, sine-wave "
+                        "length) on the virtual muscle, on the file's own samples")
+    o.add_muscle_options(p)
+    h = p.add_argument_group("replay: simulation and output")
+    h.add_argument("--dt", default=None, metavar="SECONDS",
+                   help="timestep, s, dividing the file's 1/fs (default: the largest 1/(m fs) "
+                        "<= 2e-5 s)")
+    h.add_argument("--integrator", default="implicitfast", choices=["implicitfast", "implicit"],
+                   help="MuJoCo integrator of the lever (default implicitfast)")
+    h.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    h.add_argument("--out", metavar="DIR",
+                   help="write replay.ddf, protocol.json and protocol.png here")
+    h.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    for a in p._actions[first:]:
+        if a.option_strings and a.dest != "help":
+            w = _Typed(a.option_strings, a.dest, nargs=0 if a.nargs == 0 else None,
+                       inner=a, default=a.default, help=a.help, metavar=a.metavar,
+                       choices=a.choices)
+            for s in a.option_strings:
+                p._option_string_actions[s] = w
+
+
+def replay_kwargs(args) -> dict:
+    """The parsed options of ``--from`` as :func:`rig.protocols.replay.replay`'s keywords."""
+    from rig.cli import options as o
+    nl = o.nonlinearity_from_args(args)
+    return {"muscle": o.muscle_from_args(args), "nonlinearity": None if nl.is_linear else nl,
+            "dt": None if args.dt is None else o.DT.parse(args.dt),
+            "integrator": args.integrator}
