@@ -6,6 +6,10 @@ from collections.abc import Callable
 
 from rig.cli.progress import Progress
 
+#: The formats ``--format`` offers: rig.io.recording.FORMATS (not imported here, to keep
+#: the parser cheap; tests/cli/test_format_ddf.py holds the two equal).
+RECORDING_FORMATS = ("npz", "csv", "nwb", "ddf")
+
 
 def progress_for(args, label: str) -> Progress:
     """Progress on stderr unless --quiet (dropped silently if stderr is unusable)."""
@@ -13,9 +17,9 @@ def progress_for(args, label: str) -> Progress:
 
 
 def add_format_option(p) -> None:
-    p.add_argument("--format", default="npz", choices=("npz", "csv", "nwb"),
+    p.add_argument("--format", default="npz", choices=RECORDING_FORMATS,
                    help="format of the recording that --out writes (default npz; nwb needs "
-                        "the extra [nwb])")
+                        "the extra [nwb]; ddf: the lab's Aurora DMC trial file, docs/files.md)")
 
 
 def recording_format(args) -> str:

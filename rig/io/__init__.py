@@ -14,13 +14,19 @@ Bottom to top (each imports only those before it):
   (optional extra ``[nwb]``);
 * :mod:`.manifest` - the TOML manifests of ``rig identify``;
 * :mod:`.noise` - measurement noise on a recording, the one rule of ``--noise``;
-* :mod:`.recording` - :class:`~rig.io.recording.Recording` (NPZ, CSV, NWB);
+* :mod:`.recording_files` - the rig's NPZ and CSV codecs and the all-or-nothing write
+  (:func:`~rig.io.recording_files.atomic_file`);
+* :mod:`.ddf_format` - the ``.ddf`` format's pieces: calibration, the protocol array's
+  actions, the list's timing;
+* :mod:`.ddf_write` - a ``.ddf`` file written from SI arrays and a protocol (all or nothing);
+* :mod:`.ddf` - Aurora Scientific's ``.ddf`` files (DMC v5): read into SI, and written;
+* :mod:`.recording_ddf_program` - what a rig recording ran, as a ``.ddf`` protocol array in
+  the lab's action names;
+* :mod:`.recording_ddf` - a rig recording as a ``.ddf`` trial and back (calibration,
+  channels, the ``rig-meta`` comment line);
+* :mod:`.recording` - :class:`~rig.io.recording.Recording` (NPZ, CSV, NWB, DDF);
 * :mod:`.input_recording` - :class:`~rig.io.input_recording.InputRecording`, one
   recording to identify from (arrays, a simulation), and the periodic design;
 * :mod:`.inputs` - ``rig identify``'s readers: rig files, lab CSVs, NWB files,
-  manifests;
-* :mod:`.ddf` - Aurora Scientific's ``.ddf`` files (DMC v5): read into SI, and written;
-* :mod:`.ddf_format` - the ``.ddf`` format's pieces: calibration, the protocol array's
-  actions, the list's timing;
-* :mod:`.ddf_write` - a ``.ddf`` file written from SI arrays and a protocol.
+  manifests.
 """

@@ -4,6 +4,11 @@ The volts of each channel are ``SI / (scale * unit factor) - offset``, the
 inverse of the reader's ``(V + offset) * scale`` (:mod:`rig.io.ddf`), printed
 with 6 decimals as DMC prints them. With the default calibration a force
 reads back within 0.5e-6 V * 500 mN/V = 0.25 uN and a length within 0.5 nm.
+
+The file is written all or nothing: to a temporary file in the target's
+folder, renamed when complete (:func:`rig.io.recording_files.atomic_file`);
+a write that fails (a refused argument, a full disk) leaves no file, and an
+old file of the same name as it was.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from rig.io.ddf_format import (
     action_starts,
     event_sample,
 )
+from rig.io.recording_files import atomic_file
 
 __all__ = ["write_ddf"]
 
@@ -90,7 +96,7 @@ def _with_stop(protocol, fs: float, n: int):
 
 def write_ddf(path, *, sample_frequency_hz: float, length_m, force_N, stimulus,
               commanded_length_m=None, commanded_force_N=None, protocol=(),
-              comments: str = "", calibration=DEFAULT_CALIBRATION) -> Path:
+              comments: str = "", calibration=DEFAULT_CALIBRATION, channels=None) -> Path:
     """Write a trial as a DMC ``.ddf`` file that :func:`rig.io.ddf.read_ddf` reads back.
 
     Parameters
@@ -114,6 +120,11 @@ def write_ddf(path, *, sample_frequency_hz: float, length_m, force_N, stimulus,
         Test comments (several lines allowed; none may be ``Protocol Array:``).
     calibration : sequence of Calibration
         One per channel of :data:`~rig.io.ddf_format.CHANNELS`.
+    channels : dict, optional
+        More channels to carry, name (``AI3`` ... ``AI7``) -> values in SI (m
+        or N, by that channel's units ``mm`` or ``mN``). The reader takes the
+        first AI channel in mm and the first in mN as the length and force, so
+        these do not replace ``length_m`` and ``force_N``.
 
     Returns
     -------
@@ -154,6 +165,15 @@ def write_ddf(path, *, sample_frequency_hz: float, length_m, force_N, stimulus,
             raise ParameterError(f"calibration has no {kind} channel in {unit!r} for {name}",
                                  arguments=("calibration", name))
         volts[:, k] = _volts(name, _column(name, values, n), cal[k])
+    taken = {cal[k].channel for k in (_channel_of(cal, "AI", "mm"), _channel_of(cal, "AI", "mN"),
+                                      _channel_of(cal, "AI", "TTL")) if k is not None}
+    for ch, values in (channels or {}).items():
+        if ch not in CHANNELS or ch in taken or not ch.startswith("AI"):
+            raise ParameterError(f"channels has {ch!r}; allowed: an AI channel other than the "
+                                 "length, force and TTL ones (AI3 ... AI7)",
+                                 arguments=("channels",))
+        k = CHANNELS.index(ch)
+        volts[:, k] = _volts(f"channels[{ch!r}]", _column(f"channels[{ch!r}]", values, n), cal[k])
     ttl = _channel_of(cal, "AI", "TTL")
     if ttl is not None:
         volts[:, ttl] = stim * TTL_HIGH_V
@@ -174,7 +194,7 @@ def write_ddf(path, *, sample_frequency_hz: float, length_m, force_N, stimulus,
             "\t".join(("Sample", *CHANNELS, "Stim"))]
     row = "%d" + "\t%.6f" * len(CHANNELS) + "\t%d\n"
     p = Path(path)
-    with open(p, "w", encoding="utf-8", newline="\n") as fh:
+    with atomic_file(p, "w", encoding="utf-8", newline="\n") as fh:
         fh.write("\n".join(head) + "\n")
         for s in range(0, n, _CHUNK):
             e = min(n, s + _CHUNK)

@@ -7,25 +7,27 @@ With ``average_steps`` > 1 each sample is the mean over the steps
 
 Files: ``.npz`` (arrays plus a JSON ``meta`` entry) and ``.csv`` (a
 ``# meta: {json}`` first line, then one row per sample), both written to a
-temporary file and renamed, so a failed write leaves no partial file; and
-``.nwb`` through the NWB codec, :mod:`rig.io.nwb`. Every file read is held to
+temporary file and renamed, so a failed write leaves no partial file
+(:mod:`rig.io.recording_files`, which also holds :func:`atomic_write`);
+``.nwb`` through the NWB codec, :mod:`rig.io.nwb`; ``.ddf``, the lab's DMC
+trial file, through :mod:`rig.io.recording_ddf`. Every file read is held to
 the checks of :func:`validated` (one time rule: rig.io.checks.first_off_grid).
 """
 
 from __future__ import annotations
 
-import io
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from rig.errors import OutputError, ParameterError
-from rig.io import nwb
-from rig.io.checks import TIME_UNIFORMITY, decode_text, first_off_grid, input_error
+from rig.errors import ParameterError
+from rig.io import nwb, recording_ddf
+from rig.io import recording_files as files
+from rig.io.checks import TIME_UNIFORMITY, first_off_grid, input_error
+from rig.io.recording_files import atomic_write
 from rig.model.params import Load, Muscle
 
 #: Per-sample columns, in file order, with their units in the name.
@@ -37,7 +39,7 @@ COLUMN_UNITS = {"time_s": "s", "g_N": "N", "f_N": "N", "x_m": "m", "x1_m": "m",
 #: ``format_version`` in their meta) have the same layout and load as version 1.
 RECORDING_FORMAT_VERSION = 1
 #: Formats :meth:`Recording.save` writes (by suffix or ``format=``).
-FORMATS = ("npz", "csv", "nwb")
+FORMATS = ("npz", "csv", "nwb", "ddf")
 #: Meta keys every rig recording carries.
 REQUIRED_META = ("dt_s", "sample_interval_s", "average_steps", "muscle_si", "load_si",
                  "stimulus_times_s")
@@ -164,18 +166,21 @@ class Recording:
         return out
 
     def save(self, path: str | os.PathLike, format: str | None = None) -> Path:
-        """Save as ``.npz`` or ``.csv`` (chosen by ``format`` or else by the suffix).
+        """Save as ``.npz``, ``.csv``, ``.nwb`` or ``.ddf`` (by ``format``, else by the suffix).
+
+        ``.ddf`` is the lab's DMC trial file (:mod:`rig.io.recording_ddf`: the
+        columns within the format's printed precision, the meta exact).
 
         Raises
         ------
         ParameterError
-            For another suffix.
+            For another suffix, or a recording the ``.ddf`` writer refuses.
         """
         path = Path(path)
         suffix = "." + format if format else path.suffix.lower()
-        if suffix not in (".npz", ".csv", ".nwb"):
+        if suffix[1:] not in FORMATS:
             raise ParameterError(f"recording file = {str(path)!r}: unknown format "
-                                 f"{suffix!r}; allowed: .npz, .csv, .nwb")
+                                 f"{suffix!r}; allowed: {', '.join('.' + f for f in FORMATS)}")
         if suffix == ".nwb":
             return nwb.write_nwb(path, meta=self.full_meta(), columns=self.columns(),
                                  column_units=COLUMN_UNITS, force="g_N",
@@ -183,19 +188,11 @@ class Recording:
                                  stimulus_times_s=self.stimulus_times_s)
         meta_d = self.full_meta()
         meta_d.setdefault("format_version", RECORDING_FORMAT_VERSION)
+        if suffix == ".ddf":
+            return recording_ddf.write_recording_ddf(path, meta=meta_d, columns=self.columns())
         meta = json.dumps(meta_d)
-        if suffix == ".npz":
-            buf = io.BytesIO()
-            np.savez_compressed(buf, meta=np.array(meta), **self.columns())
-            data = buf.getvalue()
-        else:
-            buf = io.StringIO()
-            buf.write("# meta: " + meta + "\n")
-            table = np.column_stack([self.columns()[c] for c in COLUMNS])
-            np.savetxt(buf, table, delimiter=",", header=",".join(COLUMNS), comments="",
-                       fmt=["%.17g"] * (len(COLUMNS) - 1) + ["%d"])
-            data = buf.getvalue().encode()
-        atomic_write(path, data)
+        codec = files.npz_bytes if suffix == ".npz" else files.csv_bytes
+        atomic_write(path, codec(meta, self.columns()))
         return path
 
     @classmethod
@@ -206,7 +203,8 @@ class Recording:
         ------
         ParameterError
             Naming the file and what is wrong: not a file, unknown suffix,
-            not a rig file, a missing key or column, arrays of different
+            not a rig file (a lab's ``.ddf`` included: :func:`rig.io.ddf.read_ddf`
+            reads those), a missing key or column, arrays of different
             lengths, NaN or infinite samples, non-uniform time, bad meta or
             parameters, or a newer format version.
         """
@@ -218,77 +216,17 @@ class Recording:
             raise ParameterError(f"{name} is not a file")
         suffix = path.suffix.lower()
         if suffix == ".npz":
-            meta, cols = _read_npz(path, name)
+            meta, cols = files.read_npz(path, name, COLUMNS)
         elif suffix == ".csv":
-            meta, cols = _read_csv(path, name)
+            meta, cols = files.read_csv(path, name, COLUMNS)
         elif suffix == ".nwb":
             meta, cols = nwb.read_rig_nwb(path, COLUMNS, name=name)
+        elif suffix == ".ddf":
+            meta, cols = recording_ddf.read_recording_ddf(path, name)
         else:
-            raise ParameterError(f"{name}: unknown format {path.suffix!r}; allowed: .npz, .csv, "
-                                 ".nwb")
+            raise ParameterError(f"{name}: unknown format {path.suffix!r}; allowed: "
+                                 f"{', '.join('.' + f for f in FORMATS)}")
         return validated(cls, name, meta, cols)
-
-
-def _parse_meta(name: str, text: str) -> dict:
-    try:
-        meta = json.loads(text)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        why = exc.msg if hasattr(exc, "msg") else exc
-        raise input_error(name, f"its meta is not valid JSON ({why})") from None
-    if not isinstance(meta, dict):
-        raise input_error(name, "its meta is not a JSON object")
-    return meta
-
-
-def _read_npz(path: Path, name: str) -> tuple[dict, dict]:
-    import zipfile
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            keys = set(z.files)
-            if "meta" not in keys:
-                raise input_error(name, "is not a rig recording (no 'meta' entry)")
-            missing = [c for c in COLUMNS if c not in keys]
-            if missing:
-                raise input_error(name, f"lacks the column(s) {', '.join(missing)}")
-            meta = _parse_meta(name, str(z["meta"]))
-            cols = {c: np.asarray(z[c]) for c in COLUMNS}
-    except ParameterError:
-        raise
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        raise input_error(name, f"is not a readable NPZ file ({type(exc).__name__}: "
-                                f"{exc})") from None
-    return meta, cols
-
-
-def _read_csv(path: Path, name: str) -> tuple[dict, dict]:
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise input_error(name, f"cannot be read ({exc.strerror})") from None
-    # UTF-8 (a mark allowed) or UTF-16 by its mark; else the line and byte named
-    lines = decode_text(name, data).splitlines()
-    first = lines[0] if lines else ""
-    if not first.startswith("# meta: "):
-        raise input_error(name, "is not a rig CSV (no '# meta:' first line); a lab "
-                                "recording goes to rig identify")
-    meta = _parse_meta(name, first[len("# meta: "):])
-    header = lines[1].strip() if len(lines) > 1 else ""
-    if header != ",".join(COLUMNS):
-        raise input_error(name, f"has the header {header!r}; expected "
-                                f"{','.join(COLUMNS)!r}")
-    rows = [line for line in lines[2:] if line.strip()]
-    if not rows:
-        raise input_error(name, "has a header but no samples")
-    table = np.empty((len(rows), len(COLUMNS)))
-    for i, line in enumerate(rows):
-        parts = line.split(",")
-        if len(parts) != len(COLUMNS):
-            raise input_error(name, f"row {i + 3} has {len(parts)} fields; expected {len(COLUMNS)}")
-        try:
-            table[i] = [float(p) for p in parts]
-        except ValueError:
-            raise input_error(name, f"row {i + 3} holds a value that is not a number") from None
-    return meta, {c: table[:, i] for i, c in enumerate(COLUMNS)}
 
 
 def validated(cls, name: str, meta: dict, cols: dict) -> "Recording":
@@ -407,27 +345,3 @@ def _check_stimuli_on_samples(name: str, stim: np.ndarray, counts: np.ndarray, d
         raise input_error(name, f"stimulus_times_s disagree with stimulus_counts at row {k} "
                                 f"({int(placed[k])} stimuli in its time, {int(counts[k])} "
                                 "counted): the times are shifted against the samples")
-
-
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write bytes to ``path`` through a temporary file in the same folder."""
-    path = Path(path)
-    if not path.parent.exists():
-        raise ParameterError(f"output file = {str(path)!r}: folder {str(path.parent)!r} "
-                             "does not exist")
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")
-    except OSError as exc:
-        raise OutputError(f"output file = {str(path)!r} cannot be written: "
-                          f"{exc.strerror}") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)      # mkstemp's 0600 is not a normal file mode
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
