@@ -310,18 +310,32 @@ def _source(text: str):
     return read_ddf(p)
 
 
-def analyses(lab_path, model_path) -> dict:
+def analyses(lab_path, model_path, model_name=None) -> dict:
     """``{"lab": ..., "model": ...}``: ``rig.protocols.analyze.analyze`` on both files.
 
-    The hook for the analyses of ``rig analyze``: where that module is not
-    built yet, both are None and ``note`` says so.
+    ``model_name``: the name the model's file is reported under (its final
+    path, where it is analysed in staging or a temporary folder). The hook
+    for the analyses of ``rig analyze``: where that module is not built, both
+    are None and ``note`` says so.
     """
     try:
         from rig.protocols.analyze import analyze
     except ImportError:
         return {"lab": None, "model": None,
                 "note": "rig.protocols.analyze is not built yet: no analyses"}
-    return {"lab": analyze([lab_path]).to_dict(), "model": analyze([model_path]).to_dict()}
+    model = analyze([model_path]).to_dict()
+    if model_name is not None:
+        model = _renamed(model, str(model_path), str(model_name))
+    return {"lab": analyze([lab_path]).to_dict(), "model": model}
+
+
+def _renamed(obj, old: str, new: str):
+    """``obj`` with every string equal to ``old`` replaced by ``new`` (dicts and lists)."""
+    if isinstance(obj, dict):
+        return {k: _renamed(v, old, new) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_renamed(v, old, new) for v in obj]
+    return new if obj == old else obj
 
 
 def run_from(args) -> int:
@@ -352,12 +366,13 @@ def _run_from(args) -> int:
             names = ["replay.ddf", "protocol.json", "protocol.png"]
             d["files"] = [str(out.final(n)) for n in names]
             out.write_with("replay.ddf", res.to_ddf)
-            d["analysis"] = analyses(ddf.path, out.path("replay.ddf"))
+            d["analysis"] = analyses(ddf.path, out.path("replay.ddf"), out.final("replay.ddf"))
             out.write_json("protocol.json", d)
             out.write_with("protocol.png", lambda p: plot_protocol(res, p))
         else:
             with tempfile.TemporaryDirectory() as tmp:
-                d["analysis"] = analyses(ddf.path, res.to_ddf(Path(tmp) / "replay.ddf"))
+                d["analysis"] = analyses(ddf.path, res.to_ddf(Path(tmp) / "replay.ddf"),
+                                         "replay.ddf (not written: no --out)")
         out.ready()
         emit(dumps(d) if args.json else "\n".join(
             [protocol_line(d), *(f"wrote {f}" for f in d.get("files", []))]))
