@@ -10,6 +10,7 @@ the command over it. The flow, top to bottom::
     all recordings   -> answer: the exact model's joint fit     (methods.joint)
     can it be used?  -> adequacy: lack of fit, delays, one beta, linearity
     the answer       -> result (paper's lines beside it); or sysid/ from it
+    a length channel -> lever/: the lever's time method instead (both inputs)
 
 Public names, one per line below; the modules hold the rest:
 
@@ -28,6 +29,8 @@ Public names, one per line below; the modules hold the rest:
 * :mod:`rig.identify.result` - the result dataclasses and the JSON
 * :mod:`rig.identify.drawing` - the figures a result draws (``IdentifyResult.plot``)
 * :mod:`rig.identify.synthetic` - lab-like recordings from the exact model
+* :mod:`rig.identify.lever` - lever recordings (length imposed, and stimuli): the
+  time method on F = Hx X + Hu U, all five parameters from one preparation
 
 Below it: the inputs (:mod:`rig.io.inputs`, :mod:`rig.io.nwb`), the local
 polynomial spectrum (:mod:`rig.analysis.lpm`), the exact sampled model

@@ -31,6 +31,12 @@ to ``f_max_hz``; ``method="time"`` fits the force trace itself (all bins,
 equal weights: the least-squares fit of the trace, by Parseval's identity).
 ``method="sysid"`` runs freq, then the rig's MuJoCo model in the loop from its
 answer (:mod:`rig.identify.sysid`), whose answer is the result's.
+
+Recordings with a length channel (a lever in length mode,
+:attr:`rig.io.input_recording.InputRecording.is_lever`) go to the lever's
+time method instead (:mod:`rig.identify.lever`: F = Hx X + Hu U + F0 fitted in
+the time domain, whatever ``method`` of "freq", "time", "both" is asked; a mix
+with a load's recordings, ``fix`` and ``"sysid"`` are refused there).
 """
 
 from __future__ import annotations
@@ -134,6 +140,10 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
                           progress=progress, f_max_hz=f_max_hz, linear_band=linear_band,
                           allow_misfit=allow_misfit)
     inputs = as_inputs(inputs)
+    if any(r.is_lever for r in inputs):     # a length channel: the lever's time method
+        from rig.identify.lever import check_lever_options, identify_lever
+        check_lever_options(inputs, method=method, fix=fixed)
+        return identify_lever(inputs, allow_misfit=allow_misfit, progress=progress)
     if method == "sysid":
         return _sysid(inputs, fixed, float(delay), seed, nthread, progress, f_max_hz,
                       linear_band, allow_misfit)

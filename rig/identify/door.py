@@ -5,7 +5,8 @@ inputs later, the command or a sweep, calls it first with the same ones);
 :func:`as_input` turns one input into an :class:`~rig.io.input_recording.InputRecording`
 (a rig Recording converted) and :func:`as_inputs` the list, refusing what
 cannot be identified from (rig.io.identifiable) and realisations of a periodic
-experiment that are not distinct (rig.identify.adequacy.linearity).
+experiment that are not distinct (rig.identify.adequacy.linearity); lever
+recordings (a length channel) pass :func:`check_lever_inputs` instead.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from rig.io.input_recording import InputRecording, from_rig_recording
 from rig.io.recording import Recording
 
 __all__ = ["ALLOWED_METHODS", "DEFAULT_F_MAX_HZ", "MAX_DELAY_S", "SYSID_NEEDS_DELAY", "as_input",
-           "as_inputs", "check_options"]
+           "as_inputs", "check_lever_inputs", "check_options"]
 
 #: Upper edge of the frequency method's band, Hz (and of the spectrum).
 DEFAULT_F_MAX_HZ = 100.0
@@ -46,7 +47,8 @@ def as_input(item, index: int = 0) -> InputRecording:
     (``average_steps``, ``dt_s``) and its periodic layout, by the same
     :func:`rig.io.input_recording.from_rig_recording`; its muscle is kept as ``truth``
     and never read by a fit. It is named by its condition's name, else
-    ``"recording <index>"``.
+    ``"recording <index>"``. A lever protocol's run (meta ``lever``) keeps its
+    imposed length (a lever recording; no stimuli allowed).
 
     Raises
     ------
@@ -71,6 +73,8 @@ def as_input(item, index: int = 0) -> InputRecording:
                              "InputRecording.from_arrays) or rig.Recording")
     meta = dict(item.meta)
     name = str(meta.get("name") or f"recording {index}")
+    if isinstance(meta.get("lever"), dict):          # a lever's run: stimuli may be none
+        return from_rig_recording(item, name)
     if item.load.ke == 0.0:
         raise ParameterError(f"{name}: was recorded with ke = 0 N/m: no transducer force to "
                              "identify from")
@@ -175,6 +179,36 @@ def as_inputs(inputs) -> list:
     if not inputs:
         raise ParameterError("inputs must be a non-empty list of InputRecording "
                              "(rig.identify.load_inputs) or Recording")
+    if any(r.is_lever for r in inputs):
+        check_lever_inputs(inputs)
+        return inputs
     check_for_identify(inputs)      # something to identify from, and each recording once
     check_realisations(inputs)      # and each realisation of a periodic experiment once
     return inputs
+
+
+def check_lever_inputs(inputs) -> None:
+    """Lever recordings (length imposed): a force that varies, each recording once.
+
+    What they can identify is rig.identify.lever.design's (regime_of, refusing
+    a held length without stimuli); here, before it, the checks of every
+    input: a constant force (nothing answers the inputs), and one recording
+    given twice (its noise counted twice would narrow the intervals by sqrt(2)).
+
+    Raises
+    ------
+    ParameterError
+        Naming the input.
+    """
+    seen = []
+    for rec in inputs:
+        f = np.asarray(rec.g_N, dtype=float)
+        if not np.ptp(f) > 0:
+            raise ParameterError(f"{rec.file}: the force is constant ({f[0]:g} N): nothing "
+                                 "to identify from", arguments=("inputs",))
+        for other, of in seen:
+            if of.shape == f.shape and np.array_equal(of, f):
+                raise ParameterError(f"{rec.file}: holds the same samples as {other.file}: "
+                                     "the fit takes each recording as independent; give each "
+                                     "recording once", arguments=("inputs",))
+        seen.append((rec, f))

@@ -229,7 +229,11 @@ class IdentifyResult:
         """The spectral method run (freq unless only time ran): its per-recording fits,
         loads and paper's way are the JSON's; its parameters are the answer unless
         ``method`` is ``"sysid"``."""
-        return self.methods["freq"] if "freq" in self.methods else self.methods["time"]
+        if "freq" in self.methods:
+            return self.methods["freq"]
+        if "time" in self.methods:
+            return self.methods["time"]
+        return next(iter(self.methods.values()))      # the one method of a lever result
 
     @property
     def answer(self):

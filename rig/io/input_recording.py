@@ -1,10 +1,19 @@
 """The InputRecording: one recording to identify from, in SI, whatever it was read from.
 
 Made by the readers of :mod:`rig.io.inputs` (rig files, a lab's CSV, NWB,
-manifests), by :meth:`InputRecording.from_arrays` (a notebook's arrays,
-checked as a file is) and by :func:`from_rig_recording` (a simulation);
-:func:`periodic_design` checks a periodic experiment's layout (period,
-periods, realisation) for any of them. Units: SI (N, s, Hz).
+manifests, Aurora ``.ddf`` trials), by :meth:`InputRecording.from_arrays` (a
+notebook's arrays, checked as a file is) and by :func:`from_rig_recording` (a
+simulation, the lever's protocols included); :func:`periodic_design` checks a
+periodic experiment's layout (period, periods, realisation) for any of them.
+Units: SI (N, s, Hz, m).
+
+A recording made on the lever in length mode carries its imposed length,
+``length_m`` (lengthening positive): the length channel is itself the "length
+imposed" flag (:attr:`InputRecording.is_lever`), and such a recording's
+``load`` is ``Load.isometric()``, the lever being a clamp whose position is
+programmed (x held at 0 is the isometric rig; rig.theory.lever). Its stimuli may
+be none (a passive length perturbation); :func:`checked_length` checks the
+channel.
 """
 
 from __future__ import annotations
@@ -26,8 +35,8 @@ from rig.io.recording import Recording
 from rig.model.params import Load, Muscle
 from rig.theory.sampled import StimulusLayout
 
-__all__ = ["ARBITRARY_SUB", "InputRecording", "block_averaging", "from_rig_recording",
-           "periodic_design"]
+__all__ = ["ARBITRARY_SUB", "InputRecording", "block_averaging", "checked_length",
+           "from_rig_recording", "periodic_design"]
 
 #: The order of :meth:`InputRecording.from_arrays`'s arguments, told where one is misplaced.
 ORDER = "the arguments are from_arrays(force_N, fs_hz, stimulus_times_s, load)"
@@ -79,6 +88,14 @@ class InputRecording:
     experiment : str or None
         The experiment a lab's file belongs to (default: files with the same
         load and ``period_s`` form one; rig.identify.adequacy.linearity).
+    length_m : numpy.ndarray or None
+        The whole-muscle length change imposed by a lever in length mode, m,
+        one value per sample (lengthening positive), from the muscle's rest
+        before the first sample (a lab's file: its first sample's length is
+        subtracted, and kept as ``meta["length_origin_m"]``). Given, the
+        recording is a lever recording (:attr:`is_lever`): ``load`` is then
+        ``Load.isometric()``, and the stimuli may be none. None: a load's
+        recording (the force answers the stimuli alone).
     force_N, interval_s
         The old names of ``g_N`` and ``sample_interval_s``, kept for one
         release (0.2.x): read as properties, and taken as keywords by the
@@ -101,14 +118,15 @@ class InputRecording:
     periods: int | None = None
     realisation: int | None = None
     experiment: str | None = None
+    length_m: np.ndarray | None = None
 
     def __init__(self, file: str, g_N=None, sample_interval_s: float | None = None,
                  stimulus_times_s=None, load: Load | None = None, average_steps: int = 1,
                  step_s: float | None = None, source: str = "lab-csv",
                  truth: Muscle | None = None, meta: dict | None = None, warnings: tuple = (),
                  period_s: float | None = None, periods: int | None = None,
-                 realisation: int | None = None, experiment: str | None = None, *,
-                 force_N=None, interval_s: float | None = None) -> None:
+                 realisation: int | None = None, experiment: str | None = None,
+                 length_m=None, *, force_N=None, interval_s: float | None = None) -> None:
         g_N = g_N if force_N is None else force_N                  # the old names win
         sample_interval_s = sample_interval_s if interval_s is None else interval_s
         for name, value in (("g_N", g_N), ("sample_interval_s", sample_interval_s),
@@ -120,9 +138,14 @@ class InputRecording:
                   "average_steps": average_steps, "step_s": step_s, "source": source,
                   "truth": truth, "meta": {} if meta is None else meta, "warnings": warnings,
                   "period_s": period_s, "periods": periods, "realisation": realisation,
-                  "experiment": experiment}
+                  "experiment": experiment, "length_m": length_m}
         for name, value in values.items():
             object.__setattr__(self, name, value)
+
+    @property
+    def is_lever(self) -> bool:
+        """True for a lever recording in length mode (a length channel, ``length_m``)."""
+        return self.length_m is not None
 
     @property
     def force_N(self) -> np.ndarray:
@@ -140,9 +163,11 @@ class InputRecording:
                   f", periodic T {self.period_s:g} s x {self.periods}"
                   + ("" if self.realisation is None else f" (realisation {self.realisation})"))
         warned = f", {len(self.warnings)} warning(s)" if self.warnings else ""
+        where = (f"lever (length imposed, {np.ptp(self.length_m) * 1e3:.4g} mm peak to peak)"
+                 if self.is_lever else repr(self.load))
         return (f"<InputRecording {self.file!r} ({self.source}): {n} samples every {dt:g} s "
                 f"({n * dt:g} s), {np.size(self.stimulus_times_s)} stimuli, average_steps "
-                f"{self.average_steps}{design}{warned}\n {self.load!r}>")
+                f"{self.average_steps}{design}{warned}\n {where}>")
 
     @classmethod
     def from_arrays(cls, force_N, fs_hz: float, stimulus_times_s, load: Load, *,
@@ -150,7 +175,7 @@ class InputRecording:
                     period_s: float | None = None, periods: int | None = None,
                     realisation: int | None = None,
                     experiment: str | None = None,
-                    average_steps: int = 1) -> "InputRecording":
+                    average_steps: int = 1, length_m=None) -> "InputRecording":
         """A recording to identify from, given as arrays: checked exactly as a file is.
 
         Parameters
@@ -184,6 +209,12 @@ class InputRecording:
             average_steps)``, and the model takes the boxcar's gain: without
             it a block mean of 1 ms read as a point sample shifts the fitted
             delay by about -0.5 ms.
+        length_m : array_like, optional
+            The whole-muscle length change a lever imposed, m per sample
+            (lengthening positive, from the muscle's rest before the first
+            sample; :func:`checked_length`): a lever recording, whose ``load``
+            must be ``Load.isometric()`` (the lever is a programmed clamp) and
+            whose stimuli may be none (``[]``: a passive perturbation).
 
         Returns
         -------
@@ -239,14 +270,33 @@ class InputRecording:
             if isinstance(value, Load):
                 raise input_error(where, f"{label} is a rig.Load; allowed: an array ({ORDER})",
                                   arguments=(label,))
-        force, times = checked_samples(where, force_N, stimulus_times_s, force_label="force_N",
+        if length_m is not None and np.size(stimulus_times_s) == 0:     # a passive lever
+            force, _ = checked_samples(where, force_N, [0.0], force_label="force_N",
                                        stimuli_label="stimulus_times_s", at="index", base=0)
+            times = np.zeros(0)
+        else:
+            force, times = checked_samples(where, force_N, stimulus_times_s,
+                                           force_label="force_N",
+                                           stimuli_label="stimulus_times_s", at="index",
+                                           base=0)
+        length = None
+        if length_m is not None:
+            length = checked_length(where, length_m, force.size, "length_m", at="index",
+                                    base=0)
+            if not load.is_isometric:
+                raise input_error(where, f"length_m is given with load = {load!r}: a length "
+                                         "imposed by the lever and a spring or mass load "
+                                         "contradict; allowed with length_m: "
+                                         "rig.Load.isometric() (the lever in length mode)",
+                                  arguments=("load", "length_m"))
         design = periodic_design(where, float(interval), force.size, period_s=period_s,
                                  periods=periods, realisation=realisation,
                                  experiment=experiment)
         return cls(file=where, g_N=force, sample_interval_s=float(interval),
-                   stimulus_times_s=times, load=usable_load(where, load), source="arrays",
-                   meta=dict(meta or {}), **averaging, **design)
+                   stimulus_times_s=times,
+                   load=load if length is not None else usable_load(where, load),
+                   source="arrays", meta=dict(meta or {}), length_m=length, **averaging,
+                   **design)
 
     @property
     def n_samples(self) -> int:
@@ -286,6 +336,48 @@ class InputRecording:
         err = float(np.max(np.abs(pos * step - t))) if t.size else 0.0
         return StimulusLayout(self.n_samples - skip, self.sample_interval_s, sub,
                               pos - skip * sub, offset, block_steps=block), err
+
+
+def checked_length(where, length_m, n_samples: int, label: str = "length_m", *,
+                   at: str = "row", base: int = 1) -> np.ndarray:
+    """A lever's length channel, checked: one finite length per sample, m.
+
+    Parameters
+    ----------
+    where : str or os.PathLike
+        The input, first in every message.
+    length_m : array_like
+        Whole-muscle length change per sample, m (lengthening positive).
+    n_samples : int
+        The force's samples: the channel must have as many.
+    label, at, base
+        How messages name the channel and count its samples (as
+        rig.io.checks.checked_samples).
+
+    Returns
+    -------
+    numpy.ndarray
+        A float64 copy.
+
+    Raises
+    ------
+    ParameterError
+        ``{where}: ...``: not 1-D numbers, a length that differs from the
+        force's, a NaN or infinite sample.
+    """
+    try:
+        x = np.array(length_m, dtype=float)
+    except (TypeError, ValueError):
+        raise input_error(where, f"{label} is not an array of lengths in m",
+                          arguments=(label,)) from None
+    if x.ndim != 1 or x.size != n_samples:
+        raise input_error(where, f"{label} has shape {x.shape}; allowed: one length in m per "
+                                 f"force sample ({n_samples})", arguments=(label,))
+    bad = ~np.isfinite(x)
+    if bad.any():
+        raise input_error(where, f"{label} has a NaN or infinite sample ({at} "
+                                 f"{int(np.argmax(bad)) + base})", arguments=(label,))
+    return x
 
 
 def block_averaging(where, average_steps, interval_s: float) -> dict:
@@ -382,10 +474,21 @@ def from_rig_recording(rec: Recording, name: str, load: Load | None = None) -> I
     by a fit. ``load``: the load to use (default the recording's own; a file's
     is resolved against a manifest first). The one conversion behind both
     :func:`load_inputs` (rig files) and :func:`rig.identify.api.as_input`
-    (objects).
+    (objects). A lever recording in length mode (meta ``lever``, ``mode
+    "length"``: ``rig protocol impedance/workloop``) keeps its imposed length
+    ``x_m`` as ``length_m``; another lever mode (a release to force mode) is
+    refused.
     """
     meta = dict(rec.meta)
     lay = meta.get("periodic") if isinstance(meta.get("periodic"), dict) else {}
+    lever = meta.get("lever")
+    length = None
+    if isinstance(lever, dict):
+        if lever.get("mode") != "length":
+            raise input_error(name, f"is a lever recording in mode {lever.get('mode')!r}; "
+                                    "identify takes the lever in length mode only (the "
+                                    "length imposed all through)")
+        length = checked_length(name, rec.x_m, np.size(rec.g_N), "x_m")
     return InputRecording(file=name, g_N=np.asarray(rec.g_N, dtype=float),
                           sample_interval_s=float(rec.sample_interval_s),
                           stimulus_times_s=np.asarray(rec.stimulus_times_s, dtype=float),
@@ -393,4 +496,4 @@ def from_rig_recording(rec: Recording, name: str, load: Load | None = None) -> I
                           average_steps=int(meta.get("average_steps", 1)),
                           step_s=float(meta.get("dt_s", rec.sample_interval_s)), source="rig",
                           truth=rec.muscle, meta=meta, period_s=lay.get("period_s"),
-                          periods=lay.get("periods"))
+                          periods=lay.get("periods"), length_m=length)

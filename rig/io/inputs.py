@@ -30,6 +30,13 @@ Formats
   file whose samples are block means (rig.io.manifest). Where each
   input's load comes from, and which contradictions are refused:
   :mod:`rig.io.loads`.
+* **Lever recordings** (length imposed, :attr:`InputRecording.is_lever`): a rig
+  file whose meta says ``lever: {mode: "length"}`` (``rig protocol impedance``,
+  ``workloop``: ``x_m`` is the imposed length); a lab CSV with a ``length_m``
+  or ``length_mm`` column (rig.io.labcsv); an Aurora ``.ddf`` trial
+  (:func:`read_ddf_input`). Their load is ``Load.isometric()`` (the lever
+  clamps the muscle where it puts it); a load given for them must be
+  isometric or absent. A manifest may mix them with a load's recordings.
 * **NWB** (``.nwb``, optional extra ``[nwb]``): the layout read is in
   :mod:`rig.io.nwb`. A rig-written file (``rig twitch/response --format
   nwb``) carries its load, muscle, ``dt_s`` and ``average_steps`` in its rig
@@ -48,6 +55,8 @@ import os
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from rig.errors import ParameterError
 from rig.io.checks import (
     MIN_SAMPLES,
@@ -57,6 +66,7 @@ from rig.io.checks import (
     input_error,
     regular_file,
 )
+from rig.io.ddf import read_ddf
 from rig.io.identifiable import check_for_identify
 from rig.io.input_recording import (
     InputRecording,
@@ -72,7 +82,8 @@ from rig.io.recording import Recording
 from rig.model.params import Load, Muscle
 
 __all__ = ["MIN_SAMPLES", "InputRecording", "check_for_identify", "from_rig_recording",
-           "load_inputs", "periodic_design", "read_lab_csv", "read_nwb_input"]
+           "load_inputs", "periodic_design", "read_ddf_input", "read_lab_csv",
+           "read_nwb_input"]
 
 def _given(ke, M, D) -> dict:
     return {k: (v, f"the {k} given") for k, v in (("ke", ke), ("M", M), ("D", D))
@@ -109,13 +120,72 @@ def read_lab_csv(path, *, ke=None, M=None, D=None, stimulus_events_file=None,
     """
     p = Path(path)
     tab = read_lab_table(p, events_file=stimulus_events_file)
-    load = resolve_load(p, None, _given(ke, M, D) if given is None else given)
+    given = _given(ke, M, D) if given is None else given
     meta = {"time_origin_s": tab.time_origin_s, "force_column": tab.force_column,
             "stimulus_times": "exact" if tab.exact_times else "on samples"}
+    if tab.length_m is not None:
+        load = lever_load(p, given)
+        meta["length_origin_m"] = tab.length_origin_m
+    else:
+        load = resolve_load(p, None, given)
     return InputRecording(file=str(p), force_N=tab.force_N, interval_s=tab.interval_s,
                           stimulus_times_s=tab.stimulus_times_s, load=load, source="lab-csv",
-                          meta=meta, warnings=tab.warnings,
+                          meta=meta, warnings=tab.warnings, length_m=tab.length_m,
                           **block_averaging(p, average_steps, tab.interval_s))
+
+
+def lever_load(p, given: dict) -> Load:
+    """A lever recording's load, ``Load.isometric()``; a given load must agree (or be absent).
+
+    Raises
+    ------
+    ParameterError
+        Naming the file: a given ke, M or D other than the clamp (ke inf,
+        M = D = 0): a spring or mass and a length imposed contradict.
+    """
+    iso = Load.isometric()
+    for k, (v, where) in given.items():
+        if v != getattr(iso, k):
+            raise input_error(p, f"is a lever recording (its length imposed); {k} = {v:g} "
+                                 f"(SI) from {where} contradicts it: leave the load out for a "
+                                 "lever's files (or give ke = inf)")
+    return iso
+
+
+def read_ddf_input(path, *, given: dict | None = None) -> InputRecording:
+    """An Aurora ``.ddf`` trial (rig.io.ddf.read_ddf) as a lever recording to identify from.
+
+    The force is the measured mN channel and the length the measured mm
+    channel (both in SI), the length from its first sample's (kept as
+    ``meta["length_origin_m"]``: the muscle's rest); the stimuli are the
+    ``Stim`` column's rising edges, onset k at ``k / fs`` (a pulse several
+    samples wide is one stimulus). ``meta["force_baseline_N"]``: the mean force
+    before the first stimulus (the whole record when there is none); identify
+    fits the force's offset itself.
+
+    Raises
+    ------
+    ParameterError
+        Naming the file: rig.io.ddf.read_ddf's refusals, a given load that is
+        not the lever's clamp.
+    """
+    p = Path(path)
+    d = read_ddf(p)
+    load = lever_load(p, {} if given is None else given)
+    stim = np.asarray(d.stimulus, dtype=int)
+    onsets = np.flatnonzero((stim == 1) & (np.concatenate([[0], stim[:-1]]) == 0))
+    interval = 1.0 / float(d.sample_frequency_hz)
+    check_interval(p, interval, "Sample Frequency")
+    force, _ = checked_samples(p, d.force_N, [0.0], force_label="force channel (mN)",
+                               stimuli_label="Stim column")
+    length = np.asarray(d.length_m, dtype=float)
+    before = force[:onsets[0]] if onsets.size and onsets[0] > 0 else force
+    meta = {"format": f"ddf {d.version}", "length_origin_m": float(length[0]),
+            "force_baseline_N": float(np.mean(before)), "stimulus_times": "rising edges",
+            "comments": d.comments}
+    return InputRecording(file=str(p), g_N=force, sample_interval_s=interval,
+                          stimulus_times_s=onsets * interval, load=load, source="ddf",
+                          meta=meta, length_m=length - length[0])
 
 
 def read_nwb_input(path, *, ke=None, M=None, D=None, force_series=None,
@@ -160,6 +230,8 @@ def read_nwb_input(path, *, ke=None, M=None, D=None, force_series=None,
 
 
 def _from_rig(p: Path, rec: Recording, given: dict) -> InputRecording:
+    if isinstance(rec.meta.get("lever"), dict):                 # a lever's protocol run
+        return from_rig_recording(rec, str(p), lever_load(p, given))
     return from_rig_recording(rec, str(p), resolve_load(p, rec.load, given))
 
 
@@ -185,8 +257,10 @@ def _read_one(p: Path, *, given, force_series, stimulus_events,
     if suffix == ".nwb":
         return read_nwb_input(p, force_series=force_series, stimulus_events=stimulus_events,
                               given=given)
-    raise input_error(p, f"unknown format {p.suffix!r}; allowed: .csv, .npz, .nwb, .toml "
-                         "(manifest)")
+    if suffix == ".ddf":
+        return read_ddf_input(p, given=given)
+    raise input_error(p, f"unknown format {p.suffix!r}; allowed: .csv, .npz, .nwb, .ddf, "
+                         ".toml (manifest)")
 
 
 def _with_averaging(rec: InputRecording, e) -> InputRecording:
@@ -225,8 +299,8 @@ def load_inputs(paths, *, ke: float | None = None, M: float | None = None,
     Parameters
     ----------
     paths : sequence of str or os.PathLike
-        Rig NPZ/CSV, lab CSV, NWB files and TOML manifests (expanded in
-        place; rig.io.manifest).
+        Rig NPZ/CSV, lab CSV, NWB files, Aurora ``.ddf`` trials and TOML
+        manifests (expanded in place; rig.io.manifest).
     ke, M, D : float, optional
         The load, SI (N/m, kg, N*s/m; ``math.inf`` isometric), for every
         input that carries none of its own (a lab CSV, a foreign NWB file,

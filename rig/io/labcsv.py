@@ -23,6 +23,12 @@ The stimuli are given in one of three ways:
   (``stimulus_events_file = "x_events.csv"``): a header ``stimulus_time_s``
   and one time per row, on the clock of ``time_s``.
 
+A lever's recording in length mode adds the imposed length, one column of
+``length_m`` (m) or ``length_mm`` (mm), lengthening positive. Its first sample's
+length is the muscle's rest (the reader subtracts it and keeps it as
+``length_origin_m``), and its stimuli may be none: the stimulus column all 0,
+or no stimulus column at all (a passive length perturbation).
+
 Every value is a plain decimal number (``1.5``, ``-2e-3``; ``nan`` and ``inf``
 are read so that they can be refused by name); ``1_0`` or ``0x10`` are not
 numbers. Times are read as decimals and the first sample's time is subtracted
@@ -61,7 +67,9 @@ __all__ = ["EVENTS_COLUMN", "LabTable", "read_lab_table"]
 #: The column (and the events file's header) of exact stimulus times, s.
 EVENTS_COLUMN = "stimulus_time_s"
 _FORCE_COLUMNS = ("force_N", "force_g")
-_KNOWN = ("time_s", *_FORCE_COLUMNS, "stimulus", EVENTS_COLUMN)
+#: A lever's length column -> its unit's factor to m.
+LENGTH_COLUMNS = {"length_m": 1.0, "length_mm": 1e-3}
+_KNOWN = ("time_s", *_FORCE_COLUMNS, "stimulus", EVENTS_COLUMN, *LENGTH_COLUMNS)
 #: A plain decimal number, or nan/inf (refused later by name).
 _NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)",
                      re.IGNORECASE)
@@ -88,6 +96,11 @@ class LabTable:
         ``"force_N"`` or ``"force_g"``.
     warnings : tuple of str
         What the reader noticed but accepted (stimuli on a coarse clock).
+    length_m : numpy.ndarray or None
+        A lever's imposed length change per sample from the first sample's, m
+        (None: no length column).
+    length_origin_m : float or None
+        The first sample's length, m, subtracted from ``length_m``.
     """
 
     force_N: np.ndarray
@@ -97,6 +110,8 @@ class LabTable:
     time_origin_s: float
     force_column: str
     warnings: tuple = field(default_factory=tuple)
+    length_m: np.ndarray | None = None
+    length_origin_m: float | None = None
 
 
 def _lines(p: Path) -> list[str]:
@@ -164,14 +179,19 @@ def read_lab_table(path, *, events_file=None) -> LabTable:
     header = [h.strip() for h in lines[i].split(",")]
     stim_cols = [h for h in header if h in ("stimulus", EVENTS_COLUMN)]
     force_col = [h for h in header if h in _FORCE_COLUMNS]
+    length_col = [h for h in header if h in LENGTH_COLUMNS]
     want = "no stimulus column" if events_file is not None else "stimulus or stimulus_time_s"
+    stim_ok = (len(stim_cols) == 0 if events_file is not None
+               else len(stim_cols) == 1 or (len(stim_cols) == 0 and len(length_col) == 1))
     if (len(set(header)) != len(header) or any(h not in _KNOWN for h in header)
-            or header.count("time_s") != 1 or len(force_col) != 1
-            or len(stim_cols) != (0 if events_file is not None else 1)):
+            or header.count("time_s") != 1 or len(force_col) != 1 or len(length_col) > 1
+            or not stim_ok):
         raise input_error(p, f"has the columns {','.join(header)!r}; expected time_s, force_N "
                              f"(or force_g) and {want}"
                              + ("" if events_file is not None else
-                                " (or neither, with stimulus_events_file in a manifest)"))
+                                " (or neither, with stimulus_events_file in a manifest, or "
+                                "with a lever's length column)")
+                             + ", and at most one length column (length_m or length_mm)")
     rows = _data_lines(lines, i + 1)
     if not rows:
         raise input_error(p, "has a header but no samples")
@@ -225,7 +245,7 @@ def read_lab_table(path, *, events_file=None) -> LabTable:
         stim = np.array([float(v) for v in col["stimulus"]])
         if np.any(~np.isfinite(stim)) or np.any(stim < 0) or np.any(stim != np.round(stim)):
             raise input_error(p, "column stimulus must hold whole numbers of stimuli >= 0")
-        if stim.sum() == 0:
+        if stim.sum() == 0 and not length_col:
             raise input_error(p, "has no stimuli (the stimulus column is all 0)")
         if stim.sum() > STIMULUS_RATE_HZ[1] * t.size * interval:     # before np.repeat
             check_rate(p, int(min(stim.sum(), 2 ** 62)), t.size * interval)
@@ -241,6 +261,8 @@ def read_lab_table(path, *, events_file=None) -> LabTable:
                         "the lack-of-fit test hardly sees it (the timing error passes for "
                         "noise); give exact times (a stimulus_time_s column, or "
                         "stimulus_events_file in a manifest)",)
+    elif not stim_cols and events_file is None:          # a lever's, without stimuli
+        times, label, exact = np.zeros(0), "no stimulus column", True
     else:
         if ev >= 0:
             where, texts, label = p, col[EVENTS_COLUMN], f"column {EVENTS_COLUMN}"
@@ -253,11 +275,26 @@ def read_lab_table(path, *, events_file=None) -> LabTable:
                       f"force of {p.name} (time_s from {col['time_s'][0]} s)")
         exact = True
     force_N = units.force_to_si(force) if force_col[0] == "force_g" else force
-    force_N, times = checked_samples(p, force_N, times, force_label=f"column {force_col[0]}",
+    length, origin_m = None, None
+    if length_col:
+        raw = np.array([float(v) for v in col[length_col[0]]]) * LENGTH_COLUMNS[length_col[0]]
+        bad = ~np.isfinite(raw)
+        if bad.any():
+            raise input_error(p, f"column {length_col[0]} has a NaN or infinite sample "
+                                 f"(row {int(np.argmax(bad)) + 1})")
+        origin_m = float(raw[0])
+        length = raw - origin_m
+    if length is not None and times.size == 0:             # a passive lever: no stimuli
+        force_N, _ = checked_samples(p, force_N, [0.0], force_label=f"column {force_col[0]}",
                                      stimuli_label=label)
+    else:
+        force_N, times = checked_samples(p, force_N, times,
+                                         force_label=f"column {force_col[0]}",
+                                         stimuli_label=label)
     return LabTable(force_N=force_N, interval_s=interval, stimulus_times_s=times,
                     exact_times=exact, time_origin_s=float(origin),
-                    force_column=force_col[0], warnings=warnings)
+                    force_column=force_col[0], warnings=warnings, length_m=length,
+                    length_origin_m=origin_m)
 
 
 def _events_file(path):

@@ -1,0 +1,156 @@
+"""The lever method's answer: estimates per parameter (or why not), diagnostics, the result.
+
+:func:`identify_lever` is what :func:`rig.identify.identify` runs on lever
+recordings (rig.identify.lever.design says which parameters they identify):
+the grid start (:mod:`.start`), the least-squares fit (:mod:`.fit`), then each
+of ki, kp, B, C, beta and k (Eq. 16) as an Estimate with its 95 % interval,
+or null with its reason; the lack-of-fit verdict per recording (no answer
+below p = 0.001 unless ``allow_misfit``, as the adequacy rule); the
+isometric regime's combinations (the unordered rates, ki C/B) in
+``diagnostics["lever"]["combinations"]``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from rig.identify.lever.design import as_lever_data, regime_of
+from rig.identify.lever.fit import LACK_OF_FIT_P, PRECISION, REGIMES, Z95, fit_lever
+from rig.identify.lever.result import LeverIdentifyResult
+from rig.identify.lever.start import grid_start
+from rig.identify.result import Estimate, MethodResult
+from rig.model import units
+
+__all__ = ["METHOD", "identify_lever"]
+
+#: The method's name in the result (``method`` and ``methods``).
+METHOD = "lever-time"
+
+_PASSIVE_WHY = ("no stimuli in any recording: the force answers the length alone, Hx = ki "
+                "(B s + kp)/(B s + kp + ki), in which C and beta do not appear")
+_ISO_WHY = ("the length is held in every recording: the force is the isometric twitch "
+            "Hu = (ki C/B)/((s + alpha)(s + beta)) alone, which gives the unordered rates "
+            "{(kp + ki)/B, beta} and ki C/B only (diagnostics.lever.combinations); a length "
+            "that varies tells them apart")
+
+
+def _estimate(fit, name: str) -> Estimate:
+    return Estimate(fit.values[name], fit.interval(name))
+
+
+def _k_estimate(fit) -> Estimate:
+    """k = ki kp/(ki + kp) (Eq. 16), its interval by the delta method on the logs."""
+    ki, kp = fit.values["ki"], fit.values["kp"]
+    g = np.array([kp / (ki + kp), ki / (ki + kp), 0.0][:3])
+    cov = fit.log_cov[:3, :3]
+    sd = max(math.sqrt(max(float(g @ cov @ g), 0.0)), PRECISION / Z95)
+    k = ki * kp / (ki + kp)
+    return Estimate(k, (k * math.exp(-Z95 * sd), k * math.exp(Z95 * sd)))
+
+
+def _parameters(fit, regime: str, refused: str | None) -> dict:
+    names = ("ki", "kp", "B", "C", "beta", "k")
+    if refused is not None:
+        return {n: Estimate.null(refused) for n in names}
+    if regime == "isometric":
+        return {n: Estimate.null(_ISO_WHY) for n in names}
+    out = {n: (_estimate(fit, n) if n in REGIMES[regime] else Estimate.null(_PASSIVE_WHY))
+           for n in names[:5]}
+    out["k"] = _k_estimate(fit)
+    return out
+
+
+def _combinations(fit) -> dict:
+    if fit.regime != "isometric":
+        return {}
+    g = fit.values["G"]
+    gi = fit.interval("G")
+    return {"rates_per_s_unordered": [{"value": fit.values[r], "ci95": list(fit.interval(r))}
+                                      for r in ("r1", "r2")],
+            "ki_C_over_B_g_per_s": {"value": units.force_from_si(g),
+                                    "ci95": [units.force_from_si(gi[0]),
+                                             units.force_from_si(gi[1])]},
+            "note": "the rates are unordered: either may be beta"}
+
+
+def identify_lever(inputs, *, allow_misfit: bool = False, progress=None) -> LeverIdentifyResult:
+    """Fit the lever recordings (checked InputRecordings, all ``is_lever``) jointly.
+
+    Returns
+    -------
+    LeverIdentifyResult
+        ``ok`` False when the fit did not converge or a recording's lack-of-fit
+        test rejects the model (and ``allow_misfit`` is False): then every
+        parameter is null with the reason.
+    """
+    t0 = time.perf_counter()
+    regime = regime_of(inputs)
+    datas = [as_lever_data(r) for r in inputs]
+    start = grid_start(datas, regime)
+    if progress is not None:
+        progress(1, 3)
+    messages = []
+    if not start:
+        refused = "no start: no grid cell of the two rates gives a physical muscle"
+        params = _parameters(None, regime, refused)
+        mres = MethodResult(name=METHOD, ok=False, parameters=params, per_recording=(),
+                            loads_used={}, diagnostics={"messages": [refused]})
+        return LeverIdentifyResult(ok=False, method=METHOD, methods={METHOD: mres},
+                                   paper_way=_no_paper(), diagnostics={"messages": [refused]},
+                                   analyses=(None, tuple(datas)),
+                                   timing_s={"total_s": time.perf_counter() - t0})
+    fit = fit_lever(datas, regime, start)
+    if progress is not None:
+        progress(2, 3)
+    rejected = [(d.name, lf) for d, lf in zip(datas, fit.lack_of_fit) if lf["rejected"]]
+    refused = None
+    if not fit.success:
+        refused = f"the lever fit did not converge ({fit.message})"
+    elif rejected and not allow_misfit:
+        name, lf = rejected[0]
+        refused = (f"{name}: the model does not fit within the noise (lack of fit p = "
+                   f"{lf['p']:.3g} < {LACK_OF_FIT_P:g}; residual variance "
+                   f"{lf['variance_ratio']:.3g} times the second-difference noise estimate; "
+                   "coloured noise reads so too); allow_misfit=True gives the answer anyway")
+    elif rejected:
+        messages.append(f"{len(rejected)} recording(s) fail the lack-of-fit test; the answer "
+                        "is given because allow_misfit=True (its intervals carry the "
+                        "residual's scale)")
+    if refused:
+        messages.append(refused)
+    ok = refused is None
+    params = _parameters(fit, regime, refused)
+    worst = min(fit.lack_of_fit, key=lambda lf: lf["p"])
+    lof = {"test": "residual variance against the second-difference noise estimate "
+                   "(one-sided z, white noise)", "p": worst["p"], "threshold": LACK_OF_FIT_P,
+           "rejected": bool(rejected)}
+    recs = [{"file": d.name, "source": r.source, "samples": d.n,
+             "interval_s": r.sample_interval_s, "stimuli": int(np.size(d.stimulus_times_s)),
+             "length_peak_to_peak_mm": float(np.ptp(d.x_m)) * 1e3, "sampling": d.sampling,
+             "offset_N": off, "residual_sd_N": rsd, "noise_sd_N": nsd, "lack_of_fit": lf}
+            for d, r, off, rsd, nsd, lf in zip(datas, inputs, fit.offsets_N, fit.residual_sd_N,
+                                               fit.noise_sd_N, fit.lack_of_fit)]
+    lever = {"regime": regime, "identified": list(REGIMES[regime]) if regime != "isometric"
+             else [], "combinations": _combinations(fit) if ok else {},
+             "model": "F = Hx X + Hu U + F0 (rig.theory.lever); stepped: MuJoCo's lever map "
+                      "(rig.theory.lever_map) for rig recordings sampled every step",
+             "start": {k: v for k, v in start.items() if k != "offsets"},
+             "converged": fit.success}
+    diag = {"messages": messages, "lack_of_fit": lof, "misfit_rejected": bool(rejected),
+            "allow_misfit": bool(allow_misfit), "recordings": recs, "lever": lever,
+            "adequacy": {"rejected": not ok, "reasons": [refused] if refused else []}}
+    mres = MethodResult(name=METHOD, ok=ok, parameters=params, per_recording=(), loads_used={},
+                        diagnostics=diag)
+    if progress is not None:
+        progress(3, 3)
+    return LeverIdentifyResult(ok=ok, method=METHOD, methods={METHOD: mres},
+                               paper_way=_no_paper(), diagnostics=diag,
+                               analyses=(fit, tuple(datas)),
+                               timing_s={"total_s": time.perf_counter() - t0})
+
+
+def _no_paper() -> dict:
+    return {"available": False, "reason": "lever recordings: the paper's lines need loads"}

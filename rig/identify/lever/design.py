@@ -1,0 +1,116 @@
+"""What a set of lever recordings can identify, and what is refused before any work.
+
+With the length x imposed and stimuli u, F = Hx X + Hu U (rig.theory.lever):
+
+* a length that varies, no stimuli anywhere: Hx = ki (B s + kp)/(B s + kp + ki)
+  alone, so ki, kp and B (regime ``"passive"``); C and beta never enter the
+  force (null, with that reason);
+* stimuli, the length held in every recording: Hu = (ki C/B)/((s + alpha)(s + beta))
+  alone (the isometric twitch, Eq. 8 as ke -> inf), symmetric in its rates:
+  the unordered pair {alpha, beta} (alpha = (kp + ki)/B, Eq. 11) and the gain
+  ki C/B only (regime ``"isometric"``); each of the five is null with that reason;
+* a length that varies and stimuli (in one recording or across several of one
+  preparation): Hx gives ki, kp, B, so alpha; Hu's two rates are then told
+  apart and C follows from its gain: all five (regime ``"five"``).
+
+A length is held when its peak-to-peak is below :data:`LENGTH_HELD_M`.
+
+Refused (ParameterError, the CLI's exit 2): nothing to identify from (no
+length variation and no stimuli), a recording without 3 samples of length,
+lever and load recordings mixed (a joint fit of the two kinds is not built:
+give them to two identify calls), ``fix`` or ``method="sysid"`` on lever
+recordings (not built).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rig.errors import ParameterError
+from rig.identify.lever.model import LeverData
+
+__all__ = ["LENGTH_HELD_M", "as_lever_data", "check_lever_options", "regime_of"]
+
+#: A length channel whose peak-to-peak is below this is held, m (1 nm: below any lever's
+#: resolution, and 1e-5 of the project's smallest perturbation, 0.1 mm rms).
+LENGTH_HELD_M = 1e-9
+#: Integrators whose lever update rig.theory.lever_map writes down.
+_MAPPED = ("implicitfast", "implicit")
+
+
+def _varies(rec) -> bool:
+    return float(np.ptp(rec.length_m)) >= LENGTH_HELD_M
+
+
+def regime_of(inputs) -> str:
+    """``"five"``, ``"passive"`` or ``"isometric"`` for checked lever inputs (module doc).
+
+    Raises
+    ------
+    ParameterError
+        No recording's length varies and none has stimuli.
+    """
+    moves = any(_varies(r) for r in inputs)
+    stimulated = any(np.size(r.stimulus_times_s) for r in inputs)
+    if moves and stimulated:
+        return "five"
+    if moves:
+        return "passive"
+    if stimulated:
+        return "isometric"
+    names = ", ".join(r.file for r in inputs)
+    raise ParameterError(f"{names}: the length is held (peak to peak below "
+                         f"{LENGTH_HELD_M:g} m) and there are no stimuli: nothing to identify "
+                         "from; allowed: a length that varies (ki, kp, B), stimuli (the "
+                         "isometric rates and gain), or both (all five)",
+                         arguments=("inputs",))
+
+
+def check_lever_options(inputs, *, method: str, fix: dict) -> None:
+    """Refuse what the lever path does not do, before any work (module doc).
+
+    Raises
+    ------
+    ParameterError
+        A mix of lever and load recordings, ``method="sysid"``, a held
+        parameter (``fix``).
+    """
+    lever = [r.file for r in inputs if r.is_lever]
+    loads = [r.file for r in inputs if not r.is_lever]
+    if loads:
+        raise ParameterError(f"{lever[0]} is a lever recording (its length imposed) and "
+                             f"{loads[0]} a load's: a joint fit of the two kinds is not built "
+                             "yet; give the lever recordings and the load recordings to two "
+                             "identify calls", arguments=("inputs",))
+    if method == "sysid":
+        raise ParameterError('method="sysid" is not built for lever recordings; allowed: '
+                             '"time" (the lever\'s time method; "freq" and "both" run it too)',
+                             arguments=("method",))
+    if fix:
+        raise ParameterError(f"fix = {sorted(fix)} is not built for lever recordings; the "
+                             "lever's time method fits what the recordings identify",
+                             arguments=("fix",))
+    for r in inputs:
+        if r.n_samples < 3:
+            raise ParameterError(f"{r.file}: has {r.n_samples} samples; the lever's fit "
+                                 "needs at least 3", arguments=("inputs",))
+
+
+def as_lever_data(rec) -> LeverData:
+    """The fit's view of one lever InputRecording: the stepped model for a rig recording.
+
+    A rig recording sampled every step (``average_steps`` 1, ``dt_s`` the
+    sample interval, an integrator rig.theory.lever_map covers) gets MuJoCo's
+    lever map (``"stepped"``); every other recording the closed form.
+    """
+    t = np.arange(rec.n_samples) * rec.sample_interval_s
+    meta = rec.meta or {}
+    integrator = str(meta.get("integrator", "implicitfast"))
+    stepped = (rec.source == "rig" and rec.average_steps == 1 and rec.step_s is not None
+               and abs(rec.step_s - rec.sample_interval_s) <= 1e-9 * rec.sample_interval_s
+               and integrator in _MAPPED)
+    return LeverData(name=rec.file, t_s=t, x_m=np.asarray(rec.length_m, dtype=float),
+                     force_N=np.asarray(rec.g_N, dtype=float),
+                     stimulus_times_s=np.sort(np.asarray(rec.stimulus_times_s, dtype=float)),
+                     sampling="stepped" if stepped else "closed",
+                     step_s=float(rec.step_s) if stepped else None, integrator=integrator)

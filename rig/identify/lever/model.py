@@ -1,0 +1,140 @@
+"""The sampled model of a lever recording: force from the imposed length and the stimuli.
+
+F = Hx(s) X(s) + Hu(s) U(s) + F0 (rig.theory.lever; Eq. 1 of
+/work/shared/paper/EQUATIONS.md with the whole-muscle length x imposed), with
+
+    Hx = ki (B s + kp)/(B s + kp + ki),   Hu = ki C/((s + beta)(B s + kp + ki)),
+
+the muscle at rest at x = 0 before the first sample, and F0 the force's
+unknown offset (a nuisance parameter). Two samplings of it:
+
+* ``"closed"`` (:func:`force_closed`): rig.theory.lever.force_imposed, exact
+  for x linear between the samples (a first-order hold) and for stimuli at
+  any time: the model of a lab's recording (and of the independent generator);
+* ``"stepped"`` (:func:`force_stepped`): the exact discrete map of MuJoCo's
+  lever update, rig.theory.lever_map.length_map, for a rig recording (its
+  samples one per step, ``average_steps`` 1): the rig's own step error is then
+  in the model, so that noise-free recordings come back to round-off.
+
+The stepped map is run as a cascade: the activation a (one first-order lag),
+then the node (x1, v1) driven by x, a and the stimuli, mode by mode (its two
+eigenvalues, ~1 - alpha dt and ~0, are far apart), each mode one
+scipy.signal.lfilter pass: O(n) per evaluation, no Python loop over steps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+
+from rig.errors import ParameterError
+from rig.model.params import Muscle
+from rig.theory.lever import force_imposed, force_impulses
+from rig.theory.lever_map import length_map
+
+__all__ = ["LeverData", "force_closed", "force_stepped", "force_isometric", "predict"]
+
+
+@dataclass(frozen=True, eq=False)
+class LeverData:
+    """One lever recording as the fit sees it (SI).
+
+    Attributes
+    ----------
+    name : str
+        The recording (its file).
+    t_s : numpy.ndarray
+        Sample times from the first sample, s.
+    x_m : numpy.ndarray
+        Imposed length change per sample, m (rest at 0 before t_s[0]).
+    force_N : numpy.ndarray
+        Measured force per sample, N.
+    stimulus_times_s : numpy.ndarray
+        Stimulus times, s (may be empty).
+    sampling : {"closed", "stepped"}
+        Which model samples it (module docstring).
+    step_s : float or None
+        The rig's step (``"stepped"``), s.
+    integrator : str
+        MuJoCo's integrator of a rig recording (``"stepped"``).
+    """
+
+    name: str
+    t_s: np.ndarray
+    x_m: np.ndarray
+    force_N: np.ndarray
+    stimulus_times_s: np.ndarray
+    sampling: str = "closed"
+    step_s: float | None = None
+    integrator: str = "implicitfast"
+
+    @property
+    def n(self) -> int:
+        """Samples."""
+        return int(self.force_N.size)
+
+
+def force_closed(muscle: Muscle, data: LeverData) -> np.ndarray:
+    """F - F0 at the samples by the closed form (first-order hold, stimuli anywhere), N."""
+    return force_imposed(muscle, data.t_s, data.x_m, data.stimulus_times_s)
+
+
+def _counts(data: LeverData) -> np.ndarray:
+    """Stimuli per step of a rig recording (its stimuli are on the step grid)."""
+    k = np.round(np.asarray(data.stimulus_times_s) / data.step_s).astype(np.int64)
+    k = k[(k >= 0) & (k < data.n)]
+    return np.bincount(k, minlength=data.n).astype(float)
+
+
+def force_stepped(muscle: Muscle, data: LeverData) -> np.ndarray:
+    """F - F0 by MuJoCo's lever map (rig.theory.lever_map, length mode), N.
+
+    Row k is the state before step k (the engine's convention): z_0 at rest
+    with a_0 = the stimuli of step 0, z_{k+1} = A z_k + b_x x_k + b_u c_{k+1},
+    F_k = ki (x_k - x1_k). Equal to rig.theory.lever_map.run_lever_map's force
+    to round-off (tests/identify/test_lever_model.py).
+    """
+    if data.step_s is None:
+        raise ParameterError(f"{data.name}: the stepped model needs the rig's step dt_s",
+                             arguments=("step_s",))
+    lmap = length_map(muscle, data.step_s, data.integrator)
+    A, bx = lmap.A, lmap.b_in
+    bu = lmap.dmap.b * lmap.dmap.impulse_control
+    c = _counts(data)
+    # activation: a_0 = c_0, a_k = A_aa a_{k-1} + bu_a c_k
+    w = bu[2] * c
+    w[0] = c[0]
+    a = scipy.signal.lfilter([1.0], [1.0, -A[2, 2]], w)
+    # node: s_{k+1} = A_ss s_k + g_k, g_k = A_sa a_k + bx_s x_k + bu_s c_{k+1}, s_0 = 0
+    nxt = np.append(c[1:], 0.0)
+    g = (np.outer(A[:2, 2], a) + np.outer(bx[:2], data.x_m) + np.outer(bu[:2], nxt))
+    lam, V = np.linalg.eig(A[:2, :2])
+    q = np.linalg.solve(V, g.astype(complex))
+    x1 = np.zeros(data.n)
+    for i in range(2):
+        qi = scipy.signal.lfilter([0.0, 1.0], [1.0, -lam[i]], q[i])
+        x1 += (V[0, i] * qi).real
+    return muscle.ki * (data.x_m - x1)
+
+
+def force_isometric(gain: float, r1: float, r2: float, data: LeverData) -> np.ndarray:
+    """F - F0 at a held length: the stimuli's twitches G E(r1, r2, t), N (G = ki C/B).
+
+    Hu = (ki C/B)/((s + beta)(s + alpha)) is symmetric in its two rates: with
+    the length held, only G and the unordered pair {alpha, beta} are seen.
+    Built on a muscle with B = 1, ki = kp = r1/2 (alpha = r1), beta = r2, by the
+    closed form whatever the sampling: the stepped map's node mass depends on
+    ki and kp apart, which a held length cannot tell (its step error, O(alpha
+    dt), stays in this model).
+    """
+    surrogate = Muscle(ki=r1 / 2.0, kp=r1 / 2.0, B=1.0, C=2.0 * gain / r1, beta=r2)
+    return force_impulses(surrogate, data.stimulus_times_s, data.t_s)
+
+
+def predict(muscle: Muscle, data: LeverData, offset_N: float = 0.0) -> np.ndarray:
+    """The model's force at the recording's samples: its sampling's F plus the offset, N."""
+    f = force_stepped(muscle, data) if data.sampling == "stepped" else force_closed(muscle,
+                                                                                   data)
+    return f + offset_N

@@ -1,0 +1,115 @@
+"""Starting values for the lever fit: linear least squares over a grid of the two rates.
+
+With alpha = (kp + ki)/B and beta fixed, the model of rig.identify.lever.model is
+linear in what is left (rig.theory.lever's impulse responses):
+
+    F = ki x - (ki^2/B) y_alpha + G (s_beta - s_alpha)/(alpha - beta) + F0,
+
+y_alpha the first-order-hold filter of x at rate alpha (y' = -alpha y + x),
+s_r = sum_k e^(-r (t - t_k)) over the stimuli t_k <= t, and G = ki C/B
+(Hu = G/((s + alpha)(s + beta))). Each grid cell is one linear solve; the best
+cell gives ki = a, B = ki^2/b, kp = alpha B - ki, C = G B/ki. The grid: 16 rates
+log-spaced over [0.5, 5000] 1/s, which holds every muscle of the project
+(plantaris alpha 75, beta 13 1/s) with room.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.signal
+
+__all__ = ["GRID_PER_S", "fo_hold", "exp_train", "grid_start"]
+
+#: The rates tried, 1/s.
+GRID_PER_S = np.geomspace(0.5, 5000.0, 16)
+#: The start's linear solves use every m-th sample, m chosen to keep about this many rows.
+ROWS = 8000
+
+
+def fo_hold(t: np.ndarray, x: np.ndarray, rate: float) -> np.ndarray:
+    """y with y' = -rate y + x, y(t0) = 0, x linear between samples (uniform t), exactly."""
+    h = float(t[1] - t[0]) if t.size > 1 else 1.0
+    z = rate * h
+    e = np.exp(-z)
+    phi1 = -np.expm1(-z) / z
+    phi2 = (z + np.expm1(-z)) / z**2 if z > 1e-2 else 0.5 - z / 6 + z**2 / 24 - z**3 / 120
+    drive = h * phi1 * x[:-1] + h * phi2 * np.diff(x)
+    y = np.zeros_like(x)
+    y[1:] = scipy.signal.lfilter([1.0], [1.0, -e], drive)
+    return y
+
+
+def exp_train(t: np.ndarray, stimuli: np.ndarray, rate: float) -> np.ndarray:
+    """s(t_j) = sum over t_k <= t_j of e^(-rate (t_j - t_k)), uniform t, stimuli anywhere."""
+    h = float(t[1] - t[0])
+    j = np.searchsorted(t, stimuli, side="left")       # first sample at or after each
+    keep = j < t.size
+    w = np.zeros_like(t)
+    np.add.at(w, j[keep], np.exp(-rate * (t[j[keep]] - stimuli[keep])))
+    return scipy.signal.lfilter([1.0], [1.0, -np.exp(-rate * h)], w)
+
+
+def _solve(columns, f):
+    A = np.column_stack(columns)
+    coef, *_ = np.linalg.lstsq(A, f, rcond=None)
+    r = f - A @ coef
+    return coef, float(r @ r)
+
+
+def grid_start(datas, regime: str) -> dict:
+    """Starting values (SI) for ``regime`` ("five", "passive", "isometric") on the recordings.
+
+    Returns the best grid cell's ``ki``, ``kp``, ``B``, ``C``, ``beta`` (those the
+    regime has) or, for "isometric", ``G``, ``r1``, ``r2``; and ``offsets``, one
+    F0 per recording. Cells whose linear solve gives a non-physical muscle
+    (ki, B or kp <= 0) are skipped.
+    """
+    best = None
+    rates = GRID_PER_S
+    pairs = ([(a, None) for a in rates] if regime == "passive" else
+             [(a, b) for a in rates for b in rates if regime == "five" or b > a])
+    ys = {a: [fo_hold(d.t_s, d.x_m, a) for d in datas] for a in rates} \
+        if regime != "isometric" else {}
+    ss = {r: [exp_train(d.t_s, d.stimulus_times_s, r) for d in datas] for r in rates} \
+        if regime != "passive" else {}
+    n_rec = len(datas)
+    f = np.concatenate([d.force_N for d in datas])
+    rows = slice(None, None, max(1, f.size // ROWS))      # the start needs no more rows
+    f = f[rows]
+    ones = [np.concatenate([np.full(d.n, float(i == j)) for j, d in enumerate(datas)])[rows]
+            for i in range(n_rec)]
+    for a, b in pairs:
+        if regime != "isometric" and b is not None and abs(a - b) < 1e-9 * a:
+            continue
+        cols = list(ones)
+        if regime != "isometric":
+            cols += [np.concatenate([d.x_m for d in datas])[rows],
+                     np.concatenate(ys[a])[rows]]
+        if regime != "passive":
+            cols.append(np.concatenate([(sb - sa) / (a - b)
+                                        for sa, sb in zip(ss[a], ss[b])])[rows])
+        coef, rss = _solve(cols, f)
+        if regime == "isometric":
+            G = coef[n_rec]
+            if G <= 0:
+                continue
+            cand = {"G": G, "r1": a, "r2": b}
+        else:
+            ki, bb = coef[n_rec], -coef[n_rec + 1]
+            if ki <= 0 or bb <= 0:
+                continue
+            B = ki**2 / bb
+            kp = a * B - ki
+            if kp <= 0:
+                continue
+            cand = {"ki": ki, "kp": kp, "B": B}
+            if regime == "five":
+                C = coef[n_rec + 2] * B / ki
+                if C <= 0:
+                    continue
+                cand.update(C=C, beta=b)
+        if best is None or rss < best[0]:
+            best = (rss, cand, coef[:n_rec])
+    if best is None:
+        return {}
+    return {**best[1], "offsets": [float(v) for v in best[2]]}
