@@ -43,6 +43,9 @@ from rig.version import __version__
 
 __all__ = ["ReplayResult", "replay", "rising_edges"]
 
+#: The muscle's SI units, for the written file's comments.
+_SI_UNITS = {"ki": "N/m", "kp": "N/m", "B": "N*s/m", "C": "N", "beta": "1/s"}
+
 
 def rising_edges(stim) -> np.ndarray:
     """The samples where a 0/1 stimulus column rises (a 1 on sample 0 counts)."""
@@ -148,8 +151,8 @@ class ReplayResult:
             f"rig {__version__}: replay of {self.file.path.name}'s protocol array on the virtual "
             "muscle (Bawa, Mannard & Stein 1976; the rig's lever in length mode)",
             f"source: {self.file.path}",
-            "muscle (SI): " + ", ".join(f"{k}={v:.6g}" for k, v in m.items()
-                                         if isinstance(v, (int, float))),
+            "muscle (SI): " + ", ".join(f"{k}={v:.6g} {_SI_UNITS.get(k, '')}".rstrip()
+                                         for k, v in m.items() if isinstance(v, (int, float))),
             "variants: " + (", ".join(f"{k}={v}" for k, v in nl.to_si().items()
                                       if k in nl.active) if not nl.is_linear else "none (linear)"),
             f"dt={self.dt:.6g} s ({self.program.steps_per_sample} steps a sample), integrator "
