@@ -110,7 +110,8 @@ def _replay(d: dict) -> str:
 
 
 _LINES = {"replay": _replay, "workloop": _workloop, "tetanus": _tetanus,
-          "force-frequency": _force_frequency, "isovelocity": _isovelocity, "isotonic": _isotonic, "impedance": _impedance}
+          "force-frequency": _force_frequency, "isovelocity": _isovelocity,
+          "isotonic": _isotonic, "impedance": _impedance}
 
 
 def protocol_line(d: dict) -> str:
