@@ -15,9 +15,10 @@ Butterworth filter as the cycles (:func:`rig.protocols.cycles.lowpass`, R's
 ``filtfilt``), on workloopR's rows of the cycle (all but its first sample,
 :mod:`rig.protocols.cycles`). The filter restarts from zero at each cycle's
 edges, which pulls the velocity toward 0 over its first and last ~20
-samples: on a steady-state sine of 400 samples a cycle on the passive linear
-muscle it is several per cent below W * f (measured in
-tests/protocols/test_analyze_work.py and docs/analyze.md).
+samples: on a steady-state 25 Hz sine at 10 kHz (400 samples a cycle) on the
+passive linear muscle (plantaris) it is 1.05 % smaller in magnitude than
+W * f (tests/protocols/test_analyze.py); on workloopR's own workloop.ddf,
+whose loops do not close, the two differ by 1 to 10 % a cycle (docs/analyze.md).
 """
 
 from __future__ import annotations
