@@ -233,3 +233,12 @@ def test_variants_run_and_friction_is_refused(tetanus_file, monkeypatch):
     _no_run(monkeypatch)
     with pytest.raises(ParameterError, match="friction"):
         replay(tetanus_file, PLANTARIS, nonlinearity=Nonlinearity(friction=1e-3))
+
+
+def test_a_stim_column_off_the_program_is_reported_not_followed(tmp_path):
+    n = 4001
+    path = _lab_file(tmp_path / "off.ddf", TWITCH, n, _stim(n, [TWITCH_EDGES[0] + 1], 2))
+    res = replay(path, PLANTARIS)
+    assert np.flatnonzero(res.stimulus_counts).tolist() == TWITCH_EDGES   # the program's sample
+    assert res.stimulus_matches_file is False
+    assert res.to_dict()["stimulus_matches_file"] is False
