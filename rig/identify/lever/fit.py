@@ -134,7 +134,6 @@ def fit_lever(datas, regime: str, start: dict) -> LeverFit:
     """Fit ``regime``'s parameters to the recordings from ``start`` (module docstring)."""
     names = REGIMES[regime]
     sig = np.array([noise_sd(d.force_N) for d in datas])
-    n_rec = len(datas)
     theta0 = np.concatenate([np.log([start[n] for n in names]),
                              np.asarray(start["offsets"], dtype=float) / sig])
 
