@@ -30,7 +30,10 @@ computed here.
 * :mod:`.analyze` - ``rig analyze``: the classic analyses on a lab's files
   (``rig.protocols.analyze.analyze``; the module keeps that name, so the function is not
   re-exported here);
-* :mod:`.analyze_drawing` - ``rig analyze``'s figure.
+* :mod:`.analyze_drawing` - ``rig analyze``'s figure;
+* :mod:`.replay` - a lab's ``.ddf`` protocol replayed on the virtual muscle (``rig protocol --from``);
+* :mod:`.replay_program` - a ``.ddf`` protocol array as a lever program, on the lever's steps;
+* :mod:`.replay_drawing` - the replay's figure: the lab's force and the model's, the lengths.
 """
 
 from rig.protocols.analyze import AnalyzeResult as AnalyzeResult
