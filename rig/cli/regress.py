@@ -2,7 +2,9 @@
 
 A thin layer over :func:`rig.workflows.regress.run_regress`: every cell is a twitch whose
 engine trace must equal the exact map of the integrator's update within 1e-10
-of the peak; baselines hold the error figures across MuJoCo versions.
+of the peak, and beside them the lever's cells (rig.workflows.regress_lever,
+issue 22) to the same bound; baselines hold the error figures across MuJoCo
+versions.
 """
 
 from __future__ import annotations
@@ -21,9 +23,12 @@ def register(sub) -> None:
         description="Twitches over a matrix of muscles, loads, integrators and timesteps; each "
                     "cell's engine trace must equal the exact discrete map of the integrator's "
                     "update within 1e-10 of the peak (exit 1 otherwise). Reports the error vs "
-                    "the paper's Eq. 7, the integration error alone and the observed order.")
+                    "the paper's Eq. 7, the integration error alone and the observed order. "
+                    "With the MuJoCo engine, the lever's cells too (a sine, a ramp and a random "
+                    "length with a Poisson train, and force mode) against the lever's map.")
     p.add_argument("--quick", action="store_true",
-                   help="a subset (4 cases x 4 integrators x 4 dts, 0.3 s twitches; < 1 min)")
+                   help="a subset (4 cases x 4 integrators x 4 dts, 0.3 s twitches, and 20 "
+                        "lever cells at the default step; < 1 min)")
     p.add_argument("--integrators", default=None, metavar="LIST",
                    help="comma list, lower case (default: implicitfast,implicit,euler,rk4)")
     p.add_argument("--engine", default="mujoco", choices=ENGINES,
@@ -63,6 +68,7 @@ def integrators_option(args) -> list[str] | None:
 def run(args) -> int:
     from rig.workflows.regress import run_regress
     from rig.output.regress_report import (
+        baseline_notes,
         compare_baseline,
         load_baseline,
         markdown_table,
@@ -87,9 +93,11 @@ def run(args) -> int:
             rep = run_regress(quick=args.quick, integrators=integrators, engine=args.engine,
                               nthread=nthread, progress=progress_for(args, "regress"))
             problems = [] if baseline is None else compare_baseline(rep, baseline)
+            notes = [] if baseline is None else baseline_notes(rep, baseline)
             d = rep.to_dict()
             d["baseline"] = None if baseline is None else {"file": args.baseline,
-                                                           "problems": problems}
+                                                           "problems": problems,
+                                                           "notes": notes}
             if out.staging is not None:
                 d["files"] = [str(out.final(n)) for n in ("regress.json", "regress.md",
                                                           "convergence.png")]
@@ -114,10 +122,13 @@ def run(args) -> int:
             if saver is not None:
                 saver.discard()
     for c in rep.failed_cells:
-        say(f"rig regress: FAILED {c.case} {c.integrator} dt={c.dt_s:g} s: "
+        lever = "lever cell " if hasattr(c, "mode") else ""
+        say(f"rig regress: FAILED {lever}{c.case} {c.integrator} dt={c.dt_s:g} s: "
             f"engine vs map {c.max_rel_error_discrete!r}" + (f" ({c.note})" if getattr(c, "note", None) else ""))
     for msg in problems:
         say(f"rig regress: baseline: {msg}")
+    for msg in notes:
+        say(f"rig regress: baseline: note: {msg}")
     if not rep.passed:
         raise CheckFailed(f"{len(rep.failed_cells)} cell(s) failed"
                           + ("; no baseline was written" if saver is not None else ""))
@@ -135,6 +146,13 @@ def _summary(rep, problems, files, saver) -> str:
     for od in rep.orders:
         if od.observed_order is not None:
             lines.append(f"  order {od.case} {od.integrator}: {od.observed_order:.3f}")
+    if rep.lever_cells:
+        bad = sum(1 for c in rep.lever_cells if not c.passed)
+        lines.append(f"lever: {len(rep.lever_cells)} cells ran, {bad} failed; worst engine vs "
+                     "map: " + ", ".join(f"{k} {v:.2g}"
+                                         for k, v in rep.worst_lever_discrete().items()))
+    else:
+        lines.append("lever: no cells ran (the lever runs on MuJoCo, implicitfast or implicit)")
     if problems:
         lines.append(f"baseline: {len(problems)} figure(s) moved")
     elif saver is None:

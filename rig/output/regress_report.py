@@ -16,6 +16,13 @@ holds a new report to it cell by cell (key: case, integrator, dt):
   (node-mass rule, map) change, which is what the comparison is there to flag.
 * skipped/passed status, cell presence and node masses (1e-12 relative:
   pure arithmetic) must match; ``steps_per_s`` is not compared.
+
+The lever's cells (``lever_cells``, rig.workflows.regress_lever; key: case,
+integrator, dt) are held the same way: ``max_rel_error_discrete`` still
+<= 1e-10, ``max_rel_error_continuous`` (map vs the closed form, engine-free)
+within the same tolerance, node masses, presence and passed status. A
+baseline written before the lever cells existed has no ``lever_cells``: the
+load cells are compared and :func:`baseline_notes` says the lever's were not.
 """
 
 from __future__ import annotations
@@ -56,6 +63,28 @@ _CELL_KEYS = {
 }
 
 
+#: Keys every baseline lever cell must have, with the types they may take.
+_LEVER_CELL_KEYS = {
+    "case": (str,), "integrator": (str,), "dt_s": (int, float), "passed": (bool,),
+    "node_mass_m1_kg": (int, float, type(None)), "node_mass_m2_kg": (int, float, type(None)),
+    "max_rel_error_discrete": (int, float, type(None)),
+    "max_rel_error_continuous": (int, float, type(None)),
+}
+
+
+def _check_cells(path, d: dict, key: str, keys: dict) -> None:
+    from rig.errors import ParameterError
+    for i, c in enumerate(d[key]):
+        if not isinstance(c, dict):
+            raise ParameterError(f"{str(path)!r}: {key}[{i}] is not an object")
+        for k, types in keys.items():
+            if k not in c:
+                raise ParameterError(f"{str(path)!r}: {key}[{i}] has no {k!r}")
+            if not isinstance(c[k], types) or (isinstance(c[k], bool) and bool not in types):
+                raise ParameterError(f"{str(path)!r}: {key}[{i}].{k} = {c[k]!r} has the "
+                                     "wrong type")
+
+
 def load_baseline(path, *, engine: str | None = None) -> dict:
     """Read and check a baseline written by :func:`save_baseline`, before any run.
 
@@ -71,8 +100,8 @@ def load_baseline(path, *, engine: str | None = None) -> dict:
     ------
     ParameterError
         If the file is not a baseline: not a JSON object, an unknown
-        ``format_version``, no cells, a cell without the keys and types the
-        comparison needs, or another engine.
+        ``format_version``, no cells, a cell (or lever cell) without the keys
+        and types the comparison needs, or another engine.
     OSError, ValueError
         If the file cannot be read or is not JSON.
     """
@@ -91,15 +120,11 @@ def load_baseline(path, *, engine: str | None = None) -> dict:
     if not isinstance(cells, list) or not cells:
         raise ParameterError(f"{str(path)!r} has no cells; allowed: a baseline written by "
                              "rig regress --save-baseline")
-    for i, c in enumerate(cells):
-        if not isinstance(c, dict):
-            raise ParameterError(f"{str(path)!r}: cells[{i}] is not an object")
-        for key, types in _CELL_KEYS.items():
-            if key not in c:
-                raise ParameterError(f"{str(path)!r}: cells[{i}] has no {key!r}")
-            if not isinstance(c[key], types) or (isinstance(c[key], bool) and bool not in types):
-                raise ParameterError(f"{str(path)!r}: cells[{i}].{key} = {c[key]!r} has the "
-                                     "wrong type")
+    _check_cells(path, d, "cells", _CELL_KEYS)
+    if "lever_cells" in d:
+        if not isinstance(d["lever_cells"], list):
+            raise ParameterError(f"{str(path)!r}: lever_cells is not a list")
+        _check_cells(path, d, "lever_cells", _LEVER_CELL_KEYS)
     if engine is not None and d.get("engine", "mujoco") != engine:
         raise ParameterError(f"{str(path)!r} was recorded with engine {d.get('engine')!r}; "
                              f"this run tests engine {engine!r}; allowed: a baseline of the "
@@ -111,7 +136,7 @@ def _key(c: dict) -> tuple:
     return (c["case"], c["integrator"], float(f"{c['dt_s']:.12g}"))
 
 
-def _label(key: tuple) -> str:
+def _cell_label(key: tuple) -> str:
     return f"{key[0]} / {key[1]} / dt={key[2]:g} s"
 
 
@@ -119,10 +144,36 @@ def compare_baseline(report: RegressReport, baseline: dict) -> list[str]:
     """Problems of ``report`` against a baseline dict; empty when it holds.
 
     Each problem is one line naming the cell (case / integrator / dt) and
-    the figure that moved, with both values.
+    the figure that moved, with both values; the lever's cells are named
+    ``lever <case> / ...``. A baseline without ``lever_cells`` holds the load
+    cells only (:func:`baseline_notes`).
     """
-    new = {_key(c): c for c in report.to_dict()["cells"]}
-    old = {_key(c): c for c in baseline.get("cells", [])}
+    d = report.to_dict()
+    problems = _compare_cells(d["cells"], baseline.get("cells", []))
+    if "lever_cells" in baseline:
+        problems += _compare_cells(d["lever_cells"], baseline["lever_cells"], prefix="lever ",
+                                   figures=("max_rel_error_continuous",))
+    return problems
+
+
+def baseline_notes(report: RegressReport, baseline: dict) -> list[str]:
+    """What the comparison left out, one line each (not problems: they do not fail the run)."""
+    if "lever_cells" not in baseline and report.lever_cells:
+        return [f"the baseline has no lever cells (written before rig regress ran the lever); "
+                f"the {len(report.lever_cells)} lever cell(s) of this run were not compared, "
+                "the load cells were"]
+    return []
+
+
+def _compare_cells(new_cells: list, old_cells: list, prefix: str = "",
+                   figures=("max_rel_error_continuous", "max_rel_error_integrator")) -> list[str]:
+    """Problems of one list of cells against the baseline's (module docstring)."""
+    new = {_key(c): c for c in new_cells}
+    old = {_key(c): c for c in old_cells}
+
+    def _label(key: tuple) -> str:
+        return prefix + _cell_label(key)
+
     problems = []
     for k in old.keys() - new.keys():
         problems.append(f"{_label(k)}: in the baseline but not in this run")
@@ -130,7 +181,7 @@ def compare_baseline(report: RegressReport, baseline: dict) -> list[str]:
         problems.append(f"{_label(k)}: not in the baseline")
     for k in sorted(new.keys() & old.keys()):
         a, b = new[k], old[k]
-        if (a["skipped"] is None) != (b["skipped"] is None):
+        if (a.get("skipped") is None) != (b.get("skipped") is None):
             problems.append(f"{_label(k)}: skipped is {a['skipped']!r}, baseline "
                             f"{b['skipped']!r}")
             continue
@@ -138,13 +189,13 @@ def compare_baseline(report: RegressReport, baseline: dict) -> list[str]:
             x, y = a[name], b[name]
             if (x is None) != (y is None) or (x is not None and abs(x - y) > MASS_RTOL * abs(y)):
                 problems.append(f"{_label(k)}: {name} = {x!r}, baseline {y!r}")
-        if a["skipped"] is not None:
+        if a.get("skipped") is not None:
             continue
         e = a["max_rel_error_discrete"]
         if e is None or not e <= DISCRETE_TOLERANCE:
             problems.append(f"{_label(k)}: max_rel_error_discrete = {e!r} > "
                             f"{DISCRETE_TOLERANCE:g} (baseline {b['max_rel_error_discrete']!r})")
-        for name in ("max_rel_error_continuous", "max_rel_error_integrator"):
+        for name in figures:
             x, y = a[name], b[name]
             if x is None or y is None:
                 if x != y:
@@ -193,7 +244,26 @@ def markdown_table(report: RegressReport) -> str:
     for o in d["orders"]:
         v = "-" if o["observed_order"] is None else f"{o['observed_order']:.3f}"
         lines.append(f"| {o['case']} | {o['integrator']} | {v} |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + _lever_table(d["lever_cells"])) + "\n"
+
+
+def _lever_table(cells: list) -> list[str]:
+    """The lever cells' Markdown table (none: a line saying so)."""
+    if not cells:
+        return ["", "No lever cells ran (the lever runs on MuJoCo, implicitfast or implicit)."]
+    lines = ["", "| lever case | mode | integrator | dt (s) | engine vs map | map vs closed form "
+             "| m1 (kg) | steps/s | result |", "|---|---|---|---|---|---|---|---|---|"]
+    for c in cells:
+        sps = "-" if c["steps_per_s"] is None else f"{c['steps_per_s']:.3g}"
+        m1 = "-" if c["node_mass_m1_kg"] is None else f"{c['node_mass_m1_kg']:.3g}"
+        lines.append(f"| {c['case']} | {c['mode']} | {c['integrator']} | {c['dt_s']:g} | "
+                     f"{_sci(c['max_rel_error_discrete'])} | "
+                     f"{_pct(c['max_rel_error_continuous'])} | {m1} | {sps} | "
+                     f"{'pass' if c['passed'] else '**FAIL**'} |")
+    return lines + ["", "Lever errors: fraction of the peak of the measured channel (force in "
+                    "length mode, length in force mode); the closed form is Eq. (1) with the "
+                    "lever's input imposed, massless; engine vs map must be <= "
+                    f"{DISCRETE_TOLERANCE:g}."]
 
 
 # --------------------------------------------------------------------------- plot

@@ -7,6 +7,8 @@
 * :mod:`.twitch_timing` - a twitch's result with the lab's timing table;
 * :mod:`.verify` - the engine against the closed form;
 * :mod:`.regress` - the engine against the exact discrete map (regression matrix);
+* :mod:`.regress_lever` - the regression matrix's lever cells (length and force mode);
+* :mod:`.regress_results` - the regression matrix's tolerance, muscles and results;
 * :mod:`.reproduce` - the paper's Figs. 2-5, Table 1 and Partridge's experiment;
 * :mod:`.linearity` - the periodic response experiment (``rig response --periods
   --realisations``): how linear is it;

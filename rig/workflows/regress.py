@@ -29,6 +29,13 @@ dt <= ``ORDER_FIT_MAX_DT`` (the asymptotic part of the ladder), measured.
 
 The engine is one seam: a callable ``(conditions, nthread) -> recordings``
 (:func:`engine_function`); ``engine="mujoco"`` is rig.engines.mujoco.simulate.
+
+Beside the twitches, the lever's cells (rig.workflows.regress_lever: a sine, a
+ramp and a random length with a Poisson train, and force mode, against the
+lever's exact map to the same ``DISCRETE_TOLERANCE``) run on MuJoCo's lever
+engine in the default matrices; the report's ``lever_cells``. The results
+(:class:`CellResult`, :class:`OrderResult`, :class:`RegressReport`) and the
+tolerance live in rig.workflows.regress_results and are re-exported here.
 """
 
 from __future__ import annotations
@@ -36,7 +43,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -50,9 +57,23 @@ from rig.theory.predict import eq7_twitch, load_mass_excess, LOAD_MASS_TOLERANCE
 from rig.io.recording import Recording
 from rig.engines import Condition, simulate
 from rig.workflows.verify import verify_loads
+from rig.workflows.regress_lever import (
+    LEVER_FULL_DTS,
+    LEVER_INTEGRATORS,
+    LEVER_QUICK_DTS,
+    LeverEngineFn,
+    lever_regress_cases,
+    run_lever_cells,
+)
+from rig.workflows.regress_results import (  # also the matrix's API, re-exported
+    DISCRETE_TOLERANCE,
+    SLOW_SOFT,
+    STIFF_FAST,
+    CellResult,
+    OrderResult,
+    RegressReport,
+)
 
-#: Engine vs exact map, fraction of the Eq. 7 peak: round-off only.
-DISCRETE_TOLERANCE = 1e-10
 #: The order fit uses cells with dt <= this, s (the asymptotic part of the ladder).
 ORDER_FIT_MAX_DT = 1e-4
 #: Integration errors below this are at the round-off floor of the continuous
@@ -68,10 +89,6 @@ FULL_DURATION_S = 1.0
 QUICK_DURATION_S = 0.3
 #: Integrators of the matrix: every one the exact map covers.
 REGRESS_INTEGRATORS = MAPPED_INTEGRATORS
-
-#: Muscles beyond the presets (paper units: g/mm, g*s/mm, g, 1/s).
-STIFF_FAST = Muscle.from_paper_units(ki=500.0, kp=200.0, B=9.0, C=1000.0, beta=40.0)
-SLOW_SOFT = Muscle.from_paper_units(ki=100.0, kp=30.0, B=8.0, C=200.0, beta=5.0)
 
 EngineFn = Callable[[Sequence[Condition], "int | None"], list]
 ProgressFn = Callable[[int, int], None]
@@ -112,106 +129,6 @@ def regress_cases(quick: bool = False) -> list[RegressCase]:
         RegressCase("slow soft ke=20 M=100g D=0.5", SLOW_SOFT, L(ke=20.0, M=100.0, D=0.5),
                     duration_s=2.0),
     ]
-
-
-# --------------------------------------------------------------------------- results
-
-def _num(x: float | None) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
-
-
-@dataclass(frozen=True, eq=False)
-class CellResult:
-    """One (case, integrator, dt) cell; error figures are fractions of the Eq. 7 peak.
-
-    ``skipped`` is None for a cell that ran, else the reason; a skipped cell
-    has no figures and ``passed`` None. ``note`` (not in the JSON) says why
-    a cell failed.
-    """
-
-    case: str
-    muscle: Muscle
-    load: Load
-    integrator: str
-    dt_s: float
-    duration_s: float
-    node_mass_m1_kg: float
-    node_mass_m2_kg: float | None
-    max_rel_error_discrete: float | None = None
-    max_rel_error_continuous: float | None = None
-    max_rel_error_integrator: float | None = None
-    steps_per_s: float | None = None
-    passed: bool | None = None
-    skipped: str | None = None
-    note: str = ""
-    max_rel_error_vs_mujoco: float | None = None
-
-    def to_dict(self) -> dict:
-        """The cell's JSON object (SI; ke null when isometric)."""
-        return {"case": self.case, "muscle_si": self.muscle.to_si(),
-                "load_si": self.load.to_dict("si"), "integrator": self.integrator,
-                "dt_s": self.dt_s, "duration_s": self.duration_s,
-                "node_mass_m1_kg": self.node_mass_m1_kg, "node_mass_m2_kg": self.node_mass_m2_kg,
-                "max_rel_error_discrete": _num(self.max_rel_error_discrete),
-                "max_rel_error_continuous": _num(self.max_rel_error_continuous),
-                "max_rel_error_integrator": _num(self.max_rel_error_integrator),
-                "steps_per_s": _num(self.steps_per_s), "passed": self.passed,
-                "skipped": self.skipped,
-                "max_rel_error_vs_mujoco": _num(self.max_rel_error_vs_mujoco)}
-
-
-@dataclass(frozen=True)
-class OrderResult:
-    """Observed convergence order of the integration error of one (case, integrator).
-
-    ``observed_order`` is None with fewer than two usable cells; ``dts_s``
-    are the timesteps the slope was fitted on.
-    """
-
-    case: str
-    integrator: str
-    observed_order: float | None
-    dts_s: tuple = ()
-
-    def to_dict(self) -> dict:
-        return {"case": self.case, "integrator": self.integrator,
-                "observed_order": self.observed_order}
-
-
-@dataclass(frozen=True, eq=False)
-class RegressReport:
-    """The whole matrix: cells, orders, and what ran it."""
-
-    cells: list
-    orders: list
-    mujoco_version: str
-    engine: str
-    settings: dict = field(default_factory=dict)
-
-    @property
-    def passed(self) -> bool:
-        """True when every cell that ran passed (and at least one ran)."""
-        ran = [c for c in self.cells if c.skipped is None]
-        return bool(ran) and all(c.passed for c in ran)
-
-    @property
-    def failed_cells(self) -> list:
-        return [c for c in self.cells if c.skipped is None and not c.passed]
-
-    def to_dict(self) -> dict:
-        """The JSON of ``rig regress --json``."""
-        return {"passed": self.passed, "mujoco_version": self.mujoco_version,
-                "engine": self.engine, "cells": [c.to_dict() for c in self.cells],
-                "orders": [o.to_dict() for o in self.orders]}
-
-    def worst_discrete(self) -> dict:
-        """Worst engine-vs-map error per integrator over the cells that ran (None if none)."""
-        out = {}
-        for c in self.cells:
-            if c.skipped is None:
-                e = math.inf if c.max_rel_error_discrete is None else c.max_rel_error_discrete
-                out[c.integrator] = max(out.get(c.integrator, 0.0), e)
-        return out
 
 
 # --------------------------------------------------------------------------- engine seam
@@ -367,27 +284,40 @@ def observed_orders(cells: Sequence[CellResult],
 def run_regress(*, quick: bool = False, cases: Sequence[RegressCase] | None = None,
                 integrators: Sequence[str] | None = None, dts: Sequence[float] | None = None,
                 engine: str | EngineFn = "mujoco", nthread: int | None = None,
-                progress: ProgressFn | None = None) -> RegressReport:
+                progress: ProgressFn | None = None, lever_cases: Sequence | None = None,
+                lever_dts: Sequence[float] | None = None,
+                lever_engine: str | LeverEngineFn = "mujoco") -> RegressReport:
     """Run the regression matrix.
 
     Parameters
     ----------
     quick : bool
-        The quick matrix (4 cases x 4 integrators x 4 dts, 0.3 s twitches).
+        The quick matrix (4 cases x 4 integrators x 4 dts, 0.3 s twitches;
+        10 lever cases x 2 integrators at the default step).
     cases, integrators, dts : sequences, optional
         Override the matrix (defaults: :func:`regress_cases`,
-        ``REGRESS_INTEGRATORS``, ``FULL_DTS``/``QUICK_DTS``).
+        ``REGRESS_INTEGRATORS``, ``FULL_DTS``/``QUICK_DTS``). The lever cells
+        run the integrators of ``integrators`` that its map covers
+        (implicitfast, implicit).
     engine : str or callable
         See :func:`engine_function`.
     nthread : int, optional
         Engine threads (default: the machine's cores).
     progress : callable, optional
         ``progress(cells_done, cells_total)``.
+    lever_cases : sequence of rig.workflows.regress_lever.LeverRegressCase, optional
+        The lever's cases. Default: its full (or quick) set when ``cases`` is
+        None and the engine is MuJoCo (the lever runs on MuJoCo), else none.
+    lever_dts : sequence of float, optional
+        The lever's dt ladder, s (default ``LEVER_FULL_DTS``/``LEVER_QUICK_DTS``).
+    lever_engine : str or callable
+        See rig.workflows.regress_lever.lever_engine_function.
 
     Returns
     -------
     RegressReport
     """
+    default_matrix = cases is None
     cases = list(regress_cases(quick) if cases is None else cases)
     integrators = list(REGRESS_INTEGRATORS if integrators is None else integrators)
     for integ in integrators:
@@ -399,8 +329,15 @@ def run_regress(*, quick: bool = False, cases: Sequence[RegressCase] | None = No
     name, fn = engine_function(engine)
     _, ref_fn = engine_function("mujoco")
     with_reference = name != "mujoco"
+    if lever_cases is None:
+        lever_cases = lever_regress_cases(quick) if default_matrix and name == "mujoco" else []
+    lever_cases = list(lever_cases)
+    lever_integs = [i for i in integrators if i in LEVER_INTEGRATORS]
+    lever_dts = tuple(LEVER_QUICK_DTS if quick else LEVER_FULL_DTS) if lever_dts is None \
+        else tuple(lever_dts)
     refs: list = []
-    total = len(cases) * len(integrators) * len(dts)
+    n_lever = len(lever_cases) * len(lever_integs) * len(lever_dts)
+    total = len(cases) * len(integrators) * len(dts) + n_lever
     cells: list[CellResult] = []
     runs: list[tuple] = []          # (case, integrator, condition, recording or error, steps/s)
     versions = set()
@@ -439,11 +376,16 @@ def run_regress(*, quick: bool = False, cases: Sequence[RegressCase] | None = No
     for (case, integ, cond, rec, rate), (masses, dmap, g_map), ref in zip(runs, _map_outputs(runs),
                                                                           refs):
         cells.append(_analyse(case, cond, rec, integ, rate, masses, dmap, g_map, cache, ref))
+    n_loads = len(cells)
+    levers = run_lever_cells(lever_cases, lever_integs, lever_dts, lever_engine,
+                             None if progress is None else lambda k: progress(n_loads + k, total))
     order = {(c.name, i, d): k for k, (c, i, d) in
              enumerate((c, i, d) for c in cases for i in integrators for d in dts)}
     cells.sort(key=lambda c: order[(c.case, c.integrator, c.dt_s)])
     settings = {"quick": quick, "dts_s": list(dts), "integrators": integrators,
-                "cases": [c.name for c in cases], "nthread": nthread}
+                "cases": [c.name for c in cases], "nthread": nthread,
+                "lever_cases": [c.name for c in lever_cases], "lever_dts_s": list(lever_dts),
+                "lever_integrators": lever_integs}
     version = ", ".join(sorted(versions)) if versions else mujoco.__version__
     return RegressReport(cells=cells, orders=observed_orders(cells), mujoco_version=version,
-                         engine=name, settings=settings)
+                         engine=name, settings=settings, lever_cells=levers)

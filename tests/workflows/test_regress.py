@@ -33,7 +33,7 @@ def quick():
 def test_quick_matrix_passes(quick):
     d = quick.to_dict()
     assert d["passed"] is True
-    assert set(d) == {"passed", "mujoco_version", "engine", "cells", "orders"}
+    assert set(d) == {"passed", "mujoco_version", "engine", "cells", "orders", "lever_cells"}
     assert d["engine"] == "mujoco"
     assert len({c["integrator"] for c in d["cells"]}) >= 3
     moving = {c["case"] for c in d["cells"] if c["load_si"]["ke"] is not None}
@@ -167,7 +167,8 @@ def test_baseline_catches_round_off_beyond_tolerance(quick):
     bad = copy.copy(quick.cells[0])
     object.__setattr__(bad, "max_rel_error_discrete", 2e-10)
     rep = rg.RegressReport(cells=[bad] + quick.cells[1:], orders=quick.orders,
-                           mujoco_version=quick.mujoco_version, engine=quick.engine)
+                           mujoco_version=quick.mujoco_version, engine=quick.engine,
+                           lever_cells=quick.lever_cells)
     problems = ro.compare_baseline(rep, base)
     assert len(problems) == 1 and "max_rel_error_discrete = 2e-10 > 1e-10" in problems[0]
 
@@ -175,7 +176,9 @@ def test_baseline_catches_round_off_beyond_tolerance(quick):
 @pytest.mark.slow
 def test_table_and_plot(quick, tmp_path):
     md = ro.markdown_table(quick)
-    assert md.count("\n| plantaris") + md.count("\n| stiff") == len(quick.cells) + len(quick.orders)
+    rows = md.count("\n| plantaris") + md.count("\n| stiff")
+    assert rows == len(quick.cells) + len(quick.orders) + len(quick.lever_cells)
+    assert md.count(" | length | ") + md.count(" | force | ") == len(quick.lever_cells) > 0
     png = ro.plot_convergence(quick, tmp_path / "convergence.png")
     import matplotlib.image
     img = matplotlib.image.imread(png)
