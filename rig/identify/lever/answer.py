@@ -26,9 +26,15 @@ from rig.model import units
 
 __all__ = ["METHOD", "identify_lever"]
 
-#: The method's name in the result (``method`` and ``methods``).
+#: The method's name in the result's ``method``; its ``methods`` entry is ``"time"`` (it is
+#: the time method, on two inputs), where the report (rig.output.identify_report) looks.
 METHOD = "lever-time"
 
+#: ``loads_used`` of the result: the lever needs none.
+_LOADS = {"reason": "lever recordings: the length is imposed by the lever (no load); Hx and "
+                    "Hu of rig.theory.lever are fitted to the force"}
+#: ``diagnostics.delay``: no delay is fitted on a lever.
+_DELAY = "none (the lever's length, force and stimuli on one clock)"
 _PASSIVE_WHY = ("no stimuli in any recording: the force answers the length alone, Hx = ki "
                 "(B s + kp)/(B s + kp + ki), in which C and beta do not appear")
 _ISO_WHY = ("the length is held in every recording: the force is the isometric twitch "
@@ -76,8 +82,12 @@ def _combinations(fit) -> dict:
             "note": "the rates are unordered: either may be beta"}
 
 
-def identify_lever(inputs, *, allow_misfit: bool = False, progress=None) -> LeverIdentifyResult:
+def identify_lever(inputs, *, allow_misfit: bool = False, progress=None,
+                   seed: int = 0) -> LeverIdentifyResult:
     """Fit the lever recordings (checked InputRecordings, all ``is_lever``) jointly.
+
+    ``seed`` is recorded (the fit draws nothing at random: same inputs, same
+    result).
 
     Returns
     -------
@@ -97,10 +107,12 @@ def identify_lever(inputs, *, allow_misfit: bool = False, progress=None) -> Leve
         refused = "no start: no grid cell of the two rates gives a physical muscle"
         params = _parameters(None, regime, refused)
         mres = MethodResult(name=METHOD, ok=False, parameters=params, per_recording=(),
-                            loads_used={}, diagnostics={"messages": [refused]})
-        return LeverIdentifyResult(ok=False, method=METHOD, methods={METHOD: mres},
-                                   paper_way=_no_paper(), diagnostics={"messages": [refused]},
-                                   analyses=(None, tuple(datas)),
+                            loads_used=_LOADS, diagnostics={"messages": [refused]})
+        return LeverIdentifyResult(ok=False, method=METHOD, methods={"time": mres},
+                                   paper_way=_no_paper(),
+                                   diagnostics={"messages": [refused], "seed": int(seed),
+                                                "delay": _DELAY},
+                                   lever_fit=None, lever_data=tuple(datas),
                                    timing_s={"total_s": time.perf_counter() - t0})
     fit = fit_lever(datas, regime, start)
     if progress is not None:
@@ -139,16 +151,16 @@ def identify_lever(inputs, *, allow_misfit: bool = False, progress=None) -> Leve
                       "(rig.theory.lever_map) for rig recordings sampled every step",
              "start": {k: v for k, v in start.items() if k != "offsets"},
              "converged": fit.success}
-    diag = {"messages": messages, "lack_of_fit": lof, "misfit_rejected": bool(rejected),
+    diag = {"seed": int(seed), "delay": _DELAY, "messages": messages, "lack_of_fit": lof, "misfit_rejected": bool(rejected),
             "allow_misfit": bool(allow_misfit), "recordings": recs, "lever": lever,
             "adequacy": {"rejected": not ok, "reasons": [refused] if refused else []}}
-    mres = MethodResult(name=METHOD, ok=ok, parameters=params, per_recording=(), loads_used={},
-                        diagnostics=diag)
+    mres = MethodResult(name=METHOD, ok=ok, parameters=params, per_recording=(),
+                        loads_used=_LOADS, diagnostics=diag)
     if progress is not None:
         progress(3, 3)
-    return LeverIdentifyResult(ok=ok, method=METHOD, methods={METHOD: mres},
+    return LeverIdentifyResult(ok=ok, method=METHOD, methods={"time": mres},
                                paper_way=_no_paper(), diagnostics=diag,
-                               analyses=(fit, tuple(datas)),
+                               lever_fit=fit, lever_data=tuple(datas),
                                timing_s={"total_s": time.perf_counter() - t0})
 
 

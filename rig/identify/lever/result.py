@@ -9,7 +9,7 @@ F = Hx X + Hu U + F0) and the residual, and the imposed length below.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -21,13 +21,22 @@ __all__ = ["LeverIdentifyResult"]
 
 @dataclass(frozen=True, eq=False, repr=False)
 class LeverIdentifyResult(IdentifyResult):
-    """:class:`IdentifyResult` of lever recordings; ``analyses`` is ``(fit, datas)``."""
+    """:class:`IdentifyResult` of lever recordings.
+
+    ``analyses`` is empty (it holds a load's spectra); the lever fit
+    (rig.identify.lever.fit.LeverFit, None when there was no start) and the
+    fit's view of each recording (rig.identify.lever.model.LeverData) are
+    ``lever_fit`` and ``lever_data``.
+    """
+
+    lever_fit: object = field(default=None, repr=False)
+    lever_data: tuple = field(default=(), repr=False)
 
     def __repr__(self) -> str:
         from rig.identify.result import parameter_lines
         head = (f"<IdentifyResult {self.method}: "
                 + ("answer given" if self.ok else "NO answer (see diagnostics)")
-                + f", {len(self.analyses[1])} lever recording(s)")
+                + f", {len(self.lever_data)} lever recording(s)")
         return "\n  ".join([head, *parameter_lines(self.parameters)]) + ">"
 
     def plot(self, ax=None, *, figure=0):
@@ -44,7 +53,7 @@ class LeverIdentifyResult(IdentifyResult):
         -------
         numpy.ndarray of Axes
         """
-        fit, datas = self.analyses
+        fit, datas = self.lever_fit, self.lever_data
         if (isinstance(figure, bool) or not isinstance(figure, (int, np.integer))
                 or not 0 <= figure < len(datas)):
             raise ParameterError(f"figure = {figure!r} is not allowed; allowed: a recording's "
