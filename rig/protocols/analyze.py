@@ -83,12 +83,23 @@ class TrialAnalysis:
     net_power_W: np.ndarray | None = None
     net_power_workloopR_W: np.ndarray | None = None
 
+    def __repr__(self) -> str:
+        if self.timing is not None:
+            tm = self.timing
+            what = f"peak {1e3 * tm.force_peak_N:.5g} mN at {tm.time_peak_s:.4g} s"
+        else:
+            what = (f"{self.work_J.size} {self.cycles.definition} cycles of "
+                    f"{self.cycle_frequency_hz:g} Hz, mean work {self.mean_work_J:.4g} J")
+        return f"<TrialAnalysis {self.trial.path.name!r} {self.type}: {what}>"
+
     @property
     def mean_work_J(self) -> float | None:
+        """Mean work over the kept cycles, J (None: not a work loop)."""
         return None if self.work_J is None else float(np.mean(self.work_J))
 
     @property
     def mean_net_power_W(self) -> float | None:
+        """Mean net power (work * f) over the kept cycles, W (None: not a work loop)."""
         return None if self.net_power_W is None else float(np.mean(self.net_power_W))
 
     def to_dict(self) -> dict:

@@ -47,7 +47,7 @@ import numpy as np
 from rig.errors import ParameterError
 
 __all__ = ["DEFINITIONS", "BUTTER_ORDER", "BUTTER_CUTOFF", "Cycles", "lowpass", "lowpass_length",
-           "find_peaks", "select_cycles", "gear_ratio_correct", "check_keep"]
+           "find_peaks", "boundaries", "select_cycles", "gear_ratio_correct", "check_keep"]
 
 #: The cycle definitions: L0 to L0, peak to peak, trough to trough.
 DEFINITIONS = ("lo", "p2p", "t2t")
@@ -138,6 +138,29 @@ def check_keep(keep) -> tuple[int, ...] | None:
     return nums
 
 
+def boundaries(peaks, starts, ends, definition: str) -> list[int]:
+    """The cycle boundaries (samples) of a definition, from the peaks (module docstring, step 3).
+
+    Examples
+    --------
+    >>> boundaries([5, 16, 26], [0, 11, 21], [11, 21, 30], "lo")   # (11 + 16 + 2) / 2 = 14.5 -> 14
+    [0, 13, 26]
+    >>> boundaries([5, 16, 26], [0, 11, 21], [11, 21, 30], "t2t")
+    [0, 11, 21, 30]
+    """
+    peaks, starts, ends = (np.asarray(v, dtype=np.int64) for v in (peaks, starts, ends))
+    if definition == "lo":
+        # workloopR rounds its 1-based indices, (s + 1 + p + 1) / 2, halves to even (R's round)
+        splits = [int(round((s + p + 2) / 2)) - 1 for s, p in zip(starts, peaks)]
+        if splits:
+            splits[0] = int(starts[0])
+            splits[-1] = int(peaks[-1])
+        return splits
+    if definition == "p2p":
+        return [int(p) for p in peaks]
+    return [int(s) for s in starts] + ([int(ends[-1])] if ends.size else [])
+
+
 def select_cycles(time_s, length_m, *, cycle_frequency_hz: float, definition: str = "lo",
                   keep=None) -> Cycles:
     """The cycles of a work-loop record (see the module docstring).
@@ -183,16 +206,7 @@ def select_cycles(time_s, length_m, *, cycle_frequency_hz: float, definition: st
                              "8 samples)", arguments=("cycle_frequency_hz",))
     nums = check_keep(keep)
     peaks, starts, ends = find_peaks(lowpass_length(x), math.floor(0.25 / f * fs) - 1)
-    if definition == "lo":
-        # workloopR rounds its 1-based indices, (s + 1 + p + 1) / 2, halves to even (R's round)
-        splits = [int(round((s + p + 2) / 2)) - 1 for s, p in zip(starts, peaks)]
-        if splits:
-            splits[0] = int(starts[0])
-            splits[-1] = int(peaks[-1])
-    elif definition == "p2p":
-        splits = [int(p) for p in peaks]
-    else:
-        splits = [int(s) for s in starts] + ([int(ends[-1])] if ends.size else [])
+    splits = boundaries(peaks, starts, ends, definition)
     if len(splits) < 2:
         raise ParameterError(f"length_m has {peaks.size} peak(s) of a {f:g} Hz cycle: no whole "
                              f"{definition} cycle (a record without the sine, or the wrong "

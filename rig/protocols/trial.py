@@ -15,7 +15,8 @@ array, ``Sine Wave`` -> workloop (with its frequency), else
 ``Stimulus-Tetanus`` -> tetanus, else ``Stimulus-Twitch`` -> twitch, else
 ``Stimulus-Train`` -> workloop (workloopR reads a train as a work loop); from
 a rig recording's program, its ``protocol`` (workloop, tetanus, force-frequency
--> tetanus). Anything else declares none, and the caller needs ``type=``.
+-> tetanus; ``rig twitch``'s recordings carry no program: ``type="twitch"``).
+Anything else declares none, and the caller needs ``type=``.
 """
 
 from __future__ import annotations
@@ -72,6 +73,10 @@ class Trial:
     actions: tuple | None
     program: dict | None
     source: str
+
+    def __repr__(self) -> str:
+        return (f"<Trial {self.path.name!r} ({self.source}): {self.time_s.size} samples at "
+                f"{self.sample_frequency_hz:g} Hz, declares {self.declared_type()}>")
 
     def declared_type(self) -> str | None:
         """The type the file declares (module docstring), or None."""
@@ -132,8 +137,6 @@ def _from_recording(p: Path) -> Trial:
     rec = Recording.load(p)
     meta = rec.meta
     program = (meta.get("lever") or {}).get("program") or meta.get("program")
-    if program is None and meta.get("name") == "twitch":
-        program = {"protocol": "twitch"}
     return Trial(p, _mtime(p), rec.time_s, rec.x_m, rec.g_N, rec.stimulus_counts.astype(float),
                  rec.sample_rate_hz, None, dict(program) if isinstance(program, dict) else None,
                  "recording")

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from rig.errors import ParameterError
-from rig.protocols.cycles import find_peaks, gear_ratio_correct, lowpass, select_cycles
+from rig.protocols.cycles import boundaries, find_peaks, gear_ratio_correct, lowpass, select_cycles
 
 FS, F_HZ, S0, N, P = 1e4, 25.0, 100, 6, 400
 
@@ -89,3 +89,24 @@ def test_gear_ratio_scales_length_down_and_force_up():
     assert x.tolist() == [1.0, 2.0] and F.tolist() == [2.0, 6.0]
     with pytest.raises(ParameterError, match="gear_ratio"):
         gear_ratio_correct([1.0], [1.0], 0.0)
+
+
+@pytest.mark.parametrize("start,peak,want", [(11, 16, 13), (12, 17, 15), (10, 16, 13)])
+def test_lo_midpoint_is_workloopRs_rounding(start, peak, want):
+    # workloopR: round((start + 1 + peak + 1) / 2) on R's 1-based rows, R rounding halves to
+    # even (round(14.5) = 14, round(15.5) = 16); that row is our 0-based sample + 1
+    b = boundaries([5, peak, 30], [0, start, 25], [start, 25, 35], "lo")
+    assert b == [0, want, 30]
+
+
+def test_reprs_are_short(tmp_path):
+    from rig.io.ddf import write_ddf
+    from rig.io.ddf_format import SineWave
+    from rig.protocols.analyze import analyze
+    t, x = sine()
+    p = write_ddf(tmp_path / "s.ddf", sample_frequency_hz=FS, length_m=x, force_N=x * 1e3,
+                  stimulus=np.zeros(x.size), protocol=(SineWave(0.0099, F_HZ, 1e-3, N),))
+    res = analyze(p, keep_cycles=[2, 3])
+    for r in (repr(res), repr(res.trials[0]), repr(res.trials[0].trial)):
+        assert len(r) < 300 and "array" not in r, r
+    assert "2 lo cycles of 25 Hz" in repr(res.trials[0])
