@@ -151,7 +151,8 @@ def identify_lever(inputs, *, allow_misfit: bool = False, progress=None,
                       "(rig.theory.lever_map) for rig recordings sampled every step",
              "start": {k: v for k, v in start.items() if k != "offsets"},
              "converged": fit.success}
-    diag = {"seed": int(seed), "delay": _DELAY, "messages": messages, "lack_of_fit": lof, "misfit_rejected": bool(rejected),
+    diag = {"seed": int(seed), "delay": _DELAY, "messages": messages, "lack_of_fit": lof,
+            "misfit_rejected": bool(rejected),
             "allow_misfit": bool(allow_misfit), "recordings": recs, "lever": lever,
             "adequacy": {"rejected": not ok, "reasons": [refused] if refused else []}}
     mres = MethodResult(name=METHOD, ok=ok, parameters=params, per_recording=(),
