@@ -331,3 +331,22 @@ def test_a_failed_write_leaves_no_file_and_an_old_one_as_it_was(tmp_path, monkey
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.ddf"]
     write_ddf(target, **_arrays())
     assert read_ddf(target).n_samples == 5
+
+
+def test_write_ddf_refuses_an_extra_channel_that_is_taken_or_an_output():
+    for ch in ("AI0", "AI1", "AI2", "AO0", "AI9"):
+        with pytest.raises(ParameterError, match=rf"channels has '{ch}'"):
+            write_ddf("never.ddf", **_arrays(), channels={ch: np.zeros(5)})
+
+
+def test_a_given_protocol_replaces_the_one_read_from_the_meta(tmp_path):
+    # a replayed lab program: the caller's actions as given (the meta would give a sine), the
+    # Stop added to fit the samples
+    from rig.io.recording_ddf import write_recording_ddf
+    rec = workloop(PLANTARIS, cycle_frequency_hz=28.0, amplitude_m=5e-4, cycles=1).recording
+    p = write_recording_ddf(tmp_path / "r.ddf", meta=rec.full_meta(), columns=rec.columns(),
+                            protocol=(Twitch(0.0, 0.005, 2e-4),))
+    dd = read_ddf(p)
+    assert [type(a) for a in dd.protocol] == [Twitch, Stop]
+    assert dd.protocol[0].delay_s == 0.005
+    assert dd.n_samples == rec.time_s.size + 1
