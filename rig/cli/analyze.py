@@ -72,6 +72,15 @@ def _number(flag: str, text: str, what: str) -> float:
         raise ParameterError(f"{flag} = {text!r} is not a number; allowed: {what}") from None
 
 
+def _gear_ratio(text: str) -> float:
+    import math
+    gr = _number("--gear-ratio", text, "a gear ratio > 0")
+    if not (math.isfinite(gr) and gr > 0):
+        raise ParameterError(f"--gear-ratio = {text!r} is out of range; allowed: > 0 (finite; "
+                             "1 leaves length and force as recorded)")
+    return gr
+
+
 def keep_cycles(text: str | None) -> list[int] | None:
     """``--keep-cycles``: '2:4' (inclusive), '3', '2,4' or '1:2,5' as cycle numbers."""
     if text is None:
@@ -106,7 +115,7 @@ def library_kwargs(args) -> dict:
         f = quantity("--cycle-frequency", args.cycle_frequency, "rate")
     return {"type": args.type, "cycle_definition": args.cycle_definition,
             "keep_cycles": keep_cycles(args.keep_cycles), "cycle_frequency_hz": f,
-            "gear_ratio": _number("--gear-ratio", args.gear_ratio, "a gear ratio > 0"),
+            "gear_ratio": _gear_ratio(args.gear_ratio),
             "rising": percents("--rising", args.rising),
             "relaxing": percents("--relaxing", args.relaxing)}
 

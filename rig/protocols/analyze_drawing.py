@@ -41,6 +41,7 @@ def _loops(a0, a1, wl) -> None:
     a0.set_title("work loops of the kept cycles; work = -∮F dx")
     a0.legend(fontsize="x-small", loc="upper left")
     a1.axhline(0.0, color="k", lw=0.5)
+    a1.set_xticks(sorted({int(n) for t in wl for n in t.cycles.numbers}))
     a1.set_xlabel("cycle")
     a1.set_ylabel("work per cycle (J)")
     a1.legend(fontsize="x-small")

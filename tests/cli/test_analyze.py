@@ -95,7 +95,7 @@ def test_several_lab_tables_and_time_correct(tmp_path, capsys):
     w0 = d["trials"][0]["mean_work_J"]
     # F = 0.2 + 0.1 cos(w tau + 0.3) N on x = 1 mm sin(w tau): -closed F dx = -pi A F1 cos(0.3)
     # (the part of F in phase with dx/dt), times the sampled loop's sin(w dt)/(w dt)
-    # (tests/protocols/test_analyze.py): 1 - 4.1e-5, inside rel 1e-4
+    # (tests/protocols/test_analyze_library.py): 1 - 4.1e-5, inside rel 1e-4
     assert w0 == pytest.approx(-np.pi * 1e-3 * 0.1 * np.cos(0.3), rel=1e-4)
     corrected = [r["time_corrected_work_J"] for r in d["time_correct"]["rows"]]
     np.testing.assert_allclose(corrected, w0, rtol=1e-12)     # a linear decline: removed
@@ -131,6 +131,7 @@ def test_broken_lab_tables_name_the_line(tmp_path, capsys, header, row, where):
 @pytest.mark.parametrize("argv,flag", [
     (["--keep-cycles", "4:2"], "--keep-cycles = '4:2'"),
     (["--gear-ratio", "x"], "--gear-ratio = 'x'"),
+    (["--gear-ratio", "0"], "--gear-ratio = '0' is out of range"),
     (["--cycle-frequency", "0"], "--cycle-frequency"),
     (["--rising", "90,10"], "--rising"),
 ])
