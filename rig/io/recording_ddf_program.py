@@ -139,7 +139,7 @@ def _stimulus_action(meta: dict, program: dict, times: np.ndarray, counts, inter
     """(action or None, what the stimulus is in words)."""
     if times.size == 0:
         return None, "no stimulus"
-    if times.size == 1:
+    if times.size == 1 and np.count_nonzero(counts) == 1:
         k = int(np.flatnonzero(counts)[0])
         return Twitch(0.0, k * interval, width), f"one stimulus at {times[0]:.9g} s"
     rate = meta.get("rate_hz") if meta.get("stimulus_kind") == "regular" else None
@@ -201,8 +201,12 @@ def recording_program(meta: dict, columns: dict) -> DdfProgram:
     program = (lever or {}).get("program") or meta.get("program") or {}
     program = program if isinstance(program, dict) else {}
     comments = []
-    if program.get("protocol") == "workloop" and lever is not None:
-        actions = _workloop(program, width)
+    try:
+        actions = (_workloop(program, width)
+                   if program.get("protocol") == "workloop" and lever is not None else None)
+    except (KeyError, TypeError, ValueError):      # a program without the work loop's keys
+        actions = None
+    if actions is not None:
         what = f"a work loop's train, {times.size} pulses" if times.size else "no stimulus"
     else:
         a, what = _stimulus_action(meta, program, times, counts, interval, dt, width)
