@@ -144,3 +144,13 @@ def test_bad_options_are_refused_before_any_file(tmp_path, capsys, argv, flag):
 def test_a_missing_file(tmp_path, capsys):
     line = refused(capsys, "analyze", str(tmp_path / "none.ddf"))
     assert "none.ddf: does not exist" in line
+
+
+def test_a_truncated_ddf_names_its_line(tmp_path, capsys):
+    n = 1001
+    p = write_ddf(tmp_path / "cut.ddf", sample_frequency_hz=1e4, length_m=np.zeros(n),
+                  force_N=np.zeros(n), stimulus=np.zeros(n))
+    lines = p.read_text().splitlines()
+    p.write_text("\n".join(lines[:-10]) + "\n")             # the last 10 samples lost
+    line = refused(capsys, "analyze", str(p), "--type", "twitch")
+    assert f"cut.ddf: line {len(lines) - 10}: {n - 10} samples" in line, line
