@@ -23,7 +23,7 @@ from scipy.optimize import brentq
 import rig
 from rig.errors import ParameterError
 from rig.io.ddf import write_ddf
-from rig.io.ddf_format import OtherAction, SineWave, Twitch
+from rig.io.ddf_format import OtherAction, SineWave, Tetanus, Train, Twitch
 from rig.model.params import Load
 from rig.protocols.analyze import analyze
 from rig.protocols.analyze_session import time_correct
@@ -34,14 +34,14 @@ FS, F_HZ, A_M, N = 1e4, 25.0, 5e-4, 8
 T0 = 0.0099                        # the sine's action at 0.0099 s lands on sample 100
 
 
-def sine_file(path, muscle, *, scale=1.0):
+def sine_file(path, muscle, *, scale=1.0, protocol=None):
     s0 = round(T0 * FS) + 1
     n = s0 + N * round(FS / F_HZ) + 1
     t = np.arange(n) / FS
     x = np.where(t >= s0 / FS, A_M * np.sin(2 * np.pi * F_HZ * (t - s0 / FS)), 0.0)
     F = scale * force_sine(muscle, A_M, F_HZ, t, s0 / FS)
     return write_ddf(path, sample_frequency_hz=FS, length_m=x, force_N=F, stimulus=np.zeros(n),
-                     protocol=(SineWave(T0, F_HZ, A_M, N),))
+                     protocol=protocol or (SineWave(T0, F_HZ, A_M, N),))
 
 
 def test_work_per_cycle_is_the_dynamic_stiffness_loss(tmp_path):
@@ -177,3 +177,30 @@ def test_arguments_checked_before_any_file(tmp_path):
         assert word in e.value.arguments
     with pytest.raises(ParameterError, match="does not exist"):
         analyze(missing)
+
+
+@pytest.mark.parametrize("action,want", [
+    (Tetanus(0.0, 0.0199, 100.0, 2e-4, 0.05), "tetanus"),
+    (Twitch(0.0, 0.0199, 2e-4), "twitch"),
+])
+def test_the_type_comes_from_the_protocol_array(tmp_path, action, want):
+    m = rig.preset("plantaris")
+    n = 3000
+    t = np.arange(n) / FS
+    g = closed_twitch(m, t - 0.02)
+    stim = (np.arange(n) == 200).astype(float)
+    p = write_ddf(tmp_path / "iso.ddf", sample_frequency_hz=FS, length_m=np.zeros(n), force_N=g,
+                  stimulus=stim, protocol=(action,))
+    assert analyze(p).trials[0].type == want
+    assert analyze(p, type="twitch").trials[0].type == "twitch"       # type= wins
+
+
+def test_a_train_without_a_sine_is_a_work_loop_at_its_train_rate(tmp_path):
+    m = rig.preset("plantaris")
+    p = sine_file(tmp_path / "sine.ddf", m)
+    q = sine_file(tmp_path / "train.ddf", m, protocol=(Train(0.0, 0.0, 300.0, 2e-4, 0, 25.0),))
+    res = analyze(q, keep_cycles=[5, 6])
+    tr = res.trials[0]
+    assert tr.type == "workloop" and tr.cycle_frequency_hz == 25.0    # the train rate
+    np.testing.assert_allclose(tr.work_J, analyze(p, keep_cycles=[5, 6]).trials[0].work_J,
+                               rtol=1e-15)                           # the same samples
