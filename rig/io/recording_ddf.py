@@ -32,8 +32,11 @@ the +-10 V range). Time is k / fs.
 The Test Comments say in words what was run and end with one line
 ``rig-meta: {json}``: the recording's full meta (provenance, the muscle's and
 the load's parameters in SI, the stimulus times, the lever's program), so
-that :func:`read_recording_ddf` gives back the meta and parameters exactly. A
-``.ddf`` without that line is a lab's file: refused here, with where to go.
+that :func:`read_recording_ddf` gives back the meta and parameters exactly. No
+comment line holds the word "Protocol" (workloopR takes the first line that
+does as the protocol array's title; in the JSON it is written ``\\u0050rotocol``,
+the same string). A ``.ddf`` without a rig-meta line is a lab's file: refused
+here, with where to go.
 """
 
 from __future__ import annotations
@@ -150,7 +153,11 @@ def write_recording_ddf(path, *, meta: dict, columns: dict, protocol=None) -> Pa
                 f"rig: sample k is the rig's sample k - {LEAD_SAMPLES}; sample 0 repeats the "
                 "rig's sample 0 with Stim 0 (DMC's timing: an event programmed at t lands on "
                 "sample round(t*fs) + 1)",
-                *prog.comments, META_PREFIX + json.dumps(meta)]
+                *prog.comments]
+    # workloopR finds the protocol array as the first line after the comments that holds
+    # "Protocol": no comment line may (in the JSON, as the string escape \u0050)
+    comments = [c.replace("Protocol", "protocol") for c in comments]
+    comments.append(META_PREFIX + json.dumps(meta).replace("Protocol", "\\u0050rotocol"))
     x = _lead(columns["x_m"])
     return write_ddf(path, sample_frequency_hz=1.0 / float(meta["sample_interval_s"]),
                      length_m=x, force_N=_lead(columns["g_N"]),

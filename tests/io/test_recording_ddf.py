@@ -350,3 +350,16 @@ def test_a_given_protocol_replaces_the_one_read_from_the_meta(tmp_path):
     assert [type(a) for a in dd.protocol] == [Twitch, Stop]
     assert dd.protocol[0].delay_s == 0.005
     assert dd.n_samples == rec.time_s.size + 1
+
+
+def test_no_comment_line_holds_protocol_for_workloopr_s_search(tmp_path):
+    # workloopR's reader takes the first line after the comments that holds "Protocol" as the
+    # protocol array's title: a name with the word must not move it, and must come back
+    from dataclasses import replace
+    rec = workloop(PLANTARIS, **WL).recording
+    rec = replace(rec, meta={**rec.meta, "name": "Protocol 7"})
+    p = rec.save(tmp_path / "w.ddf")
+    lines = p.read_text(encoding="utf-8").split("\n")
+    first = next(i for i, ln in enumerate(lines) if "Protocol" in ln)
+    assert lines[first] == "Protocol Array:" and lines[first - 1] == ""
+    assert Recording.load(p).meta["name"] == "Protocol 7"
