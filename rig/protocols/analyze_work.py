@@ -17,7 +17,7 @@ Butterworth filter as the cycles (:func:`rig.protocols.cycles.lowpass`, R's
 edges, which pulls the velocity toward 0 over its first and last ~20
 samples: on a steady-state 25 Hz sine at 10 kHz (400 samples a cycle) on the
 passive linear muscle (plantaris) it is 1.05 % smaller in magnitude than
-W * f (tests/protocols/test_analyze.py); on workloopR's own workloop.ddf,
+W * f (tests/protocols/test_analyze_library.py); on workloopR's own workloop.ddf,
 whose loops do not close, the two differ by 1 to 10 % a cycle (docs/analyze.md).
 """
 
