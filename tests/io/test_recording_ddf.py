@@ -217,7 +217,7 @@ def test_an_isotonic_release_says_where_the_force_clamp_starts(tmp_path):
 
 
 def test_an_impedance_run_with_a_poisson_train_has_no_train_action(tmp_path):
-    res = impedance(PLANTARIS, rms_m=1e-4, duration_s=0.5, period_s=0.25, rate_hz=50.0)
+    res = impedance(PLANTARIS, rms_m=1e-4, duration_s=0.2, period_s=0.1, rate_hz=50.0)
     (file, rec), = _lever("impedance", res).items()
     dd, _ = _round_trip(rec, tmp_path / file)
     assert [type(a) for a in dd.protocol] == [Stop]
