@@ -20,7 +20,9 @@ cheap: the heavy modules load inside :func:`main`, where Ctrl-C is handled.
 * :mod:`.render` - ``rig render``: a video of a twitch, a train or a Recording;
 * :mod:`.sweep` - ``rig sweep``: grids and Monte Carlo studies on Dask;
 * :mod:`.sweep_tasks` - a SPEC's cells as library calls, their option words parsed once;
-* :mod:`.protocol` - ``rig protocol NAME``: the lab's protocols (work loop, tetanus, ...);
+* :mod:`.protocol` - ``rig protocol NAME``: the lab's protocols (work loop, tetanus, ...), and
+  ``rig protocol --from FILE.ddf``: a lab's program replayed;
+* :mod:`.analyze` - ``rig analyze FILE...``: the classic analyses on a lab's files;
 * :mod:`.protocol_options` - its options: lengths in mm, percents, comma lists;
 * :mod:`.protocol_fv` - the options of its isovelocity, isotonic and impedance protocols;
 * :mod:`.sweep_identify` - ``task = "identify"`` in a sweep SPEC: recordings in memory, then identify;
