@@ -33,6 +33,7 @@ _EXPORTS = {
     "ParameterError": ("rig.errors", "ParameterError"),
     "Recording": ("rig.io.recording", "Recording"),
     "RigError": ("rig.errors", "RigError"),
+    "analyze": ("rig.protocols.analyze", "analyze"),
     "closed_form": ("rig.theory.closed_form", None),
     "fit_eq8": ("rig.analysis.api", "fit_eq8"),
     "frequency_response": ("rig.analysis.api", "frequency_response"),

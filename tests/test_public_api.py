@@ -25,7 +25,7 @@ STIFF = rig.Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
 
 TESTED = {"Condition", "DivergenceError", "FrequencyResponse", "IdentifyResult",
           "InputRecording", "Load", "Muscle", "ParameterError", "Recording", "RigError",
-          "closed_form", "fit_eq8", "frequency_response", "identify", "poisson_train", "preset",
+          "analyze", "closed_form", "fit_eq8", "frequency_response", "identify", "poisson_train", "preset",
           "protocols", "regular_train", "response", "simulate", "single_stimulus", "sweep", "twitch"}
 
 
@@ -359,3 +359,28 @@ def test_protocols():
     # error (first order, alpha dt / 2 ~ 8e-4) bounds the rest: 2e-3
     assert last["work_J"] == pytest.approx(-math.pi * A * A * hx.imag, rel=2e-3)
     assert rig.protocols.pulse_count(275.0, 0.081) == 22
+
+
+def test_analyze(tmp_path):
+    """``rig.analyze`` on a .ddf of a passive sine (the closed form with x imposed, written by
+    the rig's writer): the steady cycles' work is -pi A**2 Im Hx(i w) (Eq. 1, x imposed)."""
+    from rig.io.ddf import write_ddf
+    from rig.io.ddf_format import SineWave, Stop
+    from rig.theory.lever import force_sine
+    m, A, f, fs = rig.preset("plantaris"), 1e-3, 25.0, 10_000.0
+    n = int(8 * fs / f) + 1          # 8 cycles from t = 0; the Stop waits for the sine
+    t = np.arange(n) / fs
+    x = A * np.sin(2 * math.pi * f * t)
+    path = write_ddf(tmp_path / "sine.ddf", sample_frequency_hz=fs, length_m=x,
+                     force_N=force_sine(m, A, f, t), stimulus=np.zeros(n, int),
+                     commanded_length_m=x,
+                     protocol=(SineWave(wait_s=0.0, frequency_hz=f, amplitude=A * 1e3,
+                                        cycles=8.0, port="Length Out"), Stop(wait_s=0.0)))
+    res = rig.analyze([path], keep_cycles=[4, 5])
+    w = 2 * math.pi * f
+    hx = m.ki * (1j * w * m.B + m.kp) / (1j * w * m.B + m.kp + m.ki)
+    works = [c["work_J"] for c in res.to_dict()["trials"][0]["cycles"]]
+    # cycle 4 starts at 0.12 s: e**(-alpha_iso * 0.12 s) = 1.1e-4 of the start's transient
+    # is left (alpha_iso = 76/s), and trapezoids on 400 samples a cycle move a loop by
+    # (w dt)**2 / 6 ~ 4e-5: 3e-4
+    assert works == pytest.approx([-math.pi * A * A * hx.imag] * 2, rel=3e-4)
