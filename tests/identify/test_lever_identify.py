@@ -162,3 +162,30 @@ def test_plot_draws_model_over_each_recording():
     assert labels == ["measured", "model", "residual"]
     with pytest.raises(ParameterError, match="figure"):
         res.plot(figure=1)
+
+
+def test_red_noise_is_refused_not_given_narrow_intervals():
+    # AR(1) noise (coefficient 0.9, 2 % of the force's sd): the second-difference noise
+    # estimate sees only its high frequencies, so the residual reads ~10x too large
+    t, x, f, s = lever_arrays(BEYOND, fs=2000.0, duration_s=2.0, rate_hz=10.0)
+    rng = np.random.default_rng(11)
+    e = rng.standard_normal(t.size)
+    red = np.zeros_like(e)
+    for i in range(1, e.size):
+        red[i] = 0.9 * red[i - 1] + e[i]
+    noisy = f + 0.02 * np.std(f) * red / np.std(red)
+    rec = InputRecording.from_arrays(noisy, 2000.0, s, Load.isometric(), length_m=x)
+    res = rig.identify([rec])
+    assert not res.ok and "lack of fit" in res.reason
+    assert all(res.parameters[n].value is None for n in FIVE)
+    forced = rig.identify([rec], allow_misfit=True)
+    assert forced.ok and forced.parameters["ki"].value is not None
+    assert forced.diagnostics["lack_of_fit"]["rejected"]
+
+
+def test_white_noise_p_value_is_not_small():
+    # the lack-of-fit test on the right model and white noise: p is uniform; at one seed it
+    # must not be below the refusal threshold (p < 0.001 has probability 0.001)
+    rec = lever_input(BEYOND, fs=2000.0, duration_s=2.0, rate_hz=10.0, noise=0.02, seed=4)
+    res = rig.identify([rec])
+    assert res.ok and res.diagnostics["lack_of_fit"]["p"] > 1e-3
