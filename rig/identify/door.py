@@ -181,6 +181,9 @@ def as_inputs(inputs) -> list:
                              "(rig.identify.load_inputs) or Recording")
     if any(r.is_lever for r in inputs):
         check_lever_inputs(inputs)
+        loads = [r for r in inputs if not r.is_lever]
+        if loads:                   # a load's recordings beside them: their own checks
+            check_for_identify(loads)
         return inputs
     check_for_identify(inputs)      # something to identify from, and each recording once
     check_realisations(inputs)      # and each realisation of a periodic experiment once

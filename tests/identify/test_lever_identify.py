@@ -139,10 +139,11 @@ def test_refusals():
         InputRecording.from_arrays(force, 1000.0, [0.1], Load.isometric(),
                                    length_m=np.zeros(199))
     lever = lever_input(PLANTARIS, fs=2000.0, duration_s=0.2)
+    held = lever_input(PLANTARIS, fs=2000.0, duration_s=0.2, move=False)
     spring = rig.identify.synthetic_recording(PLANTARIS, Load.from_paper_units(ke=30),
                                               duration_s=2, seed=0, noise_fraction=0.05)
-    with pytest.raises(ParameterError, match="not built yet"):
-        rig.identify([lever, spring])
+    with pytest.raises(ParameterError, match="needs a lever recording whose length varies"):
+        rig.identify([held, spring])
     with pytest.raises(ParameterError, match="sysid"):
         rig.identify([lever], method="sysid", delay=0.0)
     with pytest.raises(ParameterError, match="fix"):
@@ -189,3 +190,23 @@ def test_white_noise_p_value_is_not_small():
     rec = lever_input(BEYOND, fs=2000.0, duration_s=2.0, rate_hz=10.0, noise=0.02, seed=4)
     res = rig.identify([rec])
     assert res.ok and res.diagnostics["lack_of_fit"]["p"] > 1e-3
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.02])
+def test_lever_and_loads_one_joint_fit(noise):
+    # a passive lever recording (ki, kp, B) and rig recordings under a spring and the clamp
+    # (their stimuli: C and beta), one muscle, one fit
+    lever = lever_input(BEYOND, fs=2000.0, duration_s=2.0, rate_hz=0.0, noise=noise, seed=1)
+    recs = [rig.simulate(rig.Condition(BEYOND, load, rig.poisson_train(20.0, 4.0, seed=i),
+                                       average_steps=50), engine="lti")
+            for i, load in enumerate([Load.from_paper_units(ke=30), Load.isometric()])]
+    if noise:
+        recs = [r.with_noise(noise) for r in recs]
+    res = rig.identify([lever, *recs])
+    assert res.ok
+    assert [r["sampling"] for r in res.diagnostics["recordings"]] == ["closed", "load", "load"]
+    if noise == 0.0:
+        for n in FIVE:
+            # the loads' stepped model is the lti engine's own: round-off (measured 7e-14)
+            assert res.parameters[n].value == pytest.approx(getattr(BEYOND, n), rel=1e-9)
+    _covers(res, BEYOND)

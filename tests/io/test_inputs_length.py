@@ -127,5 +127,9 @@ def test_rig_lever_file_and_manifest_mix(tmp_path):
     both = load_inputs([tmp_path / "m.toml"])
     assert [r.is_lever for r in both] == [True, False]
     assert spring is not None and sp.exists()
-    with pytest.raises(ParameterError, match="not built yet"):
-        rig.identify(both)
+    res = rig.identify(both)               # one joint fit: the lever's and the spring's
+    assert res.ok
+    for name in ("ki", "kp", "B", "C", "beta"):
+        # both noise-free, each by its own stepped model (lever map, lti): round-off
+        assert res.parameters[name].value == pytest.approx(getattr(PLANTARIS, name),
+                                                           rel=1e-8)

@@ -20,7 +20,7 @@ import numpy as np
 from rig.identify.lever.design import as_lever_data, regime_of
 from rig.identify.lever.fit import LACK_OF_FIT_P, PRECISION, REGIMES, Z95, fit_lever
 from rig.identify.lever.result import LeverIdentifyResult
-from rig.identify.lever.start import grid_start
+from rig.identify.lever.start import grid_start, mixed_start
 from rig.identify.result import Estimate, MethodResult
 from rig.model import units
 
@@ -32,7 +32,8 @@ METHOD = "lever-time"
 
 #: ``loads_used`` of the result: the lever needs none.
 _LOADS = {"reason": "lever recordings: the length is imposed by the lever (no load); Hx and "
-                    "Hu of rig.theory.lever are fitted to the force"}
+                    "Hu of rig.theory.lever are fitted to the force; a load's recording "
+                    "fitted beside them keeps its own load (diagnostics.recordings)"}
 #: ``diagnostics.delay``: no delay is fitted on a lever.
 _DELAY = "none (the lever's length, force and stimuli on one clock)"
 _PASSIVE_WHY = ("no stimuli in any recording: the force answers the length alone, Hx = ki "
@@ -99,7 +100,8 @@ def identify_lever(inputs, *, allow_misfit: bool = False, progress=None,
     t0 = time.perf_counter()
     regime = regime_of(inputs)
     datas = [as_lever_data(r) for r in inputs]
-    start = grid_start(datas, regime)
+    mixed = any(d.sampling == "load" for d in datas)
+    start = mixed_start(datas) if mixed else grid_start(datas, regime)
     if progress is not None:
         progress(1, 3)
     messages = []
@@ -140,6 +142,7 @@ def identify_lever(inputs, *, allow_misfit: bool = False, progress=None,
                    "(one-sided z, white noise)", "p": worst["p"], "threshold": LACK_OF_FIT_P,
            "rejected": bool(rejected)}
     recs = [{"file": d.name, "source": r.source, "samples": d.n,
+             "load": None if r.is_lever else r.load.to_dict("paper_named"),
              "interval_s": r.sample_interval_s, "stimuli": int(np.size(d.stimulus_times_s)),
              "length_peak_to_peak_mm": float(np.ptp(d.x_m)) * 1e3, "sampling": d.sampling,
              "offset_N": off, "residual_sd_N": rsd, "noise_sd_N": nsd, "lack_of_fit": lf}
@@ -148,7 +151,8 @@ def identify_lever(inputs, *, allow_misfit: bool = False, progress=None,
     lever = {"regime": regime, "identified": list(REGIMES[regime]) if regime != "isometric"
              else [], "combinations": _combinations(fit) if ok else {},
              "model": "F = Hx X + Hu U + F0 (rig.theory.lever); stepped: MuJoCo's lever map "
-                      "(rig.theory.lever_map) for rig recordings sampled every step",
+                      "(rig.theory.lever_map) for rig recordings sampled every step; a "
+                      "load's recording: Eq. (7)'s g + F0 from rest, no delay, sign +1",
              "start": {k: v for k, v in start.items() if k != "offsets"},
              "converged": fit.success}
     diag = {"seed": int(seed), "delay": _DELAY, "messages": messages, "lack_of_fit": lof,

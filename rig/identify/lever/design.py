@@ -15,11 +15,18 @@ With the length x imposed and stimuli u, F = Hx X + Hu U (rig.theory.lever):
 
 A length is held when its peak-to-peak is below :data:`LENGTH_HELD_M`.
 
+Lever and load recordings (a spring, a mass, the clamp: the force answers
+the stimuli through Eq. 7) of one muscle are fitted jointly, sharing the five
+parameters, where a lever recording's length varies (it gives ki, kp, B; the
+loads' stimuli then give C and beta): regime ``"five"``. A load's recording is
+taken from rest, with no delay and the transducer's sign +1 (the lever path
+fits neither; a delay or an inverted transducer reads as a lack of fit).
+
 Refused (ParameterError, the CLI's exit 2): nothing to identify from (no
-length variation and no stimuli), a recording without 3 samples of length,
-lever and load recordings mixed (a joint fit of the two kinds is not built:
-give them to two identify calls), ``fix`` or ``method="sysid"`` on lever
-recordings (not built).
+length variation and no stimuli), a recording without 3 samples, lever and
+load recordings mixed where no lever recording's length varies (the loads
+alone are rig.identify's own case: give them without the lever recordings),
+``fix`` or ``method="sysid"`` on lever recordings (not built).
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ import numpy as np
 
 from rig.errors import ParameterError
 from rig.identify.lever.model import LeverData
+from rig.identify.stepped import eligible
 
 __all__ = ["LENGTH_HELD_M", "as_lever_data", "check_lever_options", "regime_of"]
 
@@ -50,7 +58,7 @@ def regime_of(inputs) -> str:
     ParameterError
         No recording's length varies and none has stimuli.
     """
-    moves = any(_varies(r) for r in inputs)
+    moves = any(r.is_lever and _varies(r) for r in inputs)
     stimulated = any(np.size(r.stimulus_times_s) for r in inputs)
     if moves and stimulated:
         return "five"
@@ -77,11 +85,11 @@ def check_lever_options(inputs, *, method: str, fix: dict) -> None:
     """
     lever = [r.file for r in inputs if r.is_lever]
     loads = [r.file for r in inputs if not r.is_lever]
-    if loads:
-        raise ParameterError(f"{lever[0]} is a lever recording (its length imposed) and "
-                             f"{loads[0]} a load's: a joint fit of the two kinds is not built "
-                             "yet; give the lever recordings and the load recordings to two "
-                             "identify calls", arguments=("inputs",))
+    if loads and not any(_varies(r) for r in inputs if r.is_lever):
+        raise ParameterError(f"{lever[0]} is a lever recording whose length is held and "
+                             f"{loads[0]} a load's: their joint fit needs a lever recording "
+                             "whose length varies (it gives ki, kp, B); give the load "
+                             "recordings without the held lever ones", arguments=("inputs",))
     if method == "sysid":
         raise ParameterError('method="sysid" is not built for lever recordings; allowed: '
                              '"time" (the lever\'s time method; "freq" and "both" run it too)',
@@ -97,13 +105,21 @@ def check_lever_options(inputs, *, method: str, fix: dict) -> None:
 
 
 def as_lever_data(rec) -> LeverData:
-    """The fit's view of one lever InputRecording: the stepped model for a rig recording.
+    """The fit's view of one InputRecording: the stepped model for a rig lever recording.
 
-    A rig recording sampled every step (``average_steps`` 1, ``dt_s`` the
+    A rig lever recording sampled every step (``average_steps`` 1, ``dt_s`` the
     sample interval, an integrator rig.theory.lever_map covers) gets MuJoCo's
-    lever map (``"stepped"``); every other recording the closed form.
+    lever map (``"stepped"``); every other lever recording the closed form; a
+    load's recording Eq. (7) at its samples (``"load"``).
     """
     t = np.arange(rec.n_samples) * rec.sample_interval_s
+    if not rec.is_lever:
+        return LeverData(name=rec.file, t_s=t, x_m=np.zeros(rec.n_samples),
+                         force_N=np.asarray(rec.g_N, dtype=float),
+                         stimulus_times_s=np.sort(np.asarray(rec.stimulus_times_s,
+                                                             dtype=float)),
+                         sampling="load", load=rec.load, layout=rec.layout()[0],
+                         rig_recording=rec if eligible(rec) is None else None)
     meta = rec.meta or {}
     integrator = str(meta.get("integrator", "implicitfast"))
     stepped = (rec.source == "rig" and rec.average_steps == 1 and rec.step_s is not None

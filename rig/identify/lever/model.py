@@ -14,7 +14,15 @@ unknown offset (a nuisance parameter). Two samplings of it:
 * ``"stepped"`` (:func:`force_stepped`): the exact discrete map of MuJoCo's
   lever update, rig.theory.lever_map.length_map, for a rig recording (its
   samples one per step, ``average_steps`` 1): the rig's own step error is then
-  in the model, so that noise-free recordings come back to round-off.
+  in the model, so that noise-free recordings come back to round-off;
+* ``"load"`` (:func:`force_load`): a load's recording (a spring, a mass, the
+  clamp) fitted jointly with lever recordings of the same muscle: the
+  transducer force g of Eq. (7) at its samples, exact (rig.theory.sampled.simulate
+  of rig.theory.sampled.muscle_state_space; block means by their boxcar), from
+  rest, no delay, the transducer's sign +1; a rig recording of a load
+  (rig.identify.stepped.eligible) by the lti engine's exact map of MuJoCo's
+  update instead (rig.identify.stepped.stepped_force: its step error in the
+  model, as the lever's).
 
 The stepped map is run as a cascade: the activation a (one first-order lag),
 then the node (x1, v1) driven by x, a and the stimuli, mode by mode (its two
@@ -30,11 +38,13 @@ import numpy as np
 import scipy.signal
 
 from rig.errors import ParameterError
-from rig.model.params import Muscle
+from rig.model.params import Load, Muscle
 from rig.theory.lever import force_imposed, force_impulses
 from rig.theory.lever_map import length_map
+from rig.theory.sampled import muscle_state_space, simulate
 
-__all__ = ["LeverData", "force_closed", "force_stepped", "force_isometric", "predict"]
+__all__ = ["LeverData", "force_closed", "force_stepped", "force_isometric", "force_load",
+           "predict"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,12 +63,18 @@ class LeverData:
         Measured force per sample, N.
     stimulus_times_s : numpy.ndarray
         Stimulus times, s (may be empty).
-    sampling : {"closed", "stepped"}
+    sampling : {"closed", "stepped", "load"}
         Which model samples it (module docstring).
     step_s : float or None
         The rig's step (``"stepped"``), s.
     integrator : str
         MuJoCo's integrator of a rig recording (``"stepped"``).
+    load : Load or None
+        A load's recording (``"load"``): its load.
+    layout : rig.theory.sampled.StimulusLayout or None
+        A load's recording: its stimuli against its samples.
+    rig_recording : InputRecording or None
+        A rig recording of a load whose stepped model the lti engine runs.
     """
 
     name: str
@@ -69,6 +85,9 @@ class LeverData:
     sampling: str = "closed"
     step_s: float | None = None
     integrator: str = "implicitfast"
+    load: Load | None = None
+    layout: object = None
+    rig_recording: object = None
 
     @property
     def n(self) -> int:
@@ -133,8 +152,21 @@ def force_isometric(gain: float, r1: float, r2: float, data: LeverData) -> np.nd
     return force_impulses(surrogate, data.stimulus_times_s, data.t_s)
 
 
+def force_load(muscle: Muscle, data: LeverData) -> np.ndarray:
+    """g - F0 of a load's recording: Eq. (7)'s transducer force at its samples, from rest, N.
+
+    A rig recording's (``rig_recording``): the lti engine's stepped force.
+    """
+    if data.rig_recording is not None:
+        from rig.identify.stepped import stepped_force
+        return stepped_force(data.rig_recording, muscle)
+    return simulate(muscle_state_space(muscle, data.load), data.layout)
+
+
 def predict(muscle: Muscle, data: LeverData, offset_N: float = 0.0) -> np.ndarray:
     """The model's force at the recording's samples: its sampling's F plus the offset, N."""
+    if data.sampling == "load":
+        return force_load(muscle, data) + offset_N
     f = force_stepped(muscle, data) if data.sampling == "stepped" else force_closed(muscle,
                                                                                    data)
     return f + offset_N

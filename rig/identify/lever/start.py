@@ -113,3 +113,40 @@ def grid_start(datas, regime: str) -> dict:
     if best is None:
         return {}
     return {**best[1], "offsets": [float(v) for v in best[2]]}
+
+
+def mixed_start(datas) -> dict:
+    """Starting values for lever and load recordings fitted jointly (regime "five").
+
+    The lever recordings' own grid start (:func:`grid_start`: "five" where they
+    have stimuli, else "passive"); where they have none, C and beta from the
+    loads' recordings: over the grid of beta, the loads' force with C = 1
+    (Eq. 7 is linear in C) fitted by one linear solve with their offsets. The
+    loads' offsets: the mean of force minus model. Empty where no start is found.
+    """
+    from rig.identify.lever.model import predict
+    from rig.model.params import Muscle
+    lever = [d for d in datas if d.sampling != "load"]
+    loads = [d for d in datas if d.sampling == "load"]
+    stimulated = any(d.stimulus_times_s.size for d in lever)
+    start = grid_start(lever, "five" if stimulated else "passive")
+    if not start:
+        return {}
+    if not stimulated:
+        best = None
+        for beta in GRID_PER_S:
+            m = Muscle(ki=start["ki"], kp=start["kp"], B=start["B"], C=1.0, beta=beta)
+            cols = [np.concatenate([predict(m, d) for d in loads])]
+            cols += [np.concatenate([np.full(d.n, float(i == j)) for j, d in enumerate(loads)])
+                     for i in range(len(loads))]
+            coef, rss = _solve(cols, np.concatenate([d.force_N for d in loads]))
+            if coef[0] > 0 and (best is None or rss < best[0]):
+                best = (rss, beta, coef[0])
+        if best is None:
+            return {}
+        start.update(beta=best[1], C=best[2])
+    m = Muscle(ki=start["ki"], kp=start["kp"], B=start["B"], C=start["C"], beta=start["beta"])
+    own = iter(start["offsets"])
+    offsets = [float(np.mean(d.force_N - predict(m, d))) if d.sampling == "load" else next(own)
+               for d in datas]
+    return {**{k: start[k] for k in ("ki", "kp", "B", "C", "beta")}, "offsets": offsets}
