@@ -2,7 +2,9 @@
 
 :func:`identify_lever` is what :func:`rig.identify.identify` runs on lever
 recordings (rig.identify.lever.design says which parameters they identify):
-the grid start (:mod:`.start`), the least-squares fit (:mod:`.fit`), then each
+the grid start (:mod:`.start`), the least-squares fit (:mod:`.fit`; where the
+lack-of-fit test refuses it, from the start's alternatives too, keeping the
+lowest sum of squares, whose verdict is the answer's), then each
 of ki, kp, B, C, beta and k (Eq. 16) as an Estimate with its 95 % interval,
 or null with its reason; the lack-of-fit verdict per recording (no answer
 below p = 0.001 unless ``allow_misfit``, as the adequacy rule); the
@@ -117,6 +119,14 @@ def identify_lever(inputs, *, allow_misfit: bool = False, progress=None,
                                    lever_fit=None, lever_data=tuple(datas),
                                    timing_s={"total_s": time.perf_counter() - t0})
     fit = fit_lever(datas, regime, start)
+    tried = 1
+    for other in start.get("alternatives", []):     # a refused first fit: the next starts
+        if fit.success and not any(lf["rejected"] for lf in fit.lack_of_fit):
+            break
+        again = fit_lever(datas, regime, other)
+        tried += 1
+        if again.success and (not fit.success or again.cost < fit.cost):
+            fit = again
     if progress is not None:
         progress(2, 3)
     rejected = [(d.name, lf) for d, lf in zip(datas, fit.lack_of_fit) if lf["rejected"]]
@@ -153,7 +163,9 @@ def identify_lever(inputs, *, allow_misfit: bool = False, progress=None,
              "model": "F = Hx X + Hu U + F0 (rig.theory.lever); stepped: MuJoCo's lever map "
                       "(rig.theory.lever_map) for rig recordings sampled every step; a "
                       "load's recording: Eq. (7)'s g + F0 from rest, no delay, sign +1",
-             "start": {k: v for k, v in start.items() if k != "offsets"},
+             "start": {k: v for k, v in start.items() if k not in ("offsets",
+                                                                     "alternatives")},
+             "starts_tried": tried,
              "converged": fit.success}
     diag = {"seed": int(seed), "delay": _DELAY, "messages": messages, "lack_of_fit": lof,
             "misfit_rejected": bool(rejected),

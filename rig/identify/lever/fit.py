@@ -102,7 +102,7 @@ class LeverFit:
     :data:`REGIMES` order); ``offsets_N`` one F0 per recording; ``fitted_N`` the
     model's force per recording; ``residual_sd_N`` and ``noise_sd_N`` per
     recording; ``lack_of_fit`` per recording (:func:`lack_of_fit`);
-    ``success`` and ``message`` least_squares'.
+    ``success`` and ``message`` least_squares'; ``cost`` the weighted sum of squares.
     """
 
     regime: str
@@ -117,6 +117,7 @@ class LeverFit:
     message: str
     n_samples: int
     n_parameters: int
+    cost: float = float("inf")
 
     def interval(self, name: str) -> tuple:
         """The 95 % interval of one parameter, exp(log value +- 1.96 sd)."""
@@ -181,4 +182,5 @@ def fit_lever(datas, regime: str, start: dict) -> LeverFit:
                     offsets_N=tuple(float(o) for o in off), fitted_N=tuple(fitted),
                     residual_sd_N=tuple(rsd), noise_sd_N=tuple(float(s) for s in sig),
                     lack_of_fit=tuple(lof), success=bool(sol.success),
-                    message=str(sol.message), n_samples=int(N), n_parameters=int(p))
+                    message=str(sol.message), n_samples=int(N), n_parameters=int(p),
+                    cost=float(r @ r))

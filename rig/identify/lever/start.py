@@ -22,6 +22,8 @@ __all__ = ["GRID_PER_S", "fo_hold", "exp_train", "grid_start"]
 
 #: The rates tried, 1/s.
 GRID_PER_S = np.geomspace(0.5, 5000.0, 16)
+#: Other starts kept (the best cells of other alpha), tried where the first fit is refused.
+ALTERNATIVES = 3
 #: The start's linear solves use every m-th sample, m chosen to keep about this many rows.
 ROWS = 8000
 
@@ -61,10 +63,12 @@ def grid_start(datas, regime: str) -> dict:
 
     Returns the best grid cell's ``ki``, ``kp``, ``B``, ``C``, ``beta`` (those the
     regime has) or, for "isometric", ``G``, ``r1``, ``r2``; and ``offsets``, one
-    F0 per recording. Cells whose linear solve gives a non-physical muscle
-    (ki, B or kp <= 0) are skipped.
+    F0 per recording; ``alternatives``, the same for the best cells of up to
+    :data:`ALTERNATIVES` other alpha (next best first: the starts to try where
+    the first lands in a local minimum). Cells whose linear solve gives a
+    non-physical muscle (ki, B or kp <= 0) are skipped.
     """
-    best = None
+    cells = []
     rates = GRID_PER_S
     pairs = ([(a, None) for a in rates] if regime == "passive" else
              [(a, b) for a in rates for b in rates if regime == "five" or b > a])
@@ -108,11 +112,16 @@ def grid_start(datas, regime: str) -> dict:
                 if C <= 0:
                     continue
                 cand.update(C=C, beta=b)
-        if best is None or rss < best[0]:
-            best = (rss, cand, coef[:n_rec])
-    if best is None:
+        cells.append((rss, a, cand, coef[:n_rec]))
+    if not cells:
         return {}
-    return {**best[1], "offsets": [float(v) for v in best[2]]}
+    cells.sort(key=lambda c: c[0])
+    picked, seen = [], set()
+    for _rss, a, cand, off in cells:                 # the best cell of each alpha
+        if a not in seen:
+            seen.add(a)
+            picked.append({**cand, "offsets": [float(v) for v in off]})
+    return {**picked[0], "alternatives": picked[1:1 + ALTERNATIVES]}
 
 
 def mixed_start(datas) -> dict:
@@ -149,4 +158,5 @@ def mixed_start(datas) -> dict:
     own = iter(start["offsets"])
     offsets = [float(np.mean(d.force_N - predict(m, d))) if d.sampling == "load" else next(own)
                for d in datas]
-    return {**{k: start[k] for k in ("ki", "kp", "B", "C", "beta")}, "offsets": offsets}
+    return {**{k: start[k] for k in ("ki", "kp", "B", "C", "beta")}, "offsets": offsets,
+            "alternatives": []}
