@@ -210,3 +210,16 @@ def test_lever_and_loads_one_joint_fit(noise):
             # the loads' stepped model is the lti engine's own: round-off (measured 7e-14)
             assert res.parameters[n].value == pytest.approx(getattr(BEYOND, n), rel=1e-9)
     _covers(res, BEYOND)
+
+
+@pytest.mark.slow
+def test_a_refused_first_start_tries_the_next():
+    # rig protocol impedance --rms 0.05 --rate 10 --seed 3, 2 % noise: the grid's best cell
+    # (kp 12.9 g/mm for 200) led to a local minimum the lack-of-fit test refused
+    from rig.output.protocol_recordings import lever_recordings
+    from rig.protocols.impedance import impedance
+    run = impedance(BEYOND, rms_m=5e-5, seed=3, rate_hz=10.0)
+    rec = lever_recordings("impedance", run, BEYOND, "npz")["protocol.npz"]
+    res = rig.identify([rec.with_noise(0.02, noise_seed=3)])
+    assert res.ok and res.diagnostics["lever"]["starts_tried"] >= 2
+    _covers(res, BEYOND)
