@@ -18,11 +18,19 @@ A manifest holds one ``[[recording]]`` table per recording::
     stimulus_events_file = "data/ke20_events.csv"   # ... and its exact stimulus times
     average_steps = 50           # each sample the mean of 50 sub-samples (default 1)
 
+    [[recording]]
+    file = "data/lever.ddf"      # a lever's recording (a .ddf trial, a lab CSV with a
+                                 # length_mm column, a rig lever run): no load
+
 :func:`read_manifest` returns the tables as :class:`ManifestEntry` objects
 (values in SI); :func:`rig.io.inputs.load_inputs` reads the files they name.
 A table that gives ``ke`` fixes the whole load (M and D default to 0); a
 load option given for every input (``--ke``, ``--M``, ``--D``) fills in what
-a table leaves out and must not contradict what it gives.
+a table leaves out and must not contradict what it gives. A lever's recording
+(its length imposed, rig.io.inputs) carries no load: a ke given for it, by its
+table or for every input, must be ``"inf"`` (the lever's clamp) or is refused;
+in a manifest that mixes it with a load's recordings, give each load its table's
+``ke``. Such a mix is one preparation, fitted jointly (rig.identify.lever).
 """
 
 from __future__ import annotations
