@@ -64,6 +64,12 @@ def register(sub) -> None:
                    help="full (default): fit the whole band; auto: where a periodic-design "
                         "recording shows nonlinear distortion, fit it only on the longest "
                         "run of bands where the distortion is below the noise")
+    f.add_argument("--variants", default=None, metavar="LIST",
+                   help="compare the linear model with nonlinear variants fitted to the same "
+                        "recordings (comma-separated: ki2, ki3, kp2, kp3, B2, B3, fv-vmax, "
+                        "act-max; MuJoCo in the loop, slow: about 20 s a variant on three 8 s "
+                        "recordings); the JSON gains model_comparison and the exit code "
+                        "follows the model picked (docs/nonlinear-variants.md)")
     o.add_output_options(p.add_argument_group("output"),
                          out_help="write identify.json, report.md and the figures here")
     p.set_defaults(func=run)
@@ -119,8 +125,20 @@ def fix_options(args) -> dict:
     return fixed
 
 
-def library_kwargs(args) -> dict:
+def variants_option(args) -> tuple | None:
+    """--variants: the variant names (None when not given), checked (exit 2)."""
+    text = getattr(args, "variants", None)
+    if text is None:
+        return None
+    from rig.identify.variants import parse_variants
+    return parse_variants(str(text), option="--variants")
+
+
+def library_kwargs(args, allow_variants: bool = False) -> dict:
     """The parsed options as :func:`rig.identify`'s keyword arguments, checked (exit 2).
+
+    ``--variants`` is ``rig identify``'s own (:func:`variants_option`); a sweep's
+    identify cell refuses it (``allow_variants`` False) rather than drop it.
 
     ``rig identify`` and ``rig sweep``'s identify cells call
     ``rig.identify(inputs, **library_kwargs(args))``; the library's own check of
@@ -128,6 +146,14 @@ def library_kwargs(args) -> dict:
     read, with its messages in the command's words.
     """
     from rig.identify.api import check_options
+    if getattr(args, "variants", None) is not None:
+        if not allow_variants:
+            raise ParameterError("--variants is rig identify's own (the model comparison); "
+                                 "a sweep's identify cell cannot take it; allowed: no "
+                                 "--variants here")
+        if args.method not in ("freq", "time"):
+            raise ParameterError(f"--method {args.method} is not allowed with --variants; "
+                                 "allowed: freq, time")
     kwargs = {"method": args.method, "delay": delay_option(args), "fix": fix_options(args),
               "seed": o.int_option(args, "--seed", low=0, high=2 ** 63 - 1),
               "nthread": o.threads_option(args), "progress": progress_for(args, "identify"),
@@ -151,7 +177,8 @@ def _in_flags(message: str) -> str:
 def run(args) -> int:
     from rig.identify import identify, load_inputs
     loads = load_options(args)
-    kwargs = library_kwargs(args)
+    variants = variants_option(args)
+    kwargs = library_kwargs(args, allow_variants=True)
 
     def read():
         return load_inputs(args.inputs, **loads, force_series=args.force_series,
@@ -166,6 +193,8 @@ def run(args) -> int:
         inputs = read()
         for w in (w for r in inputs for w in r.warnings):
             say(f"warning: {w}")
+        if variants is not None:
+            return _run_variants(inputs, variants, kwargs, out, args)
         res = identify(inputs, **kwargs)
         d = res.to_dict()
         files = out.adopt(_write(res, out.staging, args.out)) if out.staging is not None else []
@@ -178,11 +207,30 @@ def run(args) -> int:
     return 0
 
 
-def _write(res, staging, out):
+def _run_variants(inputs, variants, kwargs, out, args) -> int:
+    """``--variants``: one call of compare_models; the exit code follows the model picked."""
+    from rig.identify.variants import compare_models
+    kw = {k: kwargs[k] for k in ("method", "delay", "fix", "seed", "nthread", "allow_misfit")}
+    comp = compare_models(inputs, variants, **kw)
+    d = comp.identify.to_dict()
+    d["model_comparison"] = comp.to_dict()
+    files = []
+    if out.staging is not None:
+        files = out.adopt(_write(comp, out.staging, args.out, comparison=True))
+    out.ready()
+    emit(dumps(d) if args.json else _summary(d, files))
+    out.commit()
+    if not comp.ok:
+        raise CheckFailed(f"every model is refused ({comp.verdict}); see model_comparison "
+                          "in the JSON")
+    return 0
+
+
+def _write(res, staging, out, comparison: bool = False):
     """The report and figures into the staging folder; a full disk is exit 1, not a trace."""
-    from rig.output.identify_report import write_outputs
+    from rig.output.identify_report import write_comparison, write_outputs
     try:
-        return write_outputs(res, staging)
+        return (write_comparison if comparison else write_outputs)(res, staging)
     except OSError as exc:             # PIL's ENOSPC while saving a figure, among others
         raise OutputError(f"cannot write the identify outputs into {str(out)!r}: "
                           f"{exc.strerror or exc}; nothing was written") from None
@@ -225,5 +273,17 @@ def _summary(d: dict, files) -> str:
         rates = ", ".join(_fmt(x) for x in r.get("rates_per_s") or [])
         lines.append(f"  {r['file']}: rates {rates} 1/s; G0 {_fmt(r.get('G0_g_s_per_impulse'))}"
                      f" g*s/impulse; sign {r.get('sign')}")
+    mc = d.get("model_comparison")
+    if mc:
+        lines.append(f"model comparison: picked {mc['picked']}: {mc['verdict']}")
+        for r in mc["models"]:
+            why = f"refused: {r['refused_reason']}" if r["refused_reason"] else "accepted"
+            lr = "" if r["lr_p"] is None else f", LR p {r['lr_p']:.3g}"
+            strength = [f"{k} {_fmt(v)}" for k, v in r["parameters"].items()
+                        if k.split("_")[0] in ("ki2", "ki3", "kp2", "kp3", "B2", "B3", "fv",
+                                               "act")]
+            lines.append(f"  {r['model']:<8} {why}; BIC {r['bic']:.6g}{lr}"
+                         + (f"; {strength[0]}" if strength else "") if r["bic"] is not None
+                         else f"  {r['model']:<8} {why}")
     lines += [f"wrote {f}" for f in files]
     return "\n".join(lines)

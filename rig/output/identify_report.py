@@ -9,7 +9,10 @@ band, the phase only where it is known,
 :func:`rig.identify.drawing.supported_phase`; the recording's own Eq. (8) fit
 and the joint model), ``fig2.png`` (alpha against ke with the joint model's
 Eq. (9) and the paper's line) and ``fig3.png`` (``1/(G0 beta)`` against
-``1/ke``, Eq. 15). The numbers never depend on matplotlib; the figures are
+``1/ke``, Eq. 15). With ``--variants``, :func:`write_comparison` adds
+``model_comparison`` to identify.json, a "Which model?" section to report.md
+and ``variants.png`` (each model's force over each recording,
+:meth:`rig.identify.variants.ModelComparison.plot`). The numbers never depend on matplotlib; the figures are
 the result's own drawings (:meth:`rig.identify.IdentifyResult.plot`,
 :mod:`rig.identify.drawing`), saved.
 """
@@ -29,7 +32,7 @@ from rig.identify.drawing import draw_fig2, draw_fig3, draw_recording
 from rig.identify.drawing import supported_phase as supported_phase
 
 __all__ = ["PHASE_CI_MAX_DEG", "paper_way_against_joint", "render_markdown", "supported_phase",
-           "write_outputs"]
+           "write_comparison", "write_outputs"]
 
 _LABELS = {"ki_g_per_mm": "ki (g/mm)", "kp_g_per_mm": "kp (g/mm)",
            "B_g_s_per_mm": "B (g*s/mm)", "C_g": "C (g)", "beta_per_s": "beta (1/s)",
@@ -200,3 +203,34 @@ def write_outputs(result, folder) -> list[Path]:
     figs = _figures(result, folder)
     (folder / "report.md").write_text(render_markdown(d, figs, _truth(result)))
     return out + [folder / "report.md"] + [folder / f for f in figs]
+
+
+def write_comparison(comparison, folder) -> list[Path]:
+    """:func:`write_outputs` of identify's answer, with the model comparison added.
+
+    identify.json gains ``model_comparison`` (:meth:`ModelComparison.to_dict`),
+    report.md a "Which model?" table, and ``variants.png`` draws each model
+    over each recording.
+    """
+    folder = Path(folder)
+    files = write_outputs(comparison.identify, folder)
+    d = comparison.identify.to_dict()
+    mc = comparison.to_dict()
+    d["model_comparison"] = mc
+    files[0].write_text(json.dumps(d, indent=2) + "\n")
+    _save(comparison.plot(), folder / "variants.png")
+    lines = ["", "## Which model? (--variants)", "", f"Picked: **{mc['picked']}**. "
+             f"{mc['verdict']}.", "",
+             "| model | lack-of-fit p | refused | log L (+ const) | k | BIC | LR p |",
+             "|---|---|---|---|---|---|---|"]
+
+    def num(v, f=".4g"):
+        return "--" if v is None else format(v, f)
+    for r in mc["models"]:
+        lines.append(f"| {r['model']} | {num(r['lack_of_fit_p'], '.3g')} | "
+                     f"{r['refused_reason'] or 'no'} | {num(r['log_likelihood'], '.6g')} | "
+                     f"{r['n_params']} | {num(r['bic'], '.6g')} | {num(r['lr_p'], '.3g')} |")
+    lines += ["", "![variants.png](variants.png)", ""]
+    report = folder / "report.md"
+    report.write_text(report.read_text() + "\n".join(lines))
+    return files + [folder / "variants.png"]

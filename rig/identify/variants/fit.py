@@ -1,0 +1,259 @@
+"""One model's fit to the recordings: the five linear parameters and, for a variant, its strength.
+
+The parameters are ``log ki, log kp, log B, log C, log beta`` (the free
+ones; ``fix`` holds the rest) and, for a variant, its dimensionless strength
+``z`` (:mod:`.strengths`). The residual is :class:`.problem.Problem`'s, each
+recording's part divided by ``sqrt(mu0)`` so that under a right model every
+real residual has unit variance: ``X = |r|^2`` is -2 log-likelihood up to a
+constant shared by all models of the same recordings. The fit is scipy's
+trust-region reflective least squares (bounds on ``z``) with a forward-
+difference Jacobian, all its columns simulated in one batched
+:func:`rig.simulate` call; then the defect correction of :mod:`.problem` is
+refreshed at the estimate and the fit repeated until the estimate moves by
+less than :data:`PASS_TOL` standard errors (at most :data:`MAX_PASSES`).
+
+Intervals: Wald, ``theta +- 1.96 se`` with ``cov = (J^T J)^-1`` of the unit-
+variance residual (the Jacobian and the measured noise, as identify's);
+the linear parameters' in log space (exponentiated), the strength's in
+``z`` (clipped at its bound) and mapped to the variant's field. Lack of fit:
+``P(chi2(dof) > X)``, ``dof = n_real - n_lin - n_free`` (identify's test
+with the simulated model; each recording's alone with its own ``n_real -
+n_lin``), judged by the adequacy rule (:func:`rig.identify.adequacy.rule.adequacy`,
+Bonferroni at :data:`rig.identify.adequacy.rule.FAMILY_ALPHA`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize, stats
+
+from rig.errors import DivergenceError, ParameterError
+from rig.identify.adequacy.rule import Verdict, adequacy
+from rig.identify.fixed import NAMES
+from rig.model.nonlinearity import LINEAR, Nonlinearity
+from rig.model.params import Muscle
+
+__all__ = ["MAX_PASSES", "ModelFit", "PASS_TOL", "Z95", "fit_model"]
+
+#: The two-sided 95 % normal quantile.
+Z95 = float(stats.norm.ppf(0.975))
+#: The defect correction is refreshed until the estimate moves by less than this many
+#: standard errors (in every parameter).
+PASS_TOL = 0.05
+#: Most refreshes of the defect correction.
+MAX_PASSES = 2
+#: Forward-difference steps: log units for the linear parameters, and for z.
+FD_LOG, FD_Z = 1e-5, 1e-4
+#: Evaluations (not counting the Jacobian's) of one least-squares pass.
+MAX_NFEV = 30
+
+
+@dataclass(frozen=True, eq=False)
+class ModelFit:
+    """One model's fit (SI inside).
+
+    Attributes
+    ----------
+    variant : Variant or None
+        None: the linear model.
+    x : numpy.ndarray
+        The estimate (log linear parameters, then z).
+    cov : numpy.ndarray or None
+        Its covariance (None: singular Jacobian).
+    muscle : Muscle
+        The estimate's linear parameters.
+    nonlinearity : Nonlinearity
+        The estimate's variant (all off for the linear model).
+    unit : float
+        SI unit of z (:meth:`Variant.unit_si`).
+    X : float
+        Weighted squared residual (-2 log L + const).
+    dof : int
+        Its degrees of freedom.
+    X_parts : tuple of (float, int)
+        Each recording's weighted squared residual and its dof.
+    converged : bool
+        The least-squares fit ended on a tolerance.
+    message : str
+        Why not, when it did not.
+    free : tuple of str
+        The free linear parameters (NAMES order).
+    evaluations : int
+        Model evaluations (each one simulation per recording).
+    """
+
+    variant: object
+    x: np.ndarray
+    cov: np.ndarray | None
+    muscle: Muscle
+    nonlinearity: Nonlinearity
+    unit: float
+    X: float
+    dof: int
+    X_parts: tuple
+    converged: bool
+    message: str
+    free: tuple
+    evaluations: int
+    forces: list = field(default_factory=list, repr=False)
+
+    @property
+    def n_params(self) -> int:
+        """Fitted parameters (free linear ones, and the strength)."""
+        return len(self.x)
+
+    @property
+    def lack_of_fit_p(self) -> float:
+        """``P(chi2(dof) > X)``: the joint lack-of-fit test's p-value."""
+        return float(stats.chi2.sf(self.X, max(1, self.dof)))
+
+    def se(self) -> np.ndarray | None:
+        """Standard errors of x (None when the covariance is singular)."""
+        return None if self.cov is None else np.sqrt(np.maximum(np.diag(self.cov), 0.0))
+
+    def verdict(self, files) -> Verdict:
+        """The adequacy rule on the joint and per-recording lack of fit (module doc)."""
+        what = "the linear model" if self.variant is None else \
+            f"the model with {self.variant.name}"
+        tests = [("lack_of_fit", self.lack_of_fit_p,
+                  f"{what} does not fit the recordings within their measured noise")]
+        for f, (X, dof) in zip(files, self.X_parts):
+            tests.append((f"recording:{f}", float(stats.chi2.sf(X, max(1, dof))),
+                          f"{what} does not fit {f} within its noise"))
+        hard = () if self.converged else (f"{what}: the fit did not converge ({self.message})",)
+        return adequacy(tests, hard)
+
+
+def _trial(x, free, fixed, variant, unit):
+    vals, i = {}, 0
+    for n in NAMES:
+        if n in fixed:
+            vals[n] = fixed[n]
+        else:
+            vals[n] = float(np.exp(x[i]))
+            i += 1
+    muscle = Muscle(**vals)
+    if variant is None:
+        return muscle, LINEAR
+    return muscle, Nonlinearity(**{variant.field: variant.value_si(float(x[-1]), unit)})
+
+
+def fit_model(problem, variant, start: Muscle, fixed: dict, unit: float = 1.0,
+              z0: float | None = None, passes: int = MAX_PASSES) -> ModelFit:
+    """Fit the linear model (``variant`` None) or one variant to the problem's recordings.
+
+    Parameters
+    ----------
+    problem : Problem
+        The recordings (:class:`.problem.Problem`).
+    variant : Variant or None
+        The variant whose strength is fitted with the linear parameters.
+    start : Muscle
+        The start (identify's answer, or the linear fit's).
+    fixed : dict
+        Held linear parameters, SI.
+    unit : float
+        SI unit of the strength z (:meth:`Variant.unit_si`).
+    z0 : float, optional
+        Start of z (default: a twentieth of its bound's span from 0).
+    passes : int
+        Most refreshes of the defect correction (1: a refit from a converged
+        start, after :meth:`.problem.Problem.remeasure_noise`).
+
+    Returns
+    -------
+    ModelFit
+    """
+    free = tuple(n for n in NAMES if n not in fixed)
+    x = np.array([math.log(getattr(start, n)) for n in free])
+    lo = np.full(x.size, -np.inf)
+    hi = np.full(x.size, np.inf)
+    steps = [FD_LOG] * x.size
+    if variant is not None:
+        zlo, zhi = variant.z_bounds
+        if z0 is None:
+            z0 = 0.05 * min(zhi, 1.0) if variant.boundary else 0.0
+        x = np.append(x, z0)
+        lo, hi = np.append(lo, zlo), np.append(hi, zhi)
+        steps.append(FD_Z)
+    sqrt_mu0 = np.concatenate([np.full(2 * p.bins.size, math.sqrt(p.mu0))
+                               for p in problem.parts])
+    start_evals = problem.evaluations
+    cache = {}
+
+    def forces(xs):
+        keys = [tuple(np.round(v, 15)) for v in xs]
+        need = [v for v, k in zip(xs, keys) if k not in cache]
+        if need:
+            got = problem.forces([_trial(v, free, fixed, variant, unit) for v in need])
+            for v, g in zip(need, got):
+                cache[tuple(np.round(v, 15))] = g
+        return [cache[k] for k in keys]
+
+    def fun(v):
+        try:
+            g = forces([v])[0]
+        except (DivergenceError, ParameterError):
+            return np.full(sqrt_mu0.size, 1e6)         # out of the model's range: far off
+        return problem.residual(g) / sqrt_mu0
+
+    def jac(v):
+        r0 = fun(v)
+        pts = []
+        for j, h in enumerate(steps):
+            w = v.copy()
+            w[j] += h if w[j] + h <= hi[j] else -h
+            pts.append(w)
+        try:
+            gs = forces(pts)
+        except (DivergenceError, ParameterError):
+            gs = None
+        J = np.empty((r0.size, len(steps)))
+        for j, w in enumerate(pts):
+            rj = problem.residual(gs[j]) / sqrt_mu0 if gs is not None else fun(w)
+            J[:, j] = (rj - r0) / (w[j] - v[j])
+        return J
+
+    converged, message, sol = True, "", None
+    cov = None
+    for _ in range(max(1, int(passes))):
+        problem.set_defect(*_trial(x, free, fixed, variant, unit))
+        cache.clear()
+        x_in = np.clip(x, lo, hi)
+        sol = optimize.least_squares(fun, x_in, jac=jac, bounds=(lo, hi), method="trf",
+                                     x_scale="jac", xtol=1e-10, ftol=1e-12, gtol=1e-10,
+                                     max_nfev=MAX_NFEV)
+        move = sol.x - x
+        x = sol.x
+        J = sol.jac
+        try:
+            cov = np.linalg.inv(J.T @ J)
+            se = np.sqrt(np.maximum(np.diag(cov), 1e-300))
+        except np.linalg.LinAlgError:
+            cov, se = None, np.full(x.size, np.inf)
+        converged = bool(sol.status > 0)
+        message = str(sol.message)
+        if np.all(np.abs(move) <= PASS_TOL * se):
+            break
+    # the final point on the fine model's defect
+    problem.set_defect(*_trial(x, free, fixed, variant, unit))
+    cache.clear()
+    r = fun(x)
+    converged = converged and bool(np.all(np.isfinite(r))) and float(r @ r) < 1e11
+    parts = problem.per_recording(r * sqrt_mu0)
+    X_parts = tuple((float(pr @ pr) / p.mu0, int(p.n_real - p.n_lin))
+                    for pr, p in zip(parts, problem.parts))
+    muscle, nl = _trial(x, free, fixed, variant, unit)
+    try:
+        g = forces([x])[0]
+        shown = [gi + (p.delta if p.delta is not None else 0.0)
+                 for gi, p in zip(g, problem.parts)]
+    except (DivergenceError, ParameterError):
+        shown = []
+    return ModelFit(variant=variant, x=x, cov=cov, muscle=muscle, nonlinearity=nl, unit=unit,
+                    X=float(r @ r), dof=int(problem.n_real - problem.n_lin - x.size),
+                    X_parts=X_parts, converged=converged, message=message, free=free,
+                    evaluations=problem.evaluations - start_evals, forces=shown)

@@ -1,0 +1,249 @@
+"""The recordings as one weighted residual of a trial model (linear, or with one variant).
+
+A trial model is simulated by the rig's own MuJoCo model (:func:`rig.simulate`
+with the variant's :class:`~rig.model.nonlinearity.Nonlinearity`) under each
+recording's load with its stimuli (shifted by identify's fitted delay), from
+rest at the record's first sample, and sampled as the recording was (block
+means of ``average_steps`` steps, or point samples). Its force is compared
+with the recording's bin by bin exactly as identify's lack-of-fit test
+compares the linear model (:mod:`rig.identify.prepare`: the same samples, the
+first ``skipped_samples`` left out, DC removed, the bins of the analysis
+band, each weighted by ``sqrt(2 / noise(k))`` with the local polynomial
+noise, a ramp of drift projected out): under a right model each real
+residual has mean square ``mu0`` (the recording's null ratio), so the
+weighted squared residual ``X`` is the model's -2 log-likelihood up to a
+constant shared by every model of the same recordings.
+
+No transient is projected out: the simulation starts at rest, as a
+recording of a train does, and carries its own state into the band.
+
+The step. A fit evaluates the model many times, at a coarse step
+(:data:`COARSE_DT_S` at most); the fine model is the recording's own step
+(a rig recording carries it: its engine's step error is then the model's)
+or :data:`FINE_DT_S`. The difference ``fine(theta_ref) - coarse(theta_ref)``
+(a defect correction) is added to every coarse evaluation and refreshed at
+the fitted point until the estimate stops moving (:mod:`.fit`), so the
+answer is the fine model's fit at the cost of the coarse one's. The engine is
+called directly (:func:`rig.engines.mujoco.simulate_mujoco`): the strengths'
+bounds (:mod:`.strengths`) are the fit's pre-run sign check, and the run's
+own range is checked after each run by the engine (a run outside it is a
+failed evaluation, not an answer).
+
+The noise. identify's local polynomial noise is measured around the
+*linear* model: a nonlinear muscle's distortion, which no linear model
+follows, is counted in it (on fv-vmax 150 mm/s recordings the best variant's
+residual was 0.42 of it). :meth:`Problem.remeasure_noise` measures it again
+the same way (:func:`rig.analysis.lpm.local_polynomial_response`, the same
+bins, floor and null ratio, :func:`rig.analysis.lpm.null_noise_ratio`) on the
+residual of a fitted model; every model is then judged against that one
+noise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rig.analysis.lpm import NOISE_HALF_WIDTH, local_polynomial_response, moving_mean, \
+    null_noise_ratio
+from rig.engines.base import Condition
+from rig.engines.mujoco import simulate_mujoco
+from rig.errors import ParameterError
+from rig.model.nonlinearity import LINEAR
+from rig.model.stimulus import StimulusTrain
+from rig.theory.sampled import stimulus_dft
+
+__all__ = ["COARSE_DT_S", "FINE_DT_S", "NULL_DRAWS", "Part", "Problem"]
+
+#: Largest step of the fit's coarse evaluations, s.
+COARSE_DT_S = 5e-4
+#: Noise-only draws behind each recording's null ratio when the noise is measured again
+#: (rig.identify.prepare's number).
+NULL_DRAWS = 32
+#: The lack-of-fit noise floor relative to the response (rig.identify.prepare's).
+REL_FLOOR = 1e-6
+#: Step of the fine model of a recording that does not carry its own (the rig's default), s.
+FINE_DT_S = 2e-5
+
+
+@dataclass(eq=False)
+class Part:
+    """One recording made ready (module doc): its samples, bins, weights and stimuli."""
+
+    rec: object                 # InputRecording
+    skip: int
+    bins: np.ndarray
+    Y: np.ndarray               # the recording's DFT at bins, sign-corrected, N
+    scale: np.ndarray           # sqrt(2 / noise(k)), 1/N
+    drift: np.ndarray           # drift columns at bins, scaled, (K, d)
+    n_real: int
+    mu0: float                  # mean null ratio of the weighted residual
+    stimuli_s: np.ndarray       # stimulus times, delay included, s
+    delay_s: float
+    sign: int
+    y: np.ndarray               # the recording's force from sample skip, sign-corrected, N
+    delta: np.ndarray | None = None    # fine - coarse, at the samples, N
+
+    @property
+    def n_lin(self) -> int:
+        """Linear nuisance coefficients projected out (the drift's)."""
+        return int(self.drift.shape[1])
+
+
+def _steps(interval: float, dt_max: float) -> tuple[int, float]:
+    k = max(1, int(math.ceil(interval / dt_max - 1e-9)))
+    return k, interval / k
+
+
+class Problem:
+    """The recordings of one identify call as the residual of a trial model (module doc).
+
+    Parameters
+    ----------
+    analyses : sequence of rig.identify.prepare.Analysis
+        identify's per-recording stage (``IdentifyResult.analyses``).
+    delays_s : sequence of float
+        Per recording, the pure delay to apply to its stimuli, s.
+    nthread : int, optional
+        Threads of the simulations.
+    """
+
+    def __init__(self, analyses, delays_s, nthread: int | None = None):
+        self.parts = []
+        self.nthread = nthread
+        for a, d in zip(analyses, delays_s):
+            pr = a.lof_prep
+            drift = pr.drift * pr.scale[:, None]
+            self.parts.append(Part(
+                rec=a.rec, skip=int(a.skipped_samples), bins=np.asarray(pr.bins), Y=pr.Y,
+                scale=pr.scale, drift=drift, n_real=int(pr.n_real),
+                mu0=float(np.mean(a.null_ratio)), delay_s=float(d), sign=int(a.sign),
+                stimuli_s=np.asarray(a.rec.stimulus_times_s, dtype=float) + float(d),
+                y=a.sign * np.asarray(a.rec.g_N, dtype=float)[int(a.skipped_samples):]))
+        self.evaluations = 0
+
+    @property
+    def n_real(self) -> int:
+        """Real residuals of every recording."""
+        return sum(p.n_real for p in self.parts)
+
+    @property
+    def n_lin(self) -> int:
+        """Linear nuisances projected out, every recording."""
+        return sum(p.n_lin for p in self.parts)
+
+    # ------------------------------------------------------------------ simulation
+
+    def _condition(self, p: Part, muscle, nl, fine: bool) -> tuple[Condition, int | None]:
+        rec = p.rec
+        T = rec.n_samples * rec.sample_interval_s
+        times = p.stimuli_s[(p.stimuli_s >= 0.0) & (p.stimuli_s < T)]
+        stim = StimulusTrain(times, T)
+        blocks = rec.average_steps > 1 and rec.step_s
+        if fine:
+            dt = float(rec.step_s) if rec.step_s else FINE_DT_S
+            k = int(round(rec.sample_interval_s / dt))
+            if not blocks:
+                k, dt = _steps(rec.sample_interval_s, FINE_DT_S)
+        else:
+            k, dt = _steps(rec.sample_interval_s, COARSE_DT_S)
+        meta = rec.meta if isinstance(rec.meta, dict) else {}
+        integrator = str(meta.get("integrator") or "implicitfast")
+        cond = Condition(muscle, rec.load, stim, dt=dt, integrator=integrator,
+                         average_steps=k if blocks else 1, nonlinearity=nl.for_load(rec.load))
+        return cond, (None if blocks else k)
+
+    def forces(self, trials, fine: bool = False) -> list:
+        """Sampled transducer force (N) of each trial on each recording.
+
+        ``trials`` is a sequence of (Muscle, Nonlinearity); returns, per trial,
+        a list of one array per recording (its samples, the recording's grid).
+        """
+        conds, point = [], []
+        for muscle, nl in trials:
+            for p in self.parts:
+                c, k = self._condition(p, muscle, LINEAR if nl is None else nl, fine)
+                conds.append(c)
+                point.append(k)
+        recs = simulate_mujoco(conds, nthread=self.nthread)
+        self.evaluations += len(trials)
+        out, i = [], 0
+        for _ in trials:
+            row = []
+            for p in self.parts:
+                r, k = recs[i], point[i]
+                g = np.asarray(r.g_N, dtype=float)
+                if k is not None:                      # point samples: every k-th step
+                    t = np.arange(p.rec.n_samples) * p.rec.sample_interval_s
+                    g = np.interp(t, np.asarray(r.time_s, dtype=float), g)
+                if g.size != p.rec.n_samples:
+                    raise ParameterError(f"{p.rec.file}: the simulation gave {g.size} samples "
+                                         f"for {p.rec.n_samples}")
+                row.append(g)
+                i += 1
+            out.append(row)
+        return out
+
+    # ------------------------------------------------------------------ residual
+
+    def residual(self, forces) -> np.ndarray:
+        """The weighted residual of one trial's forces (defect correction added), drift out."""
+        out = []
+        for p, g in zip(self.parts, forces):
+            if p.delta is not None:
+                g = g + p.delta
+            y = g[p.skip:]
+            Yhat = np.fft.rfft(y - y.mean())[p.bins]
+            e = (p.Y - Yhat) * p.scale
+            r = np.concatenate([e.real, e.imag])
+            if p.n_lin:
+                A = np.concatenate([p.drift.real, p.drift.imag])
+                coef, *_ = np.linalg.lstsq(A, r, rcond=None)
+                r = r - A @ coef
+            out.append(r)
+        return np.concatenate(out)
+
+    def per_recording(self, r: np.ndarray) -> list:
+        """Split a residual vector into its recordings' pieces."""
+        out, i = [], 0
+        for p in self.parts:
+            n = 2 * p.bins.size
+            out.append(r[i:i + n])
+            i += n
+        return out
+
+    def remeasure_noise(self, forces) -> None:
+        """Each recording's noise measured again on the residual of ``forces`` (module doc).
+
+        ``forces``: a fitted model's sampled forces, one per recording (its
+        defect correction included). Sets each part's ``scale`` and ``mu0``.
+        """
+        for i, (p, g) in enumerate(zip(self.parts, forces)):
+            rec = p.rec
+            e = p.y - g[p.skip:]
+            N = e.size
+            E = np.fft.rfft(e - e.mean())[p.bins]
+            layout, _ = rec.layout(p.skip)
+            U = stimulus_dft(layout, p.bins)
+            sp = local_polynomial_response(E, U, p.bins, interval_s=rec.sample_interval_s,
+                                           record_s=N * rec.sample_interval_s)
+            Yd = np.fft.rfft(p.y - p.y.mean())[p.bins]
+            floor = max(1e-24 * float(np.median(np.abs(Yd) ** 2) + 1e-300), 1e-300)
+            rel = REL_FLOOR ** 2 * moving_mean(np.abs(Yd) ** 2, NOISE_HALF_WIDTH)
+            nv = np.maximum(sp.noise_var, np.maximum(rel, floor))
+            old = p.scale
+            p.scale = np.sqrt(2.0 / nv)
+            p.drift = p.drift / old[:, None] * p.scale[:, None]
+            p.mu0 = float(np.mean(null_noise_ratio(U, p.bins, nv, n_samples=N,
+                                                   n_draws=NULL_DRAWS, seed=[29, i])))
+
+    def set_defect(self, muscle, nl) -> None:
+        """``delta = fine - coarse`` at (muscle, nl), for every recording (module doc)."""
+        for p in self.parts:
+            p.delta = None
+        fine = self.forces([(muscle, nl)], fine=True)[0]
+        coarse = self.forces([(muscle, nl)], fine=False)[0]
+        for p, f, c in zip(self.parts, fine, coarse):
+            p.delta = f - c

@@ -1,0 +1,138 @@
+"""The comparison's result: one row per model, the model picked and the verdict, JSON and figure.
+
+:meth:`ModelComparison.to_dict` is the ``model_comparison`` of ``rig identify
+--variants --json``::
+
+    {"models": [{"model", "parameters": {name: {"value", "ci95"}}, "lack_of_fit_p",
+                 "refused_reason", "log_likelihood", "n_params", "aic", "bic",
+                 "lr_statistic", "lr_p"}, ...],
+     "picked", "verdict", "ok", "alpha", "rule", "cost"}
+
+Parameters are in the paper's units (``ki_g_per_mm`` ... as identify's JSON;
+a variant's strength under its field's name and unit, ``kp3_g_per_mm3``,
+``fv_vmax_mm_per_s``, ``act_max_impulses``). ``log_likelihood`` is
+``-X/2`` with ``X`` the weighted squared residual of :mod:`.problem`, up to
+a constant shared by the models (the linear row's is the simulated linear
+model's fit, the null of every likelihood-ratio test; its parameters,
+lack of fit and verdict are identify's own).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rig.io.jsonable import jsonable
+
+__all__ = ["ModelComparison", "ModelRow"]
+
+
+@dataclass(frozen=True)
+class ModelRow:
+    """One model of the comparison (JSON-ready values, paper units)."""
+
+    model: str
+    parameters: dict
+    lack_of_fit_p: float | None
+    refused_reason: str | None
+    log_likelihood: float | None
+    n_params: int
+    aic: float | None
+    bic: float | None
+    lr_statistic: float | None = None
+    lr_p: float | None = None
+
+    @property
+    def accepted(self) -> bool:
+        """The adequacy rule did not refuse it."""
+        return self.refused_reason is None
+
+    def to_dict(self) -> dict:
+        """JSON form (one entry of ``model_comparison.models``)."""
+        return jsonable({"model": self.model, "parameters": self.parameters,
+                         "lack_of_fit_p": self.lack_of_fit_p,
+                         "refused_reason": self.refused_reason,
+                         "log_likelihood": self.log_likelihood, "n_params": self.n_params,
+                         "aic": self.aic, "bic": self.bic, "lr_statistic": self.lr_statistic,
+                         "lr_p": self.lr_p})
+
+
+@dataclass(frozen=True, eq=False)
+class ModelComparison:
+    """Result of :func:`rig.identify.variants.compare_models`.
+
+    Attributes
+    ----------
+    models : tuple of ModelRow
+        ``linear`` first, then each variant in the order asked.
+    picked : str
+        The model the comparison picks (:mod:`.compare`'s rule).
+    verdict : str
+        The comparison's verdict in words.
+    ok : bool
+        The picked model is accepted by the adequacy rule (the CLI's exit 0).
+    alpha : float
+        Family-wise level of the likelihood-ratio tests.
+    identify : IdentifyResult
+        identify's own answer (the linear model).
+    fits : dict
+        Model name -> :class:`.fit.ModelFit` (not in the JSON).
+    cost : dict
+        Wall time (s) and model evaluations of each fit.
+    """
+
+    models: tuple
+    picked: str
+    verdict: str
+    ok: bool
+    alpha: float
+    identify: object = field(repr=False)
+    fits: dict = field(default_factory=dict, repr=False)
+    cost: dict = field(default_factory=dict, repr=False)
+
+    def row(self, name: str) -> ModelRow:
+        """The row of one model."""
+        for r in self.models:
+            if r.model == name:
+                return r
+        raise KeyError(name)
+
+    def to_dict(self) -> dict:
+        """The JSON's ``model_comparison`` (module doc)."""
+        from rig.identify.variants.compare import RULE
+        return jsonable({"models": [r.to_dict() for r in self.models], "picked": self.picked,
+                         "verdict": self.verdict, "ok": bool(self.ok), "alpha": self.alpha,
+                         "rule": RULE, "cost": self.cost})
+
+    def plot(self, seconds: float = 2.0):
+        """Each model's force drawn over each recording (first ``seconds``); returns the axes.
+
+        The recorded force (sign-corrected, its mean removed) in grey, each
+        fitted model (identify's linear answer as the simulated linear fit at
+        identify's values is not drawn twice: ``linear`` is the linear fit of
+        :mod:`.fit`) in colour, in g weight against s.
+        """
+        import matplotlib.pyplot as plt
+        from rig.model import units
+        recs = [a.rec for a in self.identify.analyses]
+        signs = [a.sign for a in self.identify.analyses]
+        fig, axes = plt.subplots(len(recs), 1, figsize=(8, 2.4 * len(recs)), squeeze=False)
+        for i, (rec, sg, ax) in enumerate(zip(recs, signs, axes[:, 0])):
+            n = min(rec.n_samples, int(round(seconds / rec.sample_interval_s)))
+            t = np.arange(n) * rec.sample_interval_s
+            y = sg * np.asarray(rec.g_N, dtype=float)
+            ax.plot(t, units.force_from_si(y[:n] - y.mean()), color="0.6", lw=0.8,
+                    label="recording")
+            for name, f in self.fits.items():
+                if not f.forces:
+                    continue
+                g = f.forces[i]
+                lab = name + (" (picked)" if name == self.picked else "")
+                ax.plot(t, units.force_from_si(g[:n] - g.mean()), lw=1.0, label=lab)
+            ax.set_ylabel("force (g)")
+            ax.set_title(str(rec.file), fontsize=8)
+        axes[-1, 0].set_xlabel("time (s)")
+        axes[0, 0].legend(fontsize=7, ncol=3)
+        fig.tight_layout()
+        return axes

@@ -1,0 +1,86 @@
+"""rig.identify.variants: the pieces of the model comparison (fast), golden values by hand."""
+
+import math
+
+import pytest
+from scipy import stats
+
+from rig.errors import ParameterError
+from rig.identify.variants import VARIANT_NAMES, parse_variants
+from rig.identify.variants.compare import _lr_p, _pick
+from rig.identify.variants.result import ModelRow
+from rig.identify.variants.scales import peak_active_state
+from rig.identify.variants.strengths import VARIANTS, Scales
+from rig.model.params import Muscle
+
+
+def test_parse_variants_takes_cli_and_field_names_in_order():
+    assert parse_variants("act-max, kp3,fv_vmax") == ("act-max", "kp3", "fv-vmax")
+    assert parse_variants(["B2"]) == ("B2",)
+
+
+@pytest.mark.parametrize("text, says", [("kp3,foo", "'foo'"), ("kp3,kp3", "twice"),
+                                        ("", "empty"), ("friction", "'friction'")])
+def test_parse_variants_refuses_naming_the_option_and_the_allowed(text, says):
+    with pytest.raises(ParameterError) as e:
+        parse_variants(text, option="--variants")
+    msg = str(e.value)
+    assert "--variants" in msg and says in msg
+    if "twice" not in says:
+        assert all(n in msg for n in VARIANT_NAMES)
+
+
+def test_peak_active_state_by_hand():
+    # stimuli at 0, 0.1, 0.1 s with beta 10/s: a = exp(-1) + 2 just after 0.1 s
+    assert peak_active_state([0.0, 0.1, 0.1], 10.0) == pytest.approx(2 + math.exp(-1.0),
+                                                                     rel=1e-12)  # round-off
+    assert peak_active_state([0.0, 5.0], 10.0) == pytest.approx(1.0 + math.exp(-50.0),
+                                                                rel=1e-12)       # round-off
+
+
+def test_strengths_map_z_to_the_fields():
+    m = Muscle(ki=5000.0, kp=2000.0, B=90.0, C=10.0, beta=40.0)
+    sc = Scales(x1=1e-3, x2=2e-3, v1=0.05, a=4.0)
+    kp3 = VARIANTS["kp3"]
+    u = kp3.unit_si(m, sc)
+    assert u == pytest.approx(2000.0 / 1e-6, rel=1e-12)            # kp / X1^2, round-off
+    assert kp3.value_si(0.5, u) == pytest.approx(1e9, rel=1e-12)    # round-off
+    fv = VARIANTS["fv-vmax"]
+    assert fv.value_si(0.0, 0.05) == math.inf and fv.value_si(0.5, 0.05) == pytest.approx(0.1)
+    am = VARIANTS["act-max"]
+    assert am.value_si(0.0, 4.0) == 4.0 and am.value_si(0.25, 4.0) == 3.0
+    assert am.boundary and fv.boundary and not kp3.boundary
+
+
+def test_likelihood_ratio_p_interior_and_on_the_bound():
+    lr = float(stats.chi2.isf(0.1, 1))                     # 2.7055...: p 0.1 for chi2_1
+    assert _lr_p(VARIANTS["kp3"], lr) == pytest.approx(0.1, rel=1e-9)       # round-off
+    # chi-bar-squared 1/2 chi2_0 + 1/2 chi2_1: half of it
+    assert _lr_p(VARIANTS["act-max"], lr) == pytest.approx(0.05, rel=1e-9)  # round-off
+    assert _lr_p(VARIANTS["fv-vmax"], 0.0) == 1.0
+
+
+def _row(model, refused=None, lr_p=None, bic=0.0):
+    return ModelRow(model, {}, 0.5, refused, -bic / 2, 5, bic, bic,
+                    None if lr_p is None else 30.0, lr_p)
+
+
+def test_pick_rule():
+    lin = _row("linear", bic=100.0)
+    # a variant that rejects the linear model and is accepted: the smallest BIC of those
+    p, _, ok = _pick([lin, _row("kp3", lr_p=1e-6, bic=80.0), _row("B2", lr_p=1e-7, bic=90.0)],
+                     0.005)
+    assert (p, ok) == ("kp3", True)
+    # a refused variant is never picked however good its BIC
+    p, _, ok = _pick([lin, _row("kp3", "does not fit", 1e-9, 10.0)], 0.005)
+    assert (p, ok) == ("linear", True)
+    # no test rejects: linear
+    assert _pick([lin, _row("kp3", lr_p=0.2, bic=99.0)], 0.005)[0] == "linear"
+    # identify refuses linear: the accepted variant
+    p, _, ok = _pick([_row("linear", "one beta", bic=100.0), _row("kp3", lr_p=0.2, bic=99.0)],
+                     0.005)
+    assert (p, ok) == ("kp3", True)
+    # every model refused: not ok, and the verdict says so
+    p, v, ok = _pick([_row("linear", "one beta", bic=100.0),
+                      _row("kp3", "does not fit", 1e-9, 90.0)], 0.005)
+    assert (p, ok) == ("kp3", False) and "every model is refused" in v
