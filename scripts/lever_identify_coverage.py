@@ -39,8 +39,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import rig  # noqa: E402
-from rig.workflows.sweep.summary import clopper_pearson  # noqa: E402
+import rig
+from rig.workflows.sweep.summary import clopper_pearson
 
 NAMES = ("ki", "kp", "B", "C", "beta", "k")
 MUSCLES = {"plantaris": rig.preset("plantaris"),
