@@ -31,6 +31,9 @@ Public names, one per line below; the modules hold the rest:
 * :mod:`rig.identify.synthetic` - lab-like recordings from the exact model
 * :mod:`rig.identify.lever` - lever recordings (length imposed, and stimuli): the
   time method on F = Hx X + Hu U, all five parameters from one preparation
+* :mod:`rig.identify.variants` - the linear model against its nonlinear variants
+  (``--variants``): each variant's strength fitted with the five, compared by
+  likelihood ratio and BIC
 
 Below it: the inputs (:mod:`rig.io.inputs`, :mod:`rig.io.nwb`), the local
 polynomial spectrum (:mod:`rig.analysis.lpm`), the exact sampled model
