@@ -26,7 +26,9 @@ Bottom to top (each imports only those before it):
   channels, the ``rig-meta`` comment line);
 * :mod:`.recording` - :class:`~rig.io.recording.Recording` (NPZ, CSV, NWB, DDF);
 * :mod:`.input_recording` - :class:`~rig.io.input_recording.InputRecording`, one
-  recording to identify from (arrays, a simulation), and the periodic design;
+  recording to identify from (arrays, a simulation, a lever's length channel);
+* :mod:`.input_checks` - an input's length channel, block averaging and periodic design,
+  checked;
 * :mod:`.inputs` - ``rig identify``'s readers: rig files, lab CSVs, NWB files,
   manifests.
 """
