@@ -243,6 +243,27 @@ def _is_rig_csv(p: Path) -> bool:
         return False
 
 
+def _is_rig_ddf(p: Path) -> bool:
+    """Whether a ``.ddf``'s Test Comments hold the rig's ``rig-meta:`` line (a rig-written run).
+
+    Such a file is read as the rig Recording it holds (rig.io.recording_ddf), so
+    identify fits the rig's stepped model of it (the engine's own step error
+    out, rig.identify.stepped and the lever's exact map) instead of the lab's
+    continuous one, which the step error would bias beyond the intervals.
+    """
+    from rig.io.recording_ddf import META_PREFIX
+    try:
+        with open(p, encoding="utf-8-sig", errors="replace") as fh:
+            for line in fh:
+                if line.startswith(META_PREFIX):
+                    return True
+                if line.strip() == "Protocol Array:":
+                    return False
+    except OSError:
+        return False
+    return False
+
+
 def _read_one(p: Path, *, given, force_series, stimulus_events,
               events_file=None) -> InputRecording:
     regular_file(p, p)
@@ -258,6 +279,8 @@ def _read_one(p: Path, *, given, force_series, stimulus_events,
         return read_nwb_input(p, force_series=force_series, stimulus_events=stimulus_events,
                               given=given)
     if suffix == ".ddf":
+        if _is_rig_ddf(p):          # the rig's own run: its stepped model, not the lab's
+            return _from_rig(p, Recording.load(p), given)
         return read_ddf_input(p, given=given)
     raise input_error(p, f"unknown format {p.suffix!r}; allowed: .csv, .npz, .nwb, .ddf, "
                          ".toml (manifest)")

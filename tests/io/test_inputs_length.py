@@ -133,3 +133,22 @@ def test_rig_lever_file_and_manifest_mix(tmp_path):
         # both noise-free, each by its own stepped model (lever map, lti): round-off
         assert res.parameters[name].value == pytest.approx(getattr(PLANTARIS, name),
                                                            rel=1e-8)
+
+
+@pytest.mark.slow
+def test_a_rig_written_ddf_is_read_as_the_rig_run_it_holds(tmp_path):
+    """A .ddf the rig wrote (its rig-meta line) is the rig's stepped run: identify fits the
+    lever's exact map of it, not the lab's continuous model, which the engine's step error
+    (alpha_iso dt/2 ~ 7e-4 of the force here) would bias beyond 2 %-noise intervals."""
+    from rig.output.protocol_recordings import lever_recordings
+    from rig.protocols.impedance import impedance
+    run = impedance(PLANTARIS, rms_m=1e-4, band_hz=(2.0, 40.0), duration_s=2.0, seed=2,
+                    rate_hz=10.0, period_s=0.5)
+    rec = lever_recordings("impedance", run, PLANTARIS, "ddf")["protocol.ddf"]
+    path = rec.save(tmp_path / "lever.ddf")
+    got = load_inputs([path])[0]
+    assert got.is_lever and got.source == "rig"
+    assert got.truth == PLANTARIS               # the rig's meta came back: a rig run
+    # the length channel is the run's own, within the file's printed 1e-6 V resolution
+    # (0.5e-6 V times the channel's scale, at most 1.25e-7 of its peak: docs/files.md)
+    assert np.max(np.abs(got.length_m - rec.x_m)) <= 1.25e-7 * np.max(np.abs(rec.x_m))
