@@ -3,8 +3,10 @@
 A random-phase multisine length (the impedance protocol's idea, drawn here on
 its own: equal amplitudes on every bin k/T in the band) and a Poisson train,
 through rig.theory.lever.force_imposed (the closed form, exact for the
-first-order hold), plus white Gaussian noise of ``noise`` times the force's sd
-and an offset.
+first-order hold), the stimuli acting ``delay_s`` after their recorded times
+(an electromechanical delay), plus white Gaussian noise of ``noise`` times
+the force's sd and an offset; ``yield_m``: a held length's channel records the
+lever yielding to the force (x = -yield_m F/max F), which the force does not see.
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ from rig.theory.lever import force_imposed
 
 
 def lever_arrays(muscle, *, fs=2000.0, duration_s=4.0, rms_m=2e-4, band_hz=(0.5, 50.0),
-                 rate_hz=10.0, noise=0.0, seed=0, offset_N=0.05, move=True):
+                 rate_hz=10.0, noise=0.0, seed=0, offset_N=0.05, move=True, delay_s=0.0,
+                yield_m=0.0):
     """(t, x, force, stimuli) of one lever recording (module doc)."""
     rng = np.random.default_rng(seed)
     n = int(round(duration_s * fs))
@@ -32,8 +35,10 @@ def lever_arrays(muscle, *, fs=2000.0, duration_s=4.0, rms_m=2e-4, band_hz=(0.5,
         x *= rms_m / np.std(x)
     stim = (np.sort(rng.uniform(0, duration_s, rng.poisson(rate_hz * duration_s)))
             if rate_hz else np.zeros(0))
-    clean = force_imposed(muscle, t, x, stim)
+    clean = force_imposed(muscle, t, x, stim + delay_s)
     force = clean + noise * np.std(clean) * rng.standard_normal(n) + offset_N
+    if yield_m:
+        x = x - yield_m * clean / np.max(np.abs(clean))
     return t, x, force, stim
 
 

@@ -2,7 +2,9 @@
 
 :func:`identify_lever` is what :func:`rig.identify.identify` runs on lever
 recordings (rig.identify.lever.design says which parameters they identify):
-the grid start (:mod:`.start`), the least-squares fit (:mod:`.fit`; where the
+the grid start (:mod:`.start`, over delays too where one is fitted), the
+least-squares fit (:mod:`.fit`, with one delay per stimulated recording: a
+nuisance parameter with its interval, ``diagnostics.lever.delays``; where the
 lack-of-fit test refuses it, from the start's alternatives too, keeping the
 lowest sum of squares, whose verdict is the answer's), then each
 of ki, kp, B, C, beta and k (Eq. 16) as an Estimate with its 95 % interval,
@@ -19,7 +21,7 @@ import time
 
 import numpy as np
 
-from rig.identify.lever.design import as_lever_data, regime_of
+from rig.identify.lever.design import as_lever_data, check_delay, delays_of, regime_of
 from rig.identify.lever.fit import LACK_OF_FIT_P, PRECISION, REGIMES, Z95, fit_lever
 from rig.identify.lever.result import LeverIdentifyResult
 from rig.identify.lever.start import grid_start, mixed_start
@@ -36,14 +38,12 @@ METHOD = "lever-time"
 _LOADS = {"reason": "lever recordings: the length is imposed by the lever (no load); Hx and "
                     "Hu of rig.theory.lever are fitted to the force; a load's recording "
                     "fitted beside them keeps its own load (diagnostics.recordings)"}
-#: ``diagnostics.delay``: no delay is fitted on a lever.
-_DELAY = "none (the lever's length, force and stimuli on one clock)"
 _PASSIVE_WHY = ("no stimuli in any recording: the force answers the length alone, Hx = ki "
                 "(B s + kp)/(B s + kp + ki), in which C and beta do not appear")
 _ISO_WHY = ("the length is held in every recording: the force is the isometric twitch "
             "Hu = (ki C/B)/((s + alpha)(s + beta)) alone, which gives the unordered rates "
-            "{(kp + ki)/B, beta} and ki C/B only (diagnostics.lever.combinations); a length "
-            "that varies tells them apart")
+            "{(kp + ki)/B, beta} and ki C/B only (diagnostics.lever.combinations, with the "
+            "delay); a length that varies tells them apart")
 
 
 def _estimate(fit, name: str) -> Estimate:
@@ -72,7 +72,38 @@ def _parameters(fit, regime: str, refused: str | None) -> dict:
     return out
 
 
-def _combinations(fit) -> dict:
+def _delay_entries(fit, datas, given) -> list:
+    """Per recording: the delay (s), its 95 % interval (None where held), and how it was set."""
+    out = []
+    for d, dv, ci in zip(datas, fit.delays_s, fit.delay_ci95_s):
+        if ci is not None:
+            how = "fitted"
+        elif d.sampling == "load":
+            how = "none: a load's recording is taken from rest with no delay"
+        elif not d.stimulus_times_s.size:
+            how = "none: no stimuli"
+        elif d.sampling == "stepped":
+            how = "0: a rig recording sampled every step (stimuli on the engine's clock)"
+        else:
+            how = f"given ({given:g} s)"
+        out.append({"file": d.name, "value_s": dv,
+                    "ci95_s": None if ci is None else [ci[0], ci[1]], "how": how})
+    return out
+
+
+def _delay_line(entries) -> str:
+    """``diagnostics.delay``: one line over the recordings (the report prints it)."""
+    parts = []
+    for e in entries:
+        if e["ci95_s"] is not None:
+            parts.append(f"{e['file']} {e['value_s'] * 1e3:.3g} ms (95 % "
+                         f"{e['ci95_s'][0] * 1e3:.3g} to {e['ci95_s'][1] * 1e3:.3g} ms, fitted)")
+        else:
+            parts.append(f"{e['file']} {e['value_s'] * 1e3:.3g} ms ({e['how']})")
+    return "; ".join(parts)
+
+
+def _combinations(fit, delays) -> dict:
     if fit.regime != "isometric":
         return {}
     g = fit.values["G"]
@@ -82,15 +113,18 @@ def _combinations(fit) -> dict:
             "ki_C_over_B_g_per_s": {"value": units.force_from_si(g),
                                     "ci95": [units.force_from_si(gi[0]),
                                              units.force_from_si(gi[1])]},
+            "delays": delays,
             "note": "the rates are unordered: either may be beta"}
 
 
-def identify_lever(inputs, *, allow_misfit: bool = False, progress=None,
+def identify_lever(inputs, *, delay="auto", allow_misfit: bool = False, progress=None,
                    seed: int = 0) -> LeverIdentifyResult:
     """Fit the lever recordings (checked InputRecordings, all ``is_lever``) jointly.
 
-    ``seed`` is recorded (the fit draws nothing at random: same inputs, same
-    result).
+    ``delay``: ``"auto"`` fits one electromechanical delay per recording with
+    stimuli (the stimuli shifted by it; rig.identify.lever.design.delays_of
+    says where none is fitted), a number (s) holds it. ``seed`` is recorded
+    (the fit draws nothing at random: same inputs, same result).
 
     Returns
     -------
@@ -100,30 +134,34 @@ def identify_lever(inputs, *, allow_misfit: bool = False, progress=None,
         parameter is null with the reason.
     """
     t0 = time.perf_counter()
+    delay = check_delay(delay)
     regime = regime_of(inputs)
-    datas = [as_lever_data(r) for r in inputs]
+    datas = [as_lever_data(r, delay) for r in inputs]
+    delays = delays_of(datas, delay)
     mixed = any(d.sampling == "load" for d in datas)
-    start = mixed_start(datas) if mixed else grid_start(datas, regime)
+    start = mixed_start(datas, delays) if mixed else grid_start(datas, regime, delays)
     if progress is not None:
         progress(1, 3)
     messages = []
     if not start:
-        refused = "no start: no grid cell of the two rates gives a physical muscle"
+        refused = ("no start: no grid cell of the two rates gives a physical muscle"
+                   if regime != "isometric" else
+                   "no start: no grid cell of the two rates gives a positive gain ki C/B")
         params = _parameters(None, regime, refused)
         mres = MethodResult(name=METHOD, ok=False, parameters=params, per_recording=(),
                             loads_used=_LOADS, diagnostics={"messages": [refused]})
         return LeverIdentifyResult(ok=False, method=METHOD, methods={"time": mres},
                                    paper_way=_no_paper(),
                                    diagnostics={"messages": [refused], "seed": int(seed),
-                                                "delay": _DELAY},
+                                                "delay": "not fitted (no start)"},
                                    lever_fit=None, lever_data=tuple(datas),
                                    timing_s={"total_s": time.perf_counter() - t0})
-    fit = fit_lever(datas, regime, start)
+    fit = fit_lever(datas, regime, start, delays)
     tried = 1
     for other in start.get("alternatives", []):     # a refused first fit: the next starts
         if fit.success and not any(lf["rejected"] for lf in fit.lack_of_fit):
             break
-        again = fit_lever(datas, regime, other)
+        again = fit_lever(datas, regime, other, delays)
         tried += 1
         if again.success and (not fit.success or again.cost < fit.cost):
             fit = again
@@ -147,6 +185,10 @@ def identify_lever(inputs, *, allow_misfit: bool = False, progress=None,
         messages.append(refused)
     ok = refused is None
     params = _parameters(fit, regime, refused)
+    dly = _delay_entries(fit, datas, delay)
+    if ok and any(e["ci95_s"] is not None and e["ci95_s"][1] < 0 for e in dly):
+        messages.append("a fitted delay is below 0 with its whole interval (the force before "
+                        "its stimulus): not physical; the stimulus times or the model are off")
     worst = min(fit.lack_of_fit, key=lambda lf: lf["p"])
     lof = {"test": "residual variance against the second-difference noise estimate "
                    "(one-sided z, white noise)", "p": worst["p"], "threshold": LACK_OF_FIT_P,
@@ -155,19 +197,24 @@ def identify_lever(inputs, *, allow_misfit: bool = False, progress=None,
              "load": None if r.is_lever else r.load.to_dict("paper_named"),
              "interval_s": r.sample_interval_s, "stimuli": int(np.size(d.stimulus_times_s)),
              "length_peak_to_peak_mm": float(np.ptp(d.x_m)) * 1e3, "sampling": d.sampling,
+             "length_held": bool(d.held), "delay": de,
              "offset_N": off, "residual_sd_N": rsd, "noise_sd_N": nsd, "lack_of_fit": lf}
-            for d, r, off, rsd, nsd, lf in zip(datas, inputs, fit.offsets_N, fit.residual_sd_N,
-                                               fit.noise_sd_N, fit.lack_of_fit)]
+            for d, r, off, rsd, nsd, lf, de in zip(datas, inputs, fit.offsets_N,
+                                                   fit.residual_sd_N, fit.noise_sd_N,
+                                                   fit.lack_of_fit, dly)]
     lever = {"regime": regime, "identified": list(REGIMES[regime]) if regime != "isometric"
-             else [], "combinations": _combinations(fit) if ok else {},
-             "model": "F = Hx X + Hu U + F0 (rig.theory.lever); stepped: MuJoCo's lever map "
+             else [], "combinations": _combinations(fit, dly) if ok else {},
+             "delays": dly if ok else [],
+             "model": "F = Hx X + Hu U(t - d) + F0 (rig.theory.lever; d the delay, the "
+                      "length 0 where held); stepped: MuJoCo's lever map "
                       "(rig.theory.lever_map) for rig recordings sampled every step; a "
                       "load's recording: Eq. (7)'s g + F0 from rest, no delay, sign +1",
              "start": {k: v for k, v in start.items() if k not in ("offsets",
                                                                      "alternatives")},
              "starts_tried": tried,
              "converged": fit.success}
-    diag = {"seed": int(seed), "delay": _DELAY, "messages": messages, "lack_of_fit": lof,
+    diag = {"seed": int(seed), "delay": _delay_line(dly), "messages": messages,
+            "lack_of_fit": lof,
             "misfit_rejected": bool(rejected),
             "allow_misfit": bool(allow_misfit), "recordings": recs, "lever": lever,
             "adequacy": {"rejected": not ok, "reasons": [refused] if refused else []}}

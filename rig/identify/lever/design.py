@@ -13,7 +13,18 @@ With the length x imposed and stimuli u, F = Hx X + Hu U (rig.theory.lever):
   preparation): Hx gives ki, kp, B, so alpha; Hu's two rates are then told
   apart and C follows from its gain: all five (regime ``"five"``).
 
-A length is held when its peak-to-peak is below :data:`LENGTH_HELD_M`.
+A length is held when its peak-to-peak is below :data:`LENGTH_HELD_M`: a
+real lever in length control yields a little to the force (workloopR's
+tetanus.ddf: 0.084 mm under 2.5 N), and that yield, which follows the force,
+is no input; a held recording is modelled at x = 0 (rig.identify.lever.model).
+
+The delay (:func:`delays_of`): the stimuli act d after their times
+(electromechanical delay). ``delay="auto"`` fits one d per recording with
+stimuli and the closed-form model (a nuisance parameter with its interval);
+a number holds it for those. A rig recording sampled every step keeps its
+stepped model and d = 0 under "auto" (stimuli, length and force on the
+engine's one clock); given a nonzero delay it is fitted by the closed form.
+A load's recording beside lever ones takes no delay (below).
 
 Lever and load recordings (a spring, a mass, the clamp: the force answers
 the stimuli through Eq. 7) of one muscle are fitted jointly, sharing the five
@@ -37,11 +48,15 @@ from rig.errors import ParameterError
 from rig.identify.lever.model import LeverData
 from rig.identify.stepped import eligible
 
-__all__ = ["LENGTH_HELD_M", "as_lever_data", "check_lever_options", "regime_of"]
+__all__ = ["LENGTH_HELD_M", "as_lever_data", "check_delay", "check_lever_options", "delays_of",
+           "regime_of"]
 
-#: A length channel whose peak-to-peak is below this is held, m (1 nm: below any lever's
-#: resolution, and 1e-5 of the project's smallest perturbation, 0.1 mm rms).
-LENGTH_HELD_M = 1e-9
+#: A length channel whose peak-to-peak is below this is held, m (0.1 mm: above the yield of
+#: workloopR's lever under its tetanus, 0.084 mm at 2.5 N, and its twitch's 0.024 mm; below
+#: the project's smallest imposed perturbation, 0.05 mm rms, about 0.25 mm peak to peak).
+LENGTH_HELD_M = 1e-4
+#: Largest delay taken, s (rig.identify.door's).
+MAX_DELAY_S = 1.0
 #: Integrators whose lever update rig.theory.lever_map writes down.
 _MAPPED = ("implicitfast", "implicit")
 
@@ -104,13 +119,50 @@ def check_lever_options(inputs, *, method: str, fix: dict) -> None:
                                  "needs at least 3", arguments=("inputs",))
 
 
-def as_lever_data(rec) -> LeverData:
+def check_delay(delay):
+    """``"auto"`` or a delay in s (0 <= d < :data:`MAX_DELAY_S`), as a float.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``delay``.
+    """
+    if isinstance(delay, str):
+        if delay == "auto":
+            return delay
+        raise ParameterError(f"delay = {delay!r} is not allowed; allowed: 'auto' or a delay "
+                             "in s", arguments=("delay",))
+    try:
+        d = float(delay)
+    except (TypeError, ValueError):
+        raise ParameterError(f"delay = {delay!r} is not a number; allowed: 'auto' or 0 <= "
+                             f"delay < {MAX_DELAY_S:g} s", arguments=("delay",)) from None
+    if not 0.0 <= d < MAX_DELAY_S:
+        raise ParameterError(f"delay = {d:g} s is out of range; allowed: 'auto' or 0 <= delay "
+                             f"< {MAX_DELAY_S:g} s", arguments=("delay",))
+    return d
+
+
+def delays_of(datas, delay) -> list:
+    """Per recording: None (the delay fitted) or the delay held, s (module doc)."""
+    out = []
+    for d in datas:
+        if d.sampling != "closed" or not d.stimulus_times_s.size:
+            out.append(0.0)
+        else:
+            out.append(None if delay == "auto" else float(delay))
+    return out
+
+
+def as_lever_data(rec, delay="auto") -> LeverData:
     """The fit's view of one InputRecording: the stepped model for a rig lever recording.
 
     A rig lever recording sampled every step (``average_steps`` 1, ``dt_s`` the
     sample interval, an integrator rig.theory.lever_map covers) gets MuJoCo's
     lever map (``"stepped"``); every other lever recording the closed form; a
-    load's recording Eq. (7) at its samples (``"load"``).
+    load's recording Eq. (7) at its samples (``"load"``). A given nonzero
+    ``delay`` takes a rig recording to the closed form (its stimuli off the
+    step grid). ``held``: the length's peak-to-peak below :data:`LENGTH_HELD_M`.
     """
     t = np.arange(rec.n_samples) * rec.sample_interval_s
     if not rec.is_lever:
@@ -124,9 +176,10 @@ def as_lever_data(rec) -> LeverData:
     integrator = str(meta.get("integrator", "implicitfast"))
     stepped = (rec.source == "rig" and rec.average_steps == 1 and rec.step_s is not None
                and abs(rec.step_s - rec.sample_interval_s) <= 1e-9 * rec.sample_interval_s
-               and integrator in _MAPPED)
+               and integrator in _MAPPED and (delay == "auto" or float(delay) == 0.0))
     return LeverData(name=rec.file, t_s=t, x_m=np.asarray(rec.length_m, dtype=float),
                      force_N=np.asarray(rec.g_N, dtype=float),
                      stimulus_times_s=np.sort(np.asarray(rec.stimulus_times_s, dtype=float)),
                      sampling="stepped" if stepped else "closed",
-                     step_s=float(rec.step_s) if stepped else None, integrator=integrator)
+                     step_s=float(rec.step_s) if stepped else None, integrator=integrator,
+                     held=not _varies(rec))

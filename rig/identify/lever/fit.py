@@ -2,14 +2,16 @@
 
 Model (rig.identify.lever.model): F_i = Hx X_i + Hu U_i + F0_i for each
 recording i, sharing the muscle, one offset F0_i each. The fitted vector is
-theta = (log p_1, ..., log p_m, F0_1/w_1, ...): p the regime's parameters
-(:data:`REGIMES`), by scipy.optimize.least_squares (``method="lm"``) on the
+theta = (log p_1, ..., log p_m, d_j/DELAY_UNIT_S, ..., F0_1/w_1, ...): p the
+regime's parameters (:data:`REGIMES`), d_j the delays fitted (one per
+recording whose delay is free, linear: it may come out below 0, so that a
+recording without a delay gives an interval about 0), by scipy.optimize.least_squares (``method="lm"``) on the
 residuals (F_model - F)/sigma_i, sigma_i each recording's noise level by
 :func:`noise_sd` (second differences).
 
 Intervals: cov = s^2 (J^T J)^-1 at the optimum, s^2 = RSS/(N - p) (the
 residual's own level, so that a wrong sigma_i scale cancels); 95 % intervals
-exp(log p +- 1.96 sd), so never below 0, and never narrower than the fit's own
+exp(log p +- 1.96 sd), so never below 0 (a delay's: d +- 1.96 sd), and never narrower than the fit's own
 precision (:data:`PRECISION`, 1e-9 relative: round-off, on a noise-free rig
 recording). They are honest where the noise is
 white and the model is right: the Monte Carlo of scripts/lever_identify_coverage.py
@@ -31,6 +33,7 @@ import scipy.stats
 
 from rig.model.params import Muscle
 from rig.identify.lever.model import force_isometric, predict
+from rig.identify.methods.eq8_fit import DELAY_UNIT_S
 
 __all__ = ["LeverFit", "REGIMES", "fit_lever", "lack_of_fit", "noise_sd"]
 
@@ -88,10 +91,10 @@ def _muscle(regime: str, v: dict) -> Muscle:
     return Muscle(ki=v["ki"], kp=v["kp"], B=v["B"], C=v["C"], beta=v["beta"])
 
 
-def _model(regime: str, v: dict, data) -> np.ndarray:
+def _model(regime: str, v: dict, data, delay_s: float) -> np.ndarray:
     if regime == "isometric":
-        return force_isometric(v["G"], v["r1"], v["r2"], data)
-    return predict(_muscle(regime, v), data)
+        return force_isometric(v["G"], v["r1"], v["r2"], data, delay_s)
+    return predict(_muscle(regime, v), data, delay_s=delay_s)
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,7 +105,9 @@ class LeverFit:
     :data:`REGIMES` order); ``offsets_N`` one F0 per recording; ``fitted_N`` the
     model's force per recording; ``residual_sd_N`` and ``noise_sd_N`` per
     recording; ``lack_of_fit`` per recording (:func:`lack_of_fit`);
-    ``success`` and ``message`` least_squares'; ``cost`` the weighted sum of squares.
+    ``success`` and ``message`` least_squares'; ``cost`` the weighted sum of squares;
+    ``delays_s`` one per recording (s) and ``delay_ci95_s`` its 95 % interval
+    (None where it was held).
     """
 
     regime: str
@@ -118,6 +123,8 @@ class LeverFit:
     n_samples: int
     n_parameters: int
     cost: float = float("inf")
+    delays_s: tuple = ()
+    delay_ci95_s: tuple = ()
 
     def interval(self, name: str) -> tuple:
         """The 95 % interval of one parameter, exp(log value +- 1.96 sd)."""
@@ -131,21 +138,33 @@ class LeverFit:
         return max(math.sqrt(max(float(self.log_cov[i, i]), 0.0)), PRECISION / Z95)
 
 
-def fit_lever(datas, regime: str, start: dict) -> LeverFit:
-    """Fit ``regime``'s parameters to the recordings from ``start`` (module docstring)."""
+def fit_lever(datas, regime: str, start: dict, delays=None) -> LeverFit:
+    """Fit ``regime``'s parameters to the recordings from ``start`` (module docstring).
+
+    ``delays``: per recording, the delay held (s) or None (fitted from
+    ``start["delays"]``); all held at 0 when not given.
+    """
     names = REGIMES[regime]
+    delays = [0.0] * len(datas) if delays is None else list(delays)
+    free = [i for i, d in enumerate(delays) if d is None]
+    d0 = start.get("delays") or [0.0] * len(datas)
     sig = np.array([noise_sd(d.force_N) for d in datas])
+    m, nf = len(names), len(free)
     theta0 = np.concatenate([np.log([start[n] for n in names]),
+                             np.asarray([d0[i] for i in free], dtype=float) / DELAY_UNIT_S,
                              np.asarray(start["offsets"], dtype=float) / sig])
 
     def unpack(theta):
-        v = dict(zip(names, np.exp(theta[:len(names)])))
-        return v, theta[len(names):] * sig
+        v = dict(zip(names, np.exp(theta[:m])))
+        dv = list(delays)
+        for j, i in enumerate(free):
+            dv[i] = float(theta[m + j]) * DELAY_UNIT_S
+        return v, dv, theta[m + nf:] * sig
 
     def residuals(theta):
-        v, off = unpack(theta)
+        v, dv, off = unpack(theta)
         try:
-            parts = [(_model(regime, v, d) + off[i] - d.force_N) / sig[i]
+            parts = [(_model(regime, v, d, dv[i]) + off[i] - d.force_N) / sig[i]
                      for i, d in enumerate(datas)]
         except (ValueError, ArithmeticError):
             return np.full(sum(d.n for d in datas), 1e10)
@@ -156,7 +175,7 @@ def fit_lever(datas, regime: str, start: dict) -> LeverFit:
         sol = scipy.optimize.least_squares(residuals, theta0, method="lm", x_scale="jac",
                                            xtol=1e-12, ftol=1e-12, gtol=1e-12,
                                            max_nfev=400 * (theta0.size + 1))
-    v, off = unpack(sol.x)
+    v, dv, off = unpack(sol.x)
     J = sol.jac
     N, p = J.shape
     r = sol.fun
@@ -173,14 +192,20 @@ def fit_lever(datas, regime: str, start: dict) -> LeverFit:
         fitted.append(d.force_N + ri)
         rsd.append(float(np.std(ri)))
         lof.append(lack_of_fit(ri, float(sig[i])))
+    dci = [None] * len(datas)
+    for j, i in enumerate(free):
+        sd = math.sqrt(max(float(cov[m + j, m + j]), 0.0)) * DELAY_UNIT_S
+        sd = max(sd, PRECISION * DELAY_UNIT_S / Z95)        # the fit's own precision
+        dci[i] = (dv[i] - Z95 * sd, dv[i] + Z95 * sd)
     if regime == "isometric" and v["r1"] > v["r2"]:        # unordered: report ascending
         v = {"G": v["G"], "r1": v["r2"], "r2": v["r1"]}
         perm = [0, 2, 1]
         cov = cov[np.ix_(perm + list(range(3, p)), perm + list(range(3, p)))]
     return LeverFit(regime=regime, values={k: float(x) for k, x in v.items()},
-                    log_cov=cov[:len(names), :len(names)],
+                    log_cov=cov[:m, :m],
                     offsets_N=tuple(float(o) for o in off), fitted_N=tuple(fitted),
                     residual_sd_N=tuple(rsd), noise_sd_N=tuple(float(s) for s in sig),
                     lack_of_fit=tuple(lof), success=bool(sol.success),
                     message=str(sol.message), n_samples=int(N), n_parameters=int(p),
-                    cost=float(r @ r))
+                    cost=float(r @ r), delays_s=tuple(float(x) for x in dv),
+                    delay_ci95_s=tuple(dci))

@@ -6,7 +6,13 @@ F = Hx(s) X(s) + Hu(s) U(s) + F0 (rig.theory.lever; Eq. 1 of
     Hx = ki (B s + kp)/(B s + kp + ki),   Hu = ki C/((s + beta)(B s + kp + ki)),
 
 the muscle at rest at x = 0 before the first sample, and F0 the force's
-unknown offset (a nuisance parameter). Two samplings of it:
+unknown offset (a nuisance parameter). The stimuli act after a pure delay d
+(electromechanical: the force starts a few ms after its stimulus), so Hu U
+is driven by the stimuli at t_k + d: exact for impulses at any time
+(rig.theory.lever.force_impulses). A recording whose length is held
+(``held``: rig.identify.lever.design.LENGTH_HELD_M) is modelled at x = 0:
+its measured length is the lever yielding to the force, not an input.
+Three samplings of it:
 
 * ``"closed"`` (:func:`force_closed`): rig.theory.lever.force_imposed, exact
   for x linear between the samples (a first-order hold) and for stimuli at
@@ -75,6 +81,8 @@ class LeverData:
         A load's recording: its stimuli against its samples.
     rig_recording : InputRecording or None
         A rig recording of a load whose stepped model the lti engine runs.
+    held : bool
+        The length is held (the model's x is 0; ``x_m`` keeps the measured yield).
     """
 
     name: str
@@ -88,16 +96,25 @@ class LeverData:
     load: Load | None = None
     layout: object = None
     rig_recording: object = None
+    held: bool = False
 
     @property
     def n(self) -> int:
         """Samples."""
         return int(self.force_N.size)
 
+    @property
+    def x_model_m(self) -> np.ndarray:
+        """The length the model is driven by, m: ``x_m``, or zeros where ``held``."""
+        return np.zeros_like(self.x_m) if self.held else self.x_m
 
-def force_closed(muscle: Muscle, data: LeverData) -> np.ndarray:
-    """F - F0 at the samples by the closed form (first-order hold, stimuli anywhere), N."""
-    return force_imposed(muscle, data.t_s, data.x_m, data.stimulus_times_s)
+
+def force_closed(muscle: Muscle, data: LeverData, delay_s: float = 0.0) -> np.ndarray:
+    """F - F0 at the samples by the closed form (first-order hold, stimuli anywhere), N.
+
+    The stimuli act at their times plus ``delay_s`` (s).
+    """
+    return force_imposed(muscle, data.t_s, data.x_model_m, data.stimulus_times_s + delay_s)
 
 
 def _counts(data: LeverData) -> np.ndarray:
@@ -128,18 +145,19 @@ def force_stepped(muscle: Muscle, data: LeverData) -> np.ndarray:
     a = scipy.signal.lfilter([1.0], [1.0, -A[2, 2]], w)
     # node: s_{k+1} = A_ss s_k + g_k, g_k = A_sa a_k + bx_s x_k + bu_s c_{k+1}, s_0 = 0
     nxt = np.append(c[1:], 0.0)
-    g = (np.outer(A[:2, 2], a) + np.outer(bx[:2], data.x_m) + np.outer(bu[:2], nxt))
+    g = (np.outer(A[:2, 2], a) + np.outer(bx[:2], data.x_model_m) + np.outer(bu[:2], nxt))
     lam, V = np.linalg.eig(A[:2, :2])
     q = np.linalg.solve(V, g.astype(complex))
     x1 = np.zeros(data.n)
     for i in range(2):
         qi = scipy.signal.lfilter([0.0, 1.0], [1.0, -lam[i]], q[i])
         x1 += (V[0, i] * qi).real
-    return muscle.ki * (data.x_m - x1)
+    return muscle.ki * (data.x_model_m - x1)
 
 
-def force_isometric(gain: float, r1: float, r2: float, data: LeverData) -> np.ndarray:
-    """F - F0 at a held length: the stimuli's twitches G E(r1, r2, t), N (G = ki C/B).
+def force_isometric(gain: float, r1: float, r2: float, data: LeverData,
+                    delay_s: float = 0.0) -> np.ndarray:
+    """F - F0 at a held length: the stimuli's twitches G E(r1, r2, t - d), N (G = ki C/B).
 
     Hu = (ki C/B)/((s + beta)(s + alpha)) is symmetric in its two rates: with
     the length held, only G and the unordered pair {alpha, beta} are seen.
@@ -149,7 +167,7 @@ def force_isometric(gain: float, r1: float, r2: float, data: LeverData) -> np.nd
     dt), stays in this model).
     """
     surrogate = Muscle(ki=r1 / 2.0, kp=r1 / 2.0, B=1.0, C=2.0 * gain / r1, beta=r2)
-    return force_impulses(surrogate, data.stimulus_times_s, data.t_s)
+    return force_impulses(surrogate, data.stimulus_times_s + delay_s, data.t_s)
 
 
 def force_load(muscle: Muscle, data: LeverData) -> np.ndarray:
@@ -163,10 +181,20 @@ def force_load(muscle: Muscle, data: LeverData) -> np.ndarray:
     return simulate(muscle_state_space(muscle, data.load), data.layout)
 
 
-def predict(muscle: Muscle, data: LeverData, offset_N: float = 0.0) -> np.ndarray:
-    """The model's force at the recording's samples: its sampling's F plus the offset, N."""
+def predict(muscle: Muscle, data: LeverData, offset_N: float = 0.0,
+            delay_s: float = 0.0) -> np.ndarray:
+    """The model's force at the recording's samples: its sampling's F plus the offset, N.
+
+    ``delay_s`` (s) shifts the stimuli of a closed-form recording; the stepped
+    and load samplings take none (their stimuli on the recording's own clock:
+    a nonzero delay there is refused).
+    """
+    if data.sampling != "closed" and delay_s != 0.0:
+        raise ParameterError(f"{data.name}: a delay of {delay_s:g} s on its {data.sampling!r} "
+                             "model; allowed: 0 (its stimuli are on the recording's clock)",
+                             arguments=("delay_s",))
     if data.sampling == "load":
         return force_load(muscle, data) + offset_N
-    f = force_stepped(muscle, data) if data.sampling == "stepped" else force_closed(muscle,
-                                                                                   data)
+    f = (force_stepped(muscle, data) if data.sampling == "stepped"
+         else force_closed(muscle, data, delay_s))
     return f + offset_N

@@ -7,7 +7,9 @@ linear in what is left (rig.theory.lever's impulse responses):
 
 y_alpha the first-order-hold filter of x at rate alpha (y' = -alpha y + x),
 s_r = sum_k e^(-r (t - t_k)) over the stimuli t_k <= t, and G = ki C/B
-(Hu = G/((s + alpha)(s + beta))). Each grid cell is one linear solve; the best
+(Hu = G/((s + alpha)(s + beta))), the stimuli t_k shifted by the delay where
+one is fitted (a grid of delays, :data:`DELAY_GRID_S`, times the rates'
+grid). Each grid cell is one linear solve; the best
 cell gives ki = a, B = ki^2/b, kp = alpha B - ki, C = G B/ki. The grid: 16 rates
 log-spaced over [0.5, 5000] 1/s, which holds every muscle of the project
 (plantaris alpha 75, beta 13 1/s) with room.
@@ -18,7 +20,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.signal
 
-__all__ = ["GRID_PER_S", "fo_hold", "exp_train", "grid_start"]
+from rig.identify.methods.eq8_fit import DELAY_GRID_MAX_S
+
+__all__ = ["DELAY_GRID_S", "GRID_PER_S", "fo_hold", "exp_train", "grid_start", "mixed_start"]
 
 #: The rates tried, 1/s.
 GRID_PER_S = np.geomspace(0.5, 5000.0, 16)
@@ -26,6 +30,9 @@ GRID_PER_S = np.geomspace(0.5, 5000.0, 16)
 ALTERNATIVES = 3
 #: The start's linear solves use every m-th sample, m chosen to keep about this many rows.
 ROWS = 8000
+#: The delays tried where they are fitted, s: 0 to the load path's grid edge
+#: (rig.identify.methods.eq8_fit.DELAY_GRID_MAX_S, 20 ms) in 1 ms (the fit refines it).
+DELAY_GRID_S = np.arange(0.0, DELAY_GRID_MAX_S + 1e-12, 1e-3)
 
 
 def fo_hold(t: np.ndarray, x: np.ndarray, rate: float) -> np.ndarray:
@@ -58,73 +65,129 @@ def _solve(columns, f):
     return coef, float(r @ r)
 
 
-def grid_start(datas, regime: str) -> dict:
+def _solves(fixed, f, trains, ia: int, regime: str):
+    """Least squares of f on the fixed columns plus one stimulus column per cell.
+
+    The cells of alpha = GRID_PER_S[ia]: every other rate b (b > alpha for
+    "isometric") at every delay k of ``trains`` (per delay: the trains s_r
+    as columns, and their Gram matrix), the column (s_b - s_a)/(a - b). Yields
+    ((index of b, k), coefficients (fixed ..., stimulus), residual sum of
+    squares): the fixed part by one QR, each column by its projection off it,
+    from the trains' products (no column is formed).
+    """
+    Q, R = np.linalg.qr(fixed)
+    qf = Q.T @ f
+    fp = f - Q @ qf
+    ff = float(fp @ fp)
+    if not trains:
+        yield (None, 0), np.linalg.lstsq(R, qf, rcond=None)[0], ff
+        return
+    a = GRID_PER_S[ia]
+    ib = np.array([j for j, b in enumerate(GRID_PER_S)
+                   if (b > a if regime == "isometric" else j != ia)], dtype=int)
+    if not ib.size:
+        return
+    w = 1.0 / (a - GRID_PER_S[ib])
+    for k, (S, gram) in enumerate(trains):
+        qs = Q.T @ S
+        ns = S.T @ fp                      # = (S off Q).T fp: fp is off Q already
+        qc = (qs[:, ib] - qs[:, [ia]]) * w
+        num = (ns[ib] - ns[ia]) * w
+        den = ((gram[ib, ib] - 2.0 * gram[ia, ib] + gram[ia, ia]) * w**2
+               - np.sum(qc * qc, axis=0))
+        g = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+        rss = ff - g * num
+        base = np.linalg.lstsq(R, qf[:, None] - qc * g[None, :], rcond=None)[0]
+        for j, bj in enumerate(ib):
+            yield (int(bj), k), np.append(base[:, j], g[j]), float(rss[j])
+
+
+def _candidate(regime: str, coef, n_rec: int, a: float, b):
+    """The cell's parameters (SI), or None where they are not physical (module doc)."""
+    if regime == "isometric":
+        G = coef[n_rec]
+        return {"G": G, "r1": a, "r2": b} if G > 0 else None
+    ki, bb = coef[n_rec], -coef[n_rec + 1]
+    if ki <= 0 or bb <= 0:
+        return None
+    B = ki**2 / bb
+    kp = a * B - ki
+    if kp <= 0:
+        return None
+    cand = {"ki": ki, "kp": kp, "B": B}
+    if regime == "five":
+        C = coef[n_rec + 2] * B / ki
+        if C <= 0:
+            return None
+        cand.update(C=C, beta=b)
+    return cand
+
+
+def _delay_grid(delays, regime: str):
+    """The delays tried (one common shift of the recordings whose delay is fitted), s."""
+    if regime == "passive" or all(d is not None for d in delays):
+        return [0.0]
+    return list(DELAY_GRID_S)
+
+
+def grid_start(datas, regime: str, delays=None) -> dict:
     """Starting values (SI) for ``regime`` ("five", "passive", "isometric") on the recordings.
 
+    ``delays``: per recording, the delay held (s) or None (fitted: the grid
+    :data:`DELAY_GRID_S` is tried, one common shift of those recordings); all
+    0 when not given.
+
     Returns the best grid cell's ``ki``, ``kp``, ``B``, ``C``, ``beta`` (those the
-    regime has) or, for "isometric", ``G``, ``r1``, ``r2``; and ``offsets``, one
-    F0 per recording; ``alternatives``, the same for the best cells of up to
-    :data:`ALTERNATIVES` other alpha (next best first: the starts to try where
-    the first lands in a local minimum). Cells whose linear solve gives a
-    non-physical muscle (ki, B or kp <= 0) are skipped.
+    regime has) or, for "isometric", ``G``, ``r1``, ``r2``; ``offsets``, one
+    F0 per recording; ``delays``, one per recording (s); ``alternatives``, the
+    same for the best cells of up to :data:`ALTERNATIVES` other alpha (next best
+    first: the starts to try where the first lands in a local minimum). Cells
+    whose linear solve gives a non-physical muscle (ki, B or kp <= 0), or for
+    "isometric" a gain ki C/B <= 0, are skipped.
     """
-    cells = []
+    delays = [0.0] * len(datas) if delays is None else list(delays)
     rates = GRID_PER_S
-    pairs = ([(a, None) for a in rates] if regime == "passive" else
-             [(a, b) for a in rates for b in rates if regime == "five" or b > a])
-    ys = {a: [fo_hold(d.t_s, d.x_m, a) for d in datas] for a in rates} \
-        if regime != "isometric" else {}
-    ss = {r: [exp_train(d.t_s, d.stimulus_times_s, r) for d in datas] for r in rates} \
-        if regime != "passive" else {}
     n_rec = len(datas)
     f = np.concatenate([d.force_N for d in datas])
     rows = slice(None, None, max(1, f.size // ROWS))      # the start needs no more rows
     f = f[rows]
     ones = [np.concatenate([np.full(d.n, float(i == j)) for j, d in enumerate(datas)])[rows]
             for i in range(n_rec)]
-    for a, b in pairs:
-        if regime != "isometric" and b is not None and abs(a - b) < 1e-9 * a:
-            continue
-        cols = list(ones)
-        if regime != "isometric":
-            cols += [np.concatenate([d.x_m for d in datas])[rows],
-                     np.concatenate(ys[a])[rows]]
-        if regime != "passive":
-            cols.append(np.concatenate([(sb - sa) / (a - b)
-                                        for sa, sb in zip(ss[a], ss[b])])[rows])
-        coef, rss = _solve(cols, f)
-        if regime == "isometric":
-            G = coef[n_rec]
-            if G <= 0:
-                continue
-            cand = {"G": G, "r1": a, "r2": b}
-        else:
-            ki, bb = coef[n_rec], -coef[n_rec + 1]
-            if ki <= 0 or bb <= 0:
-                continue
-            B = ki**2 / bb
-            kp = a * B - ki
-            if kp <= 0:
-                continue
-            cand = {"ki": ki, "kp": kp, "B": B}
-            if regime == "five":
-                C = coef[n_rec + 2] * B / ki
-                if C <= 0:
-                    continue
-                cand.update(C=C, beta=b)
-        cells.append((rss, a, cand, coef[:n_rec]))
+    if regime != "isometric":
+        xs = np.concatenate([d.x_model_m for d in datas])[rows]
+        ys = {a: np.concatenate([fo_hold(d.t_s, d.x_model_m, a) for d in datas])[rows]
+              for a in rates}
+    grid = _delay_grid(delays, regime)
+    trains = []                               # per delay: the trains s_r, their Gram
+    if regime != "passive":
+        for shift in grid:
+            dvec = [shift if d is None else d for d in delays]
+            S = np.column_stack([np.concatenate([exp_train(d.t_s, d.stimulus_times_s + dv, r)
+                                                 for d, dv in zip(datas, dvec)])[rows]
+                                 for r in rates])
+            trains.append((S, S.T @ S))
+    cells = []
+    for ia, a in enumerate(rates):
+        fixed = np.column_stack(ones + ([xs, ys[a]] if regime != "isometric" else []))
+        for (ib, k), coef, rss in _solves(fixed, f, trains, ia, regime):
+            b = None if ib is None else float(rates[ib])
+            dvec = [grid[k] if d is None else d for d in delays]
+            cand = _candidate(regime, coef, n_rec, a, b)
+            if cand is not None:
+                cells.append((rss, a, cand, coef[:n_rec], dvec))
     if not cells:
         return {}
     cells.sort(key=lambda c: c[0])
     picked, seen = [], set()
-    for _rss, a, cand, off in cells:                 # the best cell of each alpha
+    for _rss, a, cand, off, dvec in cells:           # the best cell of each alpha
         if a not in seen:
             seen.add(a)
-            picked.append({**cand, "offsets": [float(v) for v in off]})
+            picked.append({**cand, "offsets": [float(v) for v in off],
+                           "delays": [float(v) for v in dvec]})
     return {**picked[0], "alternatives": picked[1:1 + ALTERNATIVES]}
 
 
-def mixed_start(datas) -> dict:
+def mixed_start(datas, delays=None) -> dict:
     """Starting values for lever and load recordings fitted jointly (regime "five").
 
     The lever recordings' own grid start (:func:`grid_start`: "five" where they
@@ -138,7 +201,9 @@ def mixed_start(datas) -> dict:
     lever = [d for d in datas if d.sampling != "load"]
     loads = [d for d in datas if d.sampling == "load"]
     stimulated = any(d.stimulus_times_s.size for d in lever)
-    start = grid_start(lever, "five" if stimulated else "passive")
+    delays = [0.0] * len(datas) if delays is None else list(delays)
+    lever_delays = [dv for d, dv in zip(datas, delays) if d.sampling != "load"]
+    start = grid_start(lever, "five" if stimulated else "passive", lever_delays)
     if not start:
         return {}
     if not stimulated:
@@ -155,8 +220,14 @@ def mixed_start(datas) -> dict:
             return {}
         start.update(beta=best[1], C=best[2])
     m = Muscle(ki=start["ki"], kp=start["kp"], B=start["B"], C=start["C"], beta=start["beta"])
-    own = iter(start["offsets"])
-    offsets = [float(np.mean(d.force_N - predict(m, d))) if d.sampling == "load" else next(own)
-               for d in datas]
+    own, own_d = iter(start["offsets"]), iter(start["delays"])
+    offsets, dvec = [], []
+    for d in datas:
+        if d.sampling == "load":
+            offsets.append(float(np.mean(d.force_N - predict(m, d))))
+            dvec.append(0.0)
+        else:
+            offsets.append(next(own))
+            dvec.append(next(own_d))
     return {**{k: start[k] for k in ("ki", "kp", "B", "C", "beta")}, "offsets": offsets,
-            "alternatives": []}
+            "delays": dvec, "alternatives": []}
