@@ -217,7 +217,7 @@ def select_cycles(time_s, length_m, *, cycle_frequency_hz: float, definition: st
     if nums is not None:
         missing = [k for k in nums if k > total]
         if missing:
-            raise ParameterError(f"keep = {list(nums)} asks for cycle {missing[0]}, but the "
+            raise ParameterError(f"keep='{list(nums)}' asks for cycle {missing[0]}, but the "
                                  f"record has {total} {definition} cycle(s); allowed: 1 to "
                                  f"{total}", arguments=("keep",))
         sel = np.asarray(sorted(set(nums))) - 1

@@ -154,3 +154,10 @@ def test_a_truncated_ddf_names_its_line(tmp_path, capsys):
     p.write_text("\n".join(lines[:-10]) + "\n")             # the last 10 samples lost
     line = refused(capsys, "analyze", str(p), "--type", "twitch")
     assert f"cut.ddf: line {len(lines) - 10}: {n - 10} samples" in line, line
+
+
+def test_keep_cycles_beyond_the_record_is_said_as_typed(tmp_path, capsys):
+    p = _sine_csv(tmp_path / "t.csv", 1.0)
+    line = refused(capsys, "analyze", str(p), "--type", "workloop", "--cycle-frequency", "25",
+                   "--keep-cycles", "2:40")
+    assert "--keep-cycles = '2:40' asks for cycle" in line and "allowed: 1 to" in line
