@@ -46,8 +46,20 @@ _ISO_WHY = ("the length is held in every recording: the force is the isometric t
             "delay); a length that varies tells them apart")
 
 
+#: The reason of a value given without its interval.
+_NO_INTERVAL = ("no interval: the recordings do not determine it at the optimum (its "
+                "Jacobian column is nil: a parameter run to its bound, or one the fit cannot "
+                "tell from another)")
+
+
 def _estimate(fit, name: str) -> Estimate:
-    return Estimate(fit.values[name], fit.interval(name))
+    ci = fit.interval(name)
+    return Estimate(fit.values[name], ci, None if ci is not None else _NO_INTERVAL)
+
+
+def _ci(fit, name: str):
+    ci = fit.interval(name)
+    return None if ci is None else list(ci)
 
 
 def _k_estimate(fit) -> Estimate:
@@ -55,8 +67,10 @@ def _k_estimate(fit) -> Estimate:
     ki, kp = fit.values["ki"], fit.values["kp"]
     g = np.array([kp / (ki + kp), ki / (ki + kp), 0.0][:3])
     cov = fit.log_cov[:3, :3]
-    sd = max(math.sqrt(max(float(g @ cov @ g), 0.0)), PRECISION / Z95)
     k = ki * kp / (ki + kp)
+    if not np.all(np.isfinite(cov)):
+        return Estimate(k, None, _NO_INTERVAL)
+    sd = max(math.sqrt(max(float(g @ cov @ g), 0.0)), PRECISION / Z95)
     return Estimate(k, (k * math.exp(-Z95 * sd), k * math.exp(Z95 * sd)))
 
 
@@ -72,12 +86,12 @@ def _parameters(fit, regime: str, refused: str | None) -> dict:
     return out
 
 
-def _delay_entries(fit, datas, given) -> list:
+def _delay_entries(fit, datas, delays, given) -> list:
     """Per recording: the delay (s), its 95 % interval (None where held), and how it was set."""
     out = []
-    for d, dv, ci in zip(datas, fit.delays_s, fit.delay_ci95_s):
-        if ci is not None:
-            how = "fitted"
+    for d, dv, ci, free in zip(datas, fit.delays_s, fit.delay_ci95_s, delays):
+        if free is None:
+            how = "fitted" if ci is not None else f"fitted; {_NO_INTERVAL}"
         elif d.sampling == "load":
             how = "none: a load's recording is taken from rest with no delay"
         elif not d.stimulus_times_s.size:
@@ -95,7 +109,7 @@ def _delay_line(entries) -> str:
     """``diagnostics.delay``: one line over the recordings (the report prints it)."""
     parts = []
     for e in entries:
-        if e["ci95_s"] is not None:
+        if e["how"].startswith("fitted") and e["ci95_s"] is not None:
             parts.append(f"{e['file']} {e['value_s'] * 1e3:.3g} ms (95 % "
                          f"{e['ci95_s'][0] * 1e3:.3g} to {e['ci95_s'][1] * 1e3:.3g} ms, fitted)")
         else:
@@ -108,11 +122,11 @@ def _combinations(fit, delays) -> dict:
         return {}
     g = fit.values["G"]
     gi = fit.interval("G")
-    return {"rates_per_s_unordered": [{"value": fit.values[r], "ci95": list(fit.interval(r))}
+    return {"rates_per_s_unordered": [{"value": fit.values[r], "ci95": _ci(fit, r)}
                                       for r in ("r1", "r2")],
             "ki_C_over_B_g_per_s": {"value": units.force_from_si(g),
-                                    "ci95": [units.force_from_si(gi[0]),
-                                             units.force_from_si(gi[1])]},
+                                    "ci95": None if gi is None else
+                                    [units.force_from_si(gi[0]), units.force_from_si(gi[1])]},
             "delays": delays,
             "note": "the rates are unordered: either may be beta"}
 
@@ -185,7 +199,10 @@ def identify_lever(inputs, *, delay="auto", allow_misfit: bool = False, progress
         messages.append(refused)
     ok = refused is None
     params = _parameters(fit, regime, refused)
-    dly = _delay_entries(fit, datas, delay)
+    dly = _delay_entries(fit, datas, delays, delay)
+    bare = [n for n, e in params.items() if e.value is not None and e.ci95 is None]
+    if bare:
+        messages.append(f"{', '.join(bare)}: given without an interval ({_NO_INTERVAL})")
     if ok and any(e["ci95_s"] is not None and e["ci95_s"][1] < 0 for e in dly):
         messages.append("a fitted delay is below 0 with its whole interval (the force before "
                         "its stimulus): not physical; the stimulus times or the model are off")

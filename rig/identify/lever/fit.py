@@ -49,6 +49,12 @@ LACK_OF_FIT_P = 1e-3
 #: xtol 1e-12, and the Jacobian's conditioning multiplies both by up to ~1e3 (a noise-free
 #: rig recording's kp came back 8e-14 off with a Jacobian half-width of 3e-14).
 PRECISION = 1e-9
+#: A Jacobian column below this fraction of the largest is no information (its parameter
+#: has no interval): round-off of the largest is 1e-16, a parameter run to its bound in log
+#: space (kp 8.6e-9 g/mm on workloopR's workloop.ddf, allow_misfit) gave 1e-13.
+NULL_COLUMN = 1e-8
+#: log of the largest float: an interval factor beyond it is (0, inf), none.
+_LOG_MAX = math.log(np.finfo(float).max)
 #: Stand-ins for C and beta in a passive fit (no stimuli: they do not enter the force).
 _PASSIVE_C, _PASSIVE_BETA = 1.0, 1.0
 
@@ -126,16 +132,49 @@ class LeverFit:
     delays_s: tuple = ()
     delay_ci95_s: tuple = ()
 
-    def interval(self, name: str) -> tuple:
-        """The 95 % interval of one parameter, exp(log value +- 1.96 sd)."""
+    def interval(self, name: str) -> tuple | None:
+        """The 95 % interval of one parameter, exp(log value +- 1.96 sd); None if undetermined."""
         sd = self.log_sd(name)
+        if not math.isfinite(sd) or Z95 * sd > _LOG_MAX:       # exp would overflow: (0, inf)
+            return None
         v = self.values[name]
         return (v * math.exp(-Z95 * sd), v * math.exp(Z95 * sd))
 
     def log_sd(self, name: str) -> float:
-        """The sd of log(value), at least :data:`PRECISION`/1.96 (the fit's own precision)."""
+        """The sd of log(value), at least :data:`PRECISION`/1.96 (the fit's own precision).
+
+        inf where the recordings do not determine it (:func:`_covariance`).
+        """
         i = REGIMES[self.regime].index(name)
-        return max(math.sqrt(max(float(self.log_cov[i, i]), 0.0)), PRECISION / Z95)
+        var = float(self.log_cov[i, i])
+        if not math.isfinite(var):
+            return math.inf
+        return max(math.sqrt(max(var, 0.0)), PRECISION / Z95)
+
+
+def _covariance(J: np.ndarray, s2: float) -> np.ndarray:
+    """s^2 (J^T J)^-1, by the inverse of its correlation form; inf where not determined.
+
+    A column of J below :data:`NULL_COLUMN` of the largest (a parameter run to
+    its bound, kp -> 0 in log space) has no interval: its rows and columns are
+    inf, as is everything where J^T J is singular (a pseudo-inverse would give
+    such a direction a variance of 0, an interval of zero width).
+    """
+    jtj = J.T @ J
+    d = np.sqrt(np.maximum(np.diag(jtj), 0.0))
+    p = d.size
+    cov = np.full((p, p), np.inf)
+    ok = d > NULL_COLUMN * (d.max() if p else 0.0)
+    if not ok.any():
+        return cov
+    scale = np.outer(d[ok], d[ok])
+    try:
+        inv = np.linalg.inv(jtj[np.ix_(ok, ok)] / scale)
+    except np.linalg.LinAlgError:
+        return cov
+    if np.all(np.isfinite(inv)):
+        cov[np.ix_(ok, ok)] = s2 * inv / scale
+    return cov
 
 
 def fit_lever(datas, regime: str, start: dict, delays=None) -> LeverFit:
@@ -180,10 +219,7 @@ def fit_lever(datas, regime: str, start: dict, delays=None) -> LeverFit:
     N, p = J.shape
     r = sol.fun
     s2 = float(r @ r) / max(N - p, 1)
-    try:
-        cov = s2 * np.linalg.pinv(J.T @ J)
-    except np.linalg.LinAlgError:
-        cov = np.full((p, p), np.inf)
+    cov = _covariance(J, s2)
     fitted, rsd, lof = [], [], []
     start_i = 0
     for i, d in enumerate(datas):
@@ -194,9 +230,10 @@ def fit_lever(datas, regime: str, start: dict, delays=None) -> LeverFit:
         lof.append(lack_of_fit(ri, float(sig[i])))
     dci = [None] * len(datas)
     for j, i in enumerate(free):
-        sd = math.sqrt(max(float(cov[m + j, m + j]), 0.0)) * DELAY_UNIT_S
+        var = float(cov[m + j, m + j])
+        sd = math.sqrt(max(var, 0.0)) * DELAY_UNIT_S if math.isfinite(var) else math.inf
         sd = max(sd, PRECISION * DELAY_UNIT_S / Z95)        # the fit's own precision
-        dci[i] = (dv[i] - Z95 * sd, dv[i] + Z95 * sd)
+        dci[i] = (dv[i] - Z95 * sd, dv[i] + Z95 * sd) if math.isfinite(sd) else None
     if regime == "isometric" and v["r1"] > v["r2"]:        # unordered: report ascending
         v = {"G": v["G"], "r1": v["r2"], "r2": v["r1"]}
         perm = [0, 2, 1]
