@@ -136,3 +136,27 @@ def test_delay_is_not_fitted_without_stimuli():
     d = _delay(res)
     assert d["ci95_s"] is None and d["value_s"] == 0.0 and "no stimuli" in d["how"]
     assert math.isfinite(res.parameters["ki"].value)
+
+
+def test_one_twitch_at_held_length_like_an_aurora_file():
+    # the shape of workloopR's twitch.ddf: 0.4 s at 10 kHz, one stimulus at 0.1 s, a yield of
+    # 24 um that follows the force, a 4.5 ms delay, noise 0.3 % of the force's sd
+    import numpy as np
+    from rig.io.input_recording import InputRecording
+    from rig.model.params import Load
+    from rig.theory.lever import force_impulses
+    fs, n = 10000.0, 4000
+    t = np.arange(n) / fs
+    clean = force_impulses(PLANTARIS, [0.1 + 4.5e-3], t)
+    rng = np.random.default_rng(3)
+    force = 0.22 + clean + 0.003 * np.std(clean) * rng.standard_normal(n)
+    length = -2.4e-5 * clean / clean.max() + 6e-7 * rng.standard_normal(n)
+    rec = InputRecording.from_arrays(force, fs, [0.1], Load.isometric(), length_m=length)
+    res = rig.identify([rec])
+    assert res.ok
+    comb = res.to_dict()["diagnostics"]["lever"]["combinations"]
+    alpha = (PLANTARIS.kp + PLANTARIS.ki) / PLANTARIS.B
+    for r, truth in zip(comb["rates_per_s_unordered"], sorted([alpha, PLANTARIS.beta])):
+        assert r["ci95"][0] <= truth <= r["ci95"][1]
+    lo, hi = comb["delays"][0]["ci95_s"]
+    assert lo <= 4.5e-3 <= hi
