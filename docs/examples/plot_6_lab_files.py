@@ -20,7 +20,6 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 
 import rig
-from rig.output.protocol_recordings import lever_recordings
 from rig.protocols import impedance, workloop
 
 truth = rig.Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
@@ -37,8 +36,7 @@ for c in analysis.to_dict()["trials"][0]["cycles"]:
 
 # the identification trial: length perturbation and stimuli together, saved and read back
 run = impedance(truth, rms_m=5e-5, duration_s=6.0, seed=3, rate_hz=10.0)
-trial = lever_recordings("impedance", run, truth, "ddf")["protocol.ddf"].with_noise(
-    0.02, noise_seed=3)
+trial = run.recording.with_noise(0.02, noise_seed=3)      # the run as a Recording
 trial_file = trial.save(folder / "impedance.ddf")
 res = rig.identify(rig.identify.load_inputs([trial_file]))   # the file, read back
 p = res.to_dict()["parameters"]

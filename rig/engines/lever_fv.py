@@ -10,6 +10,18 @@ held length and x' = 0 (the command's velocity), so that row r of the force
 run is the state the length mode would have logged there. The motor's command
 ramps from F_r to the clamp over ``release_steps`` steps from step r on.
 
+The muscle's active-state variants (``nonlinearity=``, :func:`check_isotonic_variants`):
+``fv_vmax`` and ``act_max`` run under the clamp. Both levers are then built
+from their specs (:func:`rig.model.lever.build_lever_spec`,
+:func:`rig.model.lever.build_force_spec`) with the variants written in by
+:func:`rig.model.builder.apply_nonlinearity` (force-velocity as the active
+actuator's affine gain, saturation as its actrange: both act on the
+activation's actuator, so the series spring stays linear and the transducer
+ki*x2 stays exact), and the release runs as for the linear muscle; after the
+run the variants' ranges are checked on what was reached (a shortening speed
+past vmax is a DivergenceError). The polynomial springs and dashpot are
+refused (the force-mode lever runs the linear ones), as is ``friction``.
+
 The velocity after the series spring's recoil (:func:`recoil_velocity`): at
 the release the series spring shortens at once by (F_r - F_c)/ki (the recoil).
 On the rig the ideal lever node (m2 = ki*dt**2) has its own mode at
@@ -37,6 +49,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import mujoco
 import numpy as np
 
 from rig.engines.lever import (
@@ -46,12 +59,24 @@ from rig.engines.lever import (
     run_length_program,
     run_length_steps,
 )
+from rig.engines.base import logged_ranges
 from rig.engines.lever_force import ForceProgramResult, run_force_steps
 from rig.engines.mujoco import mujoco_warnings_captured
 from rig.errors import ParameterError, check_range
-from rig.model.builder import DEFAULT_DT, check_dt
-from rig.model.lever import LEVER_RANGE_M, build_force_lever, build_lever
-from rig.model.params import Muscle
+from rig.model.builder import DEFAULT_DT, apply_nonlinearity, check_dt, node_masses
+from rig.model.lever import (
+    LEVER_RANGE_M,
+    SERIES_TENDON,
+    ForceLeverModel,
+    LeverModel,
+    build_force_lever,
+    build_force_spec,
+    build_lever,
+    build_lever_spec,
+    check_lever_inertia,
+)
+from rig.model.nonlinearity import Nonlinearity
+from rig.model.params import Load, Muscle
 from rig.model.stimulus import StimulusTrain
 
 #: The ideal force-mode lever's ringing period, steps (module docstring).
@@ -165,7 +190,8 @@ def run_isotonic(muscle: Muscle, *, rate_hz: float, train_duration_s: float,
                  dt: float = DEFAULT_DT, lever_inertia_kg: float | None = None,
                  velocity_window_s: tuple[float, float] | None = None,
                  release_steps: int = RINGING_PERIOD_STEPS,
-                 integrator: str = "implicitfast") -> IsotonicResult:
+                 integrator: str = "implicitfast",
+                 nonlinearity: Nonlinearity | None = None) -> IsotonicResult:
     """An isometric tetanus, then a quick release to a force clamp (module docstring).
 
     Parameters
@@ -197,6 +223,10 @@ def run_isotonic(muscle: Muscle, *, rate_hz: float, train_duration_s: float,
         ideal lever node's ringing period; 1: a bare step).
     integrator : {"implicitfast", "implicit"}
         MuJoCo integrator.
+    nonlinearity : Nonlinearity, optional
+        The muscle's variants: ``fv_vmax`` and ``act_max`` only
+        (:func:`check_isotonic_variants`; module docstring). None or a linear one:
+        the linear levers.
 
     Returns
     -------
@@ -205,8 +235,11 @@ def run_isotonic(muscle: Muscle, *, rate_hz: float, train_duration_s: float,
     Raises
     ------
     ParameterError
-        Bad arguments, before any work.
+        Bad arguments or variants the clamp cannot run, before any work.
+    DivergenceError
+        A variant's range left during the run (a shortening speed past vmax).
     """
+    variants = check_isotonic_variants(nonlinearity)
     dt = check_dt(dt)
     tr = check_range("release_time_s", release_time_s, "s")
     r = int(round(tr / dt))
@@ -239,8 +272,12 @@ def run_isotonic(muscle: Muscle, *, rate_hz: float, train_duration_s: float,
     times = tetanus_times(rate_hz, train_duration_s, train_start_s)
     train = StimulusTrain(times[times < n * dt], n * dt)      # a train past the record is cut
     idx = train.step_indices(dt)
-    lever = build_lever(muscle, dt, integrator)
-    force_lever = build_force_lever(muscle, dt, integrator, lever_inertia_kg)
+    if variants is None:
+        lever = build_lever(muscle, dt, integrator)
+        force_lever = build_force_lever(muscle, dt, integrator, lever_inertia_kg)
+    else:
+        lever, force_lever = _variant_levers(muscle, variants, dt, integrator,
+                                             check_lever_inertia(lever_inertia_kg))
     with mujoco_warnings_captured():
         iso = run_length_steps(lever, hold, idx)
         start = replace(iso.final_state, x_m=float(hold_length_m), v_m_per_s=0.0)
@@ -251,14 +288,62 @@ def run_isotonic(muscle: Muscle, *, rate_hz: float, train_duration_s: float,
         ton = run_force_steps(force_lever, F_r + (clamp - F_r) * ramp, after, start,
                               first_step=r)
     x = np.concatenate([iso.x_command_m, ton.x_m])
+    x1 = np.concatenate([iso.x1_m, ton.x1_m])
+    if variants is not None:
+        variants.check_ranges(muscle, logged_ranges(x1, x, dt, False), before_run=False)
     return IsotonicResult(
-        time_s=np.arange(n) * dt, x_m=x, x1_m=np.concatenate([iso.x1_m, ton.x1_m]),
+        time_s=np.arange(n) * dt, x_m=x, x1_m=x1,
         force_N=np.concatenate([iso.force_N, ton.force_N]),
         active_N=np.concatenate([iso.active_N, ton.active_N]),
         force_command_N=np.concatenate([np.full(r, np.nan), ton.force_command_N]),
         release_step=r, force_at_release_N=float(F_r), clamp_force_N=clamp,
         velocity_m_per_s=recoil_velocity(x, dt, r, (w0, w1)), velocity_window_s=(w0, w1),
         isometric=iso, isotonic=ton)
+
+
+def check_isotonic_variants(nonlinearity: Nonlinearity | None) -> Nonlinearity | None:
+    """The variants the force clamp runs (fv_vmax, act_max), or None for the linear muscle.
+
+    Raises
+    ------
+    ParameterError
+        Not a Nonlinearity, or a polynomial spring/dashpot or friction (named).
+    """
+    if nonlinearity is None:
+        return None
+    if not isinstance(nonlinearity, Nonlinearity):
+        raise ParameterError(f"nonlinearity = {nonlinearity!r} is not a Nonlinearity; allowed: "
+                             "rig.model.nonlinearity.Nonlinearity(...) or None",
+                             arguments=("nonlinearity",))
+    if nonlinearity.is_linear:
+        return None
+    others = list(nonlinearity.polynomial) + (["friction"] if nonlinearity.friction else [])
+    if others:
+        raise ParameterError(f"{', '.join(others)} under the isotonic clamp: not supported (the "
+                             "force-mode lever runs the linear springs and dashpot); allowed: "
+                             "fv_vmax and act_max", arguments=tuple(others))
+    return nonlinearity
+
+
+def _variant_levers(muscle: Muscle, nl: Nonlinearity, dt: float, integrator: str,
+                    inertia: float) -> tuple[LeverModel, ForceLeverModel]:
+    """The length- and force-mode levers with ``nl`` written in (module docstring)."""
+    iso = Load.isometric()
+    spec = build_lever_spec(muscle, dt, integrator)
+    apply_nonlinearity(spec, muscle, iso, nl, dt)
+    model = spec.compile()
+    tid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, SERIES_TENDON)
+    length = LeverModel(model=model, muscle=muscle, load=iso, dt=dt, integrator=integrator,
+                        masses=node_masses(muscle, iso, dt, integrator), nonlinearity=nl,
+                        rest_length_m=float(model.tendon_lengthspring[tid][0]))
+    load = Load(ke=0.0, M=inertia)
+    fspec = build_force_spec(muscle, dt, integrator, inertia)
+    apply_nonlinearity(fspec, muscle, load, nl, dt)
+    force = ForceLeverModel(model=fspec.compile(), muscle=muscle, load=load, dt=dt,
+                            integrator=integrator,
+                            masses=node_masses(muscle, load, dt, integrator),
+                            nonlinearity=nl, lever_inertia_kg=inertia)
+    return length, force
 
 
 def _check_rate(rate_hz, dt: float) -> float:

@@ -7,6 +7,8 @@ computed here.
 * :mod:`.trains` - the lab's train rule (floor(f T) pulses) and the work loop's train per cycle;
 * :mod:`.lab_units` - m -> mm and N -> mN, in one place;
 * :mod:`.lever_run` - a length program on the lever, the muscle's variants included;
+* :mod:`.recordings` - the lever protocols' runs as rig Recordings (their results'
+  ``recording``/``recordings``);
 * :mod:`.workloop` - the work loop: work and net power per cycle, the closed-form reference;
 * :mod:`.timing` - workloopR's isometric timing table, on arrays;
 * :mod:`.isometric` - the tetanus and the force-frequency curve (isometric model);
@@ -14,7 +16,6 @@ computed here.
 * :mod:`.drawing` - the standard figures;
 * :mod:`.forcevelocity` - isovelocity ramps and isotonic quick releases (the force-velocity
   curve);
-* :mod:`.isotonic_variants` - the quick release with the fv_vmax and act_max variants;
 * :mod:`.hill` - Hill's hyperbola, fitted only where meaningful;
 * :mod:`.fv_checks` - the force-velocity and impedance protocols' checks, before work;
 * :mod:`.impedance` - the dynamic stiffness from a multisine length perturbation;

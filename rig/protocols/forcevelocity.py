@@ -25,7 +25,8 @@ The law of the curve (Eq. 1 with x imposed, rig.theory.lever):
 
 Isotonic (:func:`isotonic`): the isometric tetanus, then at ``release_time_s``
 the force clamp (:func:`rig.engines.lever_fv.run_isotonic`, the rollout split
-at the release; the command ramps over 6 steps). The row's velocity is the
+at the release; the command ramps over 6 steps; fv_vmax and act_max run there
+too, the other variants are refused). The row's velocity is the
 one after the series spring's recoil as docs/lever.md defines it
 (:func:`rig.engines.lever_fv.recoil_velocity`: the mean dx/dt from 1 ms to
 1 ms + one stimulus period after the release). For the linear muscle it is
@@ -37,11 +38,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from rig.engines.lever import step_count
-from rig.engines.lever_fv import isovelocity_program, run_isotonic, tetanus_times
+from rig.engines.lever_fv import (
+    check_isotonic_variants,
+    isovelocity_program,
+    run_isotonic,
+    tetanus_times,
+)
 from rig.errors import ParameterError, check_range
 from rig.model.builder import DEFAULT_DT, check_dt
 from rig.model.nonlinearity import Nonlinearity
@@ -81,6 +88,8 @@ class IsovelocityResult:
     crossing_time_s, ramp_start_s, rate_hz, train_duration_s, dt : float
     runs : tuple of LengthProgramResult
     nonlinearity : Nonlinearity
+    muscle : Muscle
+        The parameters the ramps ran with (SI).
     """
 
     velocities_m_per_s: np.ndarray
@@ -97,6 +106,13 @@ class IsovelocityResult:
     dt: float
     runs: tuple
     nonlinearity: Nonlinearity
+    muscle: Muscle
+
+    @cached_property
+    def recordings(self) -> tuple:
+        """One :class:`rig.io.recording.Recording` per ramp (:mod:`rig.protocols.recordings`)."""
+        from rig.protocols.recordings import ramp_recordings
+        return ramp_recordings(self)
 
     @property
     def law(self) -> str:
@@ -231,7 +247,8 @@ def isovelocity(muscle: Muscle, *, velocities_m_per_s, rate_hz: float, train_dur
                              slope_N_per_m_per_s=slope, intercept_N=icpt,
                              fitted_slope_N_per_m_per_s=float(fs), fitted_intercept_N=float(fi),
                              crossing_time_s=tc, ramp_start_s=ta, rate_hz=f,
-                             train_duration_s=T, dt=dt, runs=runs, nonlinearity=nl)
+                             train_duration_s=T, dt=dt, runs=runs, nonlinearity=nl,
+                             muscle=muscle)
 
 
 # --------------------------------------------------------------------------- isotonic
@@ -254,6 +271,8 @@ class IsotonicResult:
     velocity_window_s : (float, float)
     runs : tuple of rig.engines.lever_fv.IsotonicResult
     nonlinearity : Nonlinearity
+    muscle : Muscle
+        The parameters the releases ran with (SI).
     """
 
     force_N: np.ndarray
@@ -268,6 +287,13 @@ class IsotonicResult:
     velocity_window_s: tuple
     runs: tuple
     nonlinearity: Nonlinearity
+    muscle: Muscle
+
+    @cached_property
+    def recordings(self) -> tuple:
+        """One :class:`rig.io.recording.Recording` per clamp (:mod:`rig.protocols.recordings`)."""
+        from rig.protocols.recordings import clamp_recordings
+        return clamp_recordings(self)
 
     def to_dict(self) -> dict:
         """JSON-ready: ``rows`` of ``{force_mN, velocity_mm_per_s}`` and the ``hill`` fit."""
@@ -296,18 +322,6 @@ class IsotonicResult:
         """Velocity against force with the hyperbola where fitted; returns the axes."""
         from rig.protocols.fv_drawing import draw_isotonic
         return draw_isotonic(self, ax)
-
-
-def _isotonic_variants(muscle, nl: Nonlinearity):
-    """Only the variants the force clamp runs exactly: fv_vmax and act_max."""
-    if nl.is_linear:
-        return None
-    others = list(nl.polynomial) + (["friction"] if nl.friction else [])
-    if others:
-        raise ParameterError(f"{', '.join(others)} under the isotonic clamp: not supported (the "
-                             "force-mode lever runs the linear springs and dashpot); allowed: "
-                             "fv_vmax and act_max", arguments=tuple(others))
-    return nl
 
 
 def isotonic(muscle: Muscle, *, forces_N=None, fractions=None, rate_hz: float,
@@ -341,7 +355,7 @@ def isotonic(muscle: Muscle, *, forces_N=None, fractions=None, rate_hz: float,
     IsotonicResult
     """
     nl = checked_muscle(muscle, nonlinearity)
-    variants = _isotonic_variants(muscle, nl)
+    variants = check_isotonic_variants(nl)
     dt = check_dt(dt)
     f, T = checked_tetanus(rate_hz, train_duration_s, dt)
     tr = check_range("release_time_s", release_time_s, "s")
@@ -364,13 +378,8 @@ def isotonic(muscle: Muscle, *, forces_N=None, fractions=None, rate_hz: float,
         key = "clamp_fraction"
     kw = dict(rate_hz=f, train_duration_s=T, release_time_s=tr, dt=dt,
               lever_inertia_kg=lever_inertia_kg, velocity_window_s=velocity_window_s,
-              integrator=integrator)
-    if variants is None:
-        runs = tuple(run_isotonic(muscle, **{key: float(c)}, **kw) for c in clamps)
-    else:
-        from rig.protocols.isotonic_variants import run_isotonic_variants
-        runs = tuple(run_isotonic_variants(muscle, variants, **{key: float(c)}, **kw)
-                     for c in clamps)
+              integrator=integrator, nonlinearity=variants)
+    runs = tuple(run_isotonic(muscle, **{key: float(c)}, **kw) for c in clamps)
     force = np.array([r.clamp_force_N for r in runs])
     vel = np.array([r.velocity_m_per_s for r in runs])
     F0 = float(runs[0].force_at_release_N)
@@ -379,5 +388,5 @@ def isotonic(muscle: Muscle, *, forces_N=None, fractions=None, rate_hz: float,
                           hill_reason=reason, rate_hz=f, train_duration_s=T,
                           release_time_s=runs[0].release_step * dt, dt=dt,
                           velocity_window_s=runs[0].velocity_window_s, runs=runs,
-                          nonlinearity=nl)
+                          nonlinearity=nl, muscle=muscle)
 

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -132,6 +133,8 @@ class ImpedanceResult:
     seed : int
     run : LengthProgramResult
     nonlinearity : Nonlinearity
+    muscle : Muscle
+        The parameters the perturbation ran with (SI).
     """
 
     frequency_hz: np.ndarray
@@ -151,6 +154,13 @@ class ImpedanceResult:
     dt: float
     run: object
     nonlinearity: Nonlinearity
+    muscle: Muscle
+
+    @cached_property
+    def recording(self):
+        """The run as a :class:`rig.io.recording.Recording` (:mod:`rig.protocols.recordings`)."""
+        from rig.protocols.recordings import impedance_recording
+        return impedance_recording(self)
 
     @property
     def gain_N_per_m(self) -> np.ndarray:
@@ -303,4 +313,5 @@ def impedance(muscle: Muscle, *, rms_m: float, band_hz=(1.0, 100.0), duration_s:
                            Hx_closed=Hx(muscle, 2j * math.pi * f), fit=fit, rms_m=rms,
                            period_s=P, periods=periods, settling_periods=settle,
                            band_hz=tuple(float(b) for b in band_hz), stimulus=kind,
-                           rate_hz=rate, seed=s, dt=dt, run=run, nonlinearity=nl)
+                           rate_hz=rate, seed=s, dt=dt, run=run, nonlinearity=nl,
+                           muscle=muscle)

@@ -133,7 +133,8 @@ class ForceFrequencyResult:
     sigmoid_reason : str or None
         Why there is no sigmoid (None when there is one).
     tetani : tuple of TetanusResult
-        Each rate's run.
+        Each rate's run (``recordings``: their Recordings, one per rate).
+    nonlinearity : Nonlinearity
     """
 
     rates_hz: np.ndarray
@@ -144,6 +145,11 @@ class ForceFrequencyResult:
     sigmoid_reason: str | None
     tetani: tuple
     nonlinearity: Nonlinearity
+
+    @property
+    def recordings(self) -> tuple:
+        """Each rate's :class:`rig.io.recording.Recording` (its tetanus's ``recording``)."""
+        return tuple(t.recording for t in self.tetani)
 
     def to_dict(self) -> dict:
         """JSON-ready: ``rows`` of ``{rate_hz, peak_force_mN, plateau_force_mN}``, ``sigmoid``."""
