@@ -202,7 +202,8 @@ def identify_lever(inputs, *, delay="auto", allow_misfit: bool = False, progress
     dly = _delay_entries(fit, datas, delays, delay)
     bare = [n for n, e in params.items() if e.value is not None and e.ci95 is None]
     if bare:
-        messages.append(f"{', '.join(bare)}: given without an interval ({_NO_INTERVAL})")
+        messages.append(f"{', '.join(bare)}: given without an interval ("
+                        f"{_NO_INTERVAL.removeprefix('no interval: ')})")
     if ok and any(e["ci95_s"] is not None and e["ci95_s"][1] < 0 for e in dly):
         messages.append("a fitted delay is below 0 with its whole interval (the force before "
                         "its stimulus): not physical; the stimulus times or the model are off")
