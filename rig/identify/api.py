@@ -143,7 +143,8 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
     if any(r.is_lever for r in inputs):     # a length channel: the lever's time method
         from rig.identify.lever import check_lever_options, identify_lever
         check_lever_options(inputs, method=method, fix=fixed)
-        return identify_lever(inputs, allow_misfit=allow_misfit, progress=progress, seed=seed)
+        return identify_lever(inputs, delay=delay, allow_misfit=allow_misfit, progress=progress,
+                              seed=seed)
     if method == "sysid":
         return _sysid(inputs, fixed, float(delay), seed, nthread, progress, f_max_hz,
                       linear_band, allow_misfit)

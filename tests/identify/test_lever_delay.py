@@ -160,3 +160,12 @@ def test_one_twitch_at_held_length_like_an_aurora_file():
         assert r["ci95"][0] <= truth <= r["ci95"][1]
     lo, hi = comb["delays"][0]["ci95_s"]
     assert lo <= 4.5e-3 <= hi
+
+
+def test_rig_identify_passes_its_delay_to_the_lever_fit():
+    """``rig.identify(..., delay=d)`` (and ``--delay``) holds d on lever recordings too."""
+    rec = lever_input(PLANTARIS, duration_s=1.0, rate_hz=20.0, delay_s=3e-3)
+    res = rig.identify([rec], delay=3e-3)
+    d = _delay(res)
+    assert d["value_s"] == 3e-3 and d["how"].startswith("given")
+    assert not rig.identify([rec], delay=0.0).ok        # held at the wrong delay: lack of fit
