@@ -120,6 +120,18 @@ class DdfFile:
         """Samples in the file."""
         return int(self.time_s.size)
 
+    @property
+    def stop_row(self) -> bool:
+        """Whether the last row is DMC's Stop sample: every channel exactly 0 V, Stim 0.
+
+        DMC ends a trial with such a row (workloopR's example files all do): a
+        length and force of 0 V in mid-trial, not a measurement. It counts
+        among the samples the program's Stop gives (the reader's length check);
+        :func:`rig.io.inputs.read_ddf_input` leaves it out of what identify fits.
+        """
+        return (self.n_samples > 1 and not np.any(self.volts[-1])
+                and int(self.stimulus[-1]) == 0)
+
 
 def _number(p, line_no: int, text: str, what: str) -> float:
     try:

@@ -159,7 +159,10 @@ def read_ddf_input(path, *, given: dict | None = None) -> InputRecording:
     channel (both in SI), the length from its first sample's (kept as
     ``meta["length_origin_m"]``: the muscle's rest); the stimuli are the
     ``Stim`` column's rising edges, onset k at ``k / fs`` (a pulse several
-    samples wide is one stimulus). ``meta["force_baseline_N"]``: the mean force
+    samples wide is one stimulus). DMC's last row, every channel at 0 V (the
+    Stop sample, :attr:`rig.io.ddf.DdfFile.stop_row`), is left out
+    (``meta["stop_row_dropped"]``): read as data it is a step of the whole
+    length to 0 mm and of the force to 0 mN. ``meta["force_baseline_N"]``: the mean force
     before the first stimulus (the whole record when there is none); identify
     fits the force's offset itself.
 
@@ -172,17 +175,18 @@ def read_ddf_input(path, *, given: dict | None = None) -> InputRecording:
     p = Path(path)
     d = read_ddf(p)
     load = lever_load(p, {} if given is None else given)
-    stim = np.asarray(d.stimulus, dtype=int)
+    keep = d.n_samples - 1 if d.stop_row else d.n_samples     # DMC's all-zero Stop row out
+    stim = np.asarray(d.stimulus[:keep], dtype=int)
     onsets = np.flatnonzero((stim == 1) & (np.concatenate([[0], stim[:-1]]) == 0))
     interval = 1.0 / float(d.sample_frequency_hz)
     check_interval(p, interval, "Sample Frequency")
-    force, _ = checked_samples(p, d.force_N, [0.0], force_label="force channel (mN)",
+    force, _ = checked_samples(p, d.force_N[:keep], [0.0], force_label="force channel (mN)",
                                stimuli_label="Stim column")
-    length = np.asarray(d.length_m, dtype=float)
+    length = np.asarray(d.length_m[:keep], dtype=float)
     before = force[:onsets[0]] if onsets.size and onsets[0] > 0 else force
     meta = {"format": f"ddf {d.version}", "length_origin_m": float(length[0]),
             "force_baseline_N": float(np.mean(before)), "stimulus_times": "rising edges",
-            "comments": d.comments}
+            "comments": d.comments, "stop_row_dropped": bool(d.stop_row)}
     return InputRecording(file=str(p), g_N=force, sample_interval_s=interval,
                           stimulus_times_s=onsets * interval, load=load, source="ddf",
                           meta=meta, length_m=length - length[0])

@@ -78,6 +78,7 @@ def test_lab_csv_length_refusals(tmp_path):
         load_inputs([r])
 
 
+@pytest.mark.slow
 def test_ddf_trial_read_and_identified(tmp_path):
     fs, n = 10000.0, 20000
     rng = np.random.default_rng(3)
@@ -107,6 +108,7 @@ def test_ddf_trial_read_and_identified(tmp_path):
         assert abs(math.log(est.value / getattr(PLANTARIS, name))) <= 4 * sd, name
 
 
+@pytest.mark.slow
 def test_rig_lever_file_and_manifest_mix(tmp_path):
     from rig.output.protocol_recordings import lever_recordings
     from rig.protocols.impedance import impedance
@@ -152,3 +154,22 @@ def test_a_rig_written_ddf_is_read_as_the_rig_run_it_holds(tmp_path):
     # the length channel is the run's own, within the file's printed 1e-6 V resolution
     # (0.5e-6 V times the channel's scale, at most 1.25e-7 of its peak: docs/files.md)
     assert np.max(np.abs(got.length_m - rec.x_m)) <= 1.25e-7 * np.max(np.abs(rec.x_m))
+
+
+def test_dmcs_all_zero_stop_row_is_left_out(tmp_path):
+    """DMC ends a trial with a row of 0 V on every channel (workloopR's files all do): read
+    as data it is a step of the length to 0 mm; the reader leaves it out."""
+    fs, n = 2000.0, 400
+    t = np.arange(n) / fs
+    x = 1e-3 + 1e-4 * np.sin(2 * np.pi * 5 * t)            # the lever near L0 = 1 mm
+    f = 0.3 + force_imposed(PLANTARIS, t, x - x[0], [0.05])
+    stim = (np.abs(t - 0.05) < 0.25 / fs).astype(int)
+    x[-1] = f[-1] = 0.0                                     # the Stop row: 0 V everywhere
+    path = write_ddf(tmp_path / "trial.ddf", sample_frequency_hz=fs, length_m=x, force_N=f,
+                     stimulus=stim)
+    rec = load_inputs([path])[0]
+    assert rec.n_samples == n - 1 and rec.meta["stop_row_dropped"] is True
+    assert np.max(np.abs(rec.length_m)) <= 2.1e-4          # no 1 mm step at the end
+    path2 = write_ddf(tmp_path / "kept.ddf", sample_frequency_hz=fs, length_m=x + 1e-4,
+                      force_N=f + 0.1, stimulus=stim)       # a last row of data is kept
+    assert load_inputs([path2])[0].n_samples == n
