@@ -7,7 +7,9 @@ mm/s (shortening negative), forces with their unit (``500mN``, ``0.5N``,
 ``50g``) or in % of the isometric force at the release, the perturbation's
 rms in mm, its band in Hz (``1,100``). The ranges that depend on the program
 (a ramp past the lever's range, a clamp above the isometric force, a band
-above the step rate) are the library's.
+above the step rate) are the library's; its messages, in m, m/s and N, come
+out in the units typed (the flag's value as typed, the rest in mm, mm/s, mN:
+:data:`rig.cli.messages.LAB_UNITS`).
 """
 
 from __future__ import annotations

@@ -13,7 +13,8 @@ no other value makes sense); the ranges that depend on the program (a
 stimulus offset past its cycle, a rate above the step rate, an amplitude past
 a variant's sign-preserving range) are the library's
 (:mod:`rig.protocols`), whose messages :data:`PYTHON_FLAGS` turns into the
-flags typed.
+flags typed, in the units typed (:data:`rig.cli.messages.LAB_UNITS`: a length
+the library gives in m is said in mm).
 
 ``rig protocol --from FILE.ddf`` (no NAME) has its options on ``rig protocol``
 itself (:func:`add_from`); each marks itself typed there, so that a NAME's
