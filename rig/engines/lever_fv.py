@@ -10,17 +10,12 @@ held length and x' = 0 (the command's velocity), so that row r of the force
 run is the state the length mode would have logged there. The motor's command
 ramps from F_r to the clamp over ``release_steps`` steps from step r on.
 
-The muscle's active-state variants (``nonlinearity=``, :func:`check_isotonic_variants`):
-``fv_vmax`` and ``act_max`` run under the clamp. Both levers are then built
-from their specs (:func:`rig.model.lever.build_lever_spec`,
-:func:`rig.model.lever.build_force_spec`) with the variants written in by
-:func:`rig.model.builder.apply_nonlinearity` (force-velocity as the active
-actuator's affine gain, saturation as its actrange: both act on the
-activation's actuator, so the series spring stays linear and the transducer
-ki*x2 stays exact), and the release runs as for the linear muscle; after the
-run the variants' ranges are checked on what was reached (a shortening speed
-past vmax is a DivergenceError). The polynomial springs and dashpot are
-refused (the force-mode lever runs the linear ones), as is ``friction``.
+Variants (``nonlinearity=``, :func:`check_isotonic_variants`): ``fv_vmax`` and
+``act_max`` act on the activation's actuator (affine gain, actrange), so the series
+spring and the transducer ki*x2 stay exact; both levers are built from their specs
+with :func:`rig.model.builder.apply_nonlinearity` and the ranges reached are checked
+after the run (DivergenceError). The polynomials (the force-mode lever runs the
+linear springs and dashpot) and ``friction`` are refused.
 
 The velocity after the series spring's recoil (:func:`recoil_velocity`): at
 the release the series spring shortens at once by (F_r - F_c)/ki (the recoil).
