@@ -76,11 +76,22 @@ def test_pick_rule():
     assert (p, ok) == ("linear", True)
     # no test rejects: linear
     assert _pick([lin, _row("kp3", lr_p=0.2, bic=99.0)], 0.005)[0] == "linear"
-    # identify refuses linear: the accepted variant
-    p, _, ok = _pick([_row("linear", "one beta", bic=100.0), _row("kp3", lr_p=0.2, bic=99.0)],
+    # identify refuses linear, the variant rejects it and fits: the variant
+    p, _, ok = _pick([_row("linear", "one beta", bic=100.0), _row("kp3", lr_p=1e-4, bic=9.0)],
                      0.005)
     assert (p, ok) == ("kp3", True)
     # every model refused: not ok, and the verdict says so
     p, v, ok = _pick([_row("linear", "one beta", bic=100.0),
                       _row("kp3", "does not fit", 1e-9, 90.0)], 0.005)
     assert (p, ok) == ("kp3", False) and "every model is refused" in v
+
+
+def test_the_json_has_no_wall_times_same_inputs_same_json():
+    from rig.identify.variants import ModelComparison
+    c = ModelComparison((_row("linear", bic=1.0),), "linear", "linear: ...", True, 0.01,
+                        identify=None, cost={"identify_s": 0.3, "linear": {
+                            "wall_s": 1.5, "refit_s": 0.2, "evaluations": 40},
+                            "noise_measured_on": "linear", "total_s": 2.0})
+    d = c.to_dict()
+    assert d["evaluations"] == {"linear": 40} and d["noise_measured_on"] == "linear"
+    assert "_s'" not in repr(d) and "wall" not in repr(d)

@@ -30,16 +30,19 @@ residuals) are reported for every model.
 
 The pick (:data:`RULE`): among the variants the adequacy rule accepts and
 whose test rejects the linear model, the one of smallest BIC; if none, the
-linear model when identify accepts it; if identify refuses it, the accepted
-variant of smallest BIC; if every model is refused, the model of smallest BIC,
-and ``ok`` False (the CLI's exit 1). A refused model is listed with its
-reason, never dropped.
+linear model when identify accepts it. A variant whose test does not reject
+the linear model is, for these recordings, the linear model: where identify
+refuses that, the variant is refused with it (its own lack of fit cannot
+see what identify's nested tests see). If every model is refused, the model
+of smallest BIC is named and ``ok`` is False (the CLI's exit 1). A refused
+model is listed with its reason, never dropped.
 
 Lever recordings (a length channel) are refused for now, with a message.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -65,8 +68,8 @@ LR_ALPHA = 0.01
 RULE = ("likelihood ratio against the linear model at alpha/K each (K variants; chi2_1, or "
         "1/2 chi2_0 + 1/2 chi2_1 where the linear model is on the bound: fv-vmax, act-max); "
         "among accepted variants that reject the linear model, the smallest BIC; else the "
-        "linear model if accepted; else the accepted model of smallest BIC; a model the "
-        "adequacy rule refuses is listed with its reason")
+        "linear model if accepted; a variant not told from a refused linear model is refused "
+        "with it; a model the adequacy rule refuses is listed with its reason")
 _ALIASES = {**{k: k for k in VARIANTS}, "fv_vmax": "fv-vmax", "act_max": "act-max"}
 
 
@@ -261,7 +264,16 @@ def compare_models(inputs, variants, *, method: str = "freq", fix: dict | None =
         rows.append(ModelRow(name, _parameters(f), f.lack_of_fit_p,
                              verdict.reasons[0] if verdict.rejected else None,
                              -0.5 * f.X, f.n_params, aic, bic, lr, _lr_p(v, lr)))
-    picked, verdict, ok = _pick(rows, float(alpha) / len(names))
+    level = float(alpha) / len(names)
+    if not res.ok:
+        # a variant the data cannot tell from the linear model is that model, which
+        # identify refuses (its nested tests see what a lack of fit does not)
+        rows = [r if r.model == "linear" or not r.accepted or r.lr_p < level else
+                dataclasses.replace(r, refused_reason=(
+                    f"the model with {r.model} is not told from the linear model "
+                    f"(likelihood ratio p {r.lr_p:.3g} >= {level:.3g}), which identify "
+                    f"refuses: {rows[0].refused_reason}")) for r in rows]
+    picked, verdict, ok = _pick(rows, level)
     cost["total_s"] = time.perf_counter() - t0
     return ModelComparison(tuple(rows), picked, verdict, ok, float(alpha), res, fits, cost)
 
@@ -279,13 +291,6 @@ def _pick(rows, level: float):
     if lin.accepted:
         return ("linear", "linear: no variant describes the recordings better (every "
                 f"likelihood-ratio p >= {level:.3g}) and identify accepts the linear model", True)
-    ok = [r for r in var if r.accepted]
-    if ok:
-        best = min(ok, key=lambda r: r.bic)
-        return (best.model, f"{best.model}: identify refuses the linear model "
-                f"({lin.refused_reason}); {best.model} fits within the noise (smallest BIC of "
-                "the accepted), although its test against the linear model does not reject it",
-                True)
     best = min((r for r in rows if r.bic is not None), key=lambda r: r.bic, default=lin)
     return (best.model, "every model is refused by the adequacy rule (the smallest BIC is "
             f"{best.model}'s): {lin.refused_reason}", False)

@@ -13,7 +13,8 @@ refreshed at the estimate and the fit repeated until the estimate moves by
 less than :data:`PASS_TOL` standard errors (at most :data:`MAX_PASSES`).
 
 Intervals: Wald, ``theta +- 1.96 se`` with ``cov = (J^T J)^-1`` of the unit-
-variance residual (the Jacobian and the measured noise, as identify's);
+variance residual (a strength the residual does not feel, act-max at its null,
+gets an infinite variance and the others the inverse without it) (the Jacobian and the measured noise, as identify's);
 the linear parameters' in log space (exponentiated), the strength's in
 ``z`` (clipped at its bound) and mapped to the variant's field. Lack of fit:
 ``P(chi2(dof) > X)``, ``dof = n_real - n_lin - n_free`` (identify's test
@@ -127,6 +128,21 @@ class ModelFit:
         return adequacy(tests, hard)
 
 
+def _covariance(J: np.ndarray) -> np.ndarray | None:
+    """``(J^T J)^-1``; a column the residual does not feel (a strength at its null, where
+    act-max is never reached) gets an infinite variance and the rest their own inverse."""
+    norms = np.linalg.norm(J, axis=0)
+    dead = norms <= 1e-9 * max(float(norms.max()), 1e-300)
+    keep = ~dead
+    cov = np.full((J.shape[1], J.shape[1]), 0.0)
+    try:
+        cov[np.ix_(keep, keep)] = np.linalg.inv(J[:, keep].T @ J[:, keep])
+    except np.linalg.LinAlgError:
+        return None
+    cov[dead, dead] = np.inf
+    return cov
+
+
 def _trial(x, free, fixed, variant, unit):
     vals, i = {}, 0
     for n in NAMES:
@@ -228,12 +244,9 @@ def fit_model(problem, variant, start: Muscle, fixed: dict, unit: float = 1.0,
                                      max_nfev=MAX_NFEV)
         move = sol.x - x
         x = sol.x
-        J = sol.jac
-        try:
-            cov = np.linalg.inv(J.T @ J)
-            se = np.sqrt(np.maximum(np.diag(cov), 1e-300))
-        except np.linalg.LinAlgError:
-            cov, se = None, np.full(x.size, np.inf)
+        cov = _covariance(sol.jac)
+        se = np.full(x.size, np.inf) if cov is None else np.sqrt(np.maximum(np.diag(cov),
+                                                                            1e-300))
         converged = bool(sol.status > 0)
         message = str(sol.message)
         if np.all(np.abs(move) <= PASS_TOL * se):

@@ -6,7 +6,7 @@
     {"models": [{"model", "parameters": {name: {"value", "ci95"}}, "lack_of_fit_p",
                  "refused_reason", "log_likelihood", "n_params", "aic", "bic",
                  "lr_statistic", "lr_p"}, ...],
-     "picked", "verdict", "ok", "alpha", "rule", "cost"}
+     "picked", "verdict", "ok", "alpha", "rule", "evaluations", "noise_measured_on"}
 
 Parameters are in the paper's units (``ki_g_per_mm`` ... as identify's JSON;
 a variant's strength under its field's name and unit, ``kp3_g_per_mm3``,
@@ -14,7 +14,9 @@ a variant's strength under its field's name and unit, ``kp3_g_per_mm3``,
 ``-X/2`` with ``X`` the weighted squared residual of :mod:`.problem`, up to
 a constant shared by the models (the linear row's is the simulated linear
 model's fit, the null of every likelihood-ratio test; its parameters,
-lack of fit and verdict are identify's own).
+lack of fit and verdict are identify's own). ``evaluations``: model evaluations
+per fit (each one simulation of every recording); ``noise_measured_on``: the
+model on whose residual the noise was measured (:mod:`.problem`).
 """
 
 from __future__ import annotations
@@ -79,7 +81,8 @@ class ModelComparison:
     fits : dict
         Model name -> :class:`.fit.ModelFit` (not in the JSON).
     cost : dict
-        Wall time (s) and model evaluations of each fit.
+        Wall time (s) and model evaluations of each fit (the JSON has the
+        evaluations only: same inputs, same JSON).
     """
 
     models: tuple
@@ -103,15 +106,17 @@ class ModelComparison:
         from rig.identify.variants.compare import RULE
         return jsonable({"models": [r.to_dict() for r in self.models], "picked": self.picked,
                          "verdict": self.verdict, "ok": bool(self.ok), "alpha": self.alpha,
-                         "rule": RULE, "cost": self.cost})
+                         "rule": RULE,
+                         "evaluations": {k: v["evaluations"] for k, v in self.cost.items()
+                                         if isinstance(v, dict)},
+                         "noise_measured_on": self.cost.get("noise_measured_on")})
 
     def plot(self, seconds: float = 2.0):
         """Each model's force drawn over each recording (first ``seconds``); returns the axes.
 
-        The recorded force (sign-corrected, its mean removed) in grey, each
-        fitted model (identify's linear answer as the simulated linear fit at
-        identify's values is not drawn twice: ``linear`` is the linear fit of
-        :mod:`.fit`) in colour, in g weight against s.
+        The recorded force (sign-corrected, its mean removed) in grey and
+        each fitted model in colour (``linear`` is the simulated linear fit of
+        :mod:`.fit`, the likelihood-ratio tests' null), in g weight against s.
         """
         import matplotlib.pyplot as plt
         from rig.model import units

@@ -25,7 +25,7 @@ train's peaks, so act-max is measured down from A: ``z = 0`` is the linear model
 (``act_max >= A`` is never reached), ``z -> 1`` clamps every stimulus; the
 null set ``act_max >= A`` makes its test irregular (the strength is not
 identified under the null; the chi-bar-squared is then approximate, and
-the false-pick rate is measured: tests/identify/test_variants_compare_linear.py).
+its linear cells in docs/data/variant_comparison.json show the false picks).
 ``friction`` is not fitted: it acts only on a moving
 load mass, and identify's loads (springs, the clamp) have none.
 
