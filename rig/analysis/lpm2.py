@@ -41,6 +41,23 @@ averaged, fewer at the band's ends). For a circular complex Gaussian noise,
 the window's part of ``(K^H K)^-1``), so ``2 e^H (sigma2_hat P)^-1 e`` is
 ``2 m`` times an F(2m, nu) variate: the check of tests/analysis/test_lpm2.py.
 
+The transient near DC. A record that starts at rest and ends in the middle of
+a stimulated force has a large transient (the state at the end against rest:
+for a 10 Hz train, thousands of times the noise per bin at a few Hz), shaped
+like ``1/(a + i w)`` for each rate a of the muscle, which a quadratic over a
+window follows poorly in the lowest windows: there its misfit is tens of
+times the noise (measured on the rig's impedance recordings, the lowest
+window at 4-8 Hz of a 4 s record: 18 to 36 times; the next 1 to 2.5
+times). Two guards: the leading windows whose local residual is above
+:data:`LEADING_RATIO` times the band's median are left out (``trim``; noise
+alone exceeds it with p = 0.013 per window), and each window's noise
+variance is at least its own local residual's (``conservative``: a window
+with some misfit left is not given its quieter neighbours' noise). They do
+not remove all of it: a window just below the threshold still carries
+misfit into its estimate (2 e^H C^-1 e of 5.6 where 4.2 is expected, the
+lowest window kept in 63 of 120 draws of an 8 s record at 2 % noise;
+scripts/lever_freq_coverage.py measures what that does to the intervals).
+
 Units: the DFTs are plain sums (``numpy.fft.rfft``); ``H[:, i]`` is in
 output units per unit of input i (N/m for a length in m; N*s per impulse
 for a stimulus rate signal in 1/s, counts per sample over the interval, as
@@ -75,6 +92,9 @@ HALF_WIDTH = 8
 NOISE_WINDOWS = 3
 #: Polynomial degree of the local models of the responses and of the transient.
 DEGREE = 2
+#: A leading window whose residual exceeds this times the band's median is transient (module
+#: doc): for noise alone the ratio is chi-square(14)/14 with two inputs, above 2 with p = 0.013.
+LEADING_RATIO = 2.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,13 +146,15 @@ class MultiInputResponse:
         return int(self.H.shape[0])
 
 
-def _design(Uw: np.ndarray, D: np.ndarray | None, R: int, degree: int) -> np.ndarray:
+def _design(Uw: np.ndarray, D: np.ndarray | None, R: int, degree: int,
+            tdeg: int) -> np.ndarray:
     """Each window's regressors, shape (L, 2R + 1, n_par) (module doc)."""
     L, nwin, m = Uw.shape
     r = np.arange(-R, R + 1) / R                              # local offset, scaled
     powers = np.stack([r ** p for p in range(degree + 1)], axis=1)      # (nwin, deg+1)
     cols = [Uw[:, :, i, None] * powers[None] for i in range(m)]
-    poly = np.broadcast_to(powers, (L, nwin, degree + 1)).astype(complex)
+    tpow = np.stack([r ** p for p in range(tdeg + 1)], axis=1)
+    poly = np.broadcast_to(tpow, (L, nwin, tdeg + 1)).astype(complex)
     cols.append(poly)
     if D is not None:
         # the ramp's DFT outside the window's polynomial; where nothing is left
@@ -142,7 +164,7 @@ def _design(Uw: np.ndarray, D: np.ndarray | None, R: int, degree: int) -> np.nda
         Dp = D @ proj.T
         nD = np.linalg.norm(Dp, axis=1)
         part = nD / np.maximum(np.linalg.norm(D, axis=1), 1e-300)
-        nxt = proj @ r ** (degree + 1)
+        nxt = proj @ r ** (tdeg + 1)
         nxt = nxt / np.linalg.norm(nxt)
         use = (part > DRIFT_MIN_PART)[:, None]
         cols.append(np.where(use, Dp / np.maximum(nD, 1e-300)[:, None], nxt[None, :])[..., None])
@@ -151,7 +173,9 @@ def _design(Uw: np.ndarray, D: np.ndarray | None, R: int, degree: int) -> np.nda
 
 def multi_input_lpm(Y, U, bins, *, n_samples: int, half_width: int = HALF_WIDTH,
                     noise_windows: int = NOISE_WINDOWS, degree: int = DEGREE,
-                    drift: bool = True, record_s: float | None = None) -> MultiInputResponse:
+                    transient_degree: int | None = None, drift: bool = True,
+                    record_s: float | None = None, trim: bool = True,
+                    conservative: bool = True) -> MultiInputResponse:
     """The local polynomial estimate with m inputs at disjoint windows (module doc).
 
     Parameters
@@ -165,11 +189,18 @@ def multi_input_lpm(Y, U, bins, *, n_samples: int, half_width: int = HALF_WIDTH,
     n_samples : int
         N, the record's samples (the ramp's DFT depends on it).
     half_width, noise_windows, degree : int
-        R (bins), S (windows) and the polynomials' degree (module doc).
+        R (bins), S (windows) and the responses' polynomial degree (module doc).
+    transient_degree : int, optional
+        The transient's polynomial degree (default ``degree``).
     drift : bool
         Include the ramp's DFT in the transient's model.
     record_s : float, optional
         Record length, s, for ``frequency_hz`` (default: N, i.e. bins per sample).
+    trim : bool
+        Leave out the leading windows whose residual is above :data:`LEADING_RATIO`
+        times the band's median (the transient, module doc).
+    conservative : bool
+        Each window's noise variance at least its own local one (module doc).
 
     Returns
     -------
@@ -194,10 +225,11 @@ def multi_input_lpm(Y, U, bins, *, n_samples: int, half_width: int = HALF_WIDTH,
         raise ParameterError("bins must be contiguous DFT bins from k >= 1",
                              arguments=("bins",))
     R, deg, m = int(half_width), int(degree), U.shape[1]
+    tdeg = deg if transient_degree is None else int(transient_degree)
     nwin = 2 * R + 1
-    n_par = (m + 1) * (deg + 1) + bool(drift)
+    n_par = m * (deg + 1) + tdeg + 1 + bool(drift)
     q = nwin - n_par
-    if R < 1 or deg < 0 or q < 1:
+    if R < 1 or deg < 0 or tdeg < 0 or q < 1:
         raise ParameterError(f"half_width = {R}, degree = {deg} with {m} input(s) leave "
                              f"{q} degrees of freedom in a window; allowed: 2 half_width + 1 "
                              f"> {n_par}", arguments=("half_width", "degree"))
@@ -209,7 +241,7 @@ def multi_input_lpm(Y, U, bins, *, n_samples: int, half_width: int = HALF_WIDTH,
     off = (K - L * nwin) // 2                                 # centre the windows in the band
     idx = off + np.arange(L)[:, None] * nwin + np.arange(nwin)[None, :]
     D = drift_dft(bins[idx], int(n_samples)) if drift else None
-    Kmat = _design(U[idx], D, R, deg)
+    Kmat = _design(U[idx], D, R, deg, tdeg)
     # column scaling: the inputs' DFTs may differ by orders of magnitude (m against 1/s)
     scale = np.maximum(np.linalg.norm(Kmat, axis=1), 1e-300)  # (L, n_par)
     Qm, Rr = np.linalg.qr(Kmat / scale[:, None, :])
@@ -217,9 +249,14 @@ def multi_input_lpm(Y, U, bins, *, n_samples: int, half_width: int = HALF_WIDTH,
     proj = np.einsum("lwp,lw->lp", Qm.conj(), Yw)
     res = Yw - np.einsum("lwp,lp->lw", Qm, proj)
     local_var = np.sum(np.abs(res) ** 2, axis=1) / q
+    lead = _leading_transient(local_var, q) if trim else 0
     S = int(noise_windows)
-    noise_var = moving_mean(local_var, S)
-    dof = 2.0 * q * _window_counts(L, S)
+    noise_var = np.full(L, np.nan)
+    noise_var[lead:] = moving_mean(local_var[lead:], S)
+    if conservative:
+        noise_var = np.maximum(noise_var, local_var)
+    dof = np.zeros(L)
+    dof[lead:] = 2.0 * q * _window_counts(L - lead, S)
     sv = np.linalg.svd(Rr, compute_uv=False)
     good = sv[:, -1] > 1e-10 * sv[:, 0]
     if not good.any():
@@ -237,11 +274,24 @@ def multi_input_lpm(Y, U, bins, *, n_samples: int, half_width: int = HALF_WIDTH,
     ym = np.mean(np.abs(Yw) ** 2, axis=1)
     coh = np.clip(1.0 - noise_var / np.maximum(ym, 1e-300), 0.0, 1.0)
     centre = bins[idx[:, R]]
-    keep = good
+    keep = good & (np.arange(L) >= lead)
     T = float(record_s) if record_s is not None else float(n_samples)
     return MultiInputResponse(frequency_hz=centre[keep] / T, bins=centre[keep], H=H[keep],
                               H_cov=H_cov[keep], noise_var=noise_var[keep], dof=dof[keep],
                               local_dof=int(q), coherence=coh[keep], record_s=T)
+
+
+def _leading_transient(local_var: np.ndarray, q: int) -> int:
+    """How many leading windows hold more residual than noise (module doc: the transient).
+
+    A window's local variance over the median of the band's is chi-square(2q)/2q
+    for noise alone; the leading run above :data:`LEADING_RATIO` is left out.
+    """
+    med = float(np.median(local_var))
+    j = 0
+    while j < local_var.size - 1 and local_var[j] > LEADING_RATIO * med:
+        j += 1
+    return j
 
 
 def _window_counts(L: int, S: int) -> np.ndarray:
@@ -252,8 +302,9 @@ def _window_counts(L: int, S: int) -> np.ndarray:
 
 def lever_response(force_N, interval_s: float, *, length_m=None, stimulus_counts=None,
                    band_hz=None, half_width: int = HALF_WIDTH,
-                   noise_windows: int = NOISE_WINDOWS, drift: bool = True
-                   ) -> MultiInputResponse:
+                   noise_windows: int = NOISE_WINDOWS, degree: int = DEGREE,
+                   transient_degree: int | None = None, drift: bool = True,
+                   trim: bool = True, conservative: bool = True) -> MultiInputResponse:
     """Hx and/or Hu of a lever record by :func:`multi_input_lpm` (module doc).
 
     Parameters
@@ -270,6 +321,8 @@ def lever_response(force_N, interval_s: float, *, length_m=None, stimulus_counts
     band_hz : (float, float), optional
         Lowest and highest frequency, Hz (default: bin 1 to a tenth of the
         sampling rate).
+    half_width, noise_windows, degree, transient_degree, drift, trim, conservative
+        As :func:`multi_input_lpm`.
 
     Returns
     -------
@@ -314,4 +367,6 @@ def lever_response(force_N, interval_s: float, *, length_m=None, stimulus_counts
     Y = np.fft.rfft(y)[bins]
     U = np.stack([c[bins] for c in cols], axis=1)
     return multi_input_lpm(Y, U, bins, n_samples=n, half_width=half_width,
-                           noise_windows=noise_windows, drift=drift, record_s=T)
+                           noise_windows=noise_windows, degree=degree,
+                           transient_degree=transient_degree, drift=drift, record_s=T,
+                           trim=trim, conservative=conservative)

@@ -106,7 +106,9 @@ def test_spread_matches_stated_covariance(name):
     per_seed = []
     for seed in range(40):
         _, _, F = _record(m, 2, noise=0.05, noise_seed=100 + seed)
-        fr = lever_response(F, H, length_m=x, stimulus_counts=c, band_hz=(0.5, 50.0))
+        # the estimator's own calibration: no guards (module doc of rig.analysis.lpm2)
+        fr = lever_response(F, H, length_m=x, stimulus_counts=c, band_hz=(6.0, 50.0),
+                            trim=False, conservative=False)
         gx, gu = _golden(m, fr.frequency_hz)
         e = fr.H - np.stack([gx, gu], axis=1)
         stat = [(2 * e[i].conj() @ np.linalg.solve(fr.H_cov[i], e[i])).real
