@@ -67,7 +67,7 @@ def register(sub) -> None:
     f.add_argument("--variants", default=None, metavar="LIST",
                    help="compare the linear model with nonlinear variants fitted to the same "
                         "recordings (comma-separated: ki2, ki3, kp2, kp3, B2, B3, fv-vmax, "
-                        "act-max; MuJoCo in the loop, slow: about 20 s a variant on three 8 s "
+                        "act-max; MuJoCo in the loop, slow: 20-70 s a variant on three 8 s "
                         "recordings); the JSON gains model_comparison and the exit code "
                         "follows the model picked (docs/nonlinear-variants.md)")
     o.add_output_options(p.add_argument_group("output"),

@@ -13,9 +13,11 @@ defect correction to the recording's own step (a rig recording: its
 engine's step error is the model's) or to 2e-5 s. Chosen over the
 reference ODE (:mod:`rig.theory.reference`, independent but integrated
 between every stimulus at rtol 1e-10) for speed: one variant fit on three
-8 s recordings at 1 kHz costs about 20-27 s of two shared cores (about 100
-model evaluations of three 10 s simulations; the linear fit about 11-13 s),
-measured with ``scripts/variant_comparison_table.py``'s recordings.
+8 s recordings at 1 kHz took 20-66 s of two shared cores (100-250 model
+evaluations, each a simulation of every recording; the linear fit 11-20 s;
+docs/nonlinear-variants.md, "Which model?"). Known: the variant models'
+intervals of the five linear parameters are too narrow after the noise is
+measured again (same section); the picks and the strengths are not.
 
 The comparison. Each variant contains the linear model (``z = 0``; vmax or
 act_max at infinity), so the likelihood ratio ``LR = X_linear - X_variant``
