@@ -50,7 +50,7 @@ times the noise (measured on the rig's impedance recordings, the lowest
 window at 4-8 Hz of a 4 s record: 18 to 36 times; the next 1 to 2.5
 times). Two guards: the leading windows whose local residual is above
 :data:`LEADING_RATIO` times the band's median are left out (``trim``; noise
-alone exceeds it with p = 0.013 per window), and each window's noise
+alone exceeds it with p = 0.02 per window), and each window's noise
 variance is at least its own local residual's (``conservative``: a window
 with some misfit left is not given its quieter neighbours' noise). They do
 not remove all of it: a window just below the threshold still carries
@@ -93,7 +93,7 @@ NOISE_WINDOWS = 3
 #: Polynomial degree of the local models of the responses and of the transient.
 DEGREE = 2
 #: A leading window whose residual exceeds this times the band's median is transient (module
-#: doc): for noise alone the ratio is chi-square(14)/14 with two inputs, above 2 with p = 0.013.
+#: doc): for noise alone chi-square(14)/14 over its median (0.95), above 2 with p = 0.02.
 LEADING_RATIO = 2.0
 
 

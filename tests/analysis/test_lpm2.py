@@ -160,3 +160,29 @@ def test_refusals():
         multi_input_lpm(U, np.stack([U, 2 * U], axis=1), np.arange(1, 61), n_samples=200)
     with pytest.raises(ParameterError, match="band_hz"):
         lever_response(np.zeros(1000), 1e-3, length_m=np.zeros(1000), band_hz=(600, 700))
+
+
+def test_trim_leaves_out_the_transient_and_not_noise():
+    m = MUSCLES["plantaris"]
+    x, c, F = _record(m, 3, noise=0.02)
+    kw = dict(length_m=x, stimulus_counts=c, band_hz=(0.1, 50.0))
+    raw = lever_response(F, H, trim=False, conservative=False, **kw)
+    cut = lever_response(F, H, **kw)
+    # a record from rest ending in a stimulated force: its lowest window's residual is
+    # many times the noise (module doc of rig.analysis.lpm2), so it is left out
+    assert cut.bins[0] > raw.bins[0]
+    gx, gu = _golden(m, raw.frequency_hz[:1])
+    assert abs(raw.H[0, 1] / gu[0] - 1) > abs(cut.H[0, 1] / _golden(m, cut.frequency_hz[:1])[1][0]
+                                            - 1)
+    # noise alone (no transient): the lowest window exceeds twice the median with
+    # p = 0.02 per draw (chi-square(14)/14 above 1.9); of 40 draws, 4 or more: p = 0.01
+    rng = np.random.default_rng(9)
+    K = 17 * 20
+    dropped = 0
+    for _ in range(40):
+        U = rng.standard_normal((K, 2)) + 1j * rng.standard_normal((K, 2))
+        V = rng.standard_normal(K) + 1j * rng.standard_normal(K)
+        fr = multi_input_lpm(U @ np.array([2.0, 1.0]) + V, U, np.arange(1, K + 1),
+                             n_samples=4 * K)
+        dropped += fr.n_lines < 20
+    assert dropped <= 3
