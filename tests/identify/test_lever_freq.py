@@ -173,3 +173,18 @@ def test_agrees_with_the_time_method_on_a_rig_recording():
     for n in FIVE:
         lo, hi = freq.ci95[n]
         assert lo <= time.parameters[n].value <= hi, n
+
+
+def test_two_recordings_one_preparation():
+    """A passive length record and a held-length twitch record: all five, shared."""
+    m = preset("plantaris")
+    passive = _record(m, 7, noise=0.02, rate=0.0, name="passive")
+    twitches = _record(m, 8, noise=0.02, move=False, name="twitches")
+    res = fit_lever_freq([passive, twitches])
+    assert res.ok and res.regime == "five"
+    assert res.delays_s[0] is None and abs(res.delays_s[1] - 0.003) < 1e-4
+    time = identify_lever([passive, twitches])
+    for n in FIVE:
+        lo, hi = res.ci95[n]
+        assert lo <= getattr(m, n) <= hi, n
+        assert lo <= time.parameters[n].value <= hi, n
