@@ -57,7 +57,7 @@ from rig.identify.fixed import NAMES
 from rig.identify.result import PARAMETER_KEYS
 from rig.identify.variants.fit import Z95, fit_model
 from rig.identify.variants.problem import Problem
-from rig.identify.variants.result import ModelComparison, ModelRow
+from rig.identify.variants.result import RULE, ModelComparison, ModelRow
 from rig.identify.variants.scales import reach
 from rig.identify.variants.strengths import NAMES as VARIANT_NAMES
 from rig.identify.variants.strengths import VARIANTS
@@ -67,11 +67,6 @@ __all__ = ["LR_ALPHA", "RULE", "VARIANT_NAMES", "compare_models", "parse_variant
 #: Family-wise level of the likelihood-ratio tests against the linear model.
 LR_ALPHA = 0.01
 #: The pick, in words (the JSON's ``model_comparison.rule``).
-RULE = ("likelihood ratio against the linear model at alpha/K each (K variants; chi2_1, or "
-        "1/2 chi2_0 + 1/2 chi2_1 where the linear model is on the bound: fv-vmax, act-max); "
-        "among accepted variants that reject the linear model, the smallest BIC; else the "
-        "linear model if accepted; a variant not told from a refused linear model is refused "
-        "with it; a model the adequacy rule refuses is listed with its reason")
 _ALIASES = {**{k: k for k in VARIANTS}, "fv_vmax": "fv-vmax", "act_max": "act-max"}
 
 

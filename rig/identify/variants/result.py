@@ -27,7 +27,15 @@ import numpy as np
 
 from rig.io.jsonable import jsonable
 
-__all__ = ["ModelComparison", "ModelRow"]
+__all__ = ["RULE", "ModelComparison", "ModelRow"]
+
+
+#: The comparison's rule, said in the JSON (rig.identify.variants.compare applies it).
+RULE = ("likelihood ratio against the linear model at alpha/K each (K variants; chi2_1, or "
+        "1/2 chi2_0 + 1/2 chi2_1 where the linear model is on the bound: fv-vmax, act-max); "
+        "among accepted variants that reject the linear model, the smallest BIC; else the "
+        "linear model if accepted; a variant not told from a refused linear model is refused "
+        "with it; a model the adequacy rule refuses is listed with its reason")
 
 
 @dataclass(frozen=True)
@@ -103,7 +111,6 @@ class ModelComparison:
 
     def to_dict(self) -> dict:
         """The JSON's ``model_comparison`` (module doc)."""
-        from rig.identify.variants.compare import RULE
         return jsonable({"models": [r.to_dict() for r in self.models], "picked": self.picked,
                          "verdict": self.verdict, "ok": bool(self.ok), "alpha": self.alpha,
                          "rule": RULE,
