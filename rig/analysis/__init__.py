@@ -14,6 +14,8 @@ Plain functions on arrays (SI units); nothing here simulates.
 * :mod:`.features` - robust twitch features (peak, time to peak, period);
 * :mod:`.line_spectra` - line spectra of a periodic experiment;
 * :mod:`.bla` - the best linear approximation, noise and nonlinear distortion;
+* :mod:`.lpm2` - the local polynomial method with two inputs (the lever's length and
+  stimuli: Hx and Hu with their covariance per line);
 * :mod:`.dft` - Fourier transforms of a stimulus train's impulses and of a
   block-averaged force.
 * :mod:`.drawing` - the results' figures drawn into given Axes (their ``.plot()``;

@@ -12,6 +12,8 @@
 * :mod:`.design` - what the recordings identify, what is refused, the fit's view of each
 * :mod:`.start` - starting values: linear solves over a grid of alpha and beta
 * :mod:`.fit` - the least-squares fit, its intervals and its lack-of-fit test
+* :mod:`.freq` - the frequency method: the five parameters fitted to Hx and Hu (rig.analysis.lpm2)
+* :mod:`.freq_model` - Hx and Hu as the record's samples see them (first-order hold, or the lever map)
 * :mod:`.answer` - :func:`identify_lever`: the estimates, the diagnostics, the result
 * :mod:`.result` - :class:`LeverIdentifyResult`, whose ``plot`` draws the model over the force
 """
