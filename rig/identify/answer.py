@@ -12,7 +12,10 @@ functions give, each doing one job:
 * :func:`loads_used` and :func:`diagnostics` describe the fit;
 * :func:`rig.identify.adequacy.checks.check_fit` tests it (lack of fit, delays,
   shared noise);
-* :func:`verdict` says whether there is an answer, and why not.
+* :func:`verdict` says whether there is an answer, and why not;
+* :mod:`rig.identify.stepped` takes a rig recording's own step error out of the
+  answer, and its tests are then run on the stepped model's residual
+  (:func:`rig.identify.stepped.judge`), not the continuous model's.
 
 An interval beyond a factor e**50 either way (``[0, inf)``) is no interval:
 the parameter is reported null with that reason, like one the loads do not
@@ -30,7 +33,9 @@ from dataclasses import dataclass, replace
 from rig.theory import closed_form as cf
 from rig.model import units
 from rig.model.params import Muscle, preset
-from rig.identify.adequacy.checks import LACK_OF_FIT_ALPHA, check_fit, joint_lack_of_fit
+from rig.identify.adequacy.checks import (LACK_OF_FIT_ALPHA, check_fit, joint_lack_of_fit,
+                                          noise_free)
+from rig.identify.stepped import apply as apply_step, correction, judge
 from rig.identify.methods.residual import reweight
 from rig.theory.sampled import muscle_state_space
 from rig.identify.fixed import NAMES
@@ -374,6 +379,19 @@ def method_result(method, analyses, fixed, auto, seed, start=None,
     answer = joint_answer(method, analyses, fixed, auto, start)
     checks = check_fit(method, analyses, answer.joint, auto, allow_misfit, fixed=fixed,
                        distortion=distortion)
+    j = answer.joint
+    ok_j = j is not None and j.success and not j.unidentified
+    corr = correction(method, analyses, j.muscle if ok_j else None,
+                      [d for d, _ in j.delays] if ok_j else [],
+                      None if checks.joint is None else checks.joint.p_value, fixed, auto)
+    if corr.muscle is not None and not all(noise_free(a.rec) for a in analyses):
+        # a rig recording: judged on the stepped model's residual, and its intervals are
+        # that refit's (the noise's alone), moved to the corrected values (rig.identify.stepped)
+        checks, entry, j_s = judge(method, analyses, corr, fixed, auto, allow_misfit,
+                                   distortion=distortion, continuous=checks)
+        corr = replace(corr, entry=entry)
+        if j_s is not None:
+            answer, corr = replace(answer, joint=j_s), replace(corr, hat=j_s.muscle)
     if answer.joint is not None and checks.joint_factor > 1.0:
         answer = replace(answer, joint=answer.joint.inflated(checks.joint_factor))
     params = parameters(answer, fixed)
@@ -385,8 +403,8 @@ def method_result(method, analyses, fixed, auto, seed, start=None,
            if refused and checks.adequacy is not None and checks.adequacy.reasons
            else diag["messages"])
     ok, params = verdict(method, analyses, answer, params, why, misfit=refused)
-    j = answer.joint
-    return MethodResult(name=method, ok=ok, parameters=params, per_recording=per,
-                        loads_used=loads_used(analyses, answer, fixed), diagnostics=diag,
-                        fit_muscle=(j.muscle if j is not None and j.success and not j.unidentified
-                                    else None))
+    result = MethodResult(name=method, ok=ok, parameters=params, per_recording=per,
+                          loads_used=loads_used(analyses, answer, fixed), diagnostics=diag,
+                          fit_muscle=j.muscle if ok_j else None)
+    return apply_step(result, corr, analyses)      # the rig's step error out of the answer
+

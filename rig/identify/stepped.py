@@ -42,24 +42,24 @@ to give one.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from rig.engines import Condition
-from rig.identify.adequacy.checks import LACK_OF_FIT_ALPHA, NOISE_FREE_TEXT, noise_free
-from rig.engines.lti import simulate_lti
+from rig.identify.adequacy.checks import (LACK_OF_FIT_ALPHA, NOISE_FREE_TEXT, check_fit,
+                                          noise_free)
+from rig.identify.adequacy.stepped_residual import stepped_analyses, stepped_force
 from rig.identify.fixed import NAMES
 from rig.identify.methods.joint import fit_joint
 from rig.identify.methods.residual import reweight
 from rig.identify.result import Estimate, MethodResult
 from rig.model.params import Muscle
-from rig.model.stimulus import StimulusTrain
 from rig.theory import closed_form as cf
 from rig.theory.sampled import muscle_state_space
 
-__all__ = ["ITERATIONS", "NOISE_FREE_TEXT", "ROUND_OFF_REL", "STEP_ENGINES", "correct",
-           "eligible", "noise_free", "stepped_force"]
+__all__ = ["Correction", "ITERATIONS", "NOISE_FREE_TEXT", "ROUND_OFF_REL", "STEP_ENGINES",
+           "STEPPED_NOTE", "apply", "correct", "correction", "eligible", "judge", "noise_free",
+           "stepped_force"]
 
 #: Engines whose recordings are the lti map's (the mujoco engine is held to it at
 #: ~5e-14 of the peak, tests/test_lti.py); mjx runs float32 and is not corrected.
@@ -72,6 +72,9 @@ ITERATIONS = 2
 #: parameters reproduces it within this relative rms (the uncorrected continuous
 #: model misses by ~4e-4 of the parameters, the correction's own precision is ~1e-7).
 ROUND_OFF_REL = 1e-5
+#: What the adequacy rule's residual is where the step error is corrected (each reason says it).
+STEPPED_NOTE = ("judged on the stepped model's residual: the rig's step error at dt {dt:g} s "
+                "is taken out, so it is not the cause")
 
 
 def eligible(rec) -> str | None:
@@ -90,76 +93,214 @@ def eligible(rec) -> str | None:
     return None
 
 
-def stepped_force(rec, muscle: Muscle) -> np.ndarray:
-    """The noise-free transducer force of ``rec``'s design under ``muscle``, N per sample.
-
-    The lti engine (the exact map of MuJoCo's update) with the recording's
-    stimulus times, load, ``dt_s``, integrator and ``average_steps``.
-    """
-    meta = rec.meta
-    train = StimulusTrain(np.asarray(rec.stimulus_times_s, dtype=float),
-                          rec.n_samples * rec.sample_interval_s)
-    cond = Condition(muscle, rec.load, train, float(meta["dt_s"]), str(meta["integrator"]),
-                     average_steps=int(rec.average_steps))
-    g = simulate_lti([cond])[0].g_N
-    if g.size != rec.n_samples:
-        raise ValueError(f"the stepped model gave {g.size} samples for {rec.n_samples}")
-    return g
-
-
 def _stepped_prep(a, prep, muscle):
     y = a.sign * stepped_force(a.rec, muscle)[a.skipped_samples:]
     Y = np.fft.rfft(y - y.mean())
     return replace(prep, Y=Y[prep.bins])
 
 
-def _preps(method, analyses, result):
+def _preps(method, analyses, hat, delays, lof_p):
     """The preparations the joint fit used: mass loads reweighted as joint_answer does.
 
     :func:`rig.identify.answer.joint_answer` refits the frequency method with loads
     with mass reweighted by the joint model's residual only where that model passes
-    the lack-of-fit test; its reported lack of fit stands for that test here (the
-    bias depends on the weights: the wrong ones left 1e-4 of the parameters).
+    the lack-of-fit test (``lof_p``, the joint model's); the bias depends on the
+    weights (the wrong ones left 1e-4 of the parameters).
     """
-    delays = [d.get("joint_delay_s", 0.0) for d in result.diagnostics["per_recording"]]
-    lof = result.diagnostics.get("lack_of_fit") or {}
-    fits = lof.get("p_value") is not None and not lof["p_value"] < LACK_OF_FIT_ALPHA
+    fits = lof_p is not None and not lof_p < LACK_OF_FIT_ALPHA
     out = []
     for a, d in zip(analyses, delays):
         pr = a.preps[method]
         if method == "freq" and a.fits[method] is None and fits:
-            pr = reweight(pr, muscle_state_space(result.fit_muscle, a.rec.load), d, 1e-300)
+            pr = reweight(pr, muscle_state_space(hat, a.rec.load), d, 1e-300)
         out.append(pr)
-    return out, delays
+    return out
 
 
 def _muscle(base: Muscle, logs: dict) -> Muscle:
     return Muscle(**{**base.to_si(), **{n: math.exp(v) for n, v in logs.items()}})
 
 
-def _not_corrected(result, reason, rec=None) -> MethodResult:
+@dataclass(frozen=True, eq=False)
+class Correction:
+    """Result of :func:`correction`.
+
+    Attributes
+    ----------
+    entry : dict
+        ``diagnostics.step_error`` (``corrected``; ``reason`` when not).
+    hat : Muscle or None
+        The continuous joint fit's answer.
+    muscle : Muscle or None
+        The corrected parameters (None: not corrected).
+    preps : list of Prepared or None
+        The joint fit's preparations (mass loads reweighted as it did).
+    delays : list of float or None
+        The joint fit's delays, s.
+    """
+
+    entry: dict
+    hat: Muscle | None = None
+    muscle: Muscle | None = None
+    preps: list | None = None
+    delays: list | None = None
+
+
+def _none(reason, rec=None) -> Correction:
     entry = {"corrected": False, "reason": reason}
     if rec is not None:
         entry.update(engine=rec.meta.get("engine"), integrator=rec.meta.get("integrator"),
                      dt_s=rec.meta.get("dt_s"), average_steps=int(rec.average_steps))
-    return replace(result, diagnostics={**result.diagnostics, "step_error": entry})
+    return Correction(entry)
+
+
+def correction(method, analyses, hat, delays, lof_p, fixed: dict, auto: bool) -> Correction:
+    """The corrected parameters of a joint answer (module doc), or why there are none.
+
+    Parameters
+    ----------
+    method : {"freq", "time"}
+        The method whose joint fit gave ``hat``.
+    analyses : sequence of rig.identify.prepare.Analysis
+        The per-recording analyses it was fitted to.
+    hat : Muscle or None
+        The joint fit's muscle (None: no converged fit with every parameter identified).
+    delays : sequence of float
+        Its delays per recording, s.
+    lof_p : float or None
+        Its lack-of-fit p-value (decides the mass loads' reweighting, as the fit did).
+    fixed : dict
+        Parameters held, name -> SI value.
+    auto : bool
+        The delays were fitted.
+    """
+    why = next((w for w in map(lambda a: eligible(a.rec), analyses) if w), None)
+    rec = analyses[0].rec
+    if why is not None:
+        return _none(why)
+    keys = [(a.rec.meta["engine"], a.rec.meta["integrator"], float(a.rec.meta["dt_s"]),
+             int(a.rec.average_steps)) for a in analyses]
+    if len(set(keys)) > 1:
+        return _none("the recordings differ in engine, integrator, dt or average_steps", rec)
+    if hat is None:
+        return _none("no converged joint fit with every parameter identified", rec)
+    free = [n for n in NAMES if n not in fixed]
+    log_hat = {n: math.log(getattr(hat, n)) for n in free}
+    delays = [0.0 if d is None else float(d) for d in delays]
+    preps = _preps(method, analyses, hat, delays, lof_p)
+    loads = [a.rec.load for a in analyses]
+    n_states = [a.n_states for a in analyses]
+    theta, change, bias = dict(log_hat), math.inf, {}
+    for _ in range(ITERATIONS):
+        m_k = _muscle(hat, theta)
+        nf = fit_joint([_stepped_prep(a, p, m_k) for a, p in zip(analyses, preps)], loads, m_k,
+                       fixed, delays, delay_free=auto, n_states=n_states)
+        if not nf.success:
+            return _none("the fit of the noise-free stepped response did not converge: "
+                         f"{nf.message}", rec)
+        new = {n: theta[n] - (math.log(getattr(nf.muscle, n)) - log_hat[n]) for n in free}
+        bias = {n: math.log(getattr(nf.muscle, n)) - theta[n] for n in free}
+        change = max(abs(new[n] - theta[n]) for n in free)
+        theta = new
+    eng, integ, dt, avg = keys[0]
+    entry = {"corrected": True, "engine": eng, "integrator": integ, "dt_s": dt,
+             "average_steps": avg,
+             "relative_bias": {n: (math.expm1(bias[n]) if n in bias else 0.0) for n in NAMES},
+             "relative_bias_is": BIAS_IS.format(avg=avg),
+             "iterations": ITERATIONS, "remaining_relative_change": math.expm1(change)}
+    return Correction(entry, hat, _muscle(hat, theta), preps, delays)
+
+
+#: What ``relative_bias`` holds (docs/identify.md, "The rig's own step error").
+BIAS_IS = ("the continuous fit's shift on the noise-free stepped response of this design: the "
+           "engine's step error and the {avg}-step block means (which the continuous model "
+           "takes as a boxcar gain on the centre sample, its aliases not averaged with their "
+           "own gain: this part does not shrink with dt), weighted as the recording's fit is")
+
+
+def judge(method, analyses, corr: Correction, fixed, auto, allow_misfit, *, distortion=None,
+          continuous=None):
+    """The adequacy rule on the stepped model's residual (:mod:`.adequacy.stepped_residual`).
+
+    The joint fit is refitted to the recordings with the stepped-vs-continuous
+    difference at the corrected parameters taken out (from the continuous
+    answer, the same preparations and weights) and every test of
+    :func:`rig.identify.adequacy.checks.check_fit` is run on that.
+
+    Parameters
+    ----------
+    method, analyses, fixed, auto, allow_misfit, distortion
+        As for :func:`rig.identify.answer.method_result`.
+    corr : Correction
+        :func:`correction`'s, with a corrected muscle.
+    continuous : FitChecks, optional
+        The rule's checks on the continuous residual: returned where the
+        refit fails, else kept in ``step_error.continuous_adequacy``.
+
+    Returns
+    -------
+    (FitChecks, dict, JointFit or None)
+        The checks that decide the answer, the step-error entry (with
+        ``judged_on``) and the refitted joint fit (None: it failed, and the
+        continuous checks stand): its intervals are the noise's alone.
+    """
+    adj = stepped_analyses(method, analyses, corr.muscle, auto)
+    # the joint fit's own preparations (mass loads reweighted as it was), the data moved
+    preps = [replace(p, Y=b.preps[method].Y) for p, b in zip(corr.preps, adj)]
+    adj = [replace(b, preps={**b.preps, method: p}) for b, p in zip(adj, preps)]
+    j = fit_joint(preps, [a.rec.load for a in adj], corr.hat, fixed, corr.delays,
+                  delay_free=auto, n_states=[a.n_states for a in adj])
+    entry = dict(corr.entry)
+    if continuous is not None and continuous.adequacy is not None:
+        entry["continuous_adequacy"] = continuous.adequacy.to_dict()
+    if not j.success or j.unidentified or not all(
+            c is not None and math.isfinite(c[1]) for n, c in j.ci.items() if n not in fixed):
+        entry["judged_on"] = ("the continuous model's residual: the refit on the stepped "
+                              "model's did not converge to every parameter")
+        return continuous, entry, None
+    entry["judged_on"] = "the stepped model's residual"
+    checks = check_fit(method, adj, j, auto, allow_misfit, fixed=fixed, distortion=distortion,
+                       note=STEPPED_NOTE.format(dt=float(corr.entry["dt_s"])))
+    msgs = []
+    if continuous is not None and continuous.rejected and not checks.rejected:
+        msgs.append("the continuous model's tests reject these rig recordings on the rig's "
+                    "step error alone (" + ", ".join(
+                        f"{t['name']} p = {t['p_value']:.2g}"
+                        for t in continuous.adequacy.tests if t["rejected"])
+                    + "): on the stepped model's residual at the corrected parameters every "
+                    "test passes (docs/identify.md, \"The rig's own step error\")")
+    return replace(checks, messages=tuple(msgs) + checks.messages), entry, j
+
+
+def apply(result: MethodResult, corr: Correction, analyses) -> MethodResult:
+    """``result`` with the correction applied: parameters moved, the entry, messages."""
+    if corr.muscle is None:
+        return replace(result, diagnostics={**result.diagnostics, "step_error": corr.entry})
+    hat, corr_m, entry = corr.hat, corr.muscle, dict(corr.entry)
+    free = [n for n in NAMES if not result.parameters[n].fixed]
+    dt, integ = entry["dt_s"], entry["integrator"]
+    shown = ", ".join(f"{n} {-100 * entry['relative_bias'][n]:+.3g} %" for n in free)
+    msgs = [f"the rig's step error (dt {dt:g} s, {integ}) corrected: {shown} (the shift of the "
+            f"continuous fit on the noise-free stepped response: the engine's step and the "
+            f"{entry['average_steps']}-step block means; {ITERATIONS} steps; docs/identify.md)"]
+    params = _moved(result.parameters, hat, corr_m)
+    ok = result.ok
+    if all(noise_free(a.rec) for a in analyses):
+        entry, ok, params, more = _noise_free(analyses, result, hat, corr_m, entry, params)
+        msgs += more
+    before = list(result.diagnostics["messages"])
+    if ok and not result.ok:                 # answered after all: its "no answer" line goes
+        before = [t for t in before if not t.startswith("no answer: ")]
+    diag = {**result.diagnostics, "step_error": entry, "messages": before + msgs}
+    return replace(result, ok=ok, parameters=params, diagnostics=diag, fit_muscle=corr_m)
 
 
 def correct(method, analyses, result: MethodResult, fixed: dict, auto: bool) -> MethodResult:
     """``result`` with the rig's step error taken out of its parameters (module doc).
 
-    Parameters
-    ----------
-    method : {"freq", "time"}
-        The method whose joint fit gave ``result``.
-    analyses : sequence of rig.identify.prepare.Analysis
-        The per-recording analyses it was fitted to.
-    result : MethodResult
-        :func:`rig.identify.answer.method_result`'s answer.
-    fixed : dict
-        Parameters held, name -> SI value.
-    auto : bool
-        The delays were fitted.
+    :func:`rig.identify.answer.method_result` corrects its own answer (and judges
+    it on the stepped model's residual); a result that has ``step_error`` in
+    its diagnostics is returned as it is.
 
     Returns
     -------
@@ -169,55 +310,13 @@ def correct(method, analyses, result: MethodResult, fixed: dict, auto: bool) -> 
         ``iterations``, ``remaining_relative_change``; ``reason`` when not
         corrected) and, when corrected, the parameters moved and a message.
     """
-    why = next((w for w in map(lambda a: eligible(a.rec), analyses) if w), None)
-    rec = analyses[0].rec
-    if why is not None:
-        return _not_corrected(result, why)
-    keys = [(a.rec.meta["engine"], a.rec.meta["integrator"], float(a.rec.meta["dt_s"]),
-             int(a.rec.average_steps)) for a in analyses]
-    if len(set(keys)) > 1:
-        return _not_corrected(result, "the recordings differ in engine, integrator, dt or "
-                                      "average_steps", rec)
-    if result.fit_muscle is None:
-        return _not_corrected(result, "no converged joint fit with every parameter identified",
-                              rec)
-    free = [n for n in NAMES if n not in fixed]
-    hat = result.fit_muscle
-    log_hat = {n: math.log(getattr(hat, n)) for n in free}
-    preps, delays = _preps(method, analyses, result)
-    loads = [a.rec.load for a in analyses]
-    n_states = [a.n_states for a in analyses]
-    theta, change, bias = dict(log_hat), math.inf, {}
-    for _ in range(ITERATIONS):
-        m_k = _muscle(hat, theta)
-        nf = fit_joint([_stepped_prep(a, p, m_k) for a, p in zip(analyses, preps)], loads, m_k,
-                       fixed, delays, delay_free=auto, n_states=n_states)
-        if not nf.success:
-            return _not_corrected(result, "the fit of the noise-free stepped response did not "
-                                          f"converge: {nf.message}", rec)
-        new = {n: theta[n] - (math.log(getattr(nf.muscle, n)) - log_hat[n]) for n in free}
-        bias = {n: math.log(getattr(nf.muscle, n)) - theta[n] for n in free}
-        change = max(abs(new[n] - theta[n]) for n in free)
-        theta = new
-    corr = _muscle(hat, theta)
-    eng, integ, dt, avg = keys[0]
-    entry = {"corrected": True, "engine": eng, "integrator": integ, "dt_s": dt,
-             "average_steps": avg,
-             "relative_bias": {n: (math.expm1(bias[n]) if n in bias else 0.0) for n in NAMES},
-             "iterations": ITERATIONS, "remaining_relative_change": math.expm1(change)}
-    shown = ", ".join(f"{n} {-100 * math.expm1(bias[n]):+.3g} %" for n in free)
-    msgs = [f"the rig's step error (dt {dt:g} s, {integ}) corrected: {shown} (the stepped "
-            f"model's fit, {ITERATIONS} steps; docs/identify.md)"]
-    params = _moved(result.parameters, hat, corr)
-    ok = result.ok
-    if all(noise_free(a.rec) for a in analyses):
-        entry, ok, params, more = _noise_free(analyses, result, hat, corr, entry, params)
-        msgs += more
-    before = list(result.diagnostics["messages"])
-    if ok and not result.ok:                 # answered after all: its "no answer" line goes
-        before = [t for t in before if not t.startswith("no answer: ")]
-    diag = {**result.diagnostics, "step_error": entry, "messages": before + msgs}
-    return replace(result, ok=ok, parameters=params, diagnostics=diag, fit_muscle=corr)
+    if "step_error" in result.diagnostics:
+        return result
+    delays = [d.get("joint_delay_s", 0.0) for d in result.diagnostics["per_recording"]]
+    lof = result.diagnostics.get("lack_of_fit") or {}
+    corr = correction(method, analyses, result.fit_muscle, delays, lof.get("p_value"), fixed,
+                      auto)
+    return apply(result, corr, analyses)
 
 
 def _moved(params: dict, hat: Muscle, corr: Muscle) -> dict:

@@ -9,6 +9,8 @@
   per-recording Eq. (8) fits (an extra-sum-of-squares test against the measured noise);
 * :mod:`rig.identify.adequacy.shared_beta` - is beta one rate for every load
   (nested fits, the same test);
+* :mod:`rig.identify.adequacy.stepped_residual` - a rig recording with the rig's step
+  error taken out (the stepped model's residual, on which its tests are run);
 * :mod:`rig.identify.adequacy.linearity` - the nonlinear distortion of each
   periodic-design recording (the meter of :mod:`rig.analysis.bla`) and the
   linear band it leaves.

@@ -222,7 +222,7 @@ def _meter_p(d) -> float | None:
 
 
 def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
-              fixed=None, distortion=None) -> FitChecks:
+              fixed=None, distortion=None, note: str | None = None) -> FitChecks:
     """Lack of fit, the adequacy rule, delays and shared noise of one answer (module doc).
 
     Parameters
@@ -242,6 +242,9 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
     distortion : sequence of dict or None, optional
         Per recording, the periodic meter's ``nonlinear_distortion``
         (:func:`rig.identify.adequacy.linearity.meter`), or None.
+    note : str, optional
+        Added to every test's reason in parentheses (what the residual is:
+        :mod:`rig.identify.stepped` judges rig recordings on the stepped model's).
     """
     per = tuple(a.lof.get(method) for a in analyses)
     ok_joint = joint is not None and joint.success
@@ -260,6 +263,8 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
     noise_free = _noise_free_text(analyses)
     if noise_free:                  # a rig recording without noise: the misfit is the engine's
         reasons = {k: noise_free for k in reasons}
+    elif note:
+        reasons = {k: f"{v} ({note})" for k, v in reasons.items()}
     # the most specific diagnosis first: its reason leads the message
     tests = []
     seen = set()
@@ -287,7 +292,7 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
     if "lack_of_fit" in rej:
         msgs.append(_misfit_text("the joint model (Eq. 7 at every load)", jl)
                     + ": a held parameter or a load that is wrong, or a muscle that is not "
-                      "the model")
+                      "the model" + (f" ({note})" if note else ""))
     level = next((t["level"] for t in verdict.tests if t["level"] is not None), None)
     for name, entry in (("joint_vs_free", nested), ("shared_beta", sb)):
         if name in rej:
