@@ -132,7 +132,14 @@ def main(argv=None) -> int:
             print(gen, name, {n: (v["covered"], v["n"], round(v["median_half_width_pct"], 2))
                               for n, v in table[f"{gen}/{name}"]["parameters"].items()},
                   "p<0.05:", table[f"{gen}/{name}"]["lack_of_fit_p_below_0.05"], flush=True)
-    doc = {"what": __doc__.splitlines()[0],
+    from rig.analysis import lpm2
+    from rig.identify.lever import freq
+    settings = {"half_width_bins": lpm2.HALF_WIDTH, "noise_windows": lpm2.NOISE_WINDOWS,
+                "degree": lpm2.DEGREE, "transient_degree": freq.TRANSIENT_DEGREE,
+                "trim": freq.TRIM, "conservative": True,
+                "band": "default of fit_lever_freq (above the first window, to the length's "
+                        "band)", "delay": "auto"}
+    doc = {"what": __doc__.splitlines()[0], "settings": settings,
            "command": COMMAND.format(seeds=args.seeds), "noise_fraction": NOISE,
            "delay_s_independent": DELAY_S, "seeds": args.seeds,
            "muscles_paper_units": {k: m.to_paper_units() for k, m in MUSCLES.items()},

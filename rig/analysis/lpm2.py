@@ -48,15 +48,18 @@ like ``1/(a + i w)`` for each rate a of the muscle, which a quadratic over a
 window follows poorly in the lowest windows: there its misfit is tens of
 times the noise (measured on the rig's impedance recordings, the lowest
 window at 4-8 Hz of a 4 s record: 18 to 36 times; the next 1 to 2.5
-times). Two guards: the leading windows whose local residual is above
-:data:`LEADING_RATIO` times the band's median are left out (``trim``; noise
-alone exceeds it with p = 0.02 per window), and each window's noise
-variance is at least its own local residual's (``conservative``: a window
-with some misfit left is not given its quieter neighbours' noise). They do
-not remove all of it: a window just below the threshold still carries
-misfit into its estimate (2 e^H C^-1 e of 5.6 where 4.2 is expected, the
-lowest window kept in 63 of 120 draws of an 8 s record at 2 % noise;
-scripts/lever_freq_coverage.py measures what that does to the intervals).
+times). Two guards: each window's noise variance is at least its own local
+residual's (``conservative``, the default: a window with misfit is not given
+its quieter neighbours' noise, so its estimate is weighted down; its
+neighbours, whose average takes its residual in, are stated a little
+noisier than they are); and, optionally (``trim``), the leading windows
+whose local residual is above :data:`LEADING_RATIO` times the band's median
+are left out (noise alone exceeds it with p = 0.02 per window). The trim
+does not remove all of the misfit: a window just below the threshold still
+carries it into its estimate (2 e^H C^-1 e of 5.6 where 4.2 is expected, the
+lowest window kept in 63 of 120 draws of an 8 s record at 2 % noise), which
+is why rig.identify.lever.freq does not use it
+(scripts/lever_freq_coverage.py measures both).
 
 Units: the DFTs are plain sums (``numpy.fft.rfft``); ``H[:, i]`` is in
 output units per unit of input i (N/m for a length in m; N*s per impulse
@@ -174,7 +177,7 @@ def _design(Uw: np.ndarray, D: np.ndarray | None, R: int, degree: int,
 def multi_input_lpm(Y, U, bins, *, n_samples: int, half_width: int = HALF_WIDTH,
                     noise_windows: int = NOISE_WINDOWS, degree: int = DEGREE,
                     transient_degree: int | None = None, drift: bool = True,
-                    record_s: float | None = None, trim: bool = True,
+                    record_s: float | None = None, trim: bool = False,
                     conservative: bool = True) -> MultiInputResponse:
     """The local polynomial estimate with m inputs at disjoint windows (module doc).
 
@@ -304,7 +307,7 @@ def lever_response(force_N, interval_s: float, *, length_m=None, stimulus_counts
                    band_hz=None, half_width: int = HALF_WIDTH,
                    noise_windows: int = NOISE_WINDOWS, degree: int = DEGREE,
                    transient_degree: int | None = None, drift: bool = True,
-                   trim: bool = True, conservative: bool = True) -> MultiInputResponse:
+                   trim: bool = False, conservative: bool = True) -> MultiInputResponse:
     """Hx and/or Hu of a lever record by :func:`multi_input_lpm` (module doc).
 
     Parameters

@@ -167,7 +167,7 @@ def test_trim_leaves_out_the_transient_and_not_noise():
     x, c, F = _record(m, 3, noise=0.02)
     kw = dict(length_m=x, stimulus_counts=c, band_hz=(0.1, 50.0))
     raw = lever_response(F, H, trim=False, conservative=False, **kw)
-    cut = lever_response(F, H, **kw)
+    cut = lever_response(F, H, trim=True, **kw)
     # a record from rest ending in a stimulated force: its lowest window's residual is
     # many times the noise (module doc of rig.analysis.lpm2), so it is left out
     assert cut.bins[0] > raw.bins[0]
@@ -183,6 +183,6 @@ def test_trim_leaves_out_the_transient_and_not_noise():
         U = rng.standard_normal((K, 2)) + 1j * rng.standard_normal((K, 2))
         V = rng.standard_normal(K) + 1j * rng.standard_normal(K)
         fr = multi_input_lpm(U @ np.array([2.0, 1.0]) + V, U, np.arange(1, K + 1),
-                             n_samples=4 * K)
+                             n_samples=4 * K, trim=True)
         dropped += fr.n_lines < 20
     assert dropped <= 3

@@ -47,6 +47,11 @@ __all__ = ["LeverFreqFit", "fit_lever_freq"]
 
 #: The local polynomial's degree for the transient (4 was tried: no better coverage, 2 dof less).
 TRANSIENT_DEGREE = 2
+#: rig.analysis.lpm2's leading-window trim, off: with it the lowest window kept carried its
+#: misfit into the estimates (coverage over the five and k, 60 seeds, 2 % noise: rig 0.95,
+#: own generator 0.94); without it, each window's noise at least its own residual, 0.98 and
+#: 0.95, and narrower (rig plantaris beta 2.1 % half-width against 4.5 %).
+TRIM = False
 #: Which parameters each regime fits (logs).
 FIT_NAMES = {"five": ("ki", "kp", "B", "C", "beta"), "passive": ("ki", "kp", "B")}
 #: Lack of fit is declared below this p (rig.identify.adequacy's threshold).
@@ -102,7 +107,7 @@ def _responses(datas, band_hz):
         fr = lever_response(d.force_N, d.t_s[1] - d.t_s[0],
                             length_m=d.x_model_m if moves else None,
                             stimulus_counts=_counts(d) if stim else None,
-                            band_hz=_band(d, band_hz, moves), transient_degree=TRANSIENT_DEGREE)
+                            band_hz=_band(d, band_hz, moves), transient_degree=TRANSIENT_DEGREE, trim=TRIM)
         out.append((fr, moves, stim))
     return out
 
