@@ -232,6 +232,25 @@ def fit_lever_freq(recordings, *, band_hz=None, delay="auto",
     ParameterError
         A load's recording, nothing to identify from, a bad ``delay``, a band
         too narrow for one window.
+
+    Examples
+    --------
+    A noise-free record (a multisine length, twitches 3 ms after their stimuli):
+
+    >>> import numpy as np
+    >>> from rig.io.input_recording import InputRecording
+    >>> from rig.model.params import Load, preset
+    >>> from rig.theory.lever import force_imposed
+    >>> m, fs = preset("plantaris"), 2000.0
+    >>> t = np.arange(16000) / fs
+    >>> x = 1e-4 * np.sin(2 * np.pi * np.outer(np.arange(4, 401) / 8.0, t)
+    ...                   + np.arange(397)[:, None] ** 2).sum(axis=0) / 14
+    >>> stim = np.sort(np.random.default_rng(1).integers(0, 16000, 80)) / fs   # Poisson-like
+    >>> F = force_imposed(m, t, x, stim + 0.003)
+    >>> rec = InputRecording.from_arrays(F, fs, stim, Load.isometric(), length_m=x)
+    >>> res = fit_lever_freq([rec])
+    >>> res.ok, bool(abs(res.values["beta"] / m.beta - 1) < 1e-3)
+    (True, True)
     """
     delay = check_delay(delay)
     recordings = list(recordings)

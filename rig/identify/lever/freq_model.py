@@ -59,8 +59,27 @@ def _quot(f, delta: float, s: float) -> float:
 def hx_sampled(muscle: Muscle, interval_s: float, frequency_hz, *, stepped=None) -> np.ndarray:
     """Hx of the sampled record at ``frequency_hz`` (Hz), N/m (module doc).
 
-    ``stepped``: None for the first-order hold (the closed form), or the
-    integrator's name for MuJoCo's lever map at step ``interval_s``.
+    Parameters
+    ----------
+    muscle : Muscle
+        Parameters (SI).
+    interval_s : float
+        Sample interval h, s (the rig's step where ``stepped``).
+    frequency_hz : array_like
+        Frequencies, Hz (below the Nyquist frequency 1/(2h)).
+    stepped : str, optional
+        None: the first-order hold (the closed form's record); an integrator's
+        name: MuJoCo's lever map at step ``interval_s``.
+
+    Examples
+    --------
+    At low frequency the sampled Hx is the continuous one, ki kp/(ki + kp) at 0 (Eq. 16):
+
+    >>> from rig.model.params import preset
+    >>> m = preset("plantaris")
+    >>> k = m.ki * m.kp / (m.ki + m.kp)
+    >>> bool(abs(hx_sampled(m, 1e-3, [1e-6])[0] / k - 1) < 1e-6)
+    True
     """
     h = float(interval_s)
     Z = np.exp(2j * np.pi * np.asarray(frequency_hz, dtype=float) * h)
@@ -75,7 +94,20 @@ def hx_sampled(muscle: Muscle, interval_s: float, frequency_hz, *, stepped=None)
 
 def hu_sampled(muscle: Muscle, interval_s: float, frequency_hz, delay_s: float = 0.0, *,
                stepped=None) -> np.ndarray:
-    """Hu of the sampled record per stimulus rate (counts / interval), N*s (module doc)."""
+    """Hu of the sampled record per stimulus rate (counts / interval), N*s (module doc).
+
+    ``delay_s`` (s, any real: whole samples and the fraction between) shifts
+    the stimuli; the other arguments as :func:`hx_sampled`. At low frequency
+    it is the twitch's area, h sum_n hu(n h) -> ki C/(B alpha beta) = Hu(0).
+
+    Examples
+    --------
+    >>> from rig.model.params import preset
+    >>> m = preset("plantaris")
+    >>> area = m.ki * m.C / ((m.ki + m.kp) * m.beta)
+    >>> bool(abs(hu_sampled(m, 1e-4, [1e-6], 0.003)[0] / area - 1) < 1e-3)
+    True
+    """
     h = float(interval_s)
     Z = np.exp(2j * np.pi * np.asarray(frequency_hz, dtype=float) * h)
     if stepped is not None:
