@@ -30,12 +30,12 @@ MUSCLES = {"plantaris": preset("plantaris"),
 
 
 def _record(muscle, seed=0, *, noise=0.0, delay_s=0.003, T=8.0, fs=2000.0, rate=10.0,
-            move=True, name="gen"):
+            move=True, name="gen", low_hz=0.5):
     rng = np.random.default_rng(seed)
     t = np.arange(int(T * fs)) / fs
     x = np.zeros(t.size)
     if move:
-        f = np.arange(int(0.5 * T), int(50 * T) + 1) / T
+        f = np.arange(int(low_hz * T), int(50 * T) + 1) / T
         x = np.sum(np.sin(2 * np.pi * f[:, None] * t[None]
                           + rng.uniform(0, 2 * np.pi, f.size)[:, None]), axis=0)
         x *= 2e-4 / np.std(x)
@@ -188,3 +188,12 @@ def test_two_recordings_one_preparation():
         lo, hi = res.ci95[n]
         assert lo <= getattr(m, n) <= hi, n
         assert lo <= time.parameters[n].value <= hi, n
+
+
+def test_a_length_band_from_10_hz():
+    """Below the length's band Hx is undetermined (sd 1e15 of it): the start leaves it out."""
+    m = preset("plantaris")
+    res = fit_lever_freq([_record(m, 9, noise=0.02, low_hz=10.0)])
+    assert res.ok
+    for n in FIVE:
+        assert res.ci95[n][0] <= getattr(m, n) <= res.ci95[n][1], n

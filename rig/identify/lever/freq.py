@@ -67,6 +67,9 @@ DELAY_GRID_S = np.arange(0.0, 0.0201, 0.0005)
 COV_FLOOR = 1e-24
 #: Length power below this fraction of its peak (window means) is outside the default band.
 BAND_POWER = 1e-6
+#: The start's linear fits take the lines whose relative sd is below this (a line outside
+#: the length's band has an Hx of sd 1e15 times its value, and would steer an unweighted fit).
+START_SD = 0.5
 #: Stand-ins for C and beta in a passive fit (they do not enter Hx).
 _PASSIVE = {"C": 1.0, "beta": 1.0}
 _PASSIVE_WHY = ("no stimuli in any recording: Hx = ki (B s + kp)/(B s + kp + ki) alone, in "
@@ -114,10 +117,17 @@ def _responses(datas, band_hz):
 
 # --------------------------------------------------------------------------- start
 
+def _informative(fr, i: int) -> np.ndarray:
+    """Lines where input i's estimate is within :data:`START_SD` of itself (the start's)."""
+    sd = np.sqrt(np.abs(fr.H_cov[:, i, i]))
+    return sd < START_SD * np.abs(fr.H[:, i])
+
+
 def _start_hx(frs) -> dict | None:
     """ki, kp, B from Hx = (b1 s + b0)/(s + alpha), linear (Sanathanan-Koerner, 5 passes)."""
-    s = np.concatenate([2j * np.pi * fr.frequency_hz for fr, mv, _ in frs if mv])
-    H = np.concatenate([fr.H[:, 0] for fr, mv, _ in frs if mv])
+    use = [(fr, _informative(fr, 0)) for fr, mv, _ in frs if mv]
+    s = np.concatenate([2j * np.pi * fr.frequency_hz[k] for fr, k in use])
+    H = np.concatenate([fr.H[k, 0] for fr, k in use])
     if s.size < 3:
         return None
     w = 1.0 / np.maximum(np.abs(H), 1e-300)
@@ -137,8 +147,11 @@ def _start_hx(frs) -> dict | None:
 
 def _start_hu(fr, alpha: float, ki: float, B: float):
     """(C, beta, delay) from Hu e^(iwd) (s + alpha)(s + beta) = G, linear per delay (grid)."""
-    s = 2j * np.pi * fr.frequency_hz
-    Hu = fr.H[:, -1]
+    k = _informative(fr, -1)
+    if k.sum() < 2:
+        return None
+    s = 2j * np.pi * fr.frequency_hz[k]
+    Hu = fr.H[k, -1]
     best = None
     for d in DELAY_GRID_S:
         P = Hu * np.exp(s * d) * (s + alpha)
