@@ -48,7 +48,8 @@ import numpy as np
 
 from rig.identify.adequacy.checks import (LACK_OF_FIT_ALPHA, NOISE_FREE_TEXT, check_fit,
                                           noise_free)
-from rig.identify.adequacy.stepped_residual import stepped_analyses, stepped_force
+from rig.identify.adequacy.stepped_residual import (block_mean_force, stepped_analyses,
+                                                    stepped_force)
 from rig.identify.fixed import NAMES
 from rig.identify.methods.joint import fit_joint
 from rig.identify.methods.residual import reweight
@@ -93,8 +94,8 @@ def eligible(rec) -> str | None:
     return None
 
 
-def _stepped_prep(a, prep, muscle):
-    y = a.sign * stepped_force(a.rec, muscle)[a.skipped_samples:]
+def _stepped_prep(a, prep, muscle, force=stepped_force):
+    y = a.sign * force(a.rec, muscle)[a.skipped_samples:]
     Y = np.fft.rfft(y - y.mean())
     return replace(prep, Y=Y[prep.bins])
 
@@ -203,19 +204,30 @@ def correction(method, analyses, hat, delays, lof_p, fixed: dict, auto: bool) ->
         change = max(abs(new[n] - theta[n]) for n in free)
         theta = new
     eng, integ, dt, avg = keys[0]
+    m_c = _muscle(hat, theta)
+    # the block means' part: the same fit of the continuous model's own block means (no step)
+    bm = fit_joint([_stepped_prep(a, p, m_c, block_mean_force) for a, p in zip(analyses, preps)],
+                   loads, m_c, fixed, delays, delay_free=auto, n_states=n_states)
+    rb = {n: (math.expm1(bias[n]) if n in bias else 0.0) for n in NAMES}
+    rbb = {n: (math.expm1(math.log(getattr(bm.muscle, n) / getattr(m_c, n)))
+               if n in bias and bm.success else (0.0 if n not in bias else None)) for n in NAMES}
     entry = {"corrected": True, "engine": eng, "integrator": integ, "dt_s": dt,
-             "average_steps": avg,
-             "relative_bias": {n: (math.expm1(bias[n]) if n in bias else 0.0) for n in NAMES},
+             "average_steps": avg, "relative_bias": rb,
              "relative_bias_is": BIAS_IS.format(avg=avg),
+             "relative_bias_block_means": rbb,
+             "relative_bias_step": {n: (None if rbb[n] is None else
+                                        (1.0 + rb[n]) / (1.0 + rbb[n]) - 1.0) for n in NAMES},
              "iterations": ITERATIONS, "remaining_relative_change": math.expm1(change)}
-    return Correction(entry, hat, _muscle(hat, theta), preps, delays)
+    return Correction(entry, hat, m_c, preps, delays)
 
 
 #: What ``relative_bias`` holds (docs/identify.md, "The rig's own step error").
-BIAS_IS = ("the continuous fit's shift on the noise-free stepped response of this design: the "
-           "engine's step error and the {avg}-step block means (which the continuous model "
-           "takes as a boxcar gain on the centre sample, its aliases not averaged with their "
-           "own gain: this part does not shrink with dt), weighted as the recording's fit is")
+BIAS_IS = ("the continuous fit's shift on the noise-free stepped response of this design, "
+           "weighted as the recording's fit is: the engine's step error and the {avg}-step "
+           "block means, which the continuous model takes as a boxcar gain on the centre "
+           "sample (an alias is not averaged with its own gain); relative_bias_block_means is "
+           "the same fit of the continuous model's exact block means (no step: it does not "
+           "shrink with dt), relative_bias_step the rest")
 
 
 def judge(method, analyses, corr: Correction, fixed, auto, allow_misfit, *, distortion=None,
@@ -279,10 +291,15 @@ def apply(result: MethodResult, corr: Correction, analyses) -> MethodResult:
     hat, corr_m, entry = corr.hat, corr.muscle, dict(corr.entry)
     free = [n for n in NAMES if not result.parameters[n].fixed]
     dt, integ = entry["dt_s"], entry["integrator"]
-    shown = ", ".join(f"{n} {-100 * entry['relative_bias'][n]:+.3g} %" for n in free)
-    msgs = [f"the rig's step error (dt {dt:g} s, {integ}) corrected: {shown} (the shift of the "
-            f"continuous fit on the noise-free stepped response: the engine's step and the "
-            f"{entry['average_steps']}-step block means; {ITERATIONS} steps; docs/identify.md)"]
+    def shown(key):
+        return ", ".join(f"{n} {-100 * entry[key][n]:+.3g} %" for n in free
+                         if entry[key].get(n) is not None)
+    msgs = [f"the rig's step error (dt {dt:g} s, {integ}) corrected: {shown('relative_bias')} "
+            f"(the whole shift of the continuous fit on the noise-free stepped response, "
+            f"{ITERATIONS} steps; of it the step's part {shown('relative_bias_step')}, and the "
+            f"{entry['average_steps']}-step block means' {shown('relative_bias_block_means')}, "
+            "which the continuous model takes as a boxcar gain and a smaller dt does not "
+            "shrink; docs/identify.md)"]
     params = _moved(result.parameters, hat, corr_m)
     ok = result.ok
     if all(noise_free(a.rec) for a in analyses):
@@ -351,7 +368,10 @@ def _noise_free(analyses, result, hat, corr, entry, params):
     before, after = _rel_misfit(analyses, hat), _rel_misfit(analyses, corr)
     entry = {**entry, "noise_free": True, "stepped_relative_rms_uncorrected": before,
              "stepped_relative_rms": after}
-    msgs = [NOISE_FREE_TEXT.format(dt=float(meta["dt_s"]), integrator=meta["integrator"])]
+    msgs = [NOISE_FREE_TEXT.format(dt=float(meta["dt_s"]), integrator=meta["integrator"]),
+            "without noise the fit weighs its bins by the local polynomial's own error, not by "
+            "a noise: the shift corrected is that fit's (step_error.relative_bias_step and "
+            "relative_bias_block_means split it) and may differ much from the shift with noise"]
     other_failure = [d for d in result.diagnostics["per_recording"]
                      if d.get("converged") is False]
     if after <= ROUND_OFF_REL and not other_failure:

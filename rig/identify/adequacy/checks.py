@@ -194,7 +194,8 @@ def _correlation_messages(analyses, joint, misfit: bool) -> list:
 #: Why a rig recording without noise does not fit (rig.identify.stepped answers it
 #: where the stepped model reproduces it); formatted with ``dt`` (s) and ``integrator``.
 NOISE_FREE_TEXT = ("no measurement noise: the residual is the engine's step error at dt {dt:g} s "
-                   "({integrator}), not noise; add noise (`--noise 1%`) to have intervals, or a "
+                   "({integrator}) with the block means' (which the continuous model takes as "
+                   "a boxcar gain), not noise; add noise (`--noise 1%`) to have intervals, or a "
                    "smaller --dt to shrink the step error")
 
 

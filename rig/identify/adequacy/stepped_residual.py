@@ -47,9 +47,10 @@ from rig.identify.methods.eq8_fit import fit_second_order_exact
 from rig.identify.methods.residual import Prepared, lack_of_fit
 from rig.model.params import Muscle
 from rig.model.stimulus import StimulusTrain
-from rig.theory.sampled import model_dft, muscle_state_space, second_order_state_space
+from rig.theory.sampled import (StimulusLayout, model_dft, muscle_state_space,
+                                second_order_state_space, simulate)
 
-__all__ = ["stepped_analyses", "stepped_force"]
+__all__ = ["block_mean_force", "stepped_analyses", "stepped_force"]
 
 
 def stepped_force(rec, muscle: Muscle) -> np.ndarray:
@@ -67,6 +68,25 @@ def stepped_force(rec, muscle: Muscle) -> np.ndarray:
     if g.size != rec.n_samples:
         raise ValueError(f"the stepped model gave {g.size} samples for {rec.n_samples}")
     return g
+
+
+def block_mean_force(rec, muscle: Muscle) -> np.ndarray:
+    """The continuous model's force, block-averaged as the rig's samples are, N per sample.
+
+    Eq. (7) at ``rec``'s load, solved exactly at every step ``dt_s`` (the
+    exact map of the continuous model, :func:`rig.theory.sampled.simulate`;
+    the stimuli on the step grid, as the engines place them) and averaged over
+    each block of ``average_steps`` steps: the rig's recording without its
+    step error. The continuous model's fit of it is not exact: that model
+    takes a block mean as its centre sample times the boxcar's gain, which
+    leaves out that an alias is averaged with its own gain (docs/identify.md,
+    "The rig's own step error").
+    """
+    dt, W = float(rec.meta["dt_s"]), int(rec.average_steps)
+    pos = np.round(np.asarray(rec.stimulus_times_s, dtype=float) / dt).astype(np.int64)
+    fine = StimulusLayout(rec.n_samples * W, dt, 1, pos, 0.0)
+    y = simulate(muscle_state_space(muscle, rec.load), fine, 0.0)
+    return y.reshape(rec.n_samples, W).mean(axis=1)
 
 
 def _moved(pr: Prepared, S: np.ndarray, ss) -> Prepared:
