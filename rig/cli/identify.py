@@ -263,8 +263,9 @@ def _verdict_text(diag: dict) -> str:
 
 def _summary(d: dict, files) -> str:
     p = d["parameters"]
-    lines = [f"identify ({d['method']}, {len(d['per_recording'])} recording(s)): "
-             + _verdict_text(d["diagnostics"])]
+    # a lever result has no per-load fits: its recordings are the diagnostics' own
+    n = len(d["per_recording"]) or len(d["diagnostics"].get("recordings") or ())
+    lines = [f"identify ({d['method']}, {n} recording(s)): " + _verdict_text(d["diagnostics"])]
     for key, label in (("ki_g_per_mm", "ki g/mm"), ("kp_g_per_mm", "kp g/mm"),
                        ("B_g_s_per_mm", "B g*s/mm"), ("C_g", "C g"), ("beta_per_s", "beta 1/s"),
                        ("k_g_per_mm", "k g/mm")):

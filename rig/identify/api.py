@@ -144,7 +144,7 @@ def identify(inputs, *, method: str = "freq", delay="auto", fix: dict | None = N
         from rig.identify.lever import check_lever_options, identify_lever
         check_lever_options(inputs, method=method, fix=fixed)
         return identify_lever(inputs, delay=delay, allow_misfit=allow_misfit, progress=progress,
-                              seed=seed)
+                              seed=seed, method=method)
     if method == "sysid":
         return _sysid(inputs, fixed, float(delay), seed, nthread, progress, f_max_hz,
                       linear_band, allow_misfit)

@@ -132,8 +132,16 @@ def _combinations(fit, delays) -> dict:
 
 
 def identify_lever(inputs, *, delay="auto", allow_misfit: bool = False, progress=None,
-                   seed: int = 0) -> LeverIdentifyResult:
+                   seed: int = 0, method: str = "time") -> LeverIdentifyResult:
     """Fit the lever recordings (checked InputRecordings, all ``is_lever``) jointly.
+
+    ``method``: ``"both"`` adds the frequency method
+    (:func:`rig.identify.lever.freq.fit_lever_freq`) as a check beside the
+    time method's answer, which stays the answer (the frequency method is 2 to
+    35 times less precise here: docs/identify.md); ``methods["freq"]`` and
+    ``diagnostics["lever_freq"]`` hold it, with whether each of the time
+    method's values lies in its interval. ``"time"`` and ``"freq"`` run the
+    time method alone.
 
     ``delay``: ``"auto"`` fits one electromechanical delay per recording with
     stimuli (the stimuli shifted by it; rig.identify.lever.design.delays_of
@@ -238,12 +246,45 @@ def identify_lever(inputs, *, delay="auto", allow_misfit: bool = False, progress
             "adequacy": {"rejected": not ok, "reasons": [refused] if refused else []}}
     mres = MethodResult(name=METHOD, ok=ok, parameters=params, per_recording=(),
                         loads_used=_LOADS, diagnostics=diag)
+    methods = {"time": mres}
+    if method == "both":
+        methods["freq"], diag["lever_freq"] = _freq_check(inputs, delay, allow_misfit, params)
     if progress is not None:
         progress(3, 3)
-    return LeverIdentifyResult(ok=ok, method=METHOD, methods={"time": mres},
+    return LeverIdentifyResult(ok=ok, method=METHOD, methods=methods,
                                paper_way=_no_paper(), diagnostics=diag,
                                lever_fit=fit, lever_data=tuple(datas),
                                timing_s={"total_s": time.perf_counter() - t0})
+
+
+def _freq_check(inputs, delay, allow_misfit: bool, time_params: dict):
+    """The frequency method beside the time method's answer: its MethodResult and a summary."""
+    from rig.errors import ParameterError
+    from rig.identify.lever.freq import fit_lever_freq
+    names = ("ki", "kp", "B", "C", "beta", "k")
+    try:
+        ff = fit_lever_freq(inputs, delay=delay, allow_misfit=allow_misfit)
+    except ParameterError as exc:
+        why = f"the frequency method does not apply: {exc}"
+        params = {n: Estimate.null(why) for n in names}
+        return (MethodResult(name="lever-freq", ok=False, parameters=params, per_recording=(),
+                             loads_used=_LOADS, diagnostics={"messages": [why]}),
+                {"ok": False, "reason": why})
+    params = {n: (Estimate.null(ff.reasons.get(n) or "not given") if ff.values.get(n) is None
+                  else Estimate(ff.values[n], ff.ci95.get(n),
+                                None if ff.ci95.get(n) is not None else ff.reasons.get(n)))
+              for n in names}
+    inside = {}
+    for n in names:
+        t, ci = time_params[n].value, params[n].ci95
+        inside[n] = None if t is None or ci is None else bool(ci[0] <= t <= ci[1])
+    summary = {"ok": bool(ff.ok), "lack_of_fit": dict(ff.lack_of_fit), "lines": int(ff.n_lines),
+               "time_value_in_freq_interval": inside,
+               "what": "rig.identify.lever.freq: Hx and Hu by the local polynomial method "
+                       "with two inputs (rig.analysis.lpm2), the five parameters fitted to "
+                       "them; a check beside the time method's answer"}
+    return (MethodResult(name="lever-freq", ok=bool(ff.ok), parameters=params,
+                         per_recording=(), loads_used=_LOADS, diagnostics=summary), summary)
 
 
 def _no_paper() -> dict:

@@ -107,8 +107,8 @@ def check_lever_options(inputs, *, method: str, fix: dict) -> None:
                              "recordings without the held lever ones", arguments=("inputs",))
     if method == "sysid":
         raise ParameterError('method="sysid" is not built for lever recordings; allowed: '
-                             '"time" (the lever\'s time method; "freq" and "both" run it too)',
-                             arguments=("method",))
+                             '"time" (the lever\'s time method; "freq" runs it too; "both" '
+                             'adds the frequency method as a check)', arguments=("method",))
     if fix:
         raise ParameterError(f"fix = {sorted(fix)} is not built for lever recordings; the "
                              "lever's time method fits what the recordings identify",

@@ -32,6 +32,12 @@ class LeverIdentifyResult(IdentifyResult):
     lever_fit: object = field(default=None, repr=False)
     lever_data: tuple = field(default=(), repr=False)
 
+    @property
+    def primary(self):
+        """The time method's answer: always the answer of a lever result (with
+        ``method="both"`` the frequency method beside it is a check, ``methods["freq"]``)."""
+        return self.methods["time"]
+
     def __repr__(self) -> str:
         from rig.identify.result import parameter_lines
         head = (f"<IdentifyResult {self.method}: "
