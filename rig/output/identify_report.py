@@ -163,12 +163,21 @@ def _truth(result) -> dict | None:
 
 
 def _figures(result, folder: Path) -> list[str]:
-    """The figures the result draws (:mod:`rig.identify.drawing`), saved into ``folder``."""
+    """The figures the result draws (:mod:`rig.identify.drawing`; a lever result's own
+    ``plot``, one per recording), saved into ``folder``."""
     names = []
     for a in result.analyses:
         name = f"recording_{a.index}.png"
         _save(draw_recording(result, a.index), folder / name)
         names.append(name)
+    lever_data = getattr(result, "lever_data", ())
+    if lever_data:        # a lever result: the model over each recording's force, the length
+        if getattr(result, "lever_fit", None) is not None:
+            for i in range(len(lever_data)):
+                name = f"recording_{i}.png"
+                _save(result.plot(figure=i), folder / name)
+                names.append(name)
+        return names
     method = "freq" if "freq" in result.methods else "time"
     if any(r.alpha.value is not None for r in result.methods[method].per_recording):
         _save(draw_fig2(result), folder / "fig2.png")

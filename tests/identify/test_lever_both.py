@@ -41,5 +41,8 @@ def test_the_text_counts_a_lever_results_recordings(tmp_path, capsys):
     t, x, f, stim = lever_arrays(PLANTARIS, duration_s=1.0, rate_hz=0.0, noise=0.02)
     path = write_ddf(tmp_path / "passive.ddf", sample_frequency_hz=2000.0, length_m=x + 1e-3,
                      force_N=f, stimulus=np.zeros(t.size, int))
-    main(["identify", str(path), "--quiet"])
+    main(["identify", str(path), "--quiet", "--out", str(tmp_path / "out")])
     assert "(lever-time, 1 recording(s))" in capsys.readouterr().out
+    # the report draws the model over the recording (the result's own plot)
+    assert (tmp_path / "out" / "recording_0.png").stat().st_size > 0
+    assert "recording_0.png" in (tmp_path / "out" / "report.md").read_text()
