@@ -406,5 +406,7 @@ def method_result(method, analyses, fixed, auto, seed, start=None,
     result = MethodResult(name=method, ok=ok, parameters=params, per_recording=per,
                           loads_used=loads_used(analyses, answer, fixed), diagnostics=diag,
                           fit_muscle=j.muscle if ok_j else None)
+    if corr.muscle is None:     # nothing corrected: identify says why (stepped.correct)
+        return result
     return apply_step(result, corr, analyses)      # the rig's step error out of the answer
 

@@ -26,9 +26,21 @@ from ``theta_0 = theta_hat`` (:data:`ITERATIONS` times): its fixed point is
 the muscle whose stepped response the continuous fit maps onto
 ``theta_hat``. One step removes the bias ``b(theta_hat)``; the second leaves
 an error of second order in the bias (``remaining_relative_change`` is the
-last step's size). Intervals keep their relative widths and move with the
-value (the step error is a shift, not a spread: the covariance of a
-continuous fit and of a stepped one differ by the same 4e-4).
+last step's size). The shift is the engine's step error and the block means'
+(the continuous model takes a block mean as its centre sample times the
+boxcar's gain; ``relative_bias_block_means`` is the same fit of the
+continuous model's exact block means,
+:func:`rig.identify.adequacy.stepped_residual.block_mean_force`, and does not
+shrink with dt; ``relative_bias_step`` the rest).
+
+Judged on the stepped model's residual (:func:`judge`): with noise, the
+adequacy rule's tests run on the recordings less the stepped-vs-continuous
+difference at the corrected parameters
+(:mod:`rig.identify.adequacy.stepped_residual`), the joint fit refitted there,
+so that a clean rig recording is judged on its noise, not on the step; the
+continuous verdict is kept (``continuous_adequacy``). The intervals are that
+refit's (the noise's alone), moved with the value: the step error is a shift,
+not a spread.
 
 A noise-free rig recording (no ``noise_fraction`` in its meta, or 0) fails
 the lack-of-fit test: its residual is the step error alone, many times a
@@ -315,9 +327,10 @@ def apply(result: MethodResult, corr: Correction, analyses) -> MethodResult:
 def correct(method, analyses, result: MethodResult, fixed: dict, auto: bool) -> MethodResult:
     """``result`` with the rig's step error taken out of its parameters (module doc).
 
-    :func:`rig.identify.answer.method_result` corrects its own answer (and judges
-    it on the stepped model's residual); a result that has ``step_error`` in
-    its diagnostics is returned as it is.
+    :func:`rig.identify.answer.method_result` corrects its own answer where it
+    can (and judges it on the stepped model's residual); a result that has
+    ``step_error`` in its diagnostics is returned as it is, and one without
+    gets the entry saying why nothing was corrected.
 
     Returns
     -------
