@@ -35,7 +35,7 @@ from rig.model import units
 from rig.model.params import Muscle, preset
 from rig.identify.adequacy.checks import (LACK_OF_FIT_ALPHA, check_fit, joint_lack_of_fit,
                                           noise_free)
-from rig.identify.stepped import apply as apply_step, correction, judge
+from rig.identify.stepped import apply as apply_step, correction, judge, uncorrected_note
 from rig.identify.methods.residual import reweight
 from rig.theory.sampled import muscle_state_space
 from rig.identify.fixed import NAMES
@@ -392,6 +392,10 @@ def method_result(method, analyses, fixed, auto, seed, start=None,
         corr = replace(corr, entry=entry)
         if j_s is not None:
             answer, corr = replace(answer, joint=j_s), replace(corr, hat=j_s.muscle)
+    elif checks.rejected and uncorrected_note(analyses, corr):
+        # a rig recording whose step error stays in the residual: the reasons say so
+        checks = check_fit(method, analyses, answer.joint, auto, allow_misfit, fixed=fixed,
+                           distortion=distortion, note=uncorrected_note(analyses, corr))
     if answer.joint is not None and checks.joint_factor > 1.0:
         answer = replace(answer, joint=answer.joint.inflated(checks.joint_factor))
     params = parameters(answer, fixed)

@@ -72,7 +72,7 @@ from rig.theory.sampled import muscle_state_space
 
 __all__ = ["Correction", "ITERATIONS", "NOISE_FREE_TEXT", "ROUND_OFF_REL", "STEP_ENGINES",
            "STEPPED_NOTE", "apply", "correct", "correction", "eligible", "judge", "noise_free",
-           "stepped_force"]
+           "stepped_force", "uncorrected_note"]
 
 #: Engines whose recordings are the lti map's (the mujoco engine is held to it at
 #: ~5e-14 of the peak, tests/test_lti.py); mjx runs float32 and is not corrected.
@@ -88,6 +88,22 @@ ROUND_OFF_REL = 1e-5
 #: What the adequacy rule's residual is where the step error is corrected (each reason says it).
 STEPPED_NOTE = ("judged on the stepped model's residual: the rig's step error at dt {dt:g} s "
                 "is taken out, so it is not the cause")
+
+
+def uncorrected_note(analyses, corr) -> str | None:
+    """What a rejection's reason adds where rig recordings keep their step error, or None.
+
+    Rig recordings with noise and a ``dt_s`` whose step error was not corrected
+    (``corr.entry["reason"]``: the mjx engine, nonlinear variants, differing dt):
+    the continuous model's residual still holds it.
+    """
+    recs = [a.rec for a in analyses]
+    if corr.muscle is not None or not recs or any(
+            r.source != "rig" or noise_free(r) or not (r.meta or {}).get("dt_s") for r in recs):
+        return None
+    return (f"the rig's step error at dt {float(recs[0].meta['dt_s']):g} s is not taken out "
+            f"here ({corr.entry.get('reason')}) and may be part of this misfit: a smaller "
+            "--dt shrinks it")
 
 
 def eligible(rec) -> str | None:

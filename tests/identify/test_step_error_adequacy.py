@@ -150,3 +150,17 @@ def test_noise_free_shift_is_the_block_means_not_the_step():
     assert "the whole shift" in head and "block means'" in head and "step's part" in head
     assert any(m.startswith("without noise the fit weighs its bins") for m in msgs)
     assert math.isfinite(se["remaining_relative_change"])
+
+
+@pytest.mark.slow
+def test_an_uncorrected_rig_recording_names_the_step_error():
+    # the same clean 0.1 % recordings, their meta naming an engine the lti map does not
+    # hold (mjx): not corrected, refused on the continuous residual, and the reason says
+    # that the step error is still in it
+    recs = [replace(r, meta={**r.meta, "engine": "mjx"})
+            for r in _recordings(STIFF_FAST, 0.001)]
+    res = identify(recs, nthread=1)
+    assert not res.ok and res.diagnostics["step_error"]["corrected"] is False
+    reasons = res.diagnostics["adequacy"]["reasons"]
+    assert reasons and all("the rig's step error at dt 2e-05 s is not taken out here "
+                           "(engine 'mjx'" in r for r in reasons), reasons
