@@ -33,9 +33,8 @@ from dataclasses import dataclass, replace
 from rig.theory import closed_form as cf
 from rig.model import units
 from rig.model.params import Muscle, preset
-from rig.identify.adequacy.checks import (LACK_OF_FIT_ALPHA, check_fit, joint_lack_of_fit,
-                                          noise_free)
-from rig.identify.stepped import apply as apply_step, correction, judge, uncorrected_note
+from rig.identify.adequacy.checks import LACK_OF_FIT_ALPHA, check_fit, joint_lack_of_fit
+from rig.identify.stepped import apply as apply_step, correction, rejudge
 from rig.identify.methods.residual import reweight
 from rig.theory.sampled import muscle_state_space
 from rig.identify.fixed import NAMES
@@ -384,18 +383,10 @@ def method_result(method, analyses, fixed, auto, seed, start=None,
     corr = correction(method, analyses, j.muscle if ok_j else None,
                       [d for d, _ in j.delays] if ok_j else [],
                       None if checks.joint is None else checks.joint.p_value, fixed, auto)
-    if corr.muscle is not None and not all(noise_free(a.rec) for a in analyses):
-        # a rig recording: judged on the stepped model's residual, and its intervals are
-        # that refit's (the noise's alone), moved to the corrected values (rig.identify.stepped)
-        checks, entry, j_s = judge(method, analyses, corr, fixed, auto, allow_misfit,
-                                   distortion=distortion, continuous=checks)
-        corr = replace(corr, entry=entry)
-        if j_s is not None:
-            answer, corr = replace(answer, joint=j_s), replace(corr, hat=j_s.muscle)
-    elif checks.rejected and uncorrected_note(analyses, corr):
-        # a rig recording whose step error stays in the residual: the reasons say so
-        checks = check_fit(method, analyses, answer.joint, auto, allow_misfit, fixed=fixed,
-                           distortion=distortion, note=uncorrected_note(analyses, corr))
+    # a rig recording: judged on the stepped model's residual (rig.identify.stepped)
+    checks, corr, j_judged = rejudge(method, analyses, j, checks, corr, fixed, auto,
+                                     allow_misfit, distortion)
+    answer = replace(answer, joint=j_judged)
     if answer.joint is not None and checks.joint_factor > 1.0:
         answer = replace(answer, joint=answer.joint.inflated(checks.joint_factor))
     params = parameters(answer, fixed)

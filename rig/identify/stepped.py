@@ -58,10 +58,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from rig.identify.adequacy.checks import (LACK_OF_FIT_ALPHA, NOISE_FREE_TEXT, check_fit,
-                                          noise_free)
-from rig.identify.adequacy.stepped_residual import (block_mean_force, stepped_analyses,
-                                                    stepped_force)
+from rig.identify.adequacy.checks import LACK_OF_FIT_ALPHA, NOISE_FREE_TEXT, noise_free
+from rig.identify.adequacy.stepped_residual import (STEPPED_NOTE, block_mean_force, judge,
+                                                    rejudge, stepped_force,
+                                                    uncorrected_note)
 from rig.identify.fixed import NAMES
 from rig.identify.methods.joint import fit_joint
 from rig.identify.methods.residual import reweight
@@ -72,7 +72,7 @@ from rig.theory.sampled import muscle_state_space
 
 __all__ = ["Correction", "ITERATIONS", "NOISE_FREE_TEXT", "ROUND_OFF_REL", "STEP_ENGINES",
            "STEPPED_NOTE", "apply", "correct", "correction", "eligible", "judge", "noise_free",
-           "stepped_force", "uncorrected_note"]
+           "rejudge", "stepped_force", "uncorrected_note"]
 
 #: Engines whose recordings are the lti map's (the mujoco engine is held to it at
 #: ~5e-14 of the peak, tests/test_lti.py); mjx runs float32 and is not corrected.
@@ -85,27 +85,6 @@ ITERATIONS = 2
 #: parameters reproduces it within this relative rms (the uncorrected continuous
 #: model misses by ~4e-4 of the parameters, the correction's own precision is ~1e-7).
 ROUND_OFF_REL = 1e-5
-#: What the adequacy rule's residual is where the step error is corrected (each reason says it).
-STEPPED_NOTE = ("judged on the stepped model's residual: the rig's step error at dt {dt:g} s "
-                "is taken out, so it is not the cause")
-
-
-def uncorrected_note(analyses, corr) -> str | None:
-    """What a rejection's reason adds where rig recordings keep their step error, or None.
-
-    Rig recordings with noise and a ``dt_s`` whose step error was not corrected
-    (``corr.entry["reason"]``: the mjx engine, nonlinear variants, differing dt):
-    the continuous model's residual still holds it.
-    """
-    recs = [a.rec for a in analyses]
-    if corr.muscle is not None or not recs or any(
-            r.source != "rig" or noise_free(r) or not (r.meta or {}).get("dt_s") for r in recs):
-        return None
-    return (f"the rig's step error at dt {float(recs[0].meta['dt_s']):g} s is not taken out "
-            f"here ({corr.entry.get('reason')}) and may be part of this misfit: a smaller "
-            "--dt shrinks it")
-
-
 def eligible(rec) -> str | None:
     """Why the step error of recording ``rec`` cannot be corrected, or None when it can."""
     meta = rec.meta or {}
@@ -256,60 +235,6 @@ BIAS_IS = ("the continuous fit's shift on the noise-free stepped response of thi
            "sample (an alias is not averaged with its own gain); relative_bias_block_means is "
            "the same fit of the continuous model's exact block means (no step: it does not "
            "shrink with dt), relative_bias_step the rest")
-
-
-def judge(method, analyses, corr: Correction, fixed, auto, allow_misfit, *, distortion=None,
-          continuous=None):
-    """The adequacy rule on the stepped model's residual (:mod:`.adequacy.stepped_residual`).
-
-    The joint fit is refitted to the recordings with the stepped-vs-continuous
-    difference at the corrected parameters taken out (from the continuous
-    answer, the same preparations and weights) and every test of
-    :func:`rig.identify.adequacy.checks.check_fit` is run on that.
-
-    Parameters
-    ----------
-    method, analyses, fixed, auto, allow_misfit, distortion
-        As for :func:`rig.identify.answer.method_result`.
-    corr : Correction
-        :func:`correction`'s, with a corrected muscle.
-    continuous : FitChecks, optional
-        The rule's checks on the continuous residual: returned where the
-        refit fails, else kept in ``step_error.continuous_adequacy``.
-
-    Returns
-    -------
-    (FitChecks, dict, JointFit or None)
-        The checks that decide the answer, the step-error entry (with
-        ``judged_on``) and the refitted joint fit (None: it failed, and the
-        continuous checks stand): its intervals are the noise's alone.
-    """
-    adj = stepped_analyses(method, analyses, corr.muscle, auto)
-    # the joint fit's own preparations (mass loads reweighted as it was), the data moved
-    preps = [replace(p, Y=b.preps[method].Y) for p, b in zip(corr.preps, adj)]
-    adj = [replace(b, preps={**b.preps, method: p}) for b, p in zip(adj, preps)]
-    j = fit_joint(preps, [a.rec.load for a in adj], corr.hat, fixed, corr.delays,
-                  delay_free=auto, n_states=[a.n_states for a in adj])
-    entry = dict(corr.entry)
-    if continuous is not None and continuous.adequacy is not None:
-        entry["continuous_adequacy"] = continuous.adequacy.to_dict()
-    if not j.success or j.unidentified or not all(
-            c is not None and math.isfinite(c[1]) for n, c in j.ci.items() if n not in fixed):
-        entry["judged_on"] = ("the continuous model's residual: the refit on the stepped "
-                              "model's did not converge to every parameter")
-        return continuous, entry, None
-    entry["judged_on"] = "the stepped model's residual"
-    checks = check_fit(method, adj, j, auto, allow_misfit, fixed=fixed, distortion=distortion,
-                       note=STEPPED_NOTE.format(dt=float(corr.entry["dt_s"])))
-    msgs = []
-    if continuous is not None and continuous.rejected and not checks.rejected:
-        msgs.append("the continuous model's tests reject these rig recordings on the rig's "
-                    "step error alone (" + ", ".join(
-                        f"{t['name']} p = {t['p_value']:.2g}"
-                        for t in continuous.adequacy.tests if t["rejected"])
-                    + "): on the stepped model's residual at the corrected parameters every "
-                    "test passes (docs/identify.md, \"The rig's own step error\")")
-    return replace(checks, messages=tuple(msgs) + checks.messages), entry, j
 
 
 def apply(result: MethodResult, corr: Correction, analyses) -> MethodResult:

@@ -33,16 +33,24 @@ bootstrap's intervals are not used by the tests). The noise estimate, its
 null ratios and the meter's distortion are the recording's own: the step
 error is smooth in frequency and repeats with each realisation, so the local
 polynomial and the meter do not see it.
+
+:func:`judge` runs the adequacy rule (:func:`rig.identify.adequacy.checks.check_fit`)
+on those analyses, the joint fit refitted there; :func:`rejudge` is what
+:func:`rig.identify.answer.method_result` calls: that, or, where a rig
+recording's step error stays in the residual, every reason saying so.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
 
 from rig.engines import Condition
 from rig.engines.lti import simulate_lti
+from rig.identify.adequacy.checks import check_fit, noise_free
+from rig.identify.methods.joint import fit_joint
 from rig.identify.methods.eq8_fit import fit_second_order_exact
 from rig.identify.methods.residual import Prepared, lack_of_fit
 from rig.model.params import Muscle
@@ -50,7 +58,8 @@ from rig.model.stimulus import StimulusTrain
 from rig.theory.sampled import (StimulusLayout, model_dft, muscle_state_space,
                                 second_order_state_space, simulate)
 
-__all__ = ["block_mean_force", "stepped_analyses", "stepped_force"]
+__all__ = ["STEPPED_NOTE", "block_mean_force", "judge", "rejudge", "stepped_analyses",
+           "stepped_force", "uncorrected_note"]
 
 
 def stepped_force(rec, muscle: Muscle) -> np.ndarray:
@@ -87,6 +96,102 @@ def block_mean_force(rec, muscle: Muscle) -> np.ndarray:
     fine = StimulusLayout(rec.n_samples * W, dt, 1, pos, 0.0)
     y = simulate(muscle_state_space(muscle, rec.load), fine, 0.0)
     return y.reshape(rec.n_samples, W).mean(axis=1)
+
+
+#: What the adequacy rule's residual is where the step error is corrected (each reason says it).
+STEPPED_NOTE = ("judged on the stepped model's residual: the rig's step error at dt {dt:g} s "
+                "is taken out, so it is not the cause")
+
+
+def uncorrected_note(analyses, corr) -> str | None:
+    """What a rejection's reason adds where rig recordings keep their step error, or None.
+
+    Rig recordings with noise and a ``dt_s`` whose step error was not corrected
+    (``corr.entry["reason"]``: the mjx engine, nonlinear variants, differing dt):
+    the continuous model's residual still holds it.
+    """
+    recs = [a.rec for a in analyses]
+    if corr.muscle is not None or not recs or any(
+            r.source != "rig" or noise_free(r) or not (r.meta or {}).get("dt_s") for r in recs):
+        return None
+    return (f"the rig's step error at dt {float(recs[0].meta['dt_s']):g} s is not taken out "
+            f"here ({corr.entry.get('reason')}) and may be part of this misfit: a smaller "
+            "--dt shrinks it")
+
+
+def judge(method, analyses, corr, fixed, auto, allow_misfit, *, distortion=None,
+          continuous=None):
+    """The adequacy rule on the stepped model's residual (:func:`stepped_analyses`).
+
+    The joint fit is refitted to the recordings with the stepped-vs-continuous
+    difference at the corrected parameters taken out (from the continuous
+    answer, the same preparations and weights) and every test of
+    :func:`rig.identify.adequacy.checks.check_fit` is run on that.
+
+    Parameters
+    ----------
+    method, analyses, fixed, auto, allow_misfit, distortion
+        As for :func:`rig.identify.answer.method_result`.
+    corr : rig.identify.stepped.Correction
+        The correction, with a corrected muscle.
+    continuous : FitChecks, optional
+        The rule's checks on the continuous residual: returned where the
+        refit fails, else kept in ``step_error.continuous_adequacy``.
+
+    Returns
+    -------
+    (FitChecks, dict, JointFit or None)
+        The checks that decide the answer, the step-error entry (with
+        ``judged_on``) and the refitted joint fit (None: it failed, and the
+        continuous checks stand): its intervals are the noise's alone.
+    """
+    adj = stepped_analyses(method, analyses, corr.muscle, auto)
+    # the joint fit's own preparations (mass loads reweighted as it was), the data moved
+    preps = [replace(p, Y=b.preps[method].Y) for p, b in zip(corr.preps, adj)]
+    adj = [replace(b, preps={**b.preps, method: p}) for b, p in zip(adj, preps)]
+    j = fit_joint(preps, [a.rec.load for a in adj], corr.hat, fixed, corr.delays,
+                  delay_free=auto, n_states=[a.n_states for a in adj])
+    entry = dict(corr.entry)
+    if continuous is not None and continuous.adequacy is not None:
+        entry["continuous_adequacy"] = continuous.adequacy.to_dict()
+    if not j.success or j.unidentified or not all(
+            c is not None and math.isfinite(c[1]) for n, c in j.ci.items() if n not in fixed):
+        entry["judged_on"] = ("the continuous model's residual: the refit on the stepped "
+                              "model's did not converge to every parameter")
+        return continuous, entry, None
+    entry["judged_on"] = "the stepped model's residual"
+    checks = check_fit(method, adj, j, auto, allow_misfit, fixed=fixed, distortion=distortion,
+                       note=STEPPED_NOTE.format(dt=float(corr.entry["dt_s"])))
+    msgs = []
+    if continuous is not None and continuous.rejected and not checks.rejected:
+        msgs.append("the continuous model's tests reject these rig recordings on the rig's "
+                    "step error alone (" + ", ".join(
+                        f"{t['name']} p = {t['p_value']:.2g}"
+                        for t in continuous.adequacy.tests if t["rejected"])
+                    + "): on the stepped model's residual at the corrected parameters every "
+                    "test passes (docs/identify.md, \"The rig's own step error\")")
+    return replace(checks, messages=tuple(msgs) + checks.messages), entry, j
+
+
+def rejudge(method, analyses, joint, checks, corr, fixed, auto, allow_misfit, distortion):
+    """The checks that decide a rig recording's answer, and what the answer is moved from.
+
+    Where ``corr`` corrected the step error of noisy recordings: :func:`judge`'s
+    (the joint fit becomes the refit on the stepped residual, ``corr.hat`` its
+    muscle); where rig recordings keep their step error and a test rejects:
+    ``checks`` again with :func:`uncorrected_note` in every reason; else
+    ``checks``. Returns ``(checks, corr, joint)``.
+    """
+    if corr.muscle is not None and not all(noise_free(a.rec) for a in analyses):
+        checks, entry, j_s = judge(method, analyses, corr, fixed, auto, allow_misfit,
+                                   distortion=distortion, continuous=checks)
+        corr = replace(corr, entry=entry)
+        if j_s is not None:
+            joint, corr = j_s, replace(corr, hat=j_s.muscle)
+    elif checks.rejected and uncorrected_note(analyses, corr):
+        checks = check_fit(method, analyses, joint, auto, allow_misfit, fixed=fixed,
+                           distortion=distortion, note=uncorrected_note(analyses, corr))
+    return checks, corr, joint
 
 
 def _moved(pr: Prepared, S: np.ndarray, ss) -> Prepared:
