@@ -7,6 +7,8 @@ computed here.
 * :mod:`.trains` - the lab's train rule (floor(f T) pulses) and the work loop's train per cycle;
 * :mod:`.lab_units` - m -> mm and N -> mN, in one place;
 * :mod:`.lever_run` - a length program on the lever, the muscle's variants included;
+* :mod:`.lever_servo` - the lever's bandwidth: a critically damped servo between the
+  commanded length and the muscle's (``lever_bandwidth_hz``);
 * :mod:`.recordings` - the lever protocols' runs as rig Recordings (their results'
   ``recording``/``recordings``);
 * :mod:`.workloop` - the work loop: work and net power per cycle, the closed-form reference;

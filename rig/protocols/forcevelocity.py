@@ -57,6 +57,7 @@ from rig.protocols.fv_checks import checked_muscle, checked_tetanus, increasing_
 from rig.protocols.hill import Hill, fit_hill
 from rig.protocols.lab_units import mm, mN
 from rig.protocols.lever_run import check_variants, run_lever
+from rig.protocols.lever_servo import check_bandwidth, follow_command
 from rig.theory.closed_form import alpha_isometric
 from rig.theory.lever import force_imposed, force_impulses
 
@@ -90,6 +91,8 @@ class IsovelocityResult:
     nonlinearity : Nonlinearity
     muscle : Muscle
         The parameters the ramps ran with (SI).
+    lever_bandwidth_hz : float or None
+        The lever's servo bandwidth, Hz (None: the ideal lever).
     """
 
     velocities_m_per_s: np.ndarray
@@ -107,6 +110,7 @@ class IsovelocityResult:
     runs: tuple
     nonlinearity: Nonlinearity
     muscle: Muscle
+    lever_bandwidth_hz: float | None = None
 
     @cached_property
     def recordings(self) -> tuple:
@@ -137,6 +141,8 @@ class IsovelocityResult:
                "fitted_line": {"slope_mN_per_mm_per_s": float(fit_slope),
                                "intercept_mN": mN(self.fitted_intercept_N)},
                "nonlinearity": self.nonlinearity.to_dict(), "reference": None}
+        if self.lever_bandwidth_hz is not None:
+            out["lever_bandwidth_hz"] = self.lever_bandwidth_hz
         if self.reference_force_N is not None:
             scale = float(np.max(np.abs(self.reference_force_N)))
             diff = float(np.max(np.abs(self.force_N - self.reference_force_N)))
@@ -166,7 +172,8 @@ class IsovelocityResult:
 def isovelocity(muscle: Muscle, *, velocities_m_per_s, rate_hz: float, train_duration_s: float,
                 crossing_time_s: float | None = None, ramp_start_s: float | None = None,
                 dt: float = DEFAULT_DT, integrator: str = "implicitfast",
-                nonlinearity: Nonlinearity | None = None) -> IsovelocityResult:
+                nonlinearity: Nonlinearity | None = None,
+                lever_bandwidth_hz: float | None = None) -> IsovelocityResult:
     """Constant-velocity ramps through L0 during a tetanus: the force-velocity curve.
 
     Parameters
@@ -188,6 +195,11 @@ def isovelocity(muscle: Muscle, *, velocities_m_per_s, rate_hz: float, train_dur
     integrator : {"implicitfast", "implicit"}
     nonlinearity : Nonlinearity, optional
         The muscle's variants (friction refused); then no closed-form reference.
+    lever_bandwidth_hz : float, optional
+        The lever's servo bandwidth f_c, Hz (0 < f_c <= 1/(10 dt);
+        :mod:`rig.protocols.lever_servo`); default None, the ideal lever. The
+        force is still read at t_c, where the lagging lever is 0.205 v / f_c
+        short of L0; the reference is the closed form on the servo's length.
 
     Returns
     -------
@@ -201,6 +213,7 @@ def isovelocity(muscle: Muscle, *, velocities_m_per_s, rate_hz: float, train_dur
     """
     nl = checked_muscle(muscle, nonlinearity)
     dt = check_dt(dt)
+    bw = check_bandwidth(lever_bandwidth_hz, dt)
     f, T = checked_tetanus(rate_hz, train_duration_s, dt)
     v = increasing_list("velocities_m_per_s", velocities_m_per_s, "m/s")
     tc = (round(CROSSING_FRACTION * T / dt) * dt if crossing_time_s is None
@@ -231,15 +244,17 @@ def isovelocity(muscle: Muscle, *, velocities_m_per_s, rate_hz: float, train_dur
     variants = None
     for vel, x in zip(v, programs):
         variants = check_variants(muscle, nonlinearity, x, stim, dt, program=(
-            ("velocities_m_per_s",), f"velocities_m_per_s = {vel:g} m/s"))
+            ("velocities_m_per_s",), f"velocities_m_per_s = {vel:g} m/s"),
+            lever_bandwidth_hz=bw)
     k = int(round(tc / dt))
-    runs = tuple(run_lever(muscle, x, stim, dt=dt, integrator=integrator, nonlinearity=variants)
-                 for x in programs)
+    runs = tuple(run_lever(muscle, x, stim, dt=dt, integrator=integrator, nonlinearity=variants,
+                           lever_bandwidth_hz=bw) for x in programs)
     force = np.array([r.force_N[k] for r in runs])
     ref = slope = icpt = None
     if variants is None:
         icpt = float(force_impulses(muscle, stim, t[k:k + 1])[0])
         unit = np.clip(t[:k + 1], ta, total) - tc        # the program at v = 1 m/s, m
+        unit = follow_command(unit, dt, bw)               # the lever's servo is linear
         slope = float(force_imposed(muscle, t[:k + 1], unit)[-1])
         ref = icpt + slope * v
     fs, fi = (np.polyfit(v, force, 1) if v.size > 1 else (math.nan, math.nan))
@@ -248,7 +263,7 @@ def isovelocity(muscle: Muscle, *, velocities_m_per_s, rate_hz: float, train_dur
                              fitted_slope_N_per_m_per_s=float(fs), fitted_intercept_N=float(fi),
                              crossing_time_s=tc, ramp_start_s=ta, rate_hz=f,
                              train_duration_s=T, dt=dt, runs=runs, nonlinearity=nl,
-                             muscle=muscle)
+                             muscle=muscle, lever_bandwidth_hz=bw)
 
 
 # --------------------------------------------------------------------------- isotonic

@@ -48,6 +48,7 @@ from rig.model.params import Muscle
 from rig.model.stimulus import poisson_train
 from rig.protocols.hx_fit import HxFit, fit_hx, step_error_bound
 from rig.protocols.lever_run import check_variants, run_lever
+from rig.protocols.lever_servo import check_bandwidth
 from rig.protocols.trains import check_rate, train_times
 from rig.theory.closed_form import alpha_isometric
 from rig.theory.lever import Hx
@@ -135,6 +136,10 @@ class ImpedanceResult:
     nonlinearity : Nonlinearity
     muscle : Muscle
         The parameters the perturbation ran with (SI).
+    lever_bandwidth_hz : float or None
+        The lever's servo bandwidth, Hz (None: the ideal lever). H is the force
+        over the length the muscle saw (the lab's measured length), so it is
+        still Hx; the perturbation's rms there is |L| times the command's.
     """
 
     frequency_hz: np.ndarray
@@ -155,6 +160,7 @@ class ImpedanceResult:
     run: object
     nonlinearity: Nonlinearity
     muscle: Muscle
+    lever_bandwidth_hz: float | None = None
 
     @cached_property
     def recording(self):
@@ -180,7 +186,7 @@ class ImpedanceResult:
                  "closed_phase_deg": float(np.degrees(np.angle(hc)))}
                 for f, h, c, hc in zip(self.frequency_hz, self.H, self.coherence,
                                        self.Hx_closed)]
-        return {"protocol": "impedance", "rms_mm": 1e3 * self.rms_m,
+        out = {"protocol": "impedance", "rms_mm": 1e3 * self.rms_m,
                 "band_hz": [float(b) for b in self.band_hz], "period_s": self.period_s,
                 "periods": self.periods, "seed": self.seed, "stimulus": self.stimulus,
                 "rate_hz": self.rate_hz, "dt_s": self.dt,
@@ -194,6 +200,9 @@ class ImpedanceResult:
                 "closed_form": "Hx(s) = ki (B s + kp)/(B s + kp + ki), Eq. (1) with x imposed",
                 "rows": rows, "fit": self.fit.to_dict(),
                 "nonlinearity": self.nonlinearity.to_dict()}
+        if self.lever_bandwidth_hz is not None:
+            out["lever_bandwidth_hz"] = self.lever_bandwidth_hz
+        return out
 
     def __repr__(self) -> str:
         f = np.asarray(self.frequency_hz, dtype=float)
@@ -237,7 +246,8 @@ def impedance(muscle: Muscle, *, rms_m: float, band_hz=(1.0, 100.0), duration_s:
               seed: int = 0, active: bool = False, rate_hz: float | None = None,
               period_s: float = PERIOD_S, dt: float = DEFAULT_DT,
               integrator: str = "implicitfast",
-              nonlinearity: Nonlinearity | None = None) -> ImpedanceResult:
+              nonlinearity: Nonlinearity | None = None,
+              lever_bandwidth_hz: float | None = None) -> ImpedanceResult:
     """The muscle's dynamic stiffness from a small multisine length perturbation.
 
     Parameters
@@ -263,6 +273,9 @@ def impedance(muscle: Muscle, *, rms_m: float, band_hz=(1.0, 100.0), duration_s:
     nonlinearity : Nonlinearity, optional
         The muscle's variants (friction refused); the rms is checked against a
         polynomial's sign-preserving range before work.
+    lever_bandwidth_hz : float, optional
+        The lever's servo bandwidth f_c, Hz (0 < f_c <= 1/(10 dt);
+        :mod:`rig.protocols.lever_servo`); default None, the ideal lever.
 
     Returns
     -------
@@ -272,6 +285,7 @@ def impedance(muscle: Muscle, *, rms_m: float, band_hz=(1.0, 100.0), duration_s:
         raise TypeError(f"muscle = {muscle!r} is not a Muscle (rig.preset(...) or rig.Muscle(...))")
     nl = LINEAR if nonlinearity is None else nonlinearity
     dt = check_dt(dt)
+    bw = check_bandwidth(lever_bandwidth_hz, dt)
     rms = check_range("rms_m", rms_m, "m")
     from rig.model.lever import LEVER_RANGE_M
     if 3.0 * math.sqrt(2.0) * rms > LEVER_RANGE_M:
@@ -296,8 +310,10 @@ def impedance(muscle: Muscle, *, rms_m: float, band_hz=(1.0, 100.0), duration_s:
     n = (periods + settle) * per
     x = multisine(rms, bins, P, n, dt, s)
     variants = check_variants(muscle, nonlinearity, x, stim, dt,
-                              program=(("rms_m",), f"rms_m = {rms:g} m"))
-    run = run_lever(muscle, x, stim, dt=dt, integrator=integrator, nonlinearity=variants)
+                              program=(("rms_m",), f"rms_m = {rms:g} m"),
+                              lever_bandwidth_hz=bw)
+    run = run_lever(muscle, x, stim, dt=dt, integrator=integrator, nonlinearity=variants,
+                    lever_bandwidth_hz=bw)
     keep = slice(settle * per, n)                        # the settling periods are discarded
     fr = estimate_frequency_response(run.x_m[keep], run.force_N[keep], 1.0 / dt, segment_s=P,
                                      overlap=0.0, window="boxcar")
@@ -314,4 +330,4 @@ def impedance(muscle: Muscle, *, rms_m: float, band_hz=(1.0, 100.0), duration_s:
                            period_s=P, periods=periods, settling_periods=settle,
                            band_hz=tuple(float(b) for b in band_hz), stimulus=kind,
                            rate_hz=rate, seed=s, dt=dt, run=run, nonlinearity=nl,
-                           muscle=muscle)
+                           muscle=muscle, lever_bandwidth_hz=bw)

@@ -17,6 +17,13 @@ force of :func:`rig.theory.lever.force_imposed` (x2 = F/ki, x1 = x - x2,
 x1' by differences), as the other commands check it with
 rig.theory.reference.linear_ranges. After the run the same check on what was
 reached (DivergenceError), as rig.engines.base does.
+
+``lever_bandwidth_hz`` (None: the ideal lever, today's runs bit for bit) puts
+the lever's servo (:mod:`rig.protocols.lever_servo`) between the command and
+the muscle: the program is filtered on the step grid first, the muscle runs
+on the filtered length, and the result's ``x_m`` is that length (the lab's
+measured length) while ``x_command_m`` keeps the command. The variants'
+ranges are checked on the filtered length too.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ from rig.errors import ParameterError
 from rig.model.builder import DEFAULT_DT, check_dt
 from rig.model.nonlinearity import Nonlinearity
 from rig.model.params import Muscle
+from rig.protocols.lever_servo import follow_command
 from rig.theory.lever import force_imposed
 
 __all__ = ["linear_lever_ranges", "check_variants", "run_lever"]
@@ -52,11 +60,14 @@ def linear_lever_ranges(muscle: Muscle, x_m: np.ndarray, stimulus_times_s, dt: f
 
 
 def check_variants(muscle: Muscle, nonlinearity: Nonlinearity | None, x_m: np.ndarray,
-                   stimulus_times_s, dt: float, *, program: tuple = ()) -> Nonlinearity | None:
+                   stimulus_times_s, dt: float, *, program: tuple = (),
+                   lever_bandwidth_hz: float | None = None) -> Nonlinearity | None:
     """Refuse variants the lever cannot run, before work (ParameterError).
 
-    ``program`` names the arguments that set the length (e.g. ``("amplitude_m",)``)
-    and their text (``"amplitude_m = 0.002 m"``) as ``(names, text)``, so that a
+    ``x_m`` is the commanded program; with ``lever_bandwidth_hz`` (Hz) the
+    ranges are those of the length the servo gives the muscle. ``program``
+    names the arguments that set the length (e.g. ``("amplitude_m",)``) and
+    their text (``"amplitude_m = 0.002 m"``) as ``(names, text)``, so that a
     sign loss names what to change. Returns the variants (None when linear).
     """
     if nonlinearity is None:
@@ -71,7 +82,8 @@ def check_variants(muscle: Muscle, nonlinearity: Nonlinearity | None, x_m: np.nd
         raise ParameterError("friction is the load pulley's Coulomb friction; the lever holds "
                              "the muscle's length itself and has no pulley; allowed: friction 0 "
                              "under the lever", arguments=("friction",))
-    ranges = linear_lever_ranges(muscle, x_m, stimulus_times_s, dt)
+    seen = follow_command(x_m, dt, lever_bandwidth_hz) if lever_bandwidth_hz else x_m
+    ranges = linear_lever_ranges(muscle, seen, stimulus_times_s, dt)
     try:
         nonlinearity.check_ranges(muscle, ranges, before_run=True)
     except ParameterError as exc:
@@ -83,14 +95,25 @@ def check_variants(muscle: Muscle, nonlinearity: Nonlinearity | None, x_m: np.nd
 
 def run_lever(muscle: Muscle, x_m, stimulus_times_s=(), *, dt: float = DEFAULT_DT,
               duration_s: float | None = None, integrator: str = "implicitfast",
-              nonlinearity: Nonlinearity | None = None) -> LengthProgramResult:
+              nonlinearity: Nonlinearity | None = None,
+              lever_bandwidth_hz: float | None = None) -> LengthProgramResult:
     """Run a length program, with the variants when there are any.
 
     Parameters and result as :func:`rig.engines.lever.run_length_program`;
     ``nonlinearity`` must have passed :func:`check_variants` (the caller names
     its own arguments in that check). The force of a ki2/ki3 series spring is
-    its own law (Nonlinearity.series_force), not ki*x2.
+    its own law (Nonlinearity.series_force), not ki*x2. ``lever_bandwidth_hz``
+    (Hz, 0 < f_c <= 1/(10 dt); None the ideal lever): the lever's servo,
+    :func:`rig.protocols.lever_servo.follow_command`; then ``x_m`` is the
+    length the muscle saw and ``x_command_m`` the command.
     """
+    if lever_bandwidth_hz is not None:
+        dt = check_dt(dt)
+        cmd = program_steps(x_m, dt, duration_s)
+        seen = follow_command(cmd, dt, lever_bandwidth_hz)
+        res = run_lever(muscle, seen, stimulus_times_s, dt=dt, integrator=integrator,
+                        nonlinearity=nonlinearity)
+        return replace(res, x_command_m=cmd)
     if nonlinearity is None or nonlinearity.is_linear:
         return run_length_program(muscle, x_m, stimulus_times_s, dt, duration_s, integrator)
     import mujoco

@@ -10,6 +10,9 @@ Recording with the work loop's layout: ``x_m`` the imposed (or, in force mode,
 measured) length change, m; ``g_N = f_N`` the muscle's force at the lever, N;
 ``x1_m``, ``active_N``, ``stimulus_counts``; and the program in
 ``meta["lever"]`` (SI: m/s, N, s, Hz; the impedance's ``rms_mm`` as its JSON).
+With a lever bandwidth (:mod:`rig.protocols.lever_servo`) ``x_m`` is the
+length the muscle saw (the lab's measured length, AI0) and
+``meta["lever"]["lever_bandwidth_hz"]`` says so; the command is the program.
 Nothing is computed: the arrays are the run's own. ``rig protocol`` writes
 them (rig.output.protocol_recordings names the files).
 """
@@ -65,12 +68,15 @@ def lever_recording(run, *, time_s, x_m, x1_m, force_N, active_N, counts, stimul
                      muscle=muscle, load=Load.isometric(), meta=meta)
 
 
-def _length_run(run, muscle, nl, name: str, program: dict) -> Recording:
+def _length_run(run, muscle, nl, name: str, program: dict, bandwidth_hz=None) -> Recording:
+    lever = {"mode": "length", "program": program}
+    if bandwidth_hz is not None:          # x_m is then the length the muscle saw
+        lever["lever_bandwidth_hz"] = bandwidth_hz
     return lever_recording(run, time_s=run.time_s, x_m=run.x_m, x1_m=run.x1_m,
                            force_N=run.force_N, active_N=run.active_N,
                            counts=run.stimulus_counts, stimulus_times_s=run.stimulus_times_s,
                            masses=run.masses, muscle=muscle, nonlinearity=nl, name=name,
-                           lever={"mode": "length", "program": program})
+                           lever=lever)
 
 
 def ramp_recordings(res) -> tuple:
@@ -80,7 +86,8 @@ def ramp_recordings(res) -> tuple:
         program = {"protocol": "isovelocity", "velocity_m_per_s": float(v),
                    "rate_hz": res.rate_hz, "train_duration_s": res.train_duration_s,
                    "crossing_time_s": res.crossing_time_s, "ramp_start_s": res.ramp_start_s}
-        out.append(_length_run(run, res.muscle, res.nonlinearity, "isovelocity", program))
+        out.append(_length_run(run, res.muscle, res.nonlinearity, "isovelocity", program,
+                               res.lever_bandwidth_hz))
     return tuple(out)
 
 
@@ -118,4 +125,5 @@ def impedance_recording(res) -> Recording:
                "band_hz": [float(b) for b in res.band_hz], "period_s": res.period_s,
                "periods": res.periods, "seed": res.seed, "stimulus": res.stimulus,
                "rate_hz": res.rate_hz}
-    return _length_run(res.run, res.muscle, res.nonlinearity, "impedance", program)
+    return _length_run(res.run, res.muscle, res.nonlinearity, "impedance", program,
+                       res.lever_bandwidth_hz)

@@ -37,6 +37,7 @@ from rig.model.params import Muscle
 from rig.protocols.ddf_program import sine_command, stimulus_channel
 from rig.protocols.lab_units import mm, mN
 from rig.protocols.lever_run import check_variants, run_lever
+from rig.protocols.lever_servo import check_bandwidth
 from rig.protocols.replay_program import ReplayProgram, replay_program
 from rig.theory.closed_form import alpha_isometric
 from rig.version import __version__
@@ -85,6 +86,9 @@ class ReplayResult:
     nonlinearity : Nonlinearity
     integrator : str
         MuJoCo integrator.
+    lever_bandwidth_hz : float or None
+        The lever's servo bandwidth, Hz (None: the ideal lever, ``length_m`` the
+        command itself; else the length the muscle saw, behind the command).
     """
 
     file: DdfFile
@@ -96,6 +100,7 @@ class ReplayResult:
     muscle: Muscle
     nonlinearity: Nonlinearity
     integrator: str
+    lever_bandwidth_hz: float | None = None
 
     @property
     def dt(self) -> float:
@@ -157,7 +162,10 @@ class ReplayResult:
                                       if k in nl.active) if not nl.is_linear else "none (linear)"),
             f"dt={self.dt:.6g} s ({self.program.steps_per_sample} steps a sample), integrator "
             f"{self.integrator}; length: change from L0 (the model starts at rest at L0); force: "
-            "the model's tension (no resting force)"])
+            "the model's tension (no resting force)",
+            *([] if self.lever_bandwidth_hz is None else [
+                f"lever: a critically damped servo of bandwidth {self.lever_bandwidth_hz:g} Hz "
+                "(-3 dB; a model): AI0 the length the muscle saw, AO0 the command"])])
 
     def to_ddf(self, path) -> Path:
         """Write the model's run as a ``.ddf`` with the file's own protocol array.
@@ -201,6 +209,8 @@ class ReplayResult:
                       "force_error_bound_of_peak": self.force_error_bound},
             "muscle_si": self.muscle.to_si(),
             "nonlinearity": self.nonlinearity.to_dict(),
+            **({} if self.lever_bandwidth_hz is None
+               else {"lever_bandwidth_hz": self.lever_bandwidth_hz}),
         }
 
     def __repr__(self) -> str:
@@ -220,7 +230,8 @@ class ReplayResult:
 
 
 def replay(source, muscle: Muscle, *, nonlinearity: Nonlinearity | None = None,
-           dt: float | None = None, integrator: str = "implicitfast") -> ReplayResult:
+           dt: float | None = None, integrator: str = "implicitfast",
+           lever_bandwidth_hz: float | None = None) -> ReplayResult:
     """Run a ``.ddf`` file's protocol on the virtual muscle, on the file's own samples.
 
     Parameters
@@ -235,6 +246,9 @@ def replay(source, muscle: Muscle, *, nonlinearity: Nonlinearity | None = None,
         Timestep, s, dividing 1 / fs (default the largest 1 / (m fs) <= 2e-5 s).
     integrator : {"implicitfast", "implicit"}
         MuJoCo integrator of the lever.
+    lever_bandwidth_hz : float, optional
+        The lever's servo bandwidth f_c, Hz (0 < f_c <= 1/(10 dt);
+        :mod:`rig.protocols.lever_servo`); default None, the ideal lever.
 
     Returns
     -------
@@ -255,11 +269,12 @@ def replay(source, muscle: Muscle, *, nonlinearity: Nonlinearity | None = None,
                              "rig.Muscle(...)", arguments=("muscle",))
     ddf = source if isinstance(source, DdfFile) else read_ddf(source)
     prog = replay_program(ddf, dt)
+    bw = check_bandwidth(lever_bandwidth_hz, prog.dt)
     name = ddf.path.name
     nl = check_variants(muscle, nonlinearity, prog.x_m, prog.stimulus_times_s, prog.dt,
-                        program=(("source",), f"the program of {name}"))
+                        program=(("source",), f"the program of {name}"), lever_bandwidth_hz=bw)
     res = run_lever(muscle, prog.x_m, prog.stimulus_times_s, dt=prog.dt,
-                    integrator=integrator, nonlinearity=nl)
+                    integrator=integrator, nonlinearity=nl, lever_bandwidth_hz=bw)
     m = prog.steps_per_sample
     counts = res.stimulus_counts[::m].astype(np.int64)
     if int(counts.sum()) != int(res.stimulus_counts.sum()):       # every pulse is on a sample
@@ -269,5 +284,6 @@ def replay(source, muscle: Muscle, *, nonlinearity: Nonlinearity | None = None,
                         time_s=np.arange(ddf.n_samples) / prog.sample_frequency_hz,
                         length_m=res.x_m[::m].copy(), force_N=res.force_N[::m].copy(),
                         stimulus_counts=counts, muscle=muscle,
-                        nonlinearity=LINEAR if nl is None else nl, integrator=res.integrator)
+                        nonlinearity=LINEAR if nl is None else nl, integrator=res.integrator,
+                        lever_bandwidth_hz=bw)
 

@@ -50,8 +50,9 @@ from rig.model.nonlinearity import LINEAR, Nonlinearity
 from rig.model.params import Load, Muscle
 from rig.protocols.lab_units import mm, mN
 from rig.protocols.lever_run import check_variants, run_lever
+from rig.protocols.lever_servo import check_bandwidth
 from rig.protocols.trains import cycle_offsets, cycle_train
-from rig.theory.lever import force_sine, trace_cycle_works
+from rig.theory.lever import force_imposed, force_sine, trace_cycle_works
 from rig.version import __version__
 
 __all__ = ["WorkLoopResult", "workloop"]
@@ -84,6 +85,9 @@ class WorkLoopResult:
     nonlinearity : Nonlinearity
     dt : float
         Timestep, s.
+    lever_bandwidth_hz : float or None
+        The lever's servo bandwidth, Hz (None: the ideal lever; then ``x_m``
+        is the command itself, else the length the muscle saw).
     """
 
     time_s: np.ndarray
@@ -101,6 +105,7 @@ class WorkLoopResult:
     muscle: Muscle
     nonlinearity: Nonlinearity
     dt: float
+    lever_bandwidth_hz: float | None = None
 
     @property
     def cycles(self) -> int:
@@ -161,10 +166,16 @@ class WorkLoopResult:
             "nonlinearity": self.nonlinearity.to_dict(),
             "reference": None,
         }
+        if self.lever_bandwidth_hz is not None:
+            out["lever_bandwidth_hz"] = self.lever_bandwidth_hz
         if self.reference_work_J is not None:
             out["reference"] = {
                 "what": "the linear muscle's exact force for this sine and train "
-                        "(rig.theory.lever.force_sine), integrated the same way",
+                        "(rig.theory.lever.force_sine), integrated the same way"
+                        if self.lever_bandwidth_hz is None else
+                        "the linear muscle's exact force for the length the lever gave it "
+                        "and this train (rig.theory.lever.force_imposed), integrated the "
+                        "same way",
                 "cycles": [{"cycle": n + 1, "work_J": float(w)}
                            for n, w in enumerate(self.reference_work_J)],
                 "max_rel_difference": self.max_rel_difference}
@@ -215,7 +226,8 @@ def workloop(muscle: Muscle, *, cycle_frequency_hz: float, amplitude_m: float, c
              stim_offset_s: float | None = None, phase_pct: float | None = None,
              stim_rate_hz: float | None = None, pulses: int = 0, t0_s: float = 0.0, dt: float = DEFAULT_DT,
              integrator: str = "implicitfast",
-             nonlinearity: Nonlinearity | None = None) -> WorkLoopResult:
+             nonlinearity: Nonlinearity | None = None,
+             lever_bandwidth_hz: float | None = None) -> WorkLoopResult:
     """Run a work loop on the lever and measure the work of each cycle.
 
     Parameters
@@ -244,6 +256,12 @@ def workloop(muscle: Muscle, *, cycle_frequency_hz: float, amplitude_m: float, c
         MuJoCo integrator of the lever.
     nonlinearity : Nonlinearity, optional
         The muscle's variants (friction refused); then no reference.
+    lever_bandwidth_hz : float, optional
+        The lever's servo bandwidth f_c, Hz (0 < f_c <= 1/(10 dt);
+        :mod:`rig.protocols.lever_servo`); default None, the ideal lever. The
+        work is -sum F dx on the length the muscle saw (the lab's measured
+        length); the reference is then :func:`rig.theory.lever.force_imposed`
+        on that length.
 
     Returns
     -------
@@ -259,6 +277,7 @@ def workloop(muscle: Muscle, *, cycle_frequency_hz: float, amplitude_m: float, c
         The run diverged, or a variant lost its sign in the run.
     """
     dt = check_dt(dt)
+    bw = check_bandwidth(lever_bandwidth_hz, dt)
     f = check_range("cycle_frequency_hz", cycle_frequency_hz, "Hz")
     A = check_range("amplitude_m", amplitude_m, "m")
     if A > LEVER_RANGE_M:
@@ -278,33 +297,46 @@ def workloop(muscle: Muscle, *, cycle_frequency_hz: float, amplitude_m: float, c
     w = 2.0 * math.pi * f
     x = np.where(t >= t0, A * np.sin(w * (t - t0)), 0.0)
     nl = check_variants(muscle, nonlinearity, x, stim, dt,
-                        program=(("amplitude_m",), f"amplitude_m = {A:g} m"))
-    res = run_lever(muscle, x, stim, dt=dt, integrator=integrator, nonlinearity=nl)
+                        program=(("amplitude_m",), f"amplitude_m = {A:g} m"),
+                        lever_bandwidth_hz=bw)
+    res = run_lever(muscle, x, stim, dt=dt, integrator=integrator, nonlinearity=nl,
+                    lever_bandwidth_hz=bw)
     works = trace_cycle_works(res.time_s, res.x_m, res.force_N, f, t0)
     ref = None
-    if nl is None:
+    if nl is None and bw is not None:
+        exact = force_imposed(muscle, res.time_s, res.x_m, stim)
+        ref = trace_cycle_works(res.time_s, res.x_m, exact, f, t0)
+    elif nl is None:
         exact = force_sine(muscle, A, f, res.time_s, t0, stimulus_times_s=stim)
         ref = trace_cycle_works(res.time_s, res.x_m, exact, f, t0)
     rec = _recording(res, muscle, nl or LINEAR, {
         "protocol": "workloop", "cycle_frequency_hz": f, "amplitude_m": A, "t0_s": t0,
         "cycles": n_cycles, "stim_offsets_s": offsets.tolist(), "stim_rate_hz": rate,
-        "pulses": int(offsets.size)})
+        "pulses": int(offsets.size)}, bw)
     return WorkLoopResult(time_s=res.time_s, x_m=res.x_m, force_N=res.force_N,
                           stimulus_times_s=stim, work_J=works, reference_work_J=ref,
                           cycle_frequency_hz=f, amplitude_m=A, t0_s=t0, offsets_s=offsets,
                           stim_rate_hz=rate, recording=rec, muscle=muscle,
-                          nonlinearity=nl or LINEAR, dt=dt)
+                          nonlinearity=nl or LINEAR, dt=dt, lever_bandwidth_hz=bw)
 
 
-def _recording(res, muscle: Muscle, nl: Nonlinearity, program: dict) -> Recording:
-    """The lever run as a Recording (length, force, stimuli; the program in the metadata)."""
+def _recording(res, muscle: Muscle, nl: Nonlinearity, program: dict,
+               bandwidth_hz: float | None = None) -> Recording:
+    """The lever run as a Recording (length, force, stimuli; the program in the metadata).
+
+    ``x_m`` is the length the muscle saw; with a servo bandwidth (Hz) it goes to
+    ``meta["lever"]["lever_bandwidth_hz"]`` (the command is the program).
+    """
+    lever = {"mode": "length", "program": program}
+    if bandwidth_hz is not None:
+        lever["lever_bandwidth_hz"] = bandwidth_hz
     meta = {"format_version": RECORDING_FORMAT_VERSION, "engine": "mujoco-lever",
             "name": program["protocol"], "dt_s": res.dt, "integrator": res.integrator,
             "mujoco_version": mujoco.__version__, "rig_version": __version__, "seed": None,
             "stimulus": f"{res.stimulus_times_s.size} pulses (protocol train)",
             "stimulus_kind": "custom", "rate_hz": None, "node_mass_m1_kg": res.masses.m1,
             "node_mass_m2_kg": None, "average_steps": 1, "sample_interval_s": res.dt,
-            "nonlinearity": nl.to_dict(), "lever": {"mode": "length", "program": program}}
+            "nonlinearity": nl.to_dict(), "lever": lever}
     return Recording(time_s=res.time_s, g_N=res.force_N, f_N=res.force_N, x_m=res.x_m,
                      x1_m=res.x1_m, active_N=res.active_N, stimulus_counts=res.stimulus_counts,
                      stimulus_times_s=res.stimulus_times_s, muscle=muscle,
