@@ -70,6 +70,7 @@ def register(sub) -> None:
         o.add_muscle_options(q)
         _ADD[name](q)
         _add_output(q, isometric=name in ("tetanus", "force-frequency"))
+        po.add_lever_bandwidth(q)       # on every NAME: refused, with why, where it cannot act
         q.add_argument("--from", dest="from_after_name", default=None, help=argparse.SUPPRESS)
         q.set_defaults(func=run, protocol_parser=q)
 
@@ -188,6 +189,9 @@ def library_kwargs(args) -> dict:
     library_function(name)                    # refused at once where it is not built
     nl = o.nonlinearity_from_args(args)
     kw = {"muscle": o.muscle_from_args(args), "nonlinearity": None if nl.is_linear else nl}
+    bandwidth = po.lever_bandwidth_hz(args, name)
+    if bandwidth is not None:
+        kw["lever_bandwidth_hz"] = bandwidth
     own = {"workloop": _workloop_kwargs,
            "tetanus": lambda a: _isometric_kwargs(a, rates=False),
            "force-frequency": lambda a: _isometric_kwargs(a, rates=True),

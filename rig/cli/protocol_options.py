@@ -46,7 +46,17 @@ PYTHON_FLAGS = {
     "ramp_start_s": ("--ramp-start",), "forces_N": ("--forces",), "fractions": ("--forces",),
     "release_time_s": ("--release-time",), "lever_inertia_kg": ("--lever-inertia",),
     "rms_m": ("--rms",), "band_hz": ("--band",), "seed": ("--seed",), "active": ("--active",),
-    "period_s": ("--period",),
+    "period_s": ("--period",), "lever_bandwidth_hz": ("--lever-bandwidth",),
+}
+
+#: The protocols where the lever's bandwidth has nothing to act on, and why.
+NO_BANDWIDTH = {
+    "tetanus": "it runs on the isometric model (x held at 0 exactly): a servo holding a "
+               "constant length gives that length, so the option would change nothing",
+    "force-frequency": "it runs on the isometric model (x held at 0 exactly): a servo holding "
+                       "a constant length gives that length, so the option would change nothing",
+    "isotonic": "it holds a constant length, then switches the lever to force control, whose "
+                "own dynamics are its inertia (--lever-inertia), not a length servo's bandwidth",
 }
 
 #: A number and what follows it (the unit), as typed.
@@ -87,6 +97,31 @@ def quantity(option: str, text: str, kind: str, *, zero: bool = False) -> float:
     v = parse_quantity(text, kind, name=option)
     return _positive(option, str(text), v, {"rate": "Hz", "time": "s",
                                              "velocity": "mm/s"}.get(kind, kind), zero=zero)
+
+
+def add_lever_bandwidth(g) -> None:
+    """``--lever-bandwidth HZ`` on a group (length-mode protocols and ``--from``)."""
+    g.add_argument("--lever-bandwidth", default=None, metavar="HZ",
+                   help="the lever's servo bandwidth f_c (-3 dB) in length mode, Hz: a "
+                        "critically damped follower of the commanded length (a model; "
+                        "<= 1/(10 dt)); default: the ideal lever, exact tracking")
+
+
+def lever_bandwidth_hz(args, name: str | None = None):
+    """``--lever-bandwidth`` in Hz (None when left out), refused where it does not apply.
+
+    ``name``: the protocol (``rig protocol NAME``; None for ``--from``). Its
+    range against the step (<= 1/(10 dt)) is the library's
+    (:func:`rig.protocols.lever_servo.check_bandwidth`).
+    """
+    text = getattr(args, "lever_bandwidth", None)
+    if text is None:
+        return None
+    if name in NO_BANDWIDTH:
+        raise ParameterError(f"--lever-bandwidth = {str(text)!r} (Hz) does not apply to rig "
+                             f"protocol {name}: {NO_BANDWIDTH[name]}; allowed: leave it out, or "
+                             "use it with workloop, isovelocity, impedance or --from")
+    return quantity("--lever-bandwidth", text, "rate")
 
 
 def percent(option: str, text: str) -> float:
@@ -228,6 +263,7 @@ def add_from(p) -> None:
     h.add_argument("--out", metavar="DIR",
                    help="write replay.ddf, protocol.json and protocol.png here")
     h.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_lever_bandwidth(h)
     for a in p._actions[first:]:
         if a.option_strings and a.dest != "help":
             w = _Typed(a.option_strings, a.dest, nargs=0 if a.nargs == 0 else None,
@@ -243,4 +279,4 @@ def replay_kwargs(args) -> dict:
     nl = o.nonlinearity_from_args(args)
     return {"muscle": o.muscle_from_args(args), "nonlinearity": None if nl.is_linear else nl,
             "dt": None if args.dt is None else o.DT.parse(args.dt),
-            "integrator": args.integrator}
+            "integrator": args.integrator, "lever_bandwidth_hz": lever_bandwidth_hz(args)}

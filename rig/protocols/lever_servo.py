@@ -86,8 +86,9 @@ def check_bandwidth(bandwidth_hz, dt: float, *, argument: str = "lever_bandwidth
     if not (math.isfinite(f) and 0.0 < f <= top * (1.0 + 1e-12)):
         raise ParameterError(
             f"{argument} = {bandwidth_hz!r} Hz is out of range at dt = {dt:g} s; allowed: > 0 "
-            f"and <= 1/({SERVO_STEPS} dt) = {top:g} Hz (a faster lever rises within a few "
-            "steps, which the step cannot resolve: leave it out for the ideal lever)",
+            f"and <= {top:g} Hz (at least {SERVO_STEPS} steps in a period of the bandwidth; a "
+            "faster lever rises within a few steps, which the step cannot resolve: leave it "
+            "out for the ideal lever)",
             arguments=(argument,))
     return f
 
