@@ -10,10 +10,12 @@ critically damped second-order low-pass,
     L(s) = w0**2 / (s + w0)**2,   w0 = 2 pi f_c / sqrt(sqrt(2) - 1),
 
 so that |L(i 2 pi f_c)| = 1/sqrt(2) (-3 dB at f_c). Why this shape: an Aurora
-300-series lever's step response (its manual's "step response time", 1 % to
-99 %) is a rise without overshoot when tuned, which a critically damped pair
-of poles gives with one parameter; its low-frequency lag is 2/w0 (arg L(i w)
-= -2 atan(w/w0)), about 0.205/f_c s.
+300-series lever, tuned, answers a length step with a rise and no overshoot
+(its makers quote a step response time), which a critically damped pair of
+poles gives with one parameter; its low-frequency lag is 2/w0 (arg L(i w) =
+-2 atan(w/w0)), about 0.205/f_c s. It reproduces the lag of workloopR's file
+(1.745 ms at 28 Hz: f_c = 116.5 Hz) but not its gain (the file's AI0 reads
+0.39 % above AO0, the model 2.3 % below): docs/lever.md.
 
 On the step grid the filter is applied exactly: scipy.signal.cont2discrete's
 first-order hold (``method="foh"``), the discrete-time solution of the

@@ -229,3 +229,28 @@ def test_a_replay_on_a_slow_lever_writes_the_seen_length_on_AI0_and_the_command_
     out = read_ddf(res.to_ddf(tmp_path / "replay.ddf"))
     lag = np.max(np.abs(out.length_m - res.commanded_length_m))
     assert lag > 0.1e-3                          # the seen length trails the command
+
+
+def test_the_variants_run_on_the_seen_length():
+    from rig.model.nonlinearity import Nonlinearity
+    nl = Nonlinearity(ki3=1e9)                      # a stiffening series spring (N/m^3)
+    t = np.arange(3000) * DT
+    x = 1e-3 * np.sin(2 * math.pi * 28 * t)
+    res = run_lever(PLANTARIS, x, [0.01], dt=DT, nonlinearity=nl, lever_bandwidth_hz=200.0)
+    seen = run_lever(PLANTARIS, follow_command(x, DT, 200.0), [0.01], dt=DT, nonlinearity=nl)
+    assert np.array_equal(res.force_N, seen.force_N)     # the same run: bit for bit
+    assert np.array_equal(res.x_command_m, x)
+
+
+@pytest.mark.slow
+def test_the_impedance_is_still_Hx_on_the_seen_length():
+    from rig.protocols.impedance import impedance
+    ideal = impedance(PLANTARIS, rms_m=5e-5, duration_s=2.0)
+    slow = impedance(PLANTARIS, rms_m=5e-5, duration_s=2.0, lever_bandwidth_hz=200.0)
+    assert slow.to_dict()["lever_bandwidth_hz"] == 200.0
+    # H = F/X on the length the muscle saw: the step's own map, whatever the servo did to X
+    # (periodic steady state; the servo's transient is gone within the settling period)
+    assert np.allclose(slow.H, ideal.H, rtol=1e-9, atol=0)
+    seen = slow.recording.x_m[slow.settling_periods * int(round(1.0 / DT)):]
+    cmd = slow.run.x_command_m[slow.settling_periods * int(round(1.0 / DT)):]
+    assert np.std(seen) < np.std(cmd)                    # the servo did cut the perturbation
