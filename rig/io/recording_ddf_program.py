@@ -66,7 +66,10 @@ class DdfProgram:
     comments : tuple of str
         One line each, ``rig: ...``.
     commanded_length : bool
-        Whether ``x_m`` is the lever's command (length mode: AO0 carries it).
+        Whether ``x_m`` is the lever's command (length mode on the ideal lever:
+        AO0 carries it). With a lever bandwidth (``lever_bandwidth_hz`` in the
+        lever meta) ``x_m`` is the length the muscle saw, not the command: AO0
+        is left unused and a comment says the command is the program in rig-meta.
     """
 
     actions: tuple
@@ -226,9 +229,14 @@ def recording_program(meta: dict, columns: dict) -> DdfProgram:
     mode = _mode_comment(meta, lever, program, fs)
     if mode:
         comments.append(mode)
+    if lever is not None and lever.get("lever_bandwidth_hz") is not None:
+        comments.append(f"rig: the lever follows its command through a "
+                        f"{float(lever['lever_bandwidth_hz']):g} Hz servo; AI0 is the length "
+                        "the muscle saw, the command is the program in rig-meta (AO0 unused)")
     _check_printed(actions, fs)
     return DdfProgram(tuple(actions), tuple(comments),
-                      commanded_length=lever is not None and lever.get("mode") == "length")
+                      commanded_length=(lever is not None and lever.get("mode") == "length"
+                                        and lever.get("lever_bandwidth_hz") is None))
 
 
 def _check_printed(actions, fs: float) -> None:

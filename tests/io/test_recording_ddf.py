@@ -363,3 +363,19 @@ def test_no_comment_line_holds_protocol_for_workloopr_s_search(tmp_path):
     first = next(i for i, ln in enumerate(lines) if "Protocol" in ln)
     assert lines[first] == "Protocol Array:" and lines[first - 1] == ""
     assert Recording.load(p).meta["name"] == "Protocol 7"
+
+
+def test_a_lagging_lever_does_not_write_the_seen_length_as_its_command(tmp_path):
+    """With a lever bandwidth x_m is the length the muscle saw, not the command: AO0 (the
+    command's channel) stays unused and a comment says where the command is."""
+    import rig
+    from rig.io.ddf import read_ddf
+    from rig.protocols import workloop
+    res = workloop(rig.preset("plantaris"), cycle_frequency_hz=28.0, amplitude_m=1e-3,
+                   cycles=2, lever_bandwidth_hz=500.0)
+    d = read_ddf(res.recording.save(tmp_path / "lag.ddf"))
+    assert d.commanded_length_m is None
+    assert any("500 Hz servo" in line for line in d.comments.splitlines())
+    ideal = workloop(rig.preset("plantaris"), cycle_frequency_hz=28.0, amplitude_m=1e-3,
+                     cycles=2)
+    assert read_ddf(ideal.recording.save(tmp_path / "ideal.ddf")).commanded_length_m is not None
