@@ -146,6 +146,7 @@ def test_a_quadratic_drift_fitted_as_a_ramp_does_not_fit():
 
 # --------------------------------------------------------------------------- lack of fit
 
+@pytest.mark.slow
 def test_good_records_fit():
     res = identify(plantaris_pair(), nthread=1)
     d = res.to_dict()["diagnostics"]

@@ -175,6 +175,7 @@ def test_agrees_with_the_time_method_on_a_rig_recording():
         assert lo <= time.parameters[n].value <= hi, n
 
 
+@pytest.mark.slow
 def test_two_recordings_one_preparation():
     """A passive length record and a held-length twitch record: all five, shared."""
     m = preset("plantaris")
