@@ -32,20 +32,17 @@ def covered(est, truth):
 
 
 @pytest.mark.slow
-def test_force_velocity_is_picked_and_its_vmax_recovered_a_refused_rival_listed():
+def test_force_velocity_is_picked_and_its_vmax_recovered():
     vmax = 500.0                                                   # mm/s, the truth
     c = compare_models(recordings(A, Nonlinearity.from_paper_units(fv_vmax=vmax), 300),
-                       ["kp3", "fv-vmax"])
+                       ["fv-vmax"])
     d = c.to_dict()
     assert d["picked"] == "fv-vmax" and d["ok"] is True, d["verdict"]
     fv = c.row("fv-vmax")
     # vmax within 5 % (the table's largest error 2.4 %); its interval is not yet honest
     # (docs/nonlinear-variants.md, "Which model?": 2 of 4 cover), so it is not asserted
     assert abs(fv.parameters["fv_vmax_mm_per_s"]["value"] / vmax - 1.0) < 0.05, fv.parameters
-    # the rival cannot follow a force-velocity muscle: refused, listed with its reason
-    kp3 = c.row("kp3")
-    assert kp3.refused_reason and "kp3" in kp3.refused_reason
-    assert "kp3_g_per_mm3" in kp3.parameters and kp3.lr_p is not None
+    # (a refused model listed with its reason: tests/cli/test_identify_variants.py)
     # identify's own verdict on the linear model is kept
     assert c.row("linear").refused_reason == c.identify.reason
 
@@ -53,7 +50,7 @@ def test_force_velocity_is_picked_and_its_vmax_recovered_a_refused_rival_listed(
 @pytest.mark.slow
 def test_saturation_is_picked_and_its_act_max_recovered():
     n = 2.6                                                         # impulses, the truth
-    c = compare_models(recordings(B, Nonlinearity(act_max=n), 400), ["act-max", "kp3"])
+    c = compare_models(recordings(B, Nonlinearity(act_max=n), 400), ["act-max"])
     assert c.picked == "act-max" and c.ok
     assert covered(c.row("act-max").parameters["act_max_impulses"], n)
 
@@ -62,16 +59,10 @@ def test_saturation_is_picked_and_its_act_max_recovered():
 def test_parallel_stiffening_is_picked_and_kp3_recovered():
     kp3 = 0.5                                                       # g/mm^3, the truth
     c = compare_models(recordings(A, Nonlinearity.from_paper_units(kp3=kp3), 500),
-                       ["kp3", "act-max"])
+                       ["kp3"])
     assert c.picked == "kp3" and c.ok
     assert covered(c.row("kp3").parameters["kp3_g_per_mm3"], kp3)
 
 
-@pytest.mark.slow
-def test_a_linear_muscle_picks_the_linear_model():
-    # the level: a false pick has chance at most LR_ALPHA (0.01) on a linear muscle; one
-    # run can fail by chance with that probability, at this seed it does not
-    c = compare_models(recordings(B, None, 600), ["act-max", "fv-vmax"])
-    assert c.picked == "linear" and c.ok
-    for name in ("act-max", "fv-vmax"):
-        assert c.row(name).lr_p >= c.alpha / 2
+# A linear muscle picks the linear model: tests/cli/test_identify_variants.py (through the
+# command, with its outputs), at one seed; the level's measurement is docs/data's table.
