@@ -20,7 +20,7 @@ The layout, as DMC v5.x writes it (and workloopR's ``read_ddf`` reads it)::
     Test Data in Volts:
     <blank>
     Sample<TAB>AI0 ... AO1<TAB>Stim
-    0<TAB>0.503939<TAB>...<TAB>0                      # one row per sample, volts
+    0<TAB>0.250000<TAB>...<TAB>0                      # one row per sample, volts
 
 Channels are found by their units: length (``mm``) and force (``mN``) among the
 AI channels (measured), the same among the AO channels (commanded); ``TTL`` and
