@@ -70,7 +70,7 @@ from rig.model.lever import (
     build_lever_spec,
     check_lever_inertia,
 )
-from rig.model.nonlinearity import Nonlinearity
+from rig.model.nonlinearity import Nonlinearity, variants_or_none
 from rig.model.params import Load, Muscle
 from rig.model.stimulus import StimulusTrain
 
@@ -304,13 +304,8 @@ def check_isotonic_variants(nonlinearity: Nonlinearity | None) -> Nonlinearity |
     ParameterError
         Not a Nonlinearity, or a polynomial spring/dashpot or friction (named).
     """
+    nonlinearity = variants_or_none(nonlinearity)
     if nonlinearity is None:
-        return None
-    if not isinstance(nonlinearity, Nonlinearity):
-        raise ParameterError(f"nonlinearity = {nonlinearity!r} is not a Nonlinearity; allowed: "
-                             "rig.model.nonlinearity.Nonlinearity(...) or None",
-                             arguments=("nonlinearity",))
-    if nonlinearity.is_linear:
         return None
     others = list(nonlinearity.polynomial) + (["friction"] if nonlinearity.friction else [])
     if others:

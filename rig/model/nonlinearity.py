@@ -366,6 +366,23 @@ class Nonlinearity:
 LINEAR = Nonlinearity()
 
 
+def variants_or_none(nonlinearity) -> "Nonlinearity | None":
+    """``nonlinearity`` checked: the Nonlinearity when it bends an element, else None.
+
+    Raises
+    ------
+    ParameterError
+        Neither None nor a :class:`Nonlinearity` (names ``nonlinearity``).
+    """
+    if nonlinearity is None:
+        return None
+    if not isinstance(nonlinearity, Nonlinearity):
+        raise ParameterError(f"nonlinearity = {nonlinearity!r} is not a Nonlinearity; allowed: "
+                             "rig.model.nonlinearity.Nonlinearity(...) or None",
+                             arguments=("nonlinearity",))
+    return None if nonlinearity.is_linear else nonlinearity
+
+
 def _clean(v: float):
     return None if isinstance(v, float) and math.isinf(v) else v
 

@@ -36,7 +36,7 @@ from rig.engines.base import logged_ranges
 from rig.engines.lever import LengthProgramResult, program_steps, run_length_program
 from rig.errors import ParameterError
 from rig.model.builder import DEFAULT_DT, check_dt
-from rig.model.nonlinearity import Nonlinearity
+from rig.model.nonlinearity import Nonlinearity, variants_or_none
 from rig.model.params import Muscle
 from rig.protocols.lever_servo import follow_command
 from rig.theory.lever import force_imposed
@@ -70,13 +70,8 @@ def check_variants(muscle: Muscle, nonlinearity: Nonlinearity | None, x_m: np.nd
     their text (``"amplitude_m = 0.002 m"``) as ``(names, text)``, so that a
     sign loss names what to change. Returns the variants (None when linear).
     """
+    nonlinearity = variants_or_none(nonlinearity)
     if nonlinearity is None:
-        return None
-    if not isinstance(nonlinearity, Nonlinearity):
-        raise ParameterError(f"nonlinearity = {nonlinearity!r} is not a Nonlinearity; allowed: "
-                             "rig.model.nonlinearity.Nonlinearity(...) or None",
-                             arguments=("nonlinearity",))
-    if nonlinearity.is_linear:
         return None
     if nonlinearity.friction:
         raise ParameterError("friction is the load pulley's Coulomb friction; the lever holds "
