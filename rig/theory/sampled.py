@@ -61,17 +61,19 @@ sub-steps of delay) times ``sub`` vectors ``expm(A theta_j) b``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from rig.errors import ParameterError
 from rig.model.params import Load, Muscle
+from rig.theory.stimulus_layout import StimulusLayout, boxcar_gain, stimulus_dft
 
 __all__ = [
     "ModelDFT",
     "StateSpace",
     "StimulusLayout",
+    "boxcar_gain",
     "model_dft",
     "muscle_state_space",
     "second_order_state_space",
@@ -238,96 +240,6 @@ def bin_w(bins: np.ndarray, n_samples: int) -> np.ndarray:
     return np.expm1(2j * np.pi * np.asarray(bins, dtype=float) / n_samples)
 
 
-@dataclass(eq=False)
-class StimulusLayout:
-    """Where a recording's stimuli fall relative to its samples.
-
-    Parameters
-    ----------
-    n_samples : int
-        Samples in the record, N.
-    interval_s : float
-        Sample interval, s.
-    sub : int
-        Stimulus sub-grid per sample interval (1: stimuli at sample times).
-    positions : numpy.ndarray of int
-        Stimulus times in sub-grid steps from sample 0 (repeats for several
-        stimuli at one time; may be negative or beyond the record).
-    offset_s : float
-        Time of sample n minus ``n * interval`` on the stimulus clock, s (a
-        rig sample is a block mean, represented by the block's centre).
-    block_steps : int
-        Steps averaged into one sample (a rig recording's ``average_steps``;
-        1: point samples). The block mean's DFT is the centre sample's times
-        the discrete boxcar's gain :func:`boxcar_gain` (0.4 % at 50 Hz for a
-        1 ms block), which the model applies.
-    """
-
-    n_samples: int
-    interval_s: float
-    sub: int
-    positions: np.ndarray
-    offset_s: float = 0.0
-    block_steps: int = 1
-    _cache: dict = field(default_factory=dict, repr=False)
-
-    def block_gain(self, bins: np.ndarray, n_total: int | None = None) -> np.ndarray | None:
-        """The boxcar gain at DFT ``bins`` of an ``n_total``-sample record (None: no block)."""
-        if self.block_steps <= 1:
-            return None
-        n_total = self.n_samples if n_total is None else n_total
-        f = np.asarray(bins, dtype=float) / (n_total * self.interval_s)
-        return boxcar_gain(f, self.block_steps, self.interval_s / self.block_steps)
-
-    @property
-    def step_s(self) -> float:
-        """Sub-grid step, s."""
-        return self.interval_s / self.sub
-
-    def split(self, delay_s: float) -> tuple[int, float]:
-        """Whole sub-steps D and fraction rho of ``(delay - offset)/step``."""
-        e = (delay_s - self.offset_s) / self.step_s
-        D = math.floor(e)
-        return D, e - D
-
-    def counts(self, D: int, n_total: int | None = None) -> np.ndarray:
-        """Stimulus counts per (sample, position), shape (n_total, sub)."""
-        n_total = self.n_samples if n_total is None else n_total
-        m = self.positions + D
-        n_i = np.floor_divide(m, self.sub)
-        j = m - n_i * self.sub
-        keep = (n_i >= 0) & (n_i < self.n_samples)
-        idx = n_i[keep] * self.sub + j[keep]
-        return np.bincount(idx, minlength=n_total * self.sub)[: n_total * self.sub].reshape(
-            n_total, self.sub).astype(float)
-
-    def group_dft(self, D: int, bins: np.ndarray) -> np.ndarray:
-        """``F[k, j] = sum over stimuli at position j of z_k^-n_i`` at ``bins`` (cached)."""
-        key = (D, bins.size, int(bins[0]) if bins.size else 0, int(bins[-1]) if bins.size else 0)
-        hit = self._cache.get(key)
-        if hit is None:
-            hit = np.fft.rfft(self.counts(D), axis=0)[bins]
-            if len(self._cache) >= 3:           # a delay step rarely crosses a sub-step
-                self._cache.pop(next(iter(self._cache)))
-            self._cache[key] = hit
-        return hit
-
-
-def stimulus_dft(layout: StimulusLayout, bins: np.ndarray) -> np.ndarray:
-    """``U(k) = sum_i exp(-2j pi f_k tau_i)`` of the stimuli, impulses.
-
-    ``tau_i`` is the stimulus time on the sample clock (zero delay, the
-    layout's sample offset removed); built from the cached per-position
-    DFTs of :class:`StimulusLayout`. The input of the local polynomial
-    estimate (:func:`rig.analysis.lpm.local_polynomial_response`).
-    """
-    D, rho = layout.split(0.0)
-    F = layout.group_dft(D, bins)
-    f = bins / (layout.n_samples * layout.interval_s)
-    j = np.arange(layout.sub)
-    return (F * np.exp(-2j * np.pi * np.outer(f, (j + rho) * layout.step_s))).sum(axis=1)
-
-
 def injection_vectors(ss: StateSpace, layout: StimulusLayout, rho: float) -> np.ndarray:
     """``expm(A theta_j) b`` for the ``sub`` positions j (rows).
 
@@ -367,18 +279,6 @@ class ModelDFT:
 
     forced: np.ndarray
     transient: np.ndarray
-
-
-def boxcar_gain(frequency_hz, steps: int, step_s: float) -> np.ndarray:
-    """Gain of the mean of ``steps`` samples ``step_s`` apart, about its centre (real).
-
-    ``sin(pi f W dt) / (W sin(pi f dt))``: the discrete boxcar's amplitude; its
-    phase, a delay of ``(W - 1) dt / 2``, is the centre offset of the layout.
-    """
-    x = np.pi * np.asarray(frequency_hz, dtype=float) * step_s
-    with np.errstate(invalid="ignore", divide="ignore"):
-        g = np.sin(steps * x) / (steps * np.sin(x))
-    return np.where(np.abs(x) < 1e-12, 1.0, g)
 
 
 def model_dft(ss: StateSpace, layout: StimulusLayout, delay_s: float,

@@ -163,3 +163,24 @@ def test_lpm_exact_on_a_record_not_at_rest():
     # corners near 2 and 4 Hz; it grows toward DC, where the transient is largest
     assert np.max(np.abs(sp.H[band] / H[band] - 1.0)) < 1e-4
     assert np.min(sp.coherence) > 0.999999                # no noise: coherence 1
+
+
+@pytest.mark.parametrize("sub", [1, 7, 50])
+def test_group_dft_of_a_delay_is_the_direct_sum(sub):
+    # the shift of the D = 0 FFT (rig.theory.stimulus_layout's module doc) against the
+    # definition F[k, j] = sum over the stimuli at position j of exp(-2j pi k n_i / N),
+    # summed stimulus by stimulus; stimuli before, inside and beyond the record, so some
+    # move in and out with D, repeats included
+    rng = np.random.default_rng(sub)
+    N = 401
+    pos = np.concatenate([rng.integers(-6 * sub, (N + 6) * sub, 120), [3 * sub, 3 * sub]])
+    lay = StimulusLayout(N, 1e-3, sub, pos)
+    bins = np.arange(2, 150)
+    for D in (0, 1, sub - 1, sub, 5 * sub + 3, -1, -4 * sub - 2, 0):
+        n, j = np.divmod(pos + D, sub)
+        want = np.zeros((bins.size, sub), dtype=complex)
+        for ni, ji in zip(n, j):
+            if 0 <= ni < N:
+                want[:, ji] += np.exp(-2j * np.pi * ((bins * ni) % N) / N)   # exact angle
+        # round-off of the D = 0 FFT and of sums of ~120 unit phasors (a few 1e-14)
+        assert np.abs(lay.group_dft(int(D), bins) - want).max() < 1e-12

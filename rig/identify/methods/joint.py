@@ -161,9 +161,12 @@ def initial_muscle(rates, G0s, loads, fixed: dict) -> Muscle | None:
     (Eq. 13) of all recordings are fitted by the closed form over the free
     parameters from a few starting scales (the rates fix only ratios k/B;
     G0's dependence on the known ke fixes the scale). Returns None when the
-    pairs cannot be assigned (one load and beta unknown).
+    pairs cannot be assigned (one load and beta unknown) or a fit gave no
+    rate or G0 (not finite and > 0: a recording of noise).
     """
     pairs = [tuple(r) for r in rates]
+    if not all(math.isfinite(v) and v > 0.0 for v in [*np.ravel(pairs), *G0s]):
+        return None
     kes = [ld.ke for ld in loads]
     if len({k for k in kes}) >= 2:
         asg = assign_rates_by_constancy(pairs)
