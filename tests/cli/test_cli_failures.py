@@ -254,16 +254,14 @@ def test_no_mujoco_log_in_the_working_folder(tmp_path, monkeypatch):
 
 # --------------------------------------------------------------------------- long records
 
-@pytest.mark.slow
-def test_long_response_runs_with_bounded_memory(tmp_path):
-    # 600 s at dt 1e-4 (6e6 steps; predicted twitch error 0.64 %, so --max-error 1%): the
-    # tail check judges the silent tail, memory stays small
+def _response_peak_kib(duration_s: str):
+    """`rig response --duration D --dt 1e-4` in a child: (exit code, JSON, its peak KiB)."""
     # the child's own peak: VmHWM of its address space (exec starts a new one); ru_maxrss
     # survives exec and so reports the forking pytest worker's size (1.3-1.5 GB late in a
     # full run), not the command's
     code = ("import resource, sys; from rig.cli import main; "
-            "rc = main(['response', '--duration', '600', '--dt', '1e-4', '--max-error', '1%', "
-            "'--json', '--quiet']); "
+            f"rc = main(['response', '--duration', '{duration_s}', '--dt', '1e-4', "
+            "'--max-error', '1%', '--json', '--quiet']); "
             "hwm = [int(l.split()[1]) for l in open('/proc/self/status') "
             "if l.startswith('VmHWM:')]; "
             "print(hwm[0] if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "
@@ -272,12 +270,24 @@ def test_long_response_runs_with_bounded_memory(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        env=_env(), timeout=300)
     assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
-    # the coarse step's first-order error is ~0.5 % in gain (README); 2 % bounds it
-    assert out["max_gain_rel_error"] < 0.02
-    maxrss_kib = int(r.stderr.strip().splitlines()[-1])
-    # 6e5 samples of ~400 B plus the interpreter (~250 MB): far from the 2 GB of a per-step log
-    assert maxrss_kib < 1_000_000
+    return json.loads(r.stdout), int(r.stderr.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_long_response_runs_with_bounded_memory():
+    # 30 s and 150 s at dt 1e-4 (3e5 and 1.5e6 steps; predicted twitch error 0.64 %, so
+    # --max-error 1%): the tail check judges the silent tail, and the peak memory grows only
+    # by the 1 kHz samples kept, not by the steps taken
+    short, short_kib = _response_peak_kib("30")
+    long, long_kib = _response_peak_kib("150")
+    for out in (short, long):
+        # the coarse step's first-order error is ~0.5 % in gain (README); 2 % bounds it
+        assert out["max_gain_rel_error"] < 0.02
+    # 1.2e6 more steps: a per-step log of even ~100 B a step would add 120 MB; the 1.2e5 more
+    # samples of ~400 B add ~48 MB, so 100 MB (102,400 KiB) of growth separates the two
+    assert long_kib - short_kib < 102_400, (short_kib, long_kib)
+    # and the whole command stays small: the interpreter (~250 MB) and its samples
+    assert long_kib < 1_000_000
 
 
 def test_a_folder_in_the_way_is_exit_1_and_nothing_is_replaced(tmp_path, capsys):

@@ -72,15 +72,16 @@ def test_clean_stiff_fast_recordings_are_answered_and_covered(noise):
     assert not any("a muscle that is not the model" in m or "correlated" in m for m in msgs)
 
 
-def _b2_recordings(noise):
+def _b2_recordings(noise, seconds=16.0):
     # B2 0.05 g s^2/mm^2: the review's B +54 % at 94 standard errors (issue 21)
-    return _recordings(STIFF_FAST, noise, engine="mujoco",
+    return _recordings(STIFF_FAST, noise, seconds=seconds, engine="mujoco",
                        nl=Nonlinearity.from_paper_units(B2=0.05))
 
 
 @pytest.mark.slow
 def test_a_nonlinear_dashpot_is_still_refused():
-    recs = _b2_recordings(0.003)
+    # 8 s: refused at p 4e-129 on 16 s (docs/identify.md); half the record halves log p
+    recs = _b2_recordings(0.003, seconds=8.0)
     res = identify(recs, nthread=1)
     # its meta names the variant: not corrected (the lti map is the linear model's)
     assert not res.ok
