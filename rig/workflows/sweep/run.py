@@ -5,7 +5,9 @@ task is made by the command line, which knows the commands' words
 (:mod:`rig.cli.sweep_tasks`), a Python function's by :mod:`.function`; this
 layer knows cells, seeds, Dask and the committed store. ``run_sweep`` returns when every
 cell is committed; a signal or a lost scheduler propagates after the cells in
-flight are cancelled, and every cell committed before stays in DIR/cells/.
+flight are cancelled, and every cell committed before stays in DIR/cells/. A
+signal is held off Dask's blocking calls and raised between them
+(:class:`rig.workflows.sweep.runner.SignalsHeld`).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from rig.workflows.sweep.cells import Cell, make_cell
-from rig.workflows.sweep.runner import connect, run_cells
+from rig.workflows.sweep.runner import connect, run_cells, signals_held
 from rig.workflows.sweep.spec import Spec
 from rig.workflows.sweep.store import CellStore
 
@@ -123,19 +125,27 @@ def run_sweep(spec: Spec, folder, task: Task, *, scheduler: str | None = None,
 
     report()
     if todo:
-        try:
-            conn = connect(scheduler, workers, cells=len(todo))
-        except BaseException:
-            store.discard()               # refused before any cell: leave nothing behind
-            raise
-        address = conn.address
-        try:
-            if on_connect is not None:
-                on_connect(conn)
-            # a fresh token per run: a killed client's keys may linger on a shared scheduler
-            key = f"rig-cell-{spec.digest()[:10]}-{secrets.token_hex(3)}"
-            run_cells(conn, todo, submit_args, on_done, key_prefix=key)
-        finally:
-            conn.close()
+        # SIGINT/SIGTERM are raised only between Dask's calls: one landing inside them
+        # leaves distributed's event loop a failing callback, logged on stderr
+        with signals_held() as held:
+            conn = None
+            try:
+                conn = connect(scheduler, workers, cells=len(todo))
+                held.deliver()            # a signal during the cluster's start
+            except BaseException:
+                if conn is not None:
+                    conn.close()
+                store.discard()           # refused or stopped before any cell: leave nothing
+                raise
+            address = conn.address
+            try:
+                if on_connect is not None:
+                    on_connect(conn)
+                # a fresh token per run: a killed client's keys may linger on a shared scheduler
+                key = f"rig-cell-{spec.digest()[:10]}-{secrets.token_hex(3)}"
+                run_cells(conn, todo, submit_args, on_done, key_prefix=key,
+                          checkpoint=held.deliver)
+            finally:
+                conn.close()
     return Outcome(spec.n_cells, len(done), counts["ran"], counts["failed"],
                    time.perf_counter() - t0, address)

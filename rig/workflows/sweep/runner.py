@@ -27,8 +27,11 @@ from __future__ import annotations
 import logging
 import os
 import shutil
+import signal
+import threading
+import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from rig.errors import OutputError, ParameterError, RigError
 
@@ -41,6 +44,9 @@ WORKERS_PER_CORE_MAX = 2
 IN_FLIGHT_PER_THREAD = 2
 #: Cells kept submitted at least (a cluster that is still starting its workers).
 IN_FLIGHT_MIN = 8
+#: Seconds a held signal waits before a repeat of it is raised at once (inside a long call,
+#: a cluster's start); above run_cells' poll (0.5 s), so a quick double Ctrl-C is still held.
+SIGNAL_INSIST_S = 1.0
 
 
 def default_workers() -> int:
@@ -240,9 +246,82 @@ def probe(address: str, timeout_s: float) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
+@dataclass
+class SignalsHeld:
+    """SIGINT and SIGTERM held off Dask's blocking calls (a context manager).
+
+    Every blocking client call (``wait``, ``result``, ``nthreads``, ``cancel``,
+    ``close``, a local cluster's start) is distributed's ``sync()``: the main
+    thread waits on an event while the client's event-loop thread runs the
+    call. A KeyboardInterrupt raised in that wait makes ``sync()`` schedule a
+    ``cancel`` callback on the loop, which fails when the call had not started
+    yet (NameError on its unset ``future``), and tornado logs that traceback on
+    stderr beside the command's own line. Inside this context a signal is only
+    noted; :meth:`deliver`, called between Dask calls, hands it to the handler
+    that was in place (rig's: KeyboardInterrupt for SIGINT, Terminated for
+    SIGTERM), and leaving the context delivers one still held. A signal that
+    comes when one has been held for :data:`SIGNAL_INSIST_S` is delivered at
+    once (the user insists while a long call, such as a cluster's start, runs);
+    signals during the cleanup after a delivery are merged into it. Outside the
+    main thread, or for a signal without a Python handler (SIG_DFL, SIG_IGN),
+    nothing is held.
+    """
+
+    previous: dict = field(default_factory=dict)
+    pending: tuple | None = None
+    since: float = 0.0                  # time.monotonic() of the held signal
+    delivering: bool = False
+
+    def __enter__(self) -> SignalsHeld:
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            handler = signal.getsignal(signum)
+            if callable(handler):
+                try:
+                    signal.signal(signum, self._hold)
+                except ValueError:   # not the main interpreter's main thread
+                    continue
+                self.previous[signum] = handler
+        return self
+
+    def __exit__(self, kind, exc, tb) -> bool:
+        for signum, handler in self.previous.items():
+            signal.signal(signum, handler)
+        self.deliver()      # raising here chains an exception in flight as its context
+        return False
+
+    def _hold(self, signum, frame) -> None:
+        if self.delivering:             # already stopping: cleanup is bounded, let it end
+            return
+        if self.pending is None:
+            self.pending, self.since = (signum, frame), time.monotonic()
+        elif time.monotonic() - self.since >= SIGNAL_INSIST_S:
+            self.pending = (signum, frame)   # asked again in a long call: do not wait
+            self.deliver()
+
+    def deliver(self) -> None:
+        """Hand a held signal to its own handler now (it raises); call between Dask calls."""
+        if self.pending is None:
+            return
+        signum, frame = self.pending
+        self.pending = None
+        handler = self.previous.get(signum)
+        if callable(handler):
+            self.delivering = True
+            handler(signum, frame)
+            self.delivering = False     # a handler that only takes note: keep holding
+
+
+def signals_held() -> SignalsHeld:
+    """A :class:`SignalsHeld`: ``with signals_held() as held: ... held.deliver() ...``."""
+    return SignalsHeld()
+
+
 def run_cells(conn: Connection, todo: Iterable[int], submit_args: Callable[[int], tuple],
               on_done: Callable[[int, object, BaseException | None], None], *,
-              key_prefix: str, poll_s: float = 0.5) -> None:
+              key_prefix: str, poll_s: float = 0.5,
+              checkpoint: Callable[[], None] | None = None) -> None:
     """Run every cell of ``todo``; call ``on_done(index, result, error)`` as each completes.
 
     ``submit_args(index)`` gives ``(function, payload)``: a module-level
@@ -251,7 +330,9 @@ def run_cells(conn: Connection, todo: Iterable[int], submit_args: Callable[[int]
     that died too often: ``KilledWorker``); the task's own failures are part
     of its result. On any exception (Ctrl-C included) the cells in flight
     are cancelled and the exception propagates; those already handed to
-    ``on_done`` are kept by the caller.
+    ``on_done`` are kept by the caller. ``checkpoint()`` is called between
+    Dask calls, at least every ``poll_s`` (s): :meth:`SignalsHeld.deliver`
+    raises a signal held off those calls there.
     """
     dd = _distributed()
     queue = iter(todo)
@@ -274,9 +355,11 @@ def run_cells(conn: Connection, todo: Iterable[int], submit_args: Callable[[int]
     try:
         top_up()
         while pending:
+            if checkpoint is not None:
+                checkpoint()            # a held signal lands here, outside Dask's sync()
             try:
                 done, _ = dd.wait(list(pending), timeout=poll_s, return_when="FIRST_COMPLETED")
-            except TimeoutError:        # none finished yet: a chance for Ctrl-C to land
+            except TimeoutError:        # none finished yet: a chance for a signal to land
                 continue
             for fut in done:
                 idx = pending.pop(fut)
