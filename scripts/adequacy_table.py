@@ -56,7 +56,8 @@ def main(argv=None) -> int:
     tests = {}
     for name, col in (("lack_of_fit", "diagnostics.lack_of_fit.p_value"),
                       ("shared_beta", "diagnostics.shared_beta.p_value"),
-                      ("joint_vs_free", "methods.freq.diagnostics.joint_vs_free.p_value")):
+                      ("joint_vs_free", "methods.freq.diagnostics.joint_vs_free.p_value"),
+                      ("variants", "diagnostics.variant_score.p_value")):
         p = df[col].dropna()
         tests[name] = {"cells": int(p.size), "min_p": float(p.min()),
                        "share_below_0.05": float((p < 0.05).mean()),

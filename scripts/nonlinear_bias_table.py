@@ -31,10 +31,10 @@ OFF = {"fv-vmax": "inf", "act-max": "inf"}
 PARAMS = (("ki", "ki_g_per_mm"), ("kp", "kp_g_per_mm"), ("B", "B_g_s_per_mm"), ("C", "C_g"),
           ("beta", "beta_per_s"))
 PAPER = (("ki", "ki_g_per_mm"), ("kp", "kp_g_per_mm"), ("B", "B_g_s_per_mm"))
-#: the adequacy rule's share of its family-wise level 1e-3 for one test of seven (the study's
-#: four loads: the joint lack of fit, four Eq. 8 fits, the nested test, shared beta;
-#: rig.identify.adequacy.rule)
-SHARED_BETA_ALPHA = 1e-3 / 7
+#: the adequacy rule's share of its family-wise level 1e-3 for one test of eight (the study's
+#: four loads: the joint lack of fit, four Eq. 8 fits, the nested test, shared beta, the
+#: variants' score test; rig.identify.adequacy.rule)
+SHARED_BETA_ALPHA = 1e-3 / 8
 
 
 def _variant(row) -> tuple[str, str]:

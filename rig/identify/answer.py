@@ -336,6 +336,7 @@ def diagnostics(method, analyses, answer: JointAnswer, checks=None) -> dict:
         diag["adequacy"] = None if checks.adequacy is None else checks.adequacy.to_dict()
         diag["joint_vs_free"] = checks.joint_vs_free
         diag["shared_beta"] = checks.shared_beta
+        diag["variant_score"] = checks.variant_score
         if joint is not None:
             diag["residual_correlation"] = joint.correlation
     if joint is not None:

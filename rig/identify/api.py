@@ -281,6 +281,7 @@ def _freq_time(inputs, method, delay, fixed, seed, nthread, progress, f_max_hz, 
     diag["adequacy"] = first.diagnostics.get("adequacy")
     diag["joint_vs_free"] = first.diagnostics.get("joint_vs_free")
     diag["shared_beta"] = first.diagnostics.get("shared_beta")
+    diag["variant_score"] = first.diagnostics.get("variant_score")
     timing["total_s"] = time.perf_counter() - t0
     return IdentifyResult(ok=ok, method=method, methods=results, paper_way=pw,
                           diagnostics=diag, analyses=tuple(analyses), timing_s=timing)

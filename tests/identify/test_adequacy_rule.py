@@ -52,8 +52,9 @@ def test_linear_muscles_beyond_plantaris_are_not_refused(muscle):
     res = identify(recs, nthread=1)
     d = res.primary.diagnostics["adequacy"]
     assert res.ok and not d["rejected"], d
-    # every test was performed (three Eq. 8 fits, the joint, nested and shared-beta tests)
-    assert sum(t["p_value"] is not None for t in d["tests"]) == 6
+    # every test was performed (three Eq. 8 fits, the joint, nested, shared-beta and
+    # variants' score tests)
+    assert sum(t["p_value"] is not None for t in d["tests"]) == 7
 
 
 @pytest.mark.slow

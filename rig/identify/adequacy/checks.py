@@ -53,6 +53,7 @@ from rig.identify.adequacy.damage import (CLIPPED_FRACTION, MIRROR_RATIO,
                                           clipped, mirrored)
 from rig.identify.adequacy.nested import joint_against_free
 from rig.identify.adequacy.rule import REASONS, Verdict, adequacy
+from rig.identify.adequacy.score import variant_score
 from rig.identify.adequacy.shared_beta import shared_beta
 from rig.identify.methods.residual import LackOfFit, lack_of_fit
 from rig.theory.sampled import muscle_state_space, second_order_state_space
@@ -102,6 +103,9 @@ class FitChecks:
     shared_beta : dict or None
         The shared-beta test (:func:`rig.identify.adequacy.shared_beta.shared_beta`),
         None when not run.
+    variant_score : dict or None
+        The score test against the variants
+        (:func:`rig.identify.adequacy.score.variant_score`), None when not run.
     """
 
     per_recording: tuple
@@ -114,6 +118,7 @@ class FitChecks:
     adequacy: Verdict | None = None
     joint_vs_free: dict | None = None
     shared_beta: dict | None = None
+    variant_score: dict | None = None
 
 
 def joint_lack_of_fit(analyses, joint, auto: bool) -> LackOfFit:
@@ -252,13 +257,14 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
     jl = joint_lack_of_fit(analyses, joint, auto) if ok_joint else None
     overall = jl if jl is not None else _combined(method, analyses, auto)
     nested = joint_against_free(method, analyses, joint)
+    score = variant_score(analyses, joint, auto)
     sb = (shared_beta(analyses, fixed, delay_free=auto, method=method,
                       start=joint.muscle if ok_joint and not joint.unidentified else None)
           if fixed is not None else None)
     reasons = dict(REASONS)
     if fixed:                       # a held value that is wrong breaks one muscle too
         held = ", ".join(sorted(fixed))
-        for k in ("shared_beta", "joint_vs_free"):
+        for k in ("shared_beta", "joint_vs_free", "variants"):
             reasons[k] = reasons[k].replace(", or a load is wrong",
                                             f", a load is wrong, or a held value ({held}) is")
     noise_free = _noise_free_text(analyses)
@@ -277,6 +283,8 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
     tests.append(("shared_beta", None if sb is None else sb.get("p_value"),
                   reasons["shared_beta"]))
     tests.append(("joint_vs_free", nested["p_value"], reasons["joint_vs_free"]))
+    tests.append(("variants", score["p_value"],
+                  reasons["variants"].replace("{strongest}", str(score.get("strongest")))))
     tests.append(("lack_of_fit", None if jl is None else jl.p_value, reasons["lack_of_fit"]))
     tests += [(f"eq8:{a.rec.file}", None if lof is None else lof.p_value,
                f"{a.rec.file}: {reasons['eq8']}") for a, lof in zip(analyses, per)]
@@ -295,9 +303,10 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
                     + ": a held parameter or a load that is wrong, or a muscle that is not "
                       "the model" + (f" ({note})" if note else ""))
     level = next((t["level"] for t in verdict.tests if t["level"] is not None), None)
-    for name, entry in (("joint_vs_free", nested), ("shared_beta", sb)):
+    for name, entry in (("joint_vs_free", nested), ("shared_beta", sb), ("variants", score)):
         if name in rej:
-            msgs.append(f"{reasons[name]} ({name}: D = {entry['statistic']:.3g} on "
+            msgs.append(f"{reasons[name].replace('{strongest}', str(entry.get('strongest')))} ({name}: "
+                        f"D = {entry['statistic']:.3g} on "
                         f"{entry['dof']} dof, p = {entry['p_value']:.2g} < {level:.2g}, the "
                         f"rule's share of its family-wise level {verdict.family_alpha:g})")
     msgs += [r for r in verdict.reasons if r.startswith(tuple(f"{label}: " for label in seen))]
@@ -307,7 +316,8 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
         if "lack_of_fit" in rej:                  # as before the rule: the residual's scale
             widen = max(widen, jl.scale)
         else:                                     # a misfit only the nested tests see
-            for name, entry in (("joint_vs_free", nested), ("shared_beta", sb)):
+            for name, entry in (("joint_vs_free", nested), ("shared_beta", sb),
+                                ("variants", score)):
                 if name in rej:
                     widen = max(widen, math.sqrt(max(entry["F"], 1.0)))
     if verdict.rejected and not allow_misfit:
@@ -327,4 +337,5 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
         msgs += _correlation_messages(analyses, joint, verdict.rejected)
     return FitChecks(per_recording=per, joint=jl, overall=overall, rejected=verdict.rejected,
                      joint_factor=widen, factors=tuple(factors), messages=tuple(msgs),
-                     adequacy=verdict, joint_vs_free=nested, shared_beta=sb)
+                     adequacy=verdict, joint_vs_free=nested, shared_beta=sb,
+                     variant_score=score)

@@ -12,6 +12,8 @@ their noise:
   fits (:mod:`.nested`: the rates and G0 must move with the loads as
   Eqs. 9 and 13 say);
 * ``shared_beta`` - one beta against one beta per load (:mod:`.shared_beta`);
+* ``variants`` - the score test along the nonlinear variants' directions
+  (:mod:`.score`: what a bent element adds that no linear parameter takes);
 * ``distortion:<experiment>`` - the periodic design's measured nonlinear
   distortion (:mod:`.linearity`; its Holm family-wise p over its bands,
   taken as ``min(1, bands x smallest p)``).
@@ -19,7 +21,8 @@ their noise:
 The rule: with K tests performed, a test whose p-value is below
 ``FAMILY_ALPHA / K`` rejects (Bonferroni), so the chance that a linear
 muscle is refused by any of them is at most :data:`FAMILY_ALPHA` whatever
-their dependence. A clipped force rejects without a p-value. The first
+their dependence. A clipped force rejects without a p-value, and its reason
+leads (a damaged recording, whatever the tests then say); otherwise the first
 rejected test's reason, in words, leads the message.
 """
 
@@ -45,6 +48,9 @@ REASONS = {
                      "muscle is not linear, or a load is wrong",
     "shared_beta": "one active-state rate does not describe every load: the muscle is not "
                    "linear, or a load is wrong",
+    "variants": "the residual follows what a nonlinear element would add (a score test along "
+                "the variants' directions; strongest: {strongest}): the muscle is not "
+                "linear, or a load is wrong",
     "distortion": "nonlinear distortion measured by the periodic design (its realisations "
                   "differ beyond their noise): the muscle is not linear",
 }
@@ -116,6 +122,6 @@ def adequacy(tests, hard=(), family_alpha: float | None = None) -> Verdict:
             row["reason"] = reason
             reasons.append(reason)
         rows.append(row)
-    reasons += list(hard)
+    reasons = list(hard) + reasons          # a damaged force is the most specific diagnosis
     return Verdict(rejected=bool(reasons), reasons=tuple(reasons), tests=tuple(rows),
                    family_alpha=float(family_alpha))
