@@ -133,8 +133,8 @@ def record(seed: int, fs: float, T: float, noise: float, placement: str,
 def _old_null(U, bins, noise_var, *, n_samples, n_draws=32, seed=0, half_width=6,
               noise_half_width=32, drift=True):
     """The null mean as it was before issue 21 section 3 (a copy, for ``--before``)."""
-    from rig.analysis.lpm import _local_design, moving_mean
-    idx, Kmat, q = _local_design(U, bins, n_samples, half_width, drift)
+    from rig.analysis.lpm import local_design, moving_mean
+    idx, Kmat, q = local_design(U, bins, n_samples, half_width, drift)
     Q, _ = np.linalg.qr(Kmat)
     rng = np.random.default_rng(seed)
     sd = np.sqrt(np.asarray(noise_var, dtype=float) / 2.0)

@@ -60,7 +60,7 @@ from rig.errors import ParameterError, check_range
 __all__ = ["LPM_DEGREE", "LPM_HALF_WIDTH", "NOISE_HALF_WIDTH", "NULL_PROFILE_HALF_WIDTH",
            "drift_dft",
            "estimate_frequency_response_lpm", "local_polynomial_response", "min_bins",
-           "moving_mean", "null_noise_ratio"]
+           "local_design", "moving_mean", "null_noise_ratio"]
 
 #: Half-width of the local window, bins (13 bins: 0.2 Hz in a 64 s record).
 LPM_HALF_WIDTH = 6
@@ -126,7 +126,7 @@ def drift_dft(bins: np.ndarray, n_samples: int) -> np.ndarray:
     return (1.0 + w) / w
 
 
-def _local_design(U: np.ndarray, bins: np.ndarray, n_samples: int | None, half_width: int,
+def local_design(U: np.ndarray, bins: np.ndarray, n_samples: int | None, half_width: int,
                   drift: bool):
     """The windows' indices, their designs and the complex dof ``q`` (module doc)."""
     R = int(half_width)
@@ -211,7 +211,7 @@ def null_noise_ratio(U: np.ndarray, bins: np.ndarray, noise_var: np.ndarray, *,
     >>> 0.95 < float(m.mean()) < 1.05
     True
     """
-    idx, Kmat, q = _local_design(U, bins, n_samples, half_width, drift)
+    idx, Kmat, q = local_design(U, bins, n_samples, half_width, drift)
     Q, _ = np.linalg.qr(Kmat)
     rng = np.random.default_rng(seed)
     profile = np.asarray(noise_var, dtype=float)
@@ -291,7 +291,7 @@ def local_polynomial_response(Y: np.ndarray, U: np.ndarray, bins: np.ndarray, *,
         raise ParameterError(f"the frequency band has {K} bins; the local polynomial method "
                              f"needs at least {nwin} (a longer record or a wider band)")
     n_samples = int(round(float(record_s) / float(interval_s)))
-    idx, Kmat, q = _local_design(U, bins, n_samples, R, drift)
+    idx, Kmat, q = local_design(U, bins, n_samples, R, drift)
     Uw, Yw = U[idx], Y[idx]
     Q, Rr = np.linalg.qr(Kmat)
     proj = np.einsum("kwp,kw->kp", Q.conj(), Yw)

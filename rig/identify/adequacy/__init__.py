@@ -9,6 +9,8 @@
   per-recording Eq. (8) fits (an extra-sum-of-squares test against the measured noise);
 * :mod:`rig.identify.adequacy.shared_beta` - is beta one rate for every load
   (nested fits, the same test);
+* :mod:`rig.identify.adequacy.score` - the score test along the nonlinear variants'
+  directions (what a bent element adds that no linear parameter takes);
 * :mod:`rig.identify.adequacy.stepped_residual` - a rig recording with the rig's step
   error taken out (the stepped model's residual, on which its tests are run);
 * :mod:`rig.identify.adequacy.linearity` - the nonlinear distortion of each

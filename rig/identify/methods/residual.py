@@ -42,6 +42,7 @@ import numpy as np
 from scipy import stats
 
 from rig.analysis.lpm import NOISE_HALF_WIDTH, moving_mean
+from rig.analysis.lpm_null import null_spread
 from rig.theory.sampled import StateSpace, StimulusLayout, bin_w, model_dft
 
 __all__ = ["DRIFT_DEGREE", "LackOfFit", "Prepared", "drift_columns", "fd_jacobian",
@@ -291,12 +292,13 @@ class LackOfFit:
     dof : int
         Real residuals less the fitted parameters (nonlinear and linear).
     p_value : float
-        ``P(chi2(dof) > dof * T / null_mean)``: the chance of a ``T`` this
-        large if the model fits. Its median is right (on records of the
-        paper's closed form, half the p-values fall below 0.5:
-        ``scripts/bench_lof_independent.py``) and it is conservative in both
-        tails: the statistic's own spread is about 0.87 of chi2's, its noise
-        estimate sharing bins with it.
+        ``P(chi2(nu) > nu * T / null_mean)``, ``nu`` the effective degrees
+        of freedom: the chance of a ``T`` this large if the model fits. The
+        statistic's spread is narrower than chi2(dof)'s (its noise estimate
+        shares bins with it: :mod:`rig.analysis.lpm_null`), so ``nu`` is
+        ``dof / v`` with the estimator's measured variance factor ``v``
+        (0.744), which makes the p-value uniform on records of an
+        independent generator (``scripts/bench_lof_independent.py``).
     null_mean : float
         The mean of ``T`` for noise alone through the same estimate
         (:func:`rig.analysis.lpm.null_noise_ratio`; seeded Monte Carlo with
@@ -304,9 +306,10 @@ class LackOfFit:
     n_bins : int
         DFT bins compared.
     effective_dof : float
-        The degrees of freedom of the p-value: ``dof``, or fewer where the
-        recordings share noise (their squared residuals then add correlated
-        terms: ``dof / (1 + 2 sum c**2 n_pair / n)`` for the pairs' correlations c).
+        The degrees of freedom of the p-value, ``nu = dof / v``
+        (:func:`rig.analysis.lpm_null.null_spread`), fewer where the recordings
+        share noise (their squared residuals then add correlated terms:
+        ``dof / (v (1 + 2 sum c**2 n_pair / n))`` for the pairs' correlations c).
     """
 
     statistic: float
@@ -367,8 +370,11 @@ def lack_of_fit(parts, n_params: int, shared_pairs=()) -> LackOfFit:
     mu0 = ratio / max(n_bins, 1)
     T = X / dof
     # a pair with correlation c adds 2 c**2 per residual to the variance of X (of 2 per
-    # residual when independent): the same mean, fewer effective degrees of freedom
-    eff = dof / (1.0 + sum(2.0 * c * c * n for c, n in shared_pairs) / max(n_real, 1))
+    # residual when independent): the same mean, fewer effective degrees of freedom; the
+    # noise estimate's own coupling of bins takes the factor v off the variance, more
+    # (Satterthwaite; rig.analysis.lpm_null)
+    eff = dof / (null_spread() * (1.0 + sum(2.0 * c * c * n for c, n in shared_pairs)
+                                  / max(n_real, 1)))
     if not math.isfinite(T):
         return LackOfFit(math.inf, dof, 0.0, mu0, n_bins, eff)
     p = float(stats.chi2.sf(eff * T / mu0, eff))
