@@ -181,8 +181,10 @@ def test_verify_fails_when_the_engine_is_wrong(monkeypatch):
         return spec
 
     monkeypatch.setattr(rm, "build_spec", skewed)
-    rep = run_verify(duration_s=8.0, loads=[("elastic ke=220", L(ke=220.0))])
-    assert not rep.passed
+    # lever=False: the lever cases build their own model (not build_spec), so the skew
+    # cannot reach them; leaving them out keeps the check and its failure the load case's
+    rep = run_verify(duration_s=8.0, loads=[("elastic ke=220", L(ke=220.0))], lever=False)
+    assert not rep.passed and rep.lever_cases == []
     assert rep.cases[0].to_dict()["max_gain_rel_error"] > GAIN_TOLERANCE
 
 

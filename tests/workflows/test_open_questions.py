@@ -4,9 +4,10 @@ Golden values: the band ratio and its interval by hand; the paper's-way predicti
 from the paper's algebra on the TRUE parameters (closed-form alphas through the
 straight line, Eq. 10-11, C by Eq. 14), never from the code's own output; the
 local polynomial estimate of a record that does not end at rest against Eq. (7).
-The end-to-end study runs once on a small protocol (module fixture, 21 s of set-up
-measured on 2 cores): its tests are slow-marked, as is the CLI run of the quick protocol
-with friction.
+The end-to-end study runs once, through ``rig reproduce --quick --open-questions`` with
+a small protocol as --quick's (module fixture: the study and the command line's outputs
+are tested on the one run); its tests are slow-marked, as is the command-line run with
+friction (the same small protocol).
 """
 
 from __future__ import annotations
@@ -38,9 +39,24 @@ FRICTION = rp.Candidate("pulley friction", "friction", (10.0,), "g")
 
 
 @pytest.fixture(scope="module")
-def study():
-    """The small study: the control and 10 g of friction."""
-    return rp.run_open_questions(MUSCLE, SMALL, (FRICTION,), seed=3)
+def cli_run(tmp_path_factory):
+    """``rig reproduce --quick --open-questions --seed 3`` with the small protocol as --quick's
+    and friction as its one candidate: the exit code, the folder and results.json."""
+    out = tmp_path_factory.mktemp("open-questions")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(rp, "QUICK", SMALL)
+        mp.setattr(rp, "QUICK_CANDIDATES", (FRICTION,))
+        code = main(["reproduce", "--quick", "--quiet", "--open-questions", "--seed", "3",
+                     "--out", str(out)])
+    return code, out, json.loads((out / "results.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def study(cli_run):
+    """The small study (the control and 10 g of friction), as the command line wrote it: the
+    same call as ``rp.run_open_questions(MUSCLE, SMALL, (FRICTION,), seed=3)``, run once for
+    this module's study tests and its command-line test."""
+    return cli_run[2]["open_questions"]
 
 
 def _row(study, run, way):
@@ -246,10 +262,12 @@ def test_open_questions_refuses_before_work(tmp_path, capsys, extra, match):
 
 
 @pytest.mark.slow
-def test_reproduce_with_friction_runs_on_records_not_at_rest(tmp_path):
+def test_reproduce_with_friction_runs_on_records_not_at_rest(tmp_path, monkeypatch):
     # 10 g of friction holds the loads displaced: before, the full-record estimator
     # refused the records (exit 2); now the inertial loads' records go to the local
-    # polynomial method and the run completes.
+    # polynomial method and the run completes. The small protocol as --quick's: it holds
+    # both kinds of load (the 5 g/mm spring, the 40 g mass on 66 g/mm).
+    monkeypatch.setattr(rp, "QUICK", SMALL)
     assert main(["reproduce", "--quick", "--quiet", "--friction", "10", "--out",
                  str(tmp_path)]) == 0
     res = json.loads((tmp_path / "results.json").read_text())
@@ -259,15 +277,16 @@ def test_reproduce_with_friction_runs_on_records_not_at_rest(tmp_path):
 
 
 @pytest.mark.slow
-def test_reproduce_open_questions_writes_its_outputs(tmp_path, monkeypatch):
-    # The quick protocol with one candidate (friction's sweep is shared: 13 more conditions).
-    monkeypatch.setattr(rp, "QUICK_CANDIDATES", (FRICTION,))
-    assert main(["reproduce", "--quick", "--quiet", "--open-questions", "--out",
-                 str(tmp_path)]) == 0
-    res = json.loads((tmp_path / "results.json").read_text())
+def test_reproduce_open_questions_writes_its_outputs(cli_run):
+    # The module's run: the reproduction, then the study with one candidate (friction's
+    # sweep is shared: 3 more conditions).
+    code, out, res = cli_run
+    assert code == 0
     oq = res["open_questions"]
     assert [r["run"] for r in oq["candidates"]] == ["linear", "linear", "--friction 10",
                                                     "--friction 10"]
-    assert oq["protocol"]["duration_s"] == rp.QUICK.duration_s      # 8 s: under the 10 s cap
+    assert res["protocol"]["duration_s"] == SMALL.duration_s         # --quick's protocol ran
+    assert oq["protocol"]["duration_s"] == SMALL.duration_s          # 4 s: under the 10 s cap
+    assert rp.open_questions_protocol(rp.DEFAULT).duration_s == 10.0  # 32 s: cut to the cap
     for name in ("open-questions.md", "fig4-candidates.png", "report.md", "fig4.png"):
-        assert (tmp_path / name).stat().st_size > 0, name
+        assert (out / name).stat().st_size > 0, name
