@@ -10,6 +10,9 @@ cd "$(dirname "$0")/.."
 # docs too: tests/test_docstrings.py resolves references with Sphinx.
 RIG_EXTRAS=test,mjx,nwb,sysid,sweep,docs bash scripts/setup.sh
 export MUJOCO_GL="${MUJOCO_GL:-osmesa}"
+# One BLAS thread per process: the xdist workers already fill the cores (-n auto), and
+# OpenBLAS's own threads on top of them cost a third more CPU in identify's SVDs
+export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}" OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
 if [ "$#" -gt 0 ]; then
   exec .venv/bin/python -m pytest "$@"
 fi
