@@ -8,7 +8,9 @@ real residual has unit variance: ``X = |r|^2`` is -2 log-likelihood up to a
 constant shared by all models of the same recordings. The fit is scipy's
 trust-region reflective least squares (bounds on ``z``) with a forward-
 difference Jacobian, all its columns simulated in one batched
-:func:`rig.simulate` call; then the defect correction of :mod:`.problem` is
+:func:`rig.simulate` call, each pass stopped once its steps fall under
+:data:`STOP_SE` standard errors (the Jacobian's, at each step) and X's fall
+under :data:`STOP_X` (or on scipy's own tolerances); then the defect correction of :mod:`.problem` is
 refreshed at the estimate and the fit repeated until the estimate moves by
 less than :data:`PASS_TOL` standard errors (at most :data:`MAX_PASSES`).
 
@@ -37,13 +39,20 @@ from rig.identify.fixed import NAMES
 from rig.model.nonlinearity import LINEAR, Nonlinearity
 from rig.model.params import Muscle
 
-__all__ = ["MAX_PASSES", "ModelFit", "PASS_TOL", "Z95", "fit_model"]
+__all__ = ["MAX_PASSES", "ModelFit", "PASS_TOL", "STOP_SE", "STOP_X", "Z95", "fit_model"]
 
 #: The two-sided 95 % normal quantile.
 Z95 = float(stats.norm.ppf(0.975))
 #: The defect correction is refreshed until the estimate moves by less than this many
 #: standard errors (in every parameter).
 PASS_TOL = 0.05
+#: A least-squares pass ends when its last step, and the distance still to go that the
+#: steps' shrinking implies (``s rate / (1 - rate)``), are both under this many standard
+#: errors in every parameter (a fifth of PASS_TOL) ...
+STOP_SE = 0.01
+#: ... and the last step lowered X, and the shrinking implies it will still lower it, by
+#: less than this (X's units: chi2 ones; the likelihood-ratio tests' critical values > 2).
+STOP_X = 0.01
 #: Most refreshes of the defect correction.
 MAX_PASSES = 2
 #: Forward-difference steps: log units for the linear parameters, and for z.
@@ -198,16 +207,9 @@ def fit_model(problem, variant, start: Muscle, fixed: dict, unit: float = 1.0,
     sqrt_mu0 = np.concatenate([np.full(2 * p.bins.size, math.sqrt(p.mu0))
                                for p in problem.parts])
     start_evals = problem.evaluations
-    cache = {}
 
     def forces(xs):
-        keys = [tuple(np.round(v, 15)) for v in xs]
-        need = [v for v, k in zip(xs, keys) if k not in cache]
-        if need:
-            got = problem.forces([_trial(v, free, fixed, variant, unit) for v in need])
-            for v, g in zip(need, got):
-                cache[tuple(np.round(v, 15))] = g
-        return [cache[k] for k in keys]
+        return problem.forces([_trial(v, free, fixed, variant, unit) for v in xs])
 
     def fun(v):
         try:
@@ -215,6 +217,8 @@ def fit_model(problem, variant, start: Muscle, fixed: dict, unit: float = 1.0,
         except (DivergenceError, ParameterError):
             return np.full(sqrt_mu0.size, 1e6)         # out of the model's range: far off
         return problem.residual(g) / sqrt_mu0
+
+    last = {}
 
     def jac(v):
         r0 = fun(v)
@@ -231,29 +235,55 @@ def fit_model(problem, variant, start: Muscle, fixed: dict, unit: float = 1.0,
         for j, w in enumerate(pts):
             rj = problem.residual(gs[j]) / sqrt_mu0 if gs is not None else fun(w)
             J[:, j] = (rj - r0) / (w[j] - v[j])
+        last["x"], last["J"] = v.copy(), J
         return J
+
+    def small_steps(intermediate_result):
+        """Stop a pass when its steps are under STOP_SE standard errors (module doc)."""
+        x_now, prev = np.array(intermediate_result.x, dtype=float), last.get("at")
+        last["at"] = x_now
+        if prev is None or not np.any(x_now != prev):       # the start, or a step refused
+            return False
+        J = last.get("J") if np.array_equal(last.get("x"), x_now) else None
+        c = None if J is None else _covariance(J)
+        if c is None:
+            return False
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = float(np.max(np.abs(x_now - prev) / np.sqrt(np.maximum(np.diag(c), 1e-300))))
+        X = 2.0 * float(intermediate_result.cost)
+        before, last["step"] = last.get("step"), s
+        dX, last["X"] = last.get("X", math.inf) - X, X
+        rate = math.inf if not before else s / before      # the shrinking: two steps at least
+        left = s * rate / (1.0 - rate) if rate < 1.0 else math.inf
+        left_X = dX * rate ** 2 / (1.0 - rate ** 2) if rate < 1.0 else math.inf
+        if max(s, left) <= STOP_SE and max(dX, left_X) <= STOP_X:
+            raise StopIteration                              # scipy's status -2
+        return False
 
     converged, message, sol = True, "", None
     cov = None
     for _ in range(max(1, int(passes))):
         problem.set_defect(*_trial(x, free, fixed, variant, unit))
-        cache.clear()
         x_in = np.clip(x, lo, hi)
+        last.clear()
+        last["at"] = x_in
+        r_in = fun(x_in)
+        last["X"] = float(r_in @ r_in)
         sol = optimize.least_squares(fun, x_in, jac=jac, bounds=(lo, hi), method="trf",
                                      x_scale="jac", xtol=1e-10, ftol=1e-12, gtol=1e-10,
-                                     max_nfev=MAX_NFEV)
+                                     max_nfev=MAX_NFEV, callback=small_steps)
         move = sol.x - x
         x = sol.x
         cov = _covariance(sol.jac)
         se = np.full(x.size, np.inf) if cov is None else np.sqrt(np.maximum(np.diag(cov),
                                                                             1e-300))
-        converged = bool(sol.status > 0)
-        message = str(sol.message)
+        converged = bool(sol.status > 0 or sol.status == -2)
+        message = (f"steps under {STOP_SE} standard errors and {STOP_X} in X"
+                   if sol.status == -2 else str(sol.message))
         if np.all(np.abs(move) <= PASS_TOL * se):
             break
     # the final point on the fine model's defect
     problem.set_defect(*_trial(x, free, fixed, variant, unit))
-    cache.clear()
     r = fun(x)
     converged = converged and bool(np.all(np.isfinite(r))) and float(r @ r) < 1e11
     parts = problem.per_recording(r * sqrt_mu0)

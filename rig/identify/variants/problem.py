@@ -23,7 +23,10 @@ The step. A fit evaluates the model many times, at a coarse step
 or :data:`FINE_DT_S`. The difference ``fine(theta_ref) - coarse(theta_ref)``
 (a defect correction) is added to every coarse evaluation and refreshed at
 the fitted point until the estimate stops moving (:mod:`.fit`), so the
-answer is the fine model's fit at the cost of the coarse one's. The engine is
+answer is the fine model's fit at the cost of the coarse one's. The last
+:data:`CACHE_TRIALS` coarse and :data:`CACHE_FINE` fine trials' simulated
+forces (before the correction) are kept: a pass's or a refit's start, its
+Jacobian's columns and the defect's points are not simulated again. The engine is
 called directly (:func:`rig.engines.mujoco.simulate_mujoco`): the strengths'
 bounds (:mod:`.strengths`) are the fit's pre-run sign check, and the run's
 own range is checked after each run by the engine (a run outside it is a
@@ -42,6 +45,7 @@ noise.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,7 +59,8 @@ from rig.model.nonlinearity import LINEAR
 from rig.model.stimulus import StimulusTrain
 from rig.theory.sampled import stimulus_dft
 
-__all__ = ["COARSE_DT_S", "FINE_DT_S", "NULL_DRAWS", "Part", "Problem"]
+__all__ = ["CACHE_FINE", "CACHE_TRIALS", "COARSE_DT_S", "FINE_DT_S", "NULL_DRAWS", "Part",
+           "Problem"]
 
 #: Largest step of the fit's coarse evaluations, s.
 COARSE_DT_S = 5e-4
@@ -64,6 +69,11 @@ COARSE_DT_S = 5e-4
 NULL_DRAWS = 32
 #: The lack-of-fit noise floor relative to the response (rig.identify.prepare's).
 REL_FLOOR = 1e-6
+#: Trials whose simulated forces are kept (each ~8 bytes a sample of every recording): a
+#: pass's or a refit's start, its Jacobian's columns and the defect's points come back.
+CACHE_TRIALS = 32
+#: Fine trials kept (the defect's points: a refit starts where its first fit ended).
+CACHE_FINE = 8
 #: Step of the fine model of a recording that does not carry its own (the rig's default), s.
 FINE_DT_S = 2e-5
 
@@ -123,6 +133,7 @@ class Problem:
                 stimuli_s=np.asarray(a.rec.stimulus_times_s, dtype=float) + float(d),
                 y=a.sign * np.asarray(a.rec.g_N, dtype=float)[int(a.skipped_samples):]))
         self.evaluations = 0
+        self._cache = OrderedDict()     # (muscle, nl, fine) -> forces, most recent last
 
     @property
     def n_real(self) -> int:
@@ -159,31 +170,50 @@ class Problem:
         """Sampled transducer force (N) of each trial on each recording.
 
         ``trials`` is a sequence of (Muscle, Nonlinearity); returns, per trial,
-        a list of one array per recording (its samples, the recording's grid).
+        a list of one array per recording (its samples, the recording's grid;
+        read-only: the last trials' forces are kept and given again, not
+        simulated again; module doc).
         """
-        conds, point = [], []
-        for muscle, nl in trials:
-            for p in self.parts:
-                c, k = self._condition(p, muscle, LINEAR if nl is None else nl, fine)
-                conds.append(c)
-                point.append(k)
-        recs = simulate_mujoco(conds, nthread=self.nthread)
-        self.evaluations += len(trials)
-        out, i = [], 0
-        for _ in trials:
-            row = []
-            for p in self.parts:
-                r, k = recs[i], point[i]
-                g = np.asarray(r.g_N, dtype=float)
-                if k is not None:                      # point samples: every k-th step
-                    t = np.arange(p.rec.n_samples) * p.rec.sample_interval_s
-                    g = np.interp(t, np.asarray(r.time_s, dtype=float), g)
-                if g.size != p.rec.n_samples:
-                    raise ParameterError(f"{p.rec.file}: the simulation gave {g.size} samples "
-                                         f"for {p.rec.n_samples}")
-                row.append(g)
-                i += 1
-            out.append(row)
+        return self._run([(m, LINEAR if nl is None else nl, bool(fine)) for m, nl in trials])
+
+    def _run(self, keys) -> list:
+        """Forces of each (muscle, nl, fine), the ones not kept simulated in one batch."""
+        cache = self._cache
+        need = list(dict.fromkeys(k for k in keys if k not in cache))
+        if need:
+            conds, point = [], []
+            for muscle, nl, fine in need:
+                for p in self.parts:
+                    c, k = self._condition(p, muscle, nl, fine)
+                    conds.append(c)
+                    point.append(k)
+            recs = simulate_mujoco(conds, nthread=self.nthread)
+            self.evaluations += len(need)
+            i = 0
+            for key in need:
+                row = []
+                for p in self.parts:
+                    r, k = recs[i], point[i]
+                    g = np.asarray(r.g_N, dtype=float)
+                    if k is not None:                      # point samples: every k-th step
+                        t = np.arange(p.rec.n_samples) * p.rec.sample_interval_s
+                        g = np.interp(t, np.asarray(r.time_s, dtype=float), g)
+                    if g.size != p.rec.n_samples:
+                        raise ParameterError(f"{p.rec.file}: the simulation gave {g.size} "
+                                             f"samples for {p.rec.n_samples}")
+                    g = np.array(g, dtype=float)
+                    g.flags.writeable = False
+                    row.append(g)
+                    i += 1
+                cache[key] = row
+        out = []
+        for key in keys:
+            cache.move_to_end(key)
+            out.append(cache[key])
+        for fine, most in ((False, CACHE_TRIALS), (True, CACHE_FINE)):
+            kept = [k for k in cache if k[2] is fine]
+            for k in kept[:max(0, len(kept) - max(most, len(keys)))]:
+                del cache[k]
         return out
 
     # ------------------------------------------------------------------ residual
@@ -243,7 +273,7 @@ class Problem:
         """``delta = fine - coarse`` at (muscle, nl), for every recording (module doc)."""
         for p in self.parts:
             p.delta = None
-        fine = self.forces([(muscle, nl)], fine=True)[0]
-        coarse = self.forces([(muscle, nl)], fine=False)[0]
+        nl = LINEAR if nl is None else nl
+        fine, coarse = self._run([(muscle, nl, True), (muscle, nl, False)])
         for p, f, c in zip(self.parts, fine, coarse):
             p.delta = f - c
