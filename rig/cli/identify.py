@@ -212,8 +212,7 @@ def _run_variants(inputs, variants, kwargs, out, args) -> int:
     from rig.identify.variants import compare_models
     kw = {k: kwargs[k] for k in ("method", "delay", "fix", "seed", "nthread", "allow_misfit")}
     comp = compare_models(inputs, variants, **kw)
-    d = comp.identify.to_dict()
-    d["model_comparison"] = comp.to_dict()
+    d = comp.document()
     files = []
     if out.staging is not None:
         files = out.adopt(_write(comp, out.staging, args.out, comparison=True))

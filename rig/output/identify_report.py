@@ -223,9 +223,8 @@ def write_comparison(comparison, folder) -> list[Path]:
     """
     folder = Path(folder)
     files = write_outputs(comparison.identify, folder)
-    d = comparison.identify.to_dict()
-    mc = comparison.to_dict()
-    d["model_comparison"] = mc
+    d = comparison.document()
+    mc = d["model_comparison"]
     files[0].write_text(json.dumps(d, indent=2) + "\n")
     _save(comparison.plot(), folder / "variants.png")
     lines = ["", "## Which model? (--variants)", "", f"Picked: **{mc['picked']}**. "

@@ -95,3 +95,18 @@ def test_the_json_has_no_wall_times_same_inputs_same_json():
     d = c.to_dict()
     assert d["evaluations"] == {"linear": 40} and d["noise_measured_on"] == "linear"
     assert "_s'" not in repr(d) and "wall" not in repr(d)
+
+
+def test_the_document_is_identifys_json_with_the_comparison():
+    # what `rig identify --variants --json` prints, from Python: identify's own JSON with
+    # model_comparison added (the CLI and the report write this one dict)
+    from rig.identify.variants import ModelComparison
+
+    class Answer:
+        def to_dict(self):
+            return {"ok": True, "parameters": {}, "diagnostics": {}}
+
+    c = ModelComparison(models=(), picked="linear", verdict="linear: no variant", ok=True,
+                        alpha=0.05, identify=Answer())
+    d = c.document()
+    assert d == {**Answer().to_dict(), "model_comparison": c.to_dict()}

@@ -118,6 +118,13 @@ class ModelComparison:
                                          if isinstance(v, dict)},
                          "noise_measured_on": self.cost.get("noise_measured_on")})
 
+    def document(self) -> dict:
+        """The whole JSON of ``rig identify --variants``: identify's own answer
+        (:meth:`IdentifyResult.to_dict`) with ``model_comparison`` (:meth:`to_dict`)."""
+        d = self.identify.to_dict()
+        d["model_comparison"] = self.to_dict()
+        return d
+
     def plot(self, seconds: float = 2.0):
         """Each model's force drawn over each recording (first ``seconds``); returns the axes.
 
