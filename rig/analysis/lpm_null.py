@@ -11,24 +11,29 @@ correlated and their sum varies less than independent terms would (issue 21,
 section 3: on records of an independent generator the p-values' normal
 scores had a standard deviation of 0.87, both tails conservative).
 
-:func:`null_spread` measures that factor for the estimator's own windows:
-for complex Gaussian noise put through the estimator (``NULL_SPREAD_DRAWS``
-seeded draws of ``NULL_SPREAD_BINS`` bins), the variance per bin of the band
-sum of the ratios ``r_k = |V_k|**2 / noise_hat_k``, from their covariances
-over the lags the windows couple (``|l| <= 2 (R + S) + 2``),
+:func:`null_spread` measures that factor for the estimator's own windows
+and a band of ``K`` bins: for complex Gaussian noise put through the
+estimator (seeded draws, about :data:`NULL_SPREAD_SIZE` bins in all), the
+variance per bin of the band sum of the ratios ``r_k = |V_k|**2 /
+noise_hat_k``, from their covariances over the lags the windows couple
+(``l <= 2 (R + S) + 2``; a ratio depends on bins ``k +- (R + S)`` only),
 
-    v = (c_0 + 2 sum_{l >= 1} c_l) / mean(r)**2,
+    v = (c_0 + 2 sum_{l >= 1} c_l (K - l) / K) / mean(r)**2,
 
-relative to the value 1 of independent exponential ratios (chi-squared with
-two real degrees of freedom a bin). A statistic on ``dof`` real residuals
-is then chi-squared-like with ``dof / v`` effective degrees of freedom
-(Satterthwaite 1946: the same mean, the measured variance). For the
-default windows (R = 6, S = 32, a ramp in the local model) ``v`` is 0.744,
-whose square root, 0.863, is the spread found on the independent records.
+``c_l`` the mean product of ratios ``l`` bins apart, relative to the value 1
+of independent exponential ratios (chi-squared with two real degrees of
+freedom a bin). A statistic on ``dof`` real residuals is then
+chi-squared-like with ``dof / v`` effective degrees of freedom
+(Satterthwaite 1946: the same mean, the measured variance). The band's
+edges, where the windows and the average shrink, weigh more in a short
+band: for the default windows (R = 6, S = 32, a ramp in the local model)
+``v`` is 0.744 over 4096 bins and about 0.78 over 150. Bands are taken on a
+grid of four sizes an octave (:func:`spread_bins`; above
+:data:`NULL_SPREAD_MAX_BINS` the edges are negligible and that size is used).
 
 Examples
 --------
->>> v = null_spread()
+>>> v = null_spread(4096)
 >>> 0.70 < v < 0.80
 True
 """
@@ -41,21 +46,43 @@ import numpy as np
 
 from rig.analysis.lpm import LPM_HALF_WIDTH, NOISE_HALF_WIDTH, local_design, moving_mean
 
-__all__ = ["NULL_SPREAD_BINS", "NULL_SPREAD_DRAWS", "null_spread"]
+__all__ = ["NULL_SPREAD_MAX_BINS", "NULL_SPREAD_SIZE", "null_spread", "spread_bins"]
 
-#: Bins of each draw of :func:`null_spread` (many windows: the covariances are averages).
-NULL_SPREAD_BINS = 4096
-#: Draws of :func:`null_spread`; its value then varies by about 0.008 (1 %) from seed to seed.
-NULL_SPREAD_DRAWS = 64
+#: Bins drawn in all by one :func:`null_spread` (draws x band size); its value then varies
+#: by about 0.005 from seed to seed.
+NULL_SPREAD_SIZE = 1048576
+#: Largest band :func:`null_spread` draws; a longer band takes this one's value.
+NULL_SPREAD_MAX_BINS = 4096
 
 
-@functools.lru_cache(maxsize=8)
-def null_spread(half_width: int = LPM_HALF_WIDTH, noise_half_width: int = NOISE_HALF_WIDTH,
-                drift: bool = True, seed: int = 0) -> float:
+def spread_bins(n_bins: int) -> int:
+    """The band size :func:`null_spread` is drawn at for a band of ``n_bins``.
+
+    Four sizes an octave (``round(2 ** (j / 4))``), at most
+    :data:`NULL_SPREAD_MAX_BINS`: a few cached draws serve every record.
+
+    Examples
+    --------
+    >>> spread_bins(800), spread_bins(100000)
+    (861, 4096)
+    """
+    n = max(int(n_bins), 16)
+    if n >= NULL_SPREAD_MAX_BINS:
+        return NULL_SPREAD_MAX_BINS
+    return int(round(2.0 ** (round(4.0 * np.log2(n)) / 4.0)))
+
+
+@functools.lru_cache(maxsize=32)
+def null_spread(n_bins: int = NULL_SPREAD_MAX_BINS, half_width: int = LPM_HALF_WIDTH,
+                noise_half_width: int = NOISE_HALF_WIDTH, drift: bool = True,
+                seed: int = 0) -> float:
     """The variance factor ``v`` of the module doc (dimensionless; seeded, so fixed).
 
     Parameters
     ----------
+    n_bins : int
+        The band's size ``K``, bins (at least 16; drawn at :func:`spread_bins` of it by
+        callers that want the cache to serve them).
     half_width, noise_half_width : int
         ``R`` and ``S`` of the estimate (:mod:`rig.analysis.lpm`), bins.
     drift : bool
@@ -64,13 +91,14 @@ def null_spread(half_width: int = LPM_HALF_WIDTH, noise_half_width: int = NOISE_
         Seed of the draws (the input's DFT and the noise).
     """
     rng = np.random.default_rng(seed)
-    K = NULL_SPREAD_BINS
+    K = max(int(n_bins), 16)
+    draws = max(8, -(-NULL_SPREAD_SIZE // K))
     bins = np.arange(1, K + 1)
     U = rng.standard_normal(K) + 1j * rng.standard_normal(K)
     idx, design, q = local_design(U, bins, 20 * K, int(half_width), bool(drift))
     Q, _ = np.linalg.qr(design)
-    ratios = np.empty((NULL_SPREAD_DRAWS, K))
-    for d in range(NULL_SPREAD_DRAWS):
+    ratios = np.empty((draws, K))
+    for d in range(draws):
         V = np.sqrt(0.5) * (rng.standard_normal(K) + 1j * rng.standard_normal(K))
         Vw = V[idx]
         res = Vw - np.einsum("kwp,kp->kw", Q, np.einsum("kwp,kw->kp", Q.conj(), Vw))
@@ -78,6 +106,8 @@ def null_spread(half_width: int = LPM_HALF_WIDTH, noise_half_width: int = NOISE_
         ratios[d] = np.abs(V) ** 2 / noise
     mu = float(ratios.mean())
     x = ratios - mu
-    lags = 2 * (int(half_width) + int(noise_half_width)) + 2
-    c = [float(np.mean(x[:, :K - lag] * x[:, lag:])) for lag in range(lags + 1)]
-    return (c[0] + 2.0 * sum(c[1:])) / mu ** 2
+    lags = min(2 * (int(half_width) + int(noise_half_width)) + 2, K - 1)
+    total = float(np.mean(x * x))
+    for lag in range(1, lags + 1):
+        total += 2.0 * float(np.mean(x[:, :K - lag] * x[:, lag:])) * (K - lag) / K
+    return total / mu ** 2

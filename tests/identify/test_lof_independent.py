@@ -138,22 +138,25 @@ def test_a_count_is_a_stimulus_at_its_samples_time(tmp_path):
 
 @pytest.mark.slow
 def test_null_spread_is_the_band_sums_own_variance():
-    # rig.analysis.lpm_null's factor v (covariances over lags, 64 draws) against the plain
-    # variance of the band sum sum_k |V_k|**2 / noise_var_hat_k over 300 draws through the
-    # estimator itself (local_polynomial_response), each bin's ratio chi2_2-like (variance
-    # 1 were they independent); a different design and other seeds
+    # rig.analysis.lpm_null's factor v (covariances over lags) against the plain variance
+    # of the band sum sum_k |V_k|**2 / noise_var_hat_k over 2000 draws through the estimator
+    # itself (local_polynomial_response) on a 150-bin band, each bin's ratio chi2_2-like
+    # (variance 1 were they independent); another design and other seeds
     from rig.analysis.lpm_null import null_spread
-    bins, U = _design(seed=3)
+    k = 150
     rng = np.random.default_rng(77)
+    bins = np.arange(1, k + 1)
+    U = rng.standard_normal(k) + 1j * rng.standard_normal(k)
     sums, means = [], []
-    for _ in range(300):
-        V = rng.standard_normal(K) + 1j * rng.standard_normal(K)
-        fr = local_polynomial_response(V, U, bins, interval_s=1.0 / 2000, record_s=N / 2000)
+    for _ in range(2000):
+        V = rng.standard_normal(k) + 1j * rng.standard_normal(k)
+        fr = local_polynomial_response(V, U, bins, interval_s=1.0 / 2000, record_s=10 * k / 2000)
         r = np.abs(V) ** 2 / fr.noise_var
         sums.append(float(r.sum()))
         means.append(float(r.mean()))
-    direct = np.var(sums, ddof=1) / K / np.mean(means) ** 2
-    # the direct estimate's own error: sqrt(2 / 299) = 8 % of it, so 3 of those (24 %)
-    assert abs(direct / null_spread() - 1.0) < 0.24, (direct, null_spread())
-    # and it is well below 1: the ratios of nearby bins are negatively correlated
-    assert null_spread() < 0.85
+    direct = np.var(sums, ddof=1) / k / np.mean(means) ** 2
+    # the direct estimate's own error: sqrt(2 / 1999) = 3.2 % of it, so 3 of those (10 %)
+    assert abs(direct / null_spread(k) - 1.0) < 0.10, (direct, null_spread(k))
+    # well below 1 (nearby bins' ratios are negatively correlated), and a long band's lower
+    # still: the edges, where the windows shrink, weigh less there (0.03: 3 seed spreads)
+    assert null_spread(k) < 0.85 and null_spread(4096) < null_spread(k) - 0.03

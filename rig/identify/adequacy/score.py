@@ -29,7 +29,11 @@ fitted parameters (log muscle parameters and each fitted delay) and
                           singular values above RANK_TOL of the largest,
 
 is chi-squared on k degrees of freedom under the linear model (k <= the
-number of variants; near-collinear directions count once). The p-value joins
+number of variants; near-collinear directions count once). Where recordings
+share their noise (the joint fit's significant residual correlations c), the
+statistic is ``b^T (U_k^T Sigma U_k)^-1 b``, ``b = U_k^T r``, Sigma the
+residuals' correlation (``c I`` between a pair's bins), as the joint
+intervals' sandwich has it. The p-value joins
 the adequacy rule (:mod:`.rule`) as one test, ``variants``; each variant's
 own one-degree statistic is reported beside it, and the largest names the
 element in the reason.
@@ -120,6 +124,38 @@ def _jacobian(a, muscle, delay, free, delay_free: bool) -> tuple[np.ndarray, np.
     return r, np.array(cols).T
 
 
+def _shared_pairs(joint, edges) -> list:
+    """The joint fit's significant residual correlations: (i, j, c) per pair of recordings.
+
+    Shared noise (one noise stream under two loads) makes the residuals of
+    two recordings correlated bin by bin (:func:`rig.identify.methods.joint.residual_correlation`);
+    ``b = U^T r`` then has covariance ``U^T Sigma U``, not the identity.
+    """
+    out = []
+    for pr in (getattr(joint, "correlation", None) or {}).get("pairs", []):
+        if pr.get("significant"):
+            i, j = pr["recordings"]
+            out.append((int(i), int(j), float(pr["correlation"])))
+    return out
+
+
+def _covariance(V: np.ndarray, shared: list, edges) -> np.ndarray:
+    """``V^T Sigma V`` for residuals of unit variance, ``c I`` between the parts of a pair.
+
+    A pair whose parts differ in size (other bins) is bounded instead: ``|c|``
+    added on the diagonal (``2 |a^T b| <= |a|**2 + |b|**2``), conservative.
+    """
+    C = V.T @ V
+    for i, j, c in shared:
+        Vi, Vj = V[edges[i]:edges[i + 1]], V[edges[j]:edges[j + 1]]
+        if Vi.shape == Vj.shape:
+            X = c * (Vi.T @ Vj)
+            C = C + X + X.T
+        else:
+            C = C + abs(c) * np.diag(np.diag(V.T @ V))
+    return C
+
+
 def variant_score(analyses, joint, delay_free: bool, nthread: int | None = None) -> dict:
     """The score test of the module doc on identify's joint fit.
 
@@ -149,6 +185,8 @@ def variant_score(analyses, joint, delay_free: bool, nthread: int | None = None)
     from rig.identify.variants.strengths import VARIANTS
 
     muscle = joint.muscle
+    if any(d is None for d, _ in joint.delays):
+        return _not_tested("a recording without a delay")
     delays = [float(d) for d, _ in joint.delays]
     names, trials = [], [(muscle, None)]
     try:
@@ -178,6 +216,7 @@ def variant_score(analyses, joint, delay_free: bool, nthread: int | None = None)
         rs.append(r * norm)
         Js.append(Jf * norm)
         Ss.append(S * norm)
+    edges = np.cumsum([0] + [r.size for r in rs])
     r, J, S = np.concatenate(rs), np.concatenate(Js), np.concatenate(Ss)
     Q, _ = np.linalg.qr(J)
     S_perp = S - Q @ (Q.T @ S)
@@ -185,12 +224,17 @@ def variant_score(analyses, joint, delay_free: bool, nthread: int | None = None)
     if not sv.size or not sv[0] > 0.0:
         return _not_tested("the variants' directions lie in the linear parameters' span")
     k = int(np.count_nonzero(sv > RANK_TOL * sv[0]))
-    lm = float(np.sum((U[:, :k].T @ r) ** 2))
+    shared = _shared_pairs(joint, edges)
+    Uk = U[:, :k]
+    b = Uk.T @ r
+    lm = float(b @ np.linalg.solve(_covariance(Uk, shared, edges), b))
     per = {}
     for j, n in enumerate(names):
         s = S_perp[:, j]
-        ss = float(s @ s)
-        one = float((s @ r) ** 2 / ss) if ss > 0.0 else 0.0
+        var = float(_covariance(s[:, None], shared, edges)[0, 0])
+        # a direction the linear parameters take whole is no test of its own
+        kept = float(np.linalg.norm(s)) > RANK_TOL * float(np.linalg.norm(S[:, j]))
+        one = float((s @ r) ** 2 / var) if kept and var > 0.0 else 0.0
         per[n] = {"statistic": one, "p_value": float(stats.chi2.sf(one, 1))}
     strongest = max(per, key=lambda n: per[n]["statistic"])
     p = float(stats.chi2.sf(lm, k))

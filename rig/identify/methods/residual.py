@@ -42,7 +42,7 @@ import numpy as np
 from scipy import stats
 
 from rig.analysis.lpm import NOISE_HALF_WIDTH, moving_mean
-from rig.analysis.lpm_null import null_spread
+from rig.analysis.lpm_null import null_spread, spread_bins
 from rig.theory.sampled import StateSpace, StimulusLayout, bin_w, model_dft
 
 __all__ = ["DRIFT_DEGREE", "LackOfFit", "Prepared", "drift_columns", "fd_jacobian",
@@ -297,8 +297,10 @@ class LackOfFit:
         statistic's spread is narrower than chi2(dof)'s (its noise estimate
         shares bins with it: :mod:`rig.analysis.lpm_null`), so ``nu`` is
         ``dof / v`` with the estimator's measured variance factor ``v``
-        (0.744), which makes the p-value uniform on records of an
-        independent generator (``scripts/bench_lof_independent.py``).
+        for the band's size (0.73 over 4096 bins, 0.78 over 150; the
+        recordings' mean, by real residuals), which makes the p-value
+        uniform on records of an independent generator
+        (``scripts/bench_lof_independent.py``).
     null_mean : float
         The mean of ``T`` for noise alone through the same estimate
         (:func:`rig.analysis.lpm.null_noise_ratio`; seeded Monte Carlo with
@@ -358,10 +360,11 @@ def lack_of_fit(parts, n_params: int, shared_pairs=()) -> LackOfFit:
     """
     X = 0.0
     n_real = n_lin = n_bins = 0
-    ratio = 0.0
+    ratio = spread = 0.0
     for pr, ss, delay, null in parts:
         r, xi = projected_residual(pr, ss, delay)
         X += float(r @ r)
+        spread += null_spread(spread_bins(pr.bins.size)) * pr.n_real
         n_real += pr.n_real
         n_lin += xi.size
         n_bins += pr.bins.size
@@ -373,8 +376,8 @@ def lack_of_fit(parts, n_params: int, shared_pairs=()) -> LackOfFit:
     # residual when independent): the same mean, fewer effective degrees of freedom; the
     # noise estimate's own coupling of bins takes the factor v off the variance, more
     # (Satterthwaite; rig.analysis.lpm_null)
-    eff = dof / (null_spread() * (1.0 + sum(2.0 * c * c * n for c, n in shared_pairs)
-                                  / max(n_real, 1)))
+    v = spread / n_real if n_real else 1.0
+    eff = dof / (v * (1.0 + sum(2.0 * c * c * n for c, n in shared_pairs) / max(n_real, 1)))
     if not math.isfinite(T):
         return LackOfFit(math.inf, dof, 0.0, mu0, n_bins, eff)
     p = float(stats.chi2.sf(eff * T / mu0, eff))
