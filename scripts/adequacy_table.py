@@ -3,7 +3,8 @@
 Usage::
 
     rig sweep studies/adequacy-linear.toml --out /tmp/fa
-    python scripts/adequacy_table.py /tmp/fa [--json docs/data/adequacy_linear.json]
+    rig sweep studies/adequacy-linear-2.toml --out /tmp/fa2     # more seeds (optional)
+    python scripts/adequacy_table.py /tmp/fa [/tmp/fa2] [--json docs/data/adequacy_linear.json]
 
 The adequacy rule's false alarms on linear muscles that are exactly the model (issue 21):
 per muscle and noise level and in all, the cells rig identify refused (status not ok:
@@ -39,13 +40,15 @@ def rate(g) -> dict:
 def main(argv=None) -> int:
     import pandas as pd
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("sweep", help="the sweep's DIR (results.parquet, spec.toml)")
+    ap.add_argument("sweep", nargs="+",
+                    help="the sweeps' DIRs (results.parquet, spec.toml), their cells pooled")
     ap.add_argument("--json", default=str(ROOT / "docs" / "data" / "adequacy_linear.json"))
-    ap.add_argument("--command", default="rig sweep studies/adequacy-linear.toml --out /tmp/fa")
+    ap.add_argument("--command", default="rig sweep studies/adequacy-linear.toml --out /tmp/fa; "
+                    "rig sweep studies/adequacy-linear-2.toml --out /tmp/fa2")
     ap.add_argument("--wall-s", type=float, default=None, help="the sweep's wall time, s")
     a = ap.parse_args(argv)
-    d = Path(a.sweep)
-    df = pd.read_parquet(d / "results.parquet")
+    dirs = [Path(x) for x in a.sweep]
+    df = pd.concat([pd.read_parquet(d / "results.parquet") for d in dirs], ignore_index=True)
     import mujoco
     groups = []
     for (ki, beta, noise), g in df.groupby(["ki", "beta", "noise"], sort=True):
@@ -58,6 +61,8 @@ def main(argv=None) -> int:
                       ("shared_beta", "diagnostics.shared_beta.p_value"),
                       ("joint_vs_free", "methods.freq.diagnostics.joint_vs_free.p_value"),
                       ("variants", "diagnostics.variant_score.p_value")):
+        if col not in df:                 # a sweep from before the test
+            continue
         p = df[col].dropna()
         tests[name] = {"cells": int(p.size), "min_p": float(p.min()),
                        "share_below_0.05": float((p < 0.05).mean()),
@@ -70,7 +75,7 @@ def main(argv=None) -> int:
                     "linear muscles that are exactly the model (the rig's lti engine), with "
                     "the Clopper-Pearson 95 % interval of the rate; the adequacy rule's "
                     "family-wise level is 1e-3 (rig.identify.adequacy.rule.FAMILY_ALPHA)."),
-           "spec": (d / "spec.toml").read_text(),
+           "spec": "\n".join((d / "spec.toml").read_text() for d in dirs),
            "total": rate(df), "groups": groups, "reasons": dict(reasons), "tests": tests}
     Path(a.json).write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
     t = doc["total"]

@@ -27,7 +27,7 @@ chi-squared-like with ``dof / v`` effective degrees of freedom
 (Satterthwaite 1946: the same mean, the measured variance). The band's
 edges, where the windows and the average shrink, weigh more in a short
 band: for the default windows (R = 6, S = 32, a ramp in the local model)
-``v`` is 0.744 over 4096 bins and about 0.78 over 150. Bands are taken on a
+``v`` is about 0.73 over 4096 bins, 0.75 over 861 and 0.78 over 152. Bands are taken on a
 grid of four sizes an octave (:func:`spread_bins`; above
 :data:`NULL_SPREAD_MAX_BINS` the edges are negligible and that size is used).
 
