@@ -16,6 +16,15 @@ from rig.workflows.sweep import runner
 from rig.workflows.sweep.runner import signals_held
 
 
+@pytest.fixture(autouse=True)
+def python_sigint_handler():
+    # Python's own SIGINT handler, whatever an earlier test in this worker left (rig's CLI
+    # installs its quiet handlers; SIG_IGN or SIG_DFL would not be held, by design)
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
 def _send(signum=signal.SIGINT):
     os.kill(os.getpid(), signum)
     time.sleep(0.02)                    # the handler runs at the next bytecode boundary
