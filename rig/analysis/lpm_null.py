@@ -49,7 +49,7 @@ from rig.analysis.lpm import LPM_HALF_WIDTH, NOISE_HALF_WIDTH, local_design, mov
 __all__ = ["NULL_SPREAD_MAX_BINS", "NULL_SPREAD_SIZE", "null_spread", "spread_bins"]
 
 #: Bins drawn in all by one :func:`null_spread` (draws x band size); its value then varies
-#: by about 0.005 from seed to seed.
+#: by about 0.01 (1-2 %) from seed to seed.
 NULL_SPREAD_SIZE = 1048576
 #: Largest band :func:`null_spread` draws; a longer band takes this one's value.
 NULL_SPREAD_MAX_BINS = 4096
