@@ -20,6 +20,7 @@ once, and the files run side by side. ``pytest -n 0`` runs in one process
 from __future__ import annotations
 
 import functools
+import signal
 
 import numpy as np
 import pytest
@@ -122,3 +123,17 @@ def lti_response():
     import rig
     return rig.response(rig.preset("plantaris"), rig.Load.from_paper_units(ke=66),
                         duration_s=8.0, engine="lti")
+
+
+@pytest.fixture(autouse=True)
+def _sigint_not_ignored():
+    """Each test starts with SIGINT handled, as a process started from a shell has it.
+
+    An ignored SIGINT is inherited across exec: a test earlier in the same xdist worker
+    that left it ignored made a later test's child process deaf to the Ctrl-C it sends
+    (tests/output/test_render_failures.py::test_signal_mid_render_leaves_nothing, once).
+    """
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+

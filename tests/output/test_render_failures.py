@@ -194,8 +194,11 @@ _SIGNALLED = """
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
 def test_signal_mid_render_leaves_nothing(tmp_path, sig):
+    # the child starts with SIGINT at its default, as from a shell: an ignored SIGINT is
+    # inherited across exec, and a test earlier in this worker may have left it ignored
     p = subprocess.Popen([sys.executable, "-c", textwrap.dedent(_SIGNALLED), str(tmp_path), sig],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         for line in p.stdout:
             if line.strip() == "frame 10":  # 90 frames in all: well inside the video
