@@ -73,6 +73,21 @@ def write_lab_csv(path, rec, *, grams=False, sign=1.0, t0_s=12.5,
     return path
 
 
+def refused(capsys, *argv, prefix: str | None = None) -> str:
+    """``rig ARGV --quiet`` refused as bad input: exit 2, nothing on stdout, one stderr line.
+
+    ``prefix``: what the line must start with (the command's name). Returns the line.
+    """
+    from rig.cli import main
+    assert main([*argv, "--quiet"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, lines                                   # one line, no traceback
+    assert prefix is None or lines[0].startswith(prefix), lines[0]
+    return lines[0]
+
+
 def impulse_invariant(r1, r2, g0, fs):
     """(b, a) of the two-rate low-pass sampled by impulse invariance.
 

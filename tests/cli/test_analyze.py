@@ -20,6 +20,7 @@ import pytest
 from rig.cli import main
 from rig.io.ddf import write_ddf
 from rig.io.ddf_format import OtherAction
+from conftest import refused
 
 
 def run_json(capsys, *argv) -> dict:
@@ -27,15 +28,6 @@ def run_json(capsys, *argv) -> dict:
     out = capsys.readouterr().out
     assert out.count("\n") == 1
     return json.loads(out)
-
-
-def refused(capsys, *argv) -> str:
-    assert main([*argv, "--quiet"]) == 2
-    cap = capsys.readouterr()
-    assert cap.out == ""
-    lines = cap.err.strip().splitlines()
-    assert len(lines) == 1, lines
-    return lines[0]
 
 
 @pytest.mark.slow

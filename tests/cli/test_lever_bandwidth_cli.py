@@ -23,18 +23,14 @@ from rig.io.jsonable import jsonable
 from rig.protocols.ddf_program import program_events, sine_command, stimulus_channel
 from rig.protocols.lever_servo import follow_command
 from rig.protocols.workloop import workloop
+from conftest import refused as one_line_refusal
 
 PLANTARIS = rig.preset("plantaris")
 FS = 10_000.0
 
 
 def refused(capsys, *argv) -> str:
-    assert main([*argv, "--quiet"]) == 2
-    captured = capsys.readouterr()
-    assert captured.out == ""
-    lines = captured.err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("rig protocol")        # one line, no traceback
-    return lines[0]
+    return one_line_refusal(capsys, *argv, prefix="rig protocol")
 
 
 def _json(capsys, *argv) -> dict:

@@ -21,6 +21,7 @@ from rig.io.jsonable import jsonable
 from rig.io.recording import Recording
 from rig.model.nonlinearity import Nonlinearity
 from rig.protocols import force_frequency, tetanus, workloop
+from conftest import refused
 
 PLANTARIS = rig.preset("plantaris")
 #: A short work loop: 2 cycles of a 0.5 mm sine at 28 Hz, 3 pulses at 300 Hz from 10 %.
@@ -41,15 +42,6 @@ def cli_json(capsys, *argv) -> dict:
     out = capsys.readouterr().out
     assert out.count("\n") == 1 and out.endswith("\n")        # one JSON line
     return json.loads(out)
-
-
-def refused(capsys, *argv) -> str:
-    assert main([*argv, "--quiet"]) == 2
-    captured = capsys.readouterr()
-    assert captured.out == ""
-    lines = captured.err.strip().splitlines()
-    assert len(lines) == 1, lines                              # one line
-    return lines[0]
 
 
 def as_json(d: dict) -> dict:

@@ -20,6 +20,7 @@ from rig.io.ddf_format import OtherAction, SineWave, Stop, Train
 from rig.io.jsonable import jsonable
 from rig.protocols.ddf_program import program_events, sine_command, stimulus_channel
 from rig.protocols.replay import replay, rising_edges
+from conftest import refused as one_line_refusal
 
 FS = 10_000.0
 
@@ -42,12 +43,7 @@ def lab(tmp_path):
 
 
 def refused(capsys, *argv) -> str:
-    assert main([*argv, "--quiet"]) == 2
-    captured = capsys.readouterr()
-    assert captured.out == ""
-    lines = captured.err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("rig protocol")        # one line, no traceback
-    return lines[0]
+    return one_line_refusal(capsys, *argv, prefix="rig protocol")
 
 
 def test_the_replay_writes_its_three_files_and_the_librarys_json(lab, tmp_path, capsys):
