@@ -49,6 +49,7 @@ train's highest peak (its likelihood-ratio test is in
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from scipy import stats
@@ -56,7 +57,6 @@ from scipy import stats
 from rig.errors import DivergenceError, ParameterError
 from rig.identify.methods.residual import projected_residual
 from rig.model.nonlinearity import Nonlinearity
-from rig.model.params import Muscle
 from rig.theory.sampled import model_dft, muscle_state_space
 
 __all__ = ["RANK_TOL", "SCORE_STEP", "SCORE_VARIANTS", "variant_score"]
@@ -75,9 +75,6 @@ RANK_TOL = 1e-6
 FD_REL = 1e-6
 #: Step of the finite-difference Jacobian in a delay, s.
 FD_DELAY_S = 1e-7
-
-_FREE = ("ki", "kp", "B", "C", "beta")
-
 
 def _not_tested(why: str) -> dict:
     return {"p_value": None, "verdict": f"not tested: {why}"}
@@ -114,17 +111,14 @@ def _jacobian(a, muscle, delay, free, delay_free: bool) -> tuple[np.ndarray, np.
         return projected_residual(pr, muscle_state_space(m, a.rec.load), d)[0]
 
     r = res(muscle, delay)
-    cols = []
-    for n in free:
-        vals = {k: getattr(muscle, k) for k in _FREE}
-        vals[n] *= 1.0 + FD_REL
-        cols.append((res(Muscle(**vals), delay) - r) / FD_REL)
+    cols = [(res(replace(muscle, **{n: getattr(muscle, n) * (1.0 + FD_REL)}), delay) - r)
+            / FD_REL for n in free]
     if delay_free:
         cols.append((res(muscle, delay + FD_DELAY_S) - r) / FD_DELAY_S)
     return r, np.array(cols).T
 
 
-def _shared_pairs(joint, edges) -> list:
+def _shared_pairs(joint) -> list:
     """The joint fit's significant residual correlations: (i, j, c) per pair of recordings.
 
     Shared noise (one noise stream under two loads) makes the residuals of
@@ -224,7 +218,7 @@ def variant_score(analyses, joint, delay_free: bool, nthread: int | None = None)
     if not sv.size or not sv[0] > 0.0:
         return _not_tested("the variants' directions lie in the linear parameters' span")
     k = int(np.count_nonzero(sv > RANK_TOL * sv[0]))
-    shared = _shared_pairs(joint, edges)
+    shared = _shared_pairs(joint)
     Uk = U[:, :k]
     b = Uk.T @ r
     lm = float(b @ np.linalg.solve(_covariance(Uk, shared, edges), b))
