@@ -20,7 +20,14 @@ once, and the files run side by side. ``pytest -n 0`` runs in one process
 from __future__ import annotations
 
 import functools
+import os
 import signal
+
+# One BLAS thread per worker process (as scripts/test.sh sets): the xdist workers already
+# fill the cores, and OpenBLAS's threads on top cost a third more CPU. Set before the
+# workers start (they inherit it) and before this process's numpy, where not yet loaded.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import numpy as np
 import pytest
