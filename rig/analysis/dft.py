@@ -25,6 +25,14 @@ CHUNK = 512
 def impulse_dft(times_s, frequency_hz) -> np.ndarray:
     """``U(f) = sum_i exp(-2j pi f t_i)`` of impulses at ``times_s``, at each frequency.
 
+    On an evenly spaced grid ``f_k = f_0 + k df`` (every caller's: DFT bins or
+    a period's lines) the sum is factored, ``exp(-2j pi (f_0 + (a + j) df) t_i)
+    = q_i w_i^a w_i^j`` with ``k = a + j``, into a (chunk x stimuli) by
+    (stimuli x chunks) matrix product: about ``2 sqrt(K)`` exponentials per
+    stimulus instead of ``K``, the same sum to round-off (each term is a product
+    of three unit phasors whose arguments are smaller than the direct one's).
+    Any other grid is summed directly, in chunks of :data:`CHUNK` frequencies.
+
     Examples
     --------
     >>> import numpy as np
@@ -34,10 +42,29 @@ def impulse_dft(times_s, frequency_hz) -> np.ndarray:
     """
     t = np.asarray(times_s, dtype=float).ravel()
     f = np.asarray(frequency_hz, dtype=float).ravel()
+    if f.size >= 4 and t.size >= 4:
+        df = (f[-1] - f[0]) / (f.size - 1)
+        grid = f[0] + df * np.arange(f.size)
+        if df > 0 and np.all(np.abs(f - grid) <= 1e-12 * np.abs(f).max()):
+            return _grid_dft(t, f[0], df, f.size)
+    return _direct_dft(t, f)
+
+
+def _direct_dft(t: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """The sum term by term, :data:`CHUNK` frequencies at a time (bounded memory)."""
     U = np.empty(f.size, dtype=complex)
     for a in range(0, f.size, CHUNK):
         U[a:a + CHUNK] = np.exp(-2j * np.pi * np.outer(f[a:a + CHUNK], t)).sum(axis=1)
     return U
+
+
+def _grid_dft(t: np.ndarray, f0: float, df: float, n: int) -> np.ndarray:
+    """The sum on ``f_0 + k df``, ``k < n``, as ``W (q V)`` (see :func:`impulse_dft`)."""
+    c = max(1, int(np.ceil(np.sqrt(n))))                # frequencies per chunk
+    m = -(-n // c)                                       # chunks
+    W = np.exp(-2j * np.pi * df * np.outer(np.arange(c), t))                # (c, N)
+    V = np.exp(-2j * np.pi * np.outer(t, f0 + df * c * np.arange(m)))       # (N, m)
+    return (W @ V).T.ravel()[:n]
 
 
 def boxcar_response(frequency_hz, average_steps: int, step_s: float | None) -> np.ndarray:
