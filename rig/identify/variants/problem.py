@@ -30,7 +30,11 @@ Jacobian's columns and the defect's points are not simulated again. The engine i
 called directly (:func:`rig.engines.mujoco.simulate_mujoco`): the strengths'
 bounds (:mod:`.strengths`) are the fit's pre-run sign check, and the run's
 own range is checked after each run by the engine (a run outside it is a
-failed evaluation, not an answer).
+failed evaluation, not an answer). A linear trial (every strength zero) runs
+on the exact discrete map of the same MuJoCo update (:mod:`rig.engines.lti`,
+equal to MuJoCo's run to round-off, ~1e-14 of the force, and 70 times faster
+at a rig recording's own step): the linear model's fit and each variant's
+zero point cost almost nothing.
 
 The noise. identify's local polynomial noise is measured around the
 *linear* model: a nonlinear muscle's distortion, which no linear model
@@ -53,6 +57,7 @@ import numpy as np
 from rig.analysis.lpm import NOISE_HALF_WIDTH, local_polynomial_response, moving_mean, \
     null_noise_ratio
 from rig.engines.base import Condition
+from rig.engines.lti import simulate_lti
 from rig.engines.mujoco import simulate_mujoco
 from rig.errors import ParameterError
 from rig.model.nonlinearity import LINEAR
@@ -187,7 +192,7 @@ class Problem:
                     c, k = self._condition(p, muscle, nl, fine)
                     conds.append(c)
                     point.append(k)
-            recs = simulate_mujoco(conds, nthread=self.nthread)
+            recs = self._simulate(conds, [nl for _m, nl, _f in need for _p in self.parts])
             self.evaluations += len(need)
             i = 0
             for key in need:
@@ -214,6 +219,18 @@ class Problem:
             kept = [k for k in cache if k[2] is fine]
             for k in kept[:max(0, len(kept) - max(most, len(keys)))]:
                 del cache[k]
+        return out
+
+    def _simulate(self, conds: list, nls: list) -> list:
+        """Run ``conds``: the linear ones on the exact map (module doc), the rest on MuJoCo."""
+        lin = [i for i, nl in enumerate(nls) if nl.is_linear]
+        rest = [i for i, nl in enumerate(nls) if not nl.is_linear]
+        out = [None] * len(conds)
+        for idx, run in ((lin, simulate_lti),
+                         (rest, lambda cs: simulate_mujoco(cs, nthread=self.nthread))):
+            if idx:
+                for i, r in zip(idx, run([conds[i] for i in idx])):
+                    out[i] = r
         return out
 
     # ------------------------------------------------------------------ residual
