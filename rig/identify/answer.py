@@ -34,7 +34,7 @@ from rig.theory import closed_form as cf
 from rig.model import units
 from rig.model.params import Muscle, preset
 from rig.identify.adequacy.checks import LACK_OF_FIT_ALPHA, check_fit, joint_lack_of_fit
-from rig.identify.stepped import apply as apply_step, correction, rejudge
+from rig.identify.stepped import apply as apply_step, correction, judged_on_steps, rejudge
 from rig.identify.methods.residual import reweight
 from rig.theory.sampled import muscle_state_space
 from rig.identify.fixed import NAMES
@@ -377,16 +377,23 @@ def method_result(method, analyses, fixed, auto, seed, start=None,
     adequacy rule's tests.
     """
     answer = joint_answer(method, analyses, fixed, auto, start)
+    # noisy rig recordings are judged on the stepped model's residual: the score test is run
+    # there, and here only if these continuous checks turn out to decide after all
+    stepped = judged_on_steps(analyses)
     checks = check_fit(method, analyses, answer.joint, auto, allow_misfit, fixed=fixed,
-                       distortion=distortion)
+                       distortion=distortion, score=not stepped)
     j = answer.joint
     ok_j = j is not None and j.success and not j.unidentified
     corr = correction(method, analyses, j.muscle if ok_j else None,
                       [d for d, _ in j.delays] if ok_j else [],
                       None if checks.joint is None else checks.joint.p_value, fixed, auto)
     # a rig recording: judged on the stepped model's residual (rig.identify.stepped)
-    checks, corr, j_judged = rejudge(method, analyses, j, checks, corr, fixed, auto,
+    judged, corr, j_judged = rejudge(method, analyses, j, checks, corr, fixed, auto,
                                      allow_misfit, distortion)
+    if stepped and judged is checks:            # the continuous checks decide: with the score
+        judged = check_fit(method, analyses, answer.joint, auto, allow_misfit, fixed=fixed,
+                           distortion=distortion)
+    checks = judged
     answer = replace(answer, joint=j_judged)
     if answer.joint is not None and checks.joint_factor > 1.0:
         answer = replace(answer, joint=answer.joint.inflated(checks.joint_factor))

@@ -71,7 +71,8 @@ from rig.theory import closed_form as cf
 from rig.theory.sampled import muscle_state_space
 
 __all__ = ["Correction", "ITERATIONS", "NOISE_FREE_TEXT", "ROUND_OFF_REL", "STEP_ENGINES",
-           "STEPPED_NOTE", "apply", "correct", "correction", "eligible", "judge", "noise_free",
+           "STEPPED_NOTE", "apply", "correct", "correction", "eligible", "judge", "judged_on_steps",
+           "noise_free",
            "rejudge", "stepped_force", "uncorrected_note"]
 
 #: Engines whose recordings are the lti map's (the mujoco engine is held to it at
@@ -99,6 +100,16 @@ def eligible(rec) -> str | None:
     if ((meta.get("nonlinearity") or {}).get("active")):
         return "nonlinear variants are on: the lti map is of the linear model"
     return None
+
+
+def judged_on_steps(analyses) -> bool:
+    """True where a corrected answer is judged on the stepped model's residual (:func:`rejudge`).
+
+    Every recording is one whose step error can be corrected (:func:`eligible`)
+    and not all of them are noise-free.
+    """
+    return (not any(eligible(a.rec) for a in analyses)
+            and not all(noise_free(a.rec) for a in analyses))
 
 
 def _stepped_prep(a, prep, muscle, force=stepped_force):

@@ -227,8 +227,15 @@ def _meter_p(d) -> float | None:
     return min(1.0, float(d["min_p_value"]) * max(1, int(d.get("bands_tested") or 1)))
 
 
+#: The score test's entry where it is left to the stepped model's residual (:func:`check_fit`).
+SCORE_DEFERRED = {"p_value": None, "verdict": (
+    "not tested here: the score test is run on the residual that decides the answer (the "
+    "stepped model's, for rig recordings: rig.identify.adequacy.stepped_residual)")}
+
+
 def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
-              fixed=None, distortion=None, note: str | None = None) -> FitChecks:
+              fixed=None, distortion=None, note: str | None = None,
+              score: bool = True) -> FitChecks:
     """Lack of fit, the adequacy rule, delays and shared noise of one answer (module doc).
 
     Parameters
@@ -251,13 +258,16 @@ def check_fit(method: str, analyses, joint, auto: bool, allow_misfit: bool, *,
     note : str, optional
         Added to every test's reason in parentheses (what the residual is:
         :mod:`rig.identify.stepped` judges rig recordings on the stepped model's).
+    score : bool
+        Run the variants' score test (its simulations are a tenth of identify's
+        time); False leaves it to the checks that decide, :data:`SCORE_DEFERRED`.
     """
     per = tuple(a.lof.get(method) for a in analyses)
     ok_joint = joint is not None and joint.success
     jl = joint_lack_of_fit(analyses, joint, auto) if ok_joint else None
     overall = jl if jl is not None else _combined(method, analyses, auto)
     nested = joint_against_free(method, analyses, joint)
-    score = variant_score(analyses, joint, auto)
+    score = variant_score(analyses, joint, auto) if score else dict(SCORE_DEFERRED)
     sb = (shared_beta(analyses, fixed, delay_free=auto, method=method,
                       start=joint.muscle if ok_joint and not joint.unidentified else None)
           if fixed is not None else None)
