@@ -44,7 +44,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-import mujoco
 import numpy as np
 
 from rig.engines.lever import (
@@ -58,20 +57,17 @@ from rig.engines.base import logged_ranges
 from rig.engines.lever_force import ForceProgramResult, run_force_steps
 from rig.engines.mujoco import mujoco_warnings_captured
 from rig.errors import ParameterError, check_range
-from rig.model.builder import DEFAULT_DT, apply_nonlinearity, check_dt, node_masses
+from rig.model.builder import DEFAULT_DT, check_dt
 from rig.model.lever import (
     LEVER_RANGE_M,
-    SERIES_TENDON,
     ForceLeverModel,
     LeverModel,
     build_force_lever,
-    build_force_spec,
     build_lever,
-    build_lever_spec,
     check_lever_inertia,
 )
 from rig.model.nonlinearity import Nonlinearity, variants_or_none
-from rig.model.params import Load, Muscle
+from rig.model.params import Muscle
 from rig.model.stimulus import StimulusTrain
 
 #: The ideal force-mode lever's ringing period, steps (module docstring).
@@ -318,21 +314,8 @@ def check_isotonic_variants(nonlinearity: Nonlinearity | None) -> Nonlinearity |
 def _variant_levers(muscle: Muscle, nl: Nonlinearity, dt: float, integrator: str,
                     inertia: float) -> tuple[LeverModel, ForceLeverModel]:
     """The length- and force-mode levers with ``nl`` written in (module docstring)."""
-    iso = Load.isometric()
-    spec = build_lever_spec(muscle, dt, integrator)
-    apply_nonlinearity(spec, muscle, iso, nl, dt)
-    model = spec.compile()
-    tid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, SERIES_TENDON)
-    length = LeverModel(model=model, muscle=muscle, load=iso, dt=dt, integrator=integrator,
-                        masses=node_masses(muscle, iso, dt, integrator), nonlinearity=nl,
-                        rest_length_m=float(model.tendon_lengthspring[tid][0]))
-    load = Load(ke=0.0, M=inertia)
-    fspec = build_force_spec(muscle, dt, integrator, inertia)
-    apply_nonlinearity(fspec, muscle, load, nl, dt)
-    force = ForceLeverModel(model=fspec.compile(), muscle=muscle, load=load, dt=dt,
-                            integrator=integrator,
-                            masses=node_masses(muscle, load, dt, integrator),
-                            nonlinearity=nl, lever_inertia_kg=inertia)
+    length = build_lever(muscle, dt, integrator, nonlinearity=nl)
+    force = build_force_lever(muscle, dt, integrator, inertia, nonlinearity=nl)
     return length, force
 
 

@@ -54,7 +54,8 @@ import mujoco
 import numpy as np
 
 from rig.errors import ParameterError, check_range
-from rig.model.builder import DEFAULT_DT, INTEGRATORS, RigModel, build_spec, node_masses
+from rig.model.builder import DEFAULT_DT, INTEGRATORS, RigModel, apply_nonlinearity, \
+    build_spec, node_masses
 from rig.model.compat import set_tendon_stiffness
 from rig.model.params import Load, Muscle
 
@@ -167,9 +168,13 @@ def build_lever_spec(muscle: Muscle, dt: float = DEFAULT_DT,
     return spec
 
 
-def build_lever(muscle: Muscle, dt: float = DEFAULT_DT,
-                integrator: str = "implicitfast") -> LeverModel:
+def build_lever(muscle: Muscle, dt: float = DEFAULT_DT, integrator: str = "implicitfast",
+                nonlinearity=None) -> LeverModel:
     """Build and compile the lever model (see :func:`build_lever_spec`).
+
+    ``nonlinearity`` (a :class:`rig.model.nonlinearity.Nonlinearity`, checked by
+    the caller for the lever) is written into the model as the spring/mass
+    rig's is (:func:`rig.model.builder.apply_nonlinearity`); None: linear.
 
     Examples
     --------
@@ -178,15 +183,19 @@ def build_lever(muscle: Muscle, dt: float = DEFAULT_DT,
     >>> round(lever.rest_length_m, 12), lever.model.nmocap, lever.model.nu
     (0.05, 1, 1)
     """
-    model = build_lever_spec(muscle, dt, integrator).compile()
+    iso = Load.isometric()
+    spec = build_lever_spec(muscle, dt, integrator)
+    if nonlinearity is not None:
+        apply_nonlinearity(spec, muscle, iso, nonlinearity, dt)
+    model = spec.compile()
     tid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, SERIES_TENDON)
     lo, hi = model.tendon_lengthspring[tid]
     if lo != hi:                                   # a dead band would not be a spring ki*x2
         raise RuntimeError(f"series spring rest lengths {lo!r} != {hi!r}")
-    return LeverModel(model=model, muscle=muscle, load=Load.isometric(), dt=dt,
-                      integrator=integrator,
-                      masses=node_masses(muscle, Load.isometric(), dt, integrator),
-                      rest_length_m=float(lo))
+    return LeverModel(model=model, muscle=muscle, load=iso, dt=dt, integrator=integrator,
+                      masses=node_masses(muscle, iso, dt, integrator),
+                      rest_length_m=float(lo),
+                      **({} if nonlinearity is None else {"nonlinearity": nonlinearity}))
 
 
 # --------------------------------------------------------------------------- force mode
@@ -272,8 +281,11 @@ def build_force_spec(muscle: Muscle, dt: float = DEFAULT_DT, integrator: str = "
 
 
 def build_force_lever(muscle: Muscle, dt: float = DEFAULT_DT, integrator: str = "implicitfast",
-                      lever_inertia_kg: float | None = None) -> ForceLeverModel:
+                      lever_inertia_kg: float | None = None,
+                      nonlinearity=None) -> ForceLeverModel:
     """Build and compile the force-mode lever (see :func:`build_force_spec`).
+
+    ``nonlinearity``: as for :func:`build_lever`.
 
     Examples
     --------
@@ -283,8 +295,11 @@ def build_force_lever(muscle: Muscle, dt: float = DEFAULT_DT, integrator: str = 
     (2, 1, True)
     """
     inertia = check_lever_inertia(lever_inertia_kg)
-    model = build_force_spec(muscle, dt, integrator, inertia).compile()
     load = Load(ke=0.0, M=inertia)
-    return ForceLeverModel(model=model, muscle=muscle, load=load, dt=dt, integrator=integrator,
-                           masses=node_masses(muscle, load, dt, integrator),
-                           lever_inertia_kg=inertia)
+    spec = build_force_spec(muscle, dt, integrator, inertia)
+    if nonlinearity is not None:
+        apply_nonlinearity(spec, muscle, load, nonlinearity, dt)
+    return ForceLeverModel(model=spec.compile(), muscle=muscle, load=load, dt=dt,
+                           integrator=integrator, masses=node_masses(muscle, load, dt, integrator),
+                           lever_inertia_kg=inertia,
+                           **({} if nonlinearity is None else {"nonlinearity": nonlinearity}))

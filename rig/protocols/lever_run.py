@@ -111,27 +111,15 @@ def run_lever(muscle: Muscle, x_m, stimulus_times_s=(), *, dt: float = DEFAULT_D
         return replace(res, x_command_m=cmd)
     if nonlinearity is None or nonlinearity.is_linear:
         return run_length_program(muscle, x_m, stimulus_times_s, dt, duration_s, integrator)
-    import mujoco
-
     from rig.engines.lever import run_length_steps
     from rig.engines.mujoco import mujoco_warnings_captured
-    from rig.model.builder import apply_nonlinearity, node_masses
-    from rig.model.lever import SERIES_TENDON, LeverModel, build_lever_spec
-    from rig.model.params import Load
+    from rig.model.lever import build_lever
     from rig.model.stimulus import StimulusTrain
 
     dt = check_dt(dt)
     x = program_steps(x_m, dt, duration_s)
     train = StimulusTrain(np.asarray(stimulus_times_s, dtype=float).ravel(), x.size * dt)
-    iso = Load.isometric()
-    spec = build_lever_spec(muscle, dt, integrator)
-    apply_nonlinearity(spec, muscle, iso, nonlinearity, dt)
-    model = spec.compile()
-    tid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, SERIES_TENDON)
-    lever = LeverModel(model=model, muscle=muscle, load=iso, dt=dt, integrator=integrator,
-                       masses=node_masses(muscle, iso, dt, integrator),
-                       nonlinearity=nonlinearity,
-                       rest_length_m=float(model.tendon_lengthspring[tid][0]))
+    lever = build_lever(muscle, dt, integrator, nonlinearity=nonlinearity)
     with mujoco_warnings_captured():
         res = run_length_steps(lever, x, train.step_indices(dt))
     if nonlinearity.ki2 or nonlinearity.ki3:

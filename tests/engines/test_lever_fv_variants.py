@@ -107,7 +107,7 @@ def test_the_others_are_refused_before_work(monkeypatch, nl, names):
 
     def boom(*a, **k):
         raise AssertionError("built")
-    monkeypatch.setattr(mod, "build_lever_spec", boom)
+    monkeypatch.setattr(mod, "build_lever", boom)
     with pytest.raises(ParameterError, match="under the isotonic clamp") as info:
         run_isotonic(PLANTARIS, clamp_fraction=0.5, nonlinearity=nl, **ISO)
     assert set(info.value.arguments) == set(names)
