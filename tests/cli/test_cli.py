@@ -7,6 +7,7 @@ import sys
 
 import pytest
 
+from conftest import refused
 from rig.cli import main
 
 TWITCH_KEYS = {"peak_force_N", "time_to_peak_s", "oscillation_period_s", "max_rel_error",
@@ -75,7 +76,6 @@ def test_verify_json_contract(capsys):
                 "passed"} <= c.keys()
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("argv,match", [
     (["twitch", "--ki", "-3"], "--ki = '-3' is out of range; allowed: > 0 g/mm"),
     (["twitch", "--ke", "fast"], "--ke = 'fast' is not a number"),
@@ -89,7 +89,17 @@ def test_verify_json_contract(capsys):
     (["response", "--beta", "0.5", "--duration", "4", "--tail", "2"], "--tail = 2"),
     (["response", "--tail", "-1"], "--tail = '-1' is out of range"),
 ])
-def test_bad_input_one_line_exit_2(argv, match):
+def test_bad_input_one_line_exit_2(argv, match, capsys):
+    assert match in refused(capsys, *argv)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("argv,match", [
+    (["twitch", "--ki", "-3"], "--ki = '-3' is out of range; allowed: > 0 g/mm"),
+    (["twitch", "--muscle", "frog"], "invalid choice: 'frog'"),                # argparse's own
+])
+def test_bad_input_through_the_console_command(argv, match):
+    # the same refusals end to end, in a process of their own (its stderr, its exit status)
     proc = subprocess.run([sys.executable, "-m", "rig.cli", *argv, "--quiet"],
                           capture_output=True, text=True)
     assert proc.returncode == 2

@@ -66,7 +66,7 @@ def test_good_recordings_answer_and_fit(pair, capsys):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("fix", ["C=200", "beta=20"])
+@pytest.mark.parametrize("fix", ["C=200"])     # beta=20 too: tests/identify/test_identify_checks.py
 def test_a_wrongly_held_parameter_is_exit_1(pair, capsys, fix):
     """Before: ki 466-470 [+-1.5 %] (truth 220) with --fix C=200, messages empty, exit 0."""
     err, out = one_line_exit(capsys, [*pair, "--fix", fix, "--json"], 1)

@@ -7,6 +7,7 @@ engine's own discretisation error) with white noise seeded per load
 force afterwards. The truth is the muscle simulated.
 """
 
+import functools
 import math
 from dataclasses import replace
 
@@ -157,6 +158,12 @@ def test_good_records_fit():
         assert r["lack_of_fit"]["p_value"] > 1e-3, r
 
 
+@functools.cache
+def _held_allowed(fix: tuple):
+    """identify with ``fix`` held and allow_misfit (two tests' run, done once a worker)."""
+    return identify(plantaris_pair(), fix=dict(fix), nthread=1, allow_misfit=True)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("fix", [{"C": "200"}, {"beta": "20"}], ids=["C=200", "beta=20"])
 def test_a_wrongly_held_parameter_gives_no_answer(fix):
@@ -168,7 +175,11 @@ def test_a_wrongly_held_parameter_gives_no_answer(fix):
     assert not res.ok and res.parameters["ki"].value is None
     assert diag["lack_of_fit"]["p_value"] < 1e-3 and diag["lack_of_fit"]["statistic"] > 5
     assert any("does not fit within the measured noise" in m for m in diag["messages"])
-    allowed = identify(recs, fix=fix, nthread=1, allow_misfit=True)
+    # the adequacy rule's reasons name the held value among the causes
+    (name,) = fix
+    assert any(f"a held value ({name}) is" in m or "a held parameter" in m
+               for m in diag["messages"]), diag["messages"]
+    allowed = _held_allowed(tuple(fix.items()))
     assert allowed.ok and any("misfit allowed" in m for m in allowed.diagnostics["messages"])
     lof = allowed.primary.diagnostics["lack_of_fit"]
     assert allowed.primary.diagnostics["misfit_interval_factor"] == pytest.approx(
@@ -180,7 +191,7 @@ def test_misfit_intervals_are_the_fit_s_times_its_scale(monkeypatch):
     import rig.identify.adequacy.checks as checks
     import rig.identify.adequacy.rule as rule
     recs = plantaris_pair()
-    fit = identify(recs, fix={"C": "200"}, nthread=1, allow_misfit=True)
+    fit = _held_allowed((("C", "200"),))
     monkeypatch.setattr(checks, "LACK_OF_FIT_ALPHA", 0.0)     # no test: the plain intervals
     monkeypatch.setattr(rule, "FAMILY_ALPHA", 0.0)
     plain = identify(recs, fix={"C": "200"}, nthread=1)
