@@ -22,12 +22,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
+from rig.engines.base import logged_ranges
 from rig.engines.mujoco import CHUNK_STEPS, mujoco_warnings_captured
 from rig.errors import DivergenceError, ParameterError
 from rig.model.builder import DEFAULT_DT, NodeMasses, check_dt
@@ -210,7 +211,8 @@ def run_length_program(muscle: Muscle, x_m: np.ndarray | Callable[[np.ndarray], 
                        stimulus_times_s=(), dt: float = DEFAULT_DT,
                        duration_s: float | None = None,
                        integrator: str = "implicitfast", *,
-                       chunk_steps: int = CHUNK_STEPS) -> LengthProgramResult:
+                       chunk_steps: int = CHUNK_STEPS,
+                       nonlinearity=None) -> LengthProgramResult:
     """Impose a length program on the muscle, stimulate it, and record the force.
 
     Parameters
@@ -231,6 +233,11 @@ def run_length_program(muscle: Muscle, x_m: np.ndarray | Callable[[np.ndarray], 
         MuJoCo integrator.
     chunk_steps : int
         Steps per rollout call (bounds memory).
+    nonlinearity : rig.model.nonlinearity.Nonlinearity, optional
+        Variants written into the lever (checked by the caller for the lever:
+        :func:`rig.protocols.lever_run.check_variants`); the force of a ki2/ki3
+        series spring is its own law (``Nonlinearity.series_force``), and the
+        ranges reached are checked after the run. None: linear.
 
     Returns
     -------
@@ -257,9 +264,16 @@ def run_length_program(muscle: Muscle, x_m: np.ndarray | Callable[[np.ndarray], 
     x = program_steps(x_m, dt, duration_s)
     n = x.size
     train = StimulusTrain(np.asarray(stimulus_times_s, dtype=float).ravel(), n * dt)
-    lever = build_lever(muscle, dt, integrator)
+    nl = None if nonlinearity is None or nonlinearity.is_linear else nonlinearity
+    lever = build_lever(muscle, dt, integrator, nonlinearity=nl)
     with mujoco_warnings_captured():
-        return run_length_steps(lever, x, train.step_indices(dt), int(chunk_steps))
+        res = run_length_steps(lever, x, train.step_indices(dt), int(chunk_steps))
+    if nl is None:
+        return res
+    if nl.ki2 or nl.ki3:
+        res = replace(res, force_N=nl.series_force(muscle.ki, res.x2_m))
+    nl.check_ranges(muscle, logged_ranges(res.x1_m, res.x_m, dt, False), before_run=False)
+    return res
 
 
 def run_length_steps(lever: LeverModel, x: np.ndarray, idx: np.ndarray,

@@ -32,7 +32,6 @@ from dataclasses import replace
 
 import numpy as np
 
-from rig.engines.base import logged_ranges
 from rig.engines.lever import LengthProgramResult, program_steps, run_length_program
 from rig.errors import ParameterError
 from rig.model.builder import DEFAULT_DT, check_dt
@@ -109,21 +108,5 @@ def run_lever(muscle: Muscle, x_m, stimulus_times_s=(), *, dt: float = DEFAULT_D
         res = run_lever(muscle, seen, stimulus_times_s, dt=dt, integrator=integrator,
                         nonlinearity=nonlinearity)
         return replace(res, x_command_m=cmd)
-    if nonlinearity is None or nonlinearity.is_linear:
-        return run_length_program(muscle, x_m, stimulus_times_s, dt, duration_s, integrator)
-    from rig.engines.lever import run_length_steps
-    from rig.engines.mujoco import mujoco_warnings_captured
-    from rig.model.lever import build_lever
-    from rig.model.stimulus import StimulusTrain
-
-    dt = check_dt(dt)
-    x = program_steps(x_m, dt, duration_s)
-    train = StimulusTrain(np.asarray(stimulus_times_s, dtype=float).ravel(), x.size * dt)
-    lever = build_lever(muscle, dt, integrator, nonlinearity=nonlinearity)
-    with mujoco_warnings_captured():
-        res = run_length_steps(lever, x, train.step_indices(dt))
-    if nonlinearity.ki2 or nonlinearity.ki3:
-        res = replace(res, force_N=nonlinearity.series_force(muscle.ki, res.x2_m))
-    nonlinearity.check_ranges(muscle, logged_ranges(res.x1_m, res.x_m, dt, False),
-                              before_run=False)
-    return res
+    return run_length_program(muscle, x_m, stimulus_times_s, dt, duration_s, integrator,
+                              nonlinearity=nonlinearity)

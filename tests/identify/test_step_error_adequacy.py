@@ -62,6 +62,10 @@ def test_clean_stiff_fast_recordings_are_answered_and_covered(noise):
     # many times the noise): what identify answered with before the fix, kept for view
     assert se["continuous_adequacy"]["rejected"]
     assert se["corrected"] and se["judged_on"] == "the stepped model's residual"
+    # the score test runs once, on the residual that decides: not in the continuous verdict
+    cont = {t["name"]: t for t in se["continuous_adequacy"]["tests"]}
+    assert cont["variants"]["p_value"] is None
+    assert 0.0 < res.diagnostics["variant_score"]["p_value"] <= 1.0
     assert res.ok, res.diagnostics["adequacy"]["reasons"]
     assert not res.diagnostics["adequacy"]["rejected"]
     assert all(_covers(res, STIFF_FAST).values()), _covers(res, STIFF_FAST)

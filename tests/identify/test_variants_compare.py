@@ -110,3 +110,27 @@ def test_the_document_is_identifys_json_with_the_comparison():
                         alpha=0.05, identify=Answer())
     d = c.document()
     assert d == {**Answer().to_dict(), "model_comparison": c.to_dict()}
+
+
+def test_a_linear_trial_is_mujocos_run_to_round_off():
+    """Problem runs a linear trial on the lti map: MuJoCo's own run of it, to round-off."""
+    import numpy as np
+
+    import rig
+    from rig.identify.api import as_input
+    from rig.identify.prepare import analyse
+    from rig.identify.variants import problem as pb
+    muscle = Muscle.from_paper_units(ki=300, kp=80, B=4, C=600, beta=25)
+    recs = [rig.response(muscle, rig.Load.from_paper_units(ke=ke), duration_s=1.0, seed=9 + i,
+                         noise_fraction=0.02).recording for i, ke in enumerate((30.0, math.inf))]
+    analyses = [analyse(i, as_input(r), ("freq",), "auto", 500.0, 0) for i, r in enumerate(recs)]
+    trials = [(muscle, None), (muscle.replace(kp=1.1 * muscle.kp), None)]
+    for fine in (False, True):
+        lti = pb.Problem(analyses, [0.0, 0.0], nthread=1).forces(trials, fine=fine)
+        ran = pb.Problem(analyses, [0.0, 0.0], nthread=1)
+        ran._simulate = lambda conds, nls: pb.simulate_mujoco(conds, nthread=1)
+        mj = ran.forces(trials, fine=fine)
+        for a, b in zip(lti, mj):
+            for ga, gb in zip(a, b):
+                # the same update (rig.engines.lti is its exact map): round-off of the force
+                np.testing.assert_allclose(ga, gb, rtol=0, atol=1e-12 * np.abs(gb).max())

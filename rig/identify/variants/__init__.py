@@ -8,6 +8,7 @@ bottom::
 
     names           -> strengths: each variant's strength z, scale, bounds, null
     recordings      -> problem: identify's bins and noise, the simulated model's residual
+                       (lever: the lever run's residual in time, second-difference noise)
     the reach       -> scales: the linear model's extensions, speed, active state
     one model       -> fit: least squares with MuJoCo in the loop, Wald intervals, lack of fit
     all models      -> compare: the likelihood-ratio tests, AIC/BIC, the pick
@@ -18,6 +19,7 @@ Modules, one per line:
 * :mod:`rig.identify.variants.compare` - :func:`compare_models`, the tests and the pick
 * :mod:`rig.identify.variants.fit` - one model's fit, intervals and lack of fit
 * :mod:`rig.identify.variants.problem` - the recordings as one residual of a simulated model
+* :mod:`rig.identify.variants.lever` - lever recordings as that residual, in time, on the lever
 * :mod:`rig.identify.variants.scales` - the linear model's reach: the strengths' units
 * :mod:`rig.identify.variants.strengths` - the fittable variants and their strengths
 * :mod:`rig.identify.variants.result` - :class:`ModelComparison` and its rows

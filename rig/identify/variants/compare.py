@@ -39,7 +39,10 @@ see what identify's nested tests see). If every model is refused, the model
 of smallest BIC is named and ``ok`` is False (the CLI's exit 1). A refused
 model is listed with its reason, never dropped.
 
-Lever recordings (a length channel) are refused for now, with a message.
+Lever recordings (a length channel: the rig's, ``.ddf`` files, lab CSVs with a
+length column) are compared the same way on identify's lever answer, each
+model run on the rig's lever in the loop (:mod:`.lever`); lever recordings
+beside spring or mass recordings are refused for now, with a message.
 """
 
 from __future__ import annotations
@@ -55,7 +58,9 @@ from rig.identify.api import identify
 from rig.identify.door import as_inputs
 from rig.identify.fixed import NAMES
 from rig.identify.result import PARAMETER_KEYS
+from rig.model.params import Muscle
 from rig.identify.variants.fit import Z95, fit_model
+from rig.identify.variants.lever import LeverProblem, lever_reach
 from rig.identify.variants.problem import Problem
 from rig.identify.variants.result import RULE, ModelComparison, ModelRow
 from rig.identify.variants.scales import reach
@@ -158,8 +163,8 @@ def compare_models(inputs, variants, *, method: str = "freq", fix: dict | None =
     Parameters
     ----------
     inputs : list of InputRecording or Recording
-        As :func:`rig.identify.identify` (elastic and isometric loads; lever
-        recordings are refused for now).
+        As :func:`rig.identify.identify`: elastic and isometric loads, or lever
+        recordings (all five parameters identified; :mod:`.lever`), not both.
     variants : sequence of str, or str
         Variant names (:data:`VARIANT_NAMES`: ki2 ki3 kp2 kp3 B2 B3 fv-vmax
         act-max), or one comma-separated text as ``--variants`` takes.
@@ -180,7 +185,7 @@ def compare_models(inputs, variants, *, method: str = "freq", fix: dict | None =
     Raises
     ------
     ParameterError
-        An unknown variant, a bad alpha or method, a lever recording, or
+        An unknown variant, a bad alpha or method, lever and load recordings together, or
         identify's own refusals of its arguments.
     """
     names = parse_variants(variants)
@@ -191,42 +196,49 @@ def compare_models(inputs, variants, *, method: str = "freq", fix: dict | None =
         raise ParameterError(f"alpha = {alpha!r} is out of range; allowed: 0 < alpha < 1",
                              arguments=("alpha",))
     recs = as_inputs(inputs)
-    for r in recs:
-        if getattr(r, "length_m", None) is not None:
-            raise ParameterError(f"{r.file}: a lever recording (a length channel) cannot be "
-                                 "compared yet; allowed: elastic and isometric recordings",
-                                 arguments=("inputs",))
+    levers = [r.file for r in recs if getattr(r, "length_m", None) is not None]
+    if levers and len(levers) < len(recs):
+        raise ParameterError(f"{levers[0]}: lever recordings (a length channel) beside spring "
+                             "or mass recordings cannot be compared yet; allowed: lever "
+                             "recordings only, or elastic and isometric recordings only",
+                             arguments=("inputs",))
     t0 = time.perf_counter()
     res = identify(recs, method=method, delay=delay, fix=fix, seed=seed, nthread=nthread,
                    allow_misfit=allow_misfit)
     cost = {"identify_s": time.perf_counter() - t0}
-    ans = res.methods[method]
     d = res.to_dict()
     fixed = {k: float(v) for k, v in d["diagnostics"].get("fixed_si", {}).items()}
-    lof = (d["diagnostics"].get("lack_of_fit") or {}).get("p_value")
-    files = [a.rec.file for a in res.analyses]
-    start = ans.fit_muscle
-    if start is None:
-        try:
-            start = res.muscle
-        except ValueError:
-            start = None
+    lof_entry = d["diagnostics"].get("lack_of_fit") or {}
+    lof = lof_entry.get("p_value", lof_entry.get("p"))
+    if levers:
+        start, why, prob, files = _lever_problem(res)
+    else:
+        ans = res.methods[method]
+        files = [a.rec.file for a in res.analyses]
+        start, why = ans.fit_muscle, None
+        if start is None:
+            try:
+                start = res.muscle
+            except ValueError:
+                start = None
     k_lin = 5 - len(fixed)
     if start is None:
-        row = ModelRow("linear", d["parameters"], lof, res.reason or "no linear fit", None,
-                       k_lin, None, None)
-        rows = [row] + [ModelRow(v, {}, None, "not fitted: identify gave no linear fit to "
-                                 "start from", None, k_lin + 1, None, None) for v in names]
+        row = ModelRow("linear", d["parameters"], lof, res.reason or why or "no linear fit",
+                       None, k_lin, None, None)
+        rows = [row] + [ModelRow(v, {}, None, "not fitted: identify gave no linear fit of "
+                                 "all five parameters to start from", None, k_lin + 1, None,
+                                 None) for v in names]
         return ModelComparison(tuple(rows), "linear", "no model fitted: " + row.refused_reason,
                                False, float(alpha), res, {}, cost)
-    prob = Problem(res.analyses, [_delay(a, method, delay) for a in res.analyses],
-                   nthread=nthread)
+    if not levers:
+        prob = Problem(res.analyses, [_delay(a, method, delay) for a in res.analyses],
+                       nthread=nthread)
     n = prob.n_real
     fits, stage1 = {}, {}
     t = time.perf_counter()
     stage1["linear"] = fit_model(prob, None, start, fixed)
-    scales = reach(stage1["linear"].muscle, recs)
     lin1 = stage1["linear"].muscle
+    scales = lever_reach(prob, lin1) if levers else reach(lin1, recs)
     for name in names:
         v = VARIANTS[name]
         stage1[name] = fit_model(prob, v, lin1, fixed, unit=v.unit_si(lin1, scales))
@@ -273,6 +285,19 @@ def compare_models(inputs, variants, *, method: str = "freq", fix: dict | None =
     picked, verdict, ok = _pick(rows, level)
     cost["total_s"] = time.perf_counter() - t0
     return ModelComparison(tuple(rows), picked, verdict, ok, float(alpha), res, fits, cost)
+
+
+def _lever_problem(res):
+    """identify's lever answer as the comparison's start: (start, why not, problem, files)."""
+    fit, datas = getattr(res, "lever_fit", None), getattr(res, "lever_data", ())
+    files = [dd.name for dd in datas]
+    if fit is None or not fit.success or fit.regime != "five":
+        why = ("the lever recordings do not give all five parameters (regime "
+               f"{getattr(fit, 'regime', None)!r}), which every model is fitted with"
+               if fit is not None and fit.success else None)
+        return None, why, None, files
+    start = Muscle(**{k: float(fit.values[k]) for k in NAMES})
+    return start, None, LeverProblem(datas, fit.delays_s), files
 
 
 def _pick(rows, level: float):

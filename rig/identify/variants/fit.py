@@ -204,7 +204,7 @@ def fit_model(problem, variant, start: Muscle, fixed: dict, unit: float = 1.0,
         x = np.append(x, z0)
         lo, hi = np.append(lo, zlo), np.append(hi, zhi)
         steps.append(FD_Z)
-    sqrt_mu0 = np.concatenate([np.full(2 * p.bins.size, math.sqrt(p.mu0))
+    sqrt_mu0 = np.concatenate([np.full(p.n_residual, math.sqrt(p.mu0))
                                for p in problem.parts])
     start_evals = problem.evaluations
 

@@ -106,6 +106,11 @@ class Part:
         """Linear nuisance coefficients projected out (the drift's)."""
         return int(self.drift.shape[1])
 
+    @property
+    def n_residual(self) -> int:
+        """Its length in the residual vector (real and imaginary parts of each bin)."""
+        return 2 * int(self.bins.size)
+
 
 def _steps(interval: float, dt_max: float) -> tuple[int, float]:
     k = max(1, int(math.ceil(interval / dt_max - 1e-9)))

@@ -125,6 +125,15 @@ class ModelComparison:
         d["model_comparison"] = self.to_dict()
         return d
 
+    def _recorded(self) -> list:
+        """(file, sample interval s, force N sign-corrected) of each recording compared."""
+        datas = getattr(self.identify, "lever_data", None)
+        if datas:                      # lever recordings (rig.identify.variants.lever)
+            return [(d.name, float(np.median(np.diff(d.t_s))), np.asarray(d.force_N, float))
+                    for d in datas]
+        return [(a.rec.file, a.rec.sample_interval_s, a.sign * np.asarray(a.rec.g_N, float))
+                for a in self.identify.analyses]
+
     def plot(self, seconds: float = 2.0):
         """Each model's force drawn over each recording (first ``seconds``); returns the axes.
 
@@ -134,13 +143,11 @@ class ModelComparison:
         """
         import matplotlib.pyplot as plt
         from rig.model import units
-        recs = [a.rec for a in self.identify.analyses]
-        signs = [a.sign for a in self.identify.analyses]
+        recs = self._recorded()
         fig, axes = plt.subplots(len(recs), 1, figsize=(8, 2.4 * len(recs)), squeeze=False)
-        for i, (rec, sg, ax) in enumerate(zip(recs, signs, axes[:, 0])):
-            n = min(rec.n_samples, int(round(seconds / rec.sample_interval_s)))
-            t = np.arange(n) * rec.sample_interval_s
-            y = sg * np.asarray(rec.g_N, dtype=float)
+        for i, ((file, h, y), ax) in enumerate(zip(recs, axes[:, 0])):
+            n = min(y.size, int(round(seconds / h)))
+            t = np.arange(n) * h
             ax.plot(t, units.force_from_si(y[:n] - y.mean()), color="0.6", lw=0.8,
                     label="recording")
             for name, f in self.fits.items():
@@ -150,7 +157,7 @@ class ModelComparison:
                 lab = name + (" (picked)" if name == self.picked else "")
                 ax.plot(t, units.force_from_si(g[:n] - g.mean()), lw=1.0, label=lab)
             ax.set_ylabel("force (g)")
-            ax.set_title(str(rec.file), fontsize=8)
+            ax.set_title(str(file), fontsize=8)
         axes[-1, 0].set_xlabel("time (s)")
         axes[0, 0].legend(fontsize=7, ncol=3)
         fig.tight_layout()
