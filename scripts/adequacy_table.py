@@ -4,7 +4,8 @@ Usage::
 
     rig sweep studies/adequacy-linear.toml --out /tmp/fa
     rig sweep studies/adequacy-linear-2.toml --out /tmp/fa2     # more seeds (optional)
-    python scripts/adequacy_table.py /tmp/fa [/tmp/fa2] [--json docs/data/adequacy_linear.json]
+    rig sweep studies/adequacy-linear-3.toml --out /tmp/fa3     # and more (optional)
+    python scripts/adequacy_table.py /tmp/fa [/tmp/fa2 /tmp/fa3] [--json docs/data/adequacy_linear.json]
 
 The adequacy rule's false alarms on linear muscles that are exactly the model (issue 21):
 per muscle and noise level and in all, the cells rig identify refused (status not ok:
@@ -44,7 +45,8 @@ def main(argv=None) -> int:
                     help="the sweeps' DIRs (results.parquet, spec.toml), their cells pooled")
     ap.add_argument("--json", default=str(ROOT / "docs" / "data" / "adequacy_linear.json"))
     ap.add_argument("--command", default="rig sweep studies/adequacy-linear.toml --out /tmp/fa; "
-                    "rig sweep studies/adequacy-linear-2.toml --out /tmp/fa2")
+                    "rig sweep studies/adequacy-linear-2.toml --out /tmp/fa2; "
+                    "rig sweep studies/adequacy-linear-3.toml --out /tmp/fa3")
     ap.add_argument("--wall-s", type=float, default=None, help="the sweep's wall time, s")
     a = ap.parse_args(argv)
     dirs = [Path(x) for x in a.sweep]
