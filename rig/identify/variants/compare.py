@@ -223,7 +223,7 @@ def compare_models(inputs, variants, *, method: str = "freq", fix: dict | None =
                 start = None
     k_lin = 5 - len(fixed)
     if start is None:
-        row = ModelRow("linear", d["parameters"], lof, res.reason or why or "no linear fit",
+        row = ModelRow("linear", d["parameters"], lof, why or res.reason or "no linear fit",
                        None, k_lin, None, None)
         rows = [row] + [ModelRow(v, {}, None, "not fitted: identify gave no linear fit of "
                                  "all five parameters to start from", None, k_lin + 1, None,
