@@ -64,16 +64,7 @@ def test_response_with_mass_has_no_second_order_fit(capsys):
     assert out["alpha_fit_per_s"] is None and out["G0_fit"] is None
 
 
-@pytest.mark.slow
-def test_verify_json_contract(capsys):
-    # a short train is enough for the contract (the default run is in test_engine.py)
-    proc = main(["verify", "--duration", "8", "--json", "--quiet"])
-    out = json.loads(capsys.readouterr().out)
-    assert proc in (0, 1) and isinstance(out["passed"], bool) and (proc == 0) == out["passed"]
-    assert len(out["cases"]) == 9
-    for c in out["cases"]:
-        assert {"name", "max_rel_error_twitch", "max_gain_rel_error", "max_phase_error_deg",
-                "passed"} <= c.keys()
+# rig verify --json: tests/engines/test_engine.py (on the default run's own report)
 
 
 @pytest.mark.parametrize("argv,match", [

@@ -44,6 +44,34 @@ def test_verify_matrix_passes_at_default_settings(report):
 
 
 @pytest.mark.slow
+def test_verify_json_contract(report, monkeypatch, capsys):
+    """``rig verify --json`` at its defaults: the library's run with the defaults, printed.
+
+    The command's call is answered with this module's default run (not simulated again):
+    the command must ask for exactly that run and print its JSON with exit 0.
+    """
+    import json
+
+    import rig.workflows.verify as wv
+    from rig.cli import main
+    calls = []
+
+    def same_run(muscle, **kw):
+        calls.append((muscle, kw))
+        return report
+    monkeypatch.setattr(wv, "run_verify", same_run)
+    assert main(["verify", "--json", "--quiet"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    (muscle, kw), = calls
+    assert muscle == MUSCLE and kw["seed"] == 0 and kw["dt"] == 2e-5
+    assert kw["duration_s"] == 64.0 and kw["rate_hz"] == 20.0     # rig.workflows.trains'
+    assert out["passed"] is True and len(out["cases"]) == 9
+    for c in out["cases"]:
+        assert {"name", "max_rel_error_twitch", "max_gain_rel_error", "max_phase_error_deg",
+                "passed"} <= c.keys()
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("name", [n for n, _ in verify_loads()])
 def test_each_case_within_tolerance(report, name):
     case = next(c for c in report.cases if c.name == name).to_dict()

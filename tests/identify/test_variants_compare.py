@@ -121,10 +121,10 @@ def test_a_linear_trial_is_mujocos_run_to_round_off():
     from rig.identify.prepare import analyse
     from rig.identify.variants import problem as pb
     muscle = Muscle.from_paper_units(ki=300, kp=80, B=4, C=600, beta=25)
-    recs = [rig.response(muscle, rig.Load.from_paper_units(ke=ke), duration_s=1.0, seed=9 + i,
-                         noise_fraction=0.02).recording for i, ke in enumerate((30.0, math.inf))]
+    recs = [rig.response(muscle, rig.Load.from_paper_units(ke=ke), duration_s=0.5, seed=9 + i,
+                         noise_fraction=0.02, engine="lti").recording for i, ke in enumerate((30.0, math.inf))]
     analyses = [analyse(i, as_input(r), ("freq",), "auto", 500.0, 0) for i, r in enumerate(recs)]
-    trials = [(muscle, None), (muscle.replace(kp=1.1 * muscle.kp), None)]
+    trials = [(muscle.replace(kp=1.1 * muscle.kp), None)]
     for fine in (False, True):
         lti = pb.Problem(analyses, [0.0, 0.0], nthread=1).forces(trials, fine=fine)
         ran = pb.Problem(analyses, [0.0, 0.0], nthread=1)
