@@ -44,6 +44,7 @@ import numpy as np
 from rig.engines.lever import run_length_program
 from rig.errors import DivergenceError, ParameterError
 from rig.identify.lever.fit import noise_sd
+from rig.identify.variants.problem import Parts
 from rig.identify.variants.scales import peak_active_state
 from rig.identify.variants.strengths import Scales
 from rig.model.nonlinearity import LINEAR
@@ -105,7 +106,7 @@ def _part(data, delay_s: float) -> LeverPart:
                      sigma=noise_sd(data.force_N))
 
 
-class LeverProblem:
+class LeverProblem(Parts):
     """Lever recordings as one weighted residual of a trial model (module doc).
 
     The interface :func:`rig.identify.variants.fit.fit_model` takes
@@ -128,14 +129,6 @@ class LeverProblem:
         self.parts = [_part(d, dl) for d, dl in zip(datas, delays_s)]
         self.evaluations = 0
         self._cache: OrderedDict = OrderedDict()
-
-    @property
-    def n_real(self) -> int:
-        return sum(p.n_real for p in self.parts)
-
-    @property
-    def n_lin(self) -> int:
-        return sum(p.n_lin for p in self.parts)
 
     def run(self, p: LeverPart, muscle, nl):
         """The rig's lever run of one part (rig.engines.lever.LengthProgramResult)."""
@@ -168,11 +161,6 @@ class LeverProblem:
             e = (g - p.data.force_N) / p.sigma
             out.append(e - e.mean())
         return np.concatenate(out)
-
-    def per_recording(self, r: np.ndarray) -> list:
-        """Split a residual vector into its recordings' pieces."""
-        edges = np.cumsum([0] + [p.n_residual for p in self.parts])
-        return [r[a:b] for a, b in zip(edges[:-1], edges[1:])]
 
     def set_defect(self, muscle, nl) -> None:
         """Nothing to correct: every trial runs at the fine step (module doc)."""

@@ -65,7 +65,7 @@ from rig.model.stimulus import StimulusTrain
 from rig.theory.sampled import stimulus_dft
 
 __all__ = ["CACHE_FINE", "CACHE_TRIALS", "COARSE_DT_S", "FINE_DT_S", "NULL_DRAWS", "Part",
-           "Problem"]
+           "Parts", "Problem"]
 
 #: Largest step of the fit's coarse evaluations, s.
 COARSE_DT_S = 5e-4
@@ -117,7 +117,28 @@ def _steps(interval: float, dt_max: float) -> tuple[int, float]:
     return k, interval / k
 
 
-class Problem:
+class Parts:
+    """What every problem of :func:`rig.identify.variants.fit.fit_model` counts over its ``parts``."""
+
+    parts: list
+
+    @property
+    def n_real(self) -> int:
+        """Real residuals of every recording."""
+        return sum(p.n_real for p in self.parts)
+
+    @property
+    def n_lin(self) -> int:
+        """Linear nuisances projected out, every recording."""
+        return sum(p.n_lin for p in self.parts)
+
+    def per_recording(self, r: np.ndarray) -> list:
+        """Split a residual vector into its recordings' pieces."""
+        edges = np.cumsum([0] + [p.n_residual for p in self.parts])
+        return [r[a:b] for a, b in zip(edges[:-1], edges[1:])]
+
+
+class Problem(Parts):
     """The recordings of one identify call as the residual of a trial model (module doc).
 
     Parameters
@@ -144,16 +165,6 @@ class Problem:
                 y=a.sign * np.asarray(a.rec.g_N, dtype=float)[int(a.skipped_samples):]))
         self.evaluations = 0
         self._cache = OrderedDict()     # (muscle, nl, fine) -> forces, most recent last
-
-    @property
-    def n_real(self) -> int:
-        """Real residuals of every recording."""
-        return sum(p.n_real for p in self.parts)
-
-    @property
-    def n_lin(self) -> int:
-        """Linear nuisances projected out, every recording."""
-        return sum(p.n_lin for p in self.parts)
 
     # ------------------------------------------------------------------ simulation
 
@@ -256,15 +267,6 @@ class Problem:
                 r = r - A @ coef
             out.append(r)
         return np.concatenate(out)
-
-    def per_recording(self, r: np.ndarray) -> list:
-        """Split a residual vector into its recordings' pieces."""
-        out, i = [], 0
-        for p in self.parts:
-            n = 2 * p.bins.size
-            out.append(r[i:i + n])
-            i += n
-        return out
 
     def remeasure_noise(self, forces) -> None:
         """Each recording's noise measured again on the residual of ``forces`` (module doc).
