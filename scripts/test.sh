@@ -10,6 +10,10 @@ cd "$(dirname "$0")/.."
 # docs too: tests/test_docstrings.py resolves references with Sphinx.
 RIG_EXTRAS=test,mjx,nwb,sysid,sweep,docs bash scripts/setup.sh
 export MUJOCO_GL="${MUJOCO_GL:-osmesa}"
+# Python's bytecode cache on (a machine may set PYTHONDONTWRITEBYTECODE): the suite's
+# processes (two xdist workers a tier, Dask workers, CLI subprocesses) each import rig and
+# the tests again, and a collection compiles for 9 s without the cache, 3.6 s with it
+unset PYTHONDONTWRITEBYTECODE
 # One BLAS thread per process: the xdist workers already fill the cores (-n auto), and
 # OpenBLAS's own threads on top of them cost a third more CPU in identify's SVDs
 export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}" OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"

@@ -20,7 +20,7 @@ B = rig.Muscle.from_paper_units(ki=300, kp=80, B=4, C=600, beta=25)
 LOADS = (30.0, 150.0, math.inf)
 
 
-def recordings(muscle, nl, seed, duration=4.0):
+def recordings(muscle, nl, seed, duration=2.0):
     return [rig.response(muscle, rig.Load.from_paper_units(ke=ke), duration_s=duration,
                          seed=seed + i, noise_fraction=0.02, nonlinearity=nl).recording
             for i, ke in enumerate(LOADS)]

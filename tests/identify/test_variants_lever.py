@@ -1,7 +1,7 @@
 """compare_models on lever recordings: each model run on the rig's lever (rig.identify.variants.lever).
 
 Golden values: the generating model's. Each recording is the rig's own lever
-run (rig protocol impedance with stimuli, MuJoCo at dt 1e-4 s, 2 % noise) of a
+run (rig protocol impedance with stimuli, 1 s, MuJoCo at dt 1e-4 s, 2 % noise) of a
 muscle beyond plantaris, linear or with a force-velocity law of a vmax set by
 hand; the comparison must pick the model that made it and hold the strength.
 """
@@ -24,7 +24,7 @@ from rig.protocols.impedance import impedance
 MUSCLE = rig.Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
 
 
-def lever_recording(nl=None, duration_s=2.0, noise=0.02, period_s=1.0):
+def lever_recording(nl=None, duration_s=1.0, noise=0.02, period_s=0.5):
     run = impedance(MUSCLE, rms_m=2e-4, band_hz=(1.0 / period_s, 50.0), duration_s=duration_s,
                     seed=1, rate_hz=10.0, dt=1e-4, nonlinearity=nl, period_s=period_s)
     rec = lever_recordings("impedance", run, MUSCLE, "npz")["protocol.npz"]
@@ -55,7 +55,7 @@ def test_force_velocity_is_picked_on_a_lever_and_vmax_recovered():
                        ["fv-vmax"])
     assert c.picked == "fv-vmax" and c.ok, c.verdict
     est = c.row("fv-vmax").parameters["fv_vmax_mm_per_s"]
-    # measured 301.3 [299.5, 303.2]: within 3 % and its interval holds the truth
+    # measured 300.9 [297.9, 304.0] (1 s at 0.1 ms): within 3 % and its interval holds it
     assert abs(est["value"] / vmax - 1.0) < 0.03 and est["ci95"][0] <= vmax <= est["ci95"][1]
     # the linear model is refused by identify's own lack of fit, listed with its reason
     assert c.row("linear").refused_reason
