@@ -391,8 +391,10 @@ def method_result(method, analyses, fixed, auto, seed, start=None,
     judged, corr, j_judged = rejudge(method, analyses, j, checks, corr, fixed, auto,
                                      allow_misfit, distortion)
     if stepped and judged is checks:            # the continuous checks decide: with the score
-        judged = check_fit(method, analyses, answer.joint, auto, allow_misfit, fixed=fixed,
-                           distortion=distortion)
+        full = check_fit(method, analyses, answer.joint, auto, allow_misfit, fixed=fixed,
+                         distortion=distortion)
+        judged, corr, j_judged = rejudge(method, analyses, j, full, corr, fixed, auto,
+                                         allow_misfit, distortion)
     checks = judged
     answer = replace(answer, joint=j_judged)
     if answer.joint is not None and checks.joint_factor > 1.0:
