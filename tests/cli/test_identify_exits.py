@@ -26,7 +26,7 @@ PLANTARIS = preset("plantaris")
 def pair(tmp_path_factory):
     d = tmp_path_factory.mktemp("pair")
     for name, ke, seed in (("ke20", "20", "1"), ("iso", "inf", "2")):
-        assert main(["response", "--ke", ke, "--duration", "32", "--noise", "5%", "--seed", seed,
+        assert main(["response", "--ke", ke, "--duration", "16", "--noise", "5%", "--seed", seed,
                      "--engine", "lti", "--out", str(d / name), "--quiet"]) == 0
     return [str(d / "ke20" / "response.npz"), str(d / "iso" / "response.npz")]
 

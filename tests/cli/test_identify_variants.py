@@ -38,7 +38,7 @@ def test_a_sweep_cell_refuses_variants_rather_than_drop_them():
 def _save(tmp_path, nl, tag):
     files = []
     for i, ke in enumerate((30.0, 150.0, float("inf"))):
-        rec = rig.response(MUSCLE, rig.Load.from_paper_units(ke=ke), duration_s=2.0,
+        rec = rig.response(MUSCLE, rig.Load.from_paper_units(ke=ke), duration_s=1.0,
                            seed=700 + i, noise_fraction=0.02, nonlinearity=nl).recording
         files.append(str(rec.save(tmp_path / f"{tag}{i}.npz")))
     return files

@@ -110,8 +110,16 @@ def test_render_a_variant(capsys, tmp_path, opengl):
 
 
 @pytest.mark.slow
-def test_reproduce_quick_with_a_variant(capsys, tmp_path):
+def test_reproduce_quick_with_a_variant(capsys, tmp_path, monkeypatch):
+    # --quick's protocol made smaller (five springs and the clamp, 4 s trains, as
+    # tests/workflows/test_open_questions.py's): the variant's path, not the study, is tested
+    from rig.workflows import reproduce as rp
+    monkeypatch.setattr(rp, "QUICK", rp.Protocol(
+        name="small", springs_g_per_mm=(5.0, 20.0, 66.0, 200.0, 1000.0), n_weak=3,
+        weak_variants=(3,), partridge_ke_g_per_mm=2.0, partridge_masses_g=(50.0, 1500.0),
+        duration_s=4.0, bins_per_band=1))
     out = run_json(capsys, "reproduce", "--quick", "--B2", "0.02", "--out", str(tmp_path))
+    assert out["protocol"]["name"] == "small"
     assert out["nonlinearity"]["active"] == ["B2"]
     assert out["protocol"]["nonlinearity"]["active"] == ["B2"]
     assert out["predicted_max_rel_error"]["worst"] is None
