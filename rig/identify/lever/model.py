@@ -104,6 +104,11 @@ class LeverData:
         return int(self.force_N.size)
 
     @property
+    def interval_s(self) -> float:
+        """The sample interval, s: the median step of ``t_s`` (0 for a single sample)."""
+        return float(np.median(np.diff(self.t_s))) if self.t_s.size > 1 else 0.0
+
+    @property
     def x_model_m(self) -> np.ndarray:
         """The length the model is driven by, m: ``x_m``, or zeros where ``held``."""
         return np.zeros_like(self.x_m) if self.held else self.x_m

@@ -91,7 +91,7 @@ def _part(data, delay_s: float) -> LeverPart:
         raise ParameterError(f"{data.name}: a load's recording beside lever recordings cannot "
                              "be compared yet; allowed: lever recordings only",
                              arguments=("inputs",))
-    h = float(np.median(np.diff(data.t_s))) if data.n > 1 else FINE_DT_S
+    h = data.interval_s or FINE_DT_S
     if data.sampling == "stepped":
         dt = float(data.step_s)
         sub = max(1, int(round(h / dt)))

@@ -129,8 +129,7 @@ class ModelComparison:
         """(file, sample interval s, force N sign-corrected) of each recording compared."""
         datas = getattr(self.identify, "lever_data", None)
         if datas:                      # lever recordings (rig.identify.variants.lever)
-            return [(d.name, float(np.median(np.diff(d.t_s))), np.asarray(d.force_N, float))
-                    for d in datas]
+            return [(d.name, d.interval_s, np.asarray(d.force_N, float)) for d in datas]
         return [(a.rec.file, a.rec.sample_interval_s, a.sign * np.asarray(a.rec.g_N, float))
                 for a in self.identify.analyses]
 
