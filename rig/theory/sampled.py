@@ -67,6 +67,7 @@ import numpy as np
 
 from rig.errors import ParameterError
 from rig.model.params import Load, Muscle
+from rig.theory.modal import modal_response
 from rig.theory.stimulus_layout import StimulusLayout, boxcar_gain, stimulus_dft
 
 __all__ = [
@@ -317,10 +318,14 @@ def simulate(ss: StateSpace, layout: StimulusLayout, delay_s: float = 0.0,
              x0: np.ndarray | None = None) -> np.ndarray:
     """The model's output at the N sample times, from rest (or from ``x0``).
 
-    The record is padded with silence until the slowest mode has decayed by
-    ``exp(-PAD_DECAY)``, so the periodic solution of the DFT identity equals
-    the solution from rest to that accuracy; stimuli outside the record are
-    ignored.
+    Point samples (``layout.block_steps`` 1) run the exact recursion in the
+    time domain, one first-order filter per mode
+    (:func:`rig.theory.modal.modal_response`). Otherwise, and where nearly
+    repeated rates make the modes ill-conditioned, the DFT identity of the
+    module doc: the record is padded with silence until the slowest mode has
+    decayed by ``exp(-PAD_DECAY)``, so the periodic solution equals the
+    solution from rest to that accuracy. Stimuli outside the record are
+    ignored either way.
 
     Returns
     -------
@@ -337,10 +342,16 @@ def simulate(ss: StateSpace, layout: StimulusLayout, delay_s: float = 0.0,
         raise ParameterError("the model has a mode that does not decay; simulate needs a "
                              "stable model (all rates > 0 1/s)")
     N = layout.n_samples
-    pad = int(math.ceil(PAD_DECAY / (decay * layout.interval_s)))
-    total = N + min(pad, 50 * N + 1000)
     D, rho = layout.split(delay_s)
     V = injection_vectors(ss, layout, rho)
+    if layout.block_steps <= 1:
+        # the same recursion in the time domain, mode by mode (rig.theory.modal): no
+        # padding, no FFTs of it; None where nearly repeated rates leave it to the DFT
+        y = modal_response(ss.A, ss.c, layout.interval_s, layout.counts(D) @ V, x0)
+        if y is not None:
+            return y
+    pad = int(math.ceil(PAD_DECAY / (decay * layout.interval_s)))
+    total = N + min(pad, 50 * N + 1000)
     F = np.fft.rfft(layout.counts(D, total), axis=0)
     bins = np.arange(F.shape[0])
     w = bin_w(bins, total)

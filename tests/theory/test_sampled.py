@@ -184,3 +184,34 @@ def test_group_dft_of_a_delay_is_the_direct_sum(sub):
                 want[:, ji] += np.exp(-2j * np.pi * ((bins * ni) % N) / N)   # exact angle
         # round-off of the D = 0 FFT and of sums of ~120 unit phasors (a few 1e-14)
         assert np.abs(lay.group_dft(int(D), bins) - want).max() < 1e-12
+
+
+@pytest.mark.parametrize("load", LOADS, ids=lambda ld: str(ld.to_paper_units()))
+@pytest.mark.parametrize("sub, delay", [(1, 0.0023), (7, 0.00031)], ids=["lab", "sub-grid"])
+def test_the_time_domain_recursion_is_the_dft_identity(load, sub, delay, monkeypatch):
+    """simulate's modal recursion (rig.theory.modal) against its DFT form on the same
+    layout: two algorithms of one exact map, with a start from a state too."""
+    import rig.theory.sampled as sampled
+    fs, n = 1000.0, 5000
+    rng = np.random.default_rng(11)
+    pos = np.sort(rng.integers(-50, n * sub, 90))
+    lay = StimulusLayout(n, 1 / fs, sub, pos, offset_s=0.1e-3)
+    ss = muscle_state_space(TABLE1, load)
+    x0 = rng.standard_normal(ss.n) * np.abs(ss.b).max()
+    time_domain = [simulate(ss, lay, delay), simulate(ss, lay, delay, x0=x0)]
+    monkeypatch.setattr(sampled, "modal_response", lambda *a, **k: None)
+    dft = [simulate(ss, lay, delay), simulate(ss, lay, delay, x0=x0)]
+    for y, ref in zip(time_domain, dft):
+        # both round-off (the DFT's padding decays to exp(-40)): 1e-11 of the force
+        assert np.max(np.abs(y - ref)) <= 1e-11 * np.max(np.abs(ref))
+
+
+def test_the_modal_form_declines_nearly_repeated_rates():
+    """alpha == beta: the eigenvectors are dependent; modal_response declines (None)
+    and simulate takes the DFT form (test_repeated_rates_need_no_special_case)."""
+    from rig.theory.modal import modal_response
+    a = 30.0
+    ss = second_order_state_space(0.05, 2 * a, a * a)
+    assert modal_response(ss.A, ss.c, 1e-3, np.zeros((10, 2))) is None
+    distinct = second_order_state_space(0.05, 50.0, 400.0)       # rates 10 and 40 1/s
+    assert modal_response(distinct.A, distinct.c, 1e-3, np.zeros((10, 2))) is not None
