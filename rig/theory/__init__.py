@@ -5,6 +5,7 @@
 * :mod:`.discrete_stability` - where that map is stable;
 * :mod:`.predict` - predicted twitch error and automatic dt;
 * :mod:`.sampled` - the sampled (block-averaged) model that ``rig identify`` fits;
+* :mod:`.modal` - its recursion run in the time domain, one first-order filter per mode;
 * :mod:`.stimulus_layout` - where a recording's stimuli fall on its samples, and their DFT
   at any delay;
 * :mod:`.aliasing` - the aliasing floor of the block-averaged force (the meter's);
