@@ -124,7 +124,7 @@ def test_delay_is_parsed_in_ms_and_s(lab, capsys):
 
 
 @pytest.mark.slow
-def test_method_sysid_fills_parameters_from_mujoco_in_the_loop(tmp_path, capsys):
+def test_method_sysid_fills_parameters_from_mujoco_in_the_loop(tmp_path, capsys, monkeypatch):
     # three loads, 2 s each, 1 % noise: the rig's MuJoCo model through mujoco.sysid
     for name, ld, seed in (("a.csv", Load.from_paper_units(ke=50), 1),
                            ("b.csv", Load.from_paper_units(ke=200), 2),
@@ -136,15 +136,23 @@ def test_method_sysid_fills_parameters_from_mujoco_in_the_loop(tmp_path, capsys)
     assert main(["identify", str(tmp_path / "m.toml"), "--method", "sysid", "--delay", "auto",
                  "--quiet"]) == 2                       # sysid needs a given delay
     assert "--method sysid needs a given --delay" in capsys.readouterr().err
+    # the command prints what its one library call gives: the call is watched, not repeated
+    import rig.identify as ri
+    calls, library = [], ri.identify
+
+    def watched(inputs, **kw):
+        calls.append((inputs, kw, library(inputs, **kw)))
+        return calls[-1][2]
+    monkeypatch.setattr(ri, "identify", watched)
     code = main(["identify", str(tmp_path / "m.toml"), "--method", "sysid", "--delay", "0",
                  "--json", "--quiet"])
     d = json.loads(capsys.readouterr().out)
     assert code == 0 and d["method"] == "sysid" and "sysid" in d["methods"]
-    # the command prints what the library gives: one implementation
-    import rig
-    lib = rig.identify(rig.identify.load_inputs([str(tmp_path / "m.toml")]), method="sysid",
-                       delay=0.0).to_dict()
-    assert {k: v for k, v in d.items() if k != "provenance"} == lib
+    (inputs, kw, res), = calls
+    assert kw["method"] == "sysid" and kw["delay"] == 0.0
+    assert [(r.file, r.load) for r in inputs] == [
+        (r.file, r.load) for r in ri.load_inputs([str(tmp_path / "m.toml")])]
+    assert {k: v for k, v in d.items() if k != "provenance"} == res.to_dict()
     truth = MUSCLE.to_paper_units()
     for key, name in (("ki_g_per_mm", "ki"), ("beta_per_s", "beta"), ("C_g", "C")):
         # 1 % noise on 2 s records: within 3 % (the seed studies give half-widths of ~1 %)
