@@ -205,7 +205,10 @@ def example_coverage(n: int) -> dict:
             lo, hi = est.ci95
             hits[k] += int(lo <= t <= hi)
             z[k].append((est.value - t) / ((hi - lo) / (2 * 1.959964)))
+    from rig.workflows.sweep.summary import clopper_pearson
     return {"realisations": n, "covered": hits,
+            "covered_clopper_pearson": {k: [round(float(v), 4) for v in clopper_pearson(h, n)]
+                                        for k, h in hits.items()},
             "standardised_error_sd": {k: round(float(np.std(v)), 3) for k, v in z.items()},
             "standardised_error_mean": {k: round(float(np.mean(v)), 3) for k, v in z.items()}}
 

@@ -17,14 +17,17 @@ need no such warning, and a train delivered between samples needs them.
 
 One realisation's intervals are one draw: in this one B's and β's (and nearly
 C's) lie just above the truth together, their lower ends +0.12 % and +0.01 %
-(half-widths 0.47 % and 0.53 %). Their estimates are
-correlated, so one unlucky record moves the three at once. Over 40 pairs of
-records of this design (this pair among them) the 95 % intervals covered ki 36,
-kp 40, B 34, C 33 and β 36 of 40, with standardised errors spreading 1.13-1.18
-for B, C and β: on two 16 s records these intervals are about 15 % too narrow,
-which makes a miss like this one likelier than 1 in 20
-(``python scripts/bench_lof_independent.py --example-coverage 40``,
-``example_coverage`` in ``docs/data/identify_lof_independent.json``).
+(half-widths 0.47 % and 0.53 %). Their estimates are correlated, so one
+unlucky record moves the three at once. Over 300 pairs of records of this
+design (this pair among them) the 95 % intervals covered ki 288, kp 291, B 281,
+C 281 and β 284 of 300 (B and C: 93.7 %, Clopper-Pearson [90.3, 96.1] %, every
+row's interval holding 95 %), with standardised errors spreading 0.92-1.01
+about means within 0.09 of zero
+(``python scripts/bench_lof_independent.py --example-coverage 300``,
+``example_coverage`` in ``docs/data/identify_lof_independent.json``). An
+earlier run of the first 40 alone gave C 33 of 40 and spreads near 1.15, read
+then as intervals 15 % too narrow: over 300 the spreads are 1.0 and the
+coverage is the intervals' own.
 """
 
 import tempfile
@@ -77,6 +80,6 @@ ax.axhline(0, color="0.6", lw=0.8)
 ax.set_xticks(range(len(names)), names)
 ax.set_ylabel("estimate / truth − 1 (%)")
 ax.set_title("Two 16 s lab CSVs, 5 % noise: one realisation's 95 % intervals\n"
-             "(B, C and β err together; over 40 realisations 33-40 of 40 cover)", fontsize=9)
+             "(B, C and β err together; over 300 realisations 94-97 % cover)", fontsize=9)
 result.plot(ax2)            # the report's Fig. 2: alpha against ke, the joint fit's Eq. (9)
 plt.show()
