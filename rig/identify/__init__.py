@@ -17,7 +17,8 @@ Public names, one per line below; the modules hold the rest:
 * :mod:`rig.identify.api` - :func:`identify` (``check_options``, :func:`as_input` from the door)
 * :mod:`rig.identify.door` - identify's arguments and inputs, checked before any work
 * :mod:`rig.identify.prepare` - the per-recording stage (spectrum, start, Eq. 8 fits)
-* :mod:`rig.identify.answer` - one method's answer (identifiability, joint fit, estimates)
+* :mod:`rig.identify.answer` - one method's answer (estimates, diagnostics, verdict)
+* :mod:`rig.identify.joint_answer` - what the loads determine, and the joint fit run on them
 * :mod:`rig.identify.stepped` - a rig recording's own step error out of the answer (the
   stepped model's fit)
 * :mod:`rig.identify.paper` - the paper's straight lines (Figs. 2-3) beside it

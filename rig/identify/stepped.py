@@ -121,7 +121,7 @@ def _stepped_prep(a, prep, muscle, force=stepped_force):
 def _preps(method, analyses, hat, delays, lof_p):
     """The preparations the joint fit used: mass loads reweighted as joint_answer does.
 
-    :func:`rig.identify.answer.joint_answer` refits the frequency method with loads
+    :func:`rig.identify.joint_answer.joint_answer` refits the frequency method with loads
     with mass reweighted by the joint model's residual only where that model passes
     the lack-of-fit test (``lof_p``, the joint model's); the bias depends on the
     weights (the wrong ones left 1e-4 of the parameters).

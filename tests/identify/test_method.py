@@ -11,7 +11,8 @@ import pytest
 
 from rig import Load, Muscle
 from rig.identify import identify, synthetic_recording
-from rig.identify.answer import joint_answer, method_result, verdict
+from rig.identify.answer import method_result, verdict
+from rig.identify.joint_answer import joint_answer
 
 M = Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
 TABLE1 = Muscle.from_paper_units(ki=380, kp=103, B=6.4, C=999, beta=13.08)
