@@ -48,14 +48,17 @@ def _save(tmp_path, nl, tag):
 def test_linear_recordings_exit_0_with_the_comparison_and_its_figure(tmp_path, capsys):
     files = _save(tmp_path, None, "lin")
     out = tmp_path / "o"
-    assert main(["identify", *files, "--variants", "act-max", "--json", "--quiet",
+    assert main(["identify", *files, "--variants", "kp3", "--json", "--quiet",
                  "--out", str(out)]) == 0
     d = json.loads(capsys.readouterr().out)
     mc = d["model_comparison"]
     assert mc["picked"] == "linear" and mc["ok"] is True
-    assert [r["model"] for r in mc["models"]] == ["linear", "act-max"]
+    assert [r["model"] for r in mc["models"]] == ["linear", "kp3"]
     am = mc["models"][1]
-    assert am["n_params"] == 6 and set(am["parameters"]) >= {"act_max_impulses", "ki_g_per_mm"}
+    # five linear parameters, the strength, and each recording's delay offset (identify
+    # fitted the delays: --delay auto)
+    assert am["n_params"] == 5 + 1 + 3 and set(am["parameters"]) >= {"kp3_g_per_mm3",
+                                                                      "ki_g_per_mm"}
     assert (out / "variants.png").stat().st_size > 0
     assert "Which model?" in (out / "report.md").read_text()
     assert "model_comparison" in json.loads((out / "identify.json").read_text())
@@ -63,9 +66,9 @@ def test_linear_recordings_exit_0_with_the_comparison_and_its_figure(tmp_path, c
 
 @pytest.mark.slow
 def test_every_model_refused_exits_1(tmp_path, capsys):
-    # a stiffening series spring (ki3) that neither the linear model nor act-max follows
+    # a stiffening series spring (ki3) that neither the linear model nor kp3 follows
     files = _save(tmp_path, Nonlinearity.from_paper_units(ki3=40.0), "ki3")
-    assert main(["identify", *files, "--variants", "act-max", "--json", "--quiet"]) == 1
+    assert main(["identify", *files, "--variants", "kp3", "--json", "--quiet"]) == 1
     captured = capsys.readouterr()
     mc = json.loads(captured.out)["model_comparison"]
     assert mc["ok"] is False and "every model is refused" in mc["verdict"]

@@ -134,3 +134,38 @@ def test_a_linear_trial_is_mujocos_run_to_round_off():
             for ga, gb in zip(a, b):
                 # the same update (rig.engines.lti is its exact map): round-off of the force
                 np.testing.assert_allclose(ga, gb, rtol=0, atol=1e-12 * np.abs(gb).max())
+
+
+def test_a_delay_offset_as_a_phase_is_the_simulation_with_the_stimuli_moved():
+    """Problem.residual's shifts (the fitted delay offsets) against a Problem whose stimuli
+    are moved by the same delay and simulated: 40 us, two steps of the fine model."""
+    import numpy as np
+
+    import rig
+    from rig.identify.api import as_input
+    from rig.identify.prepare import analyse
+    from rig.identify.variants import problem as pb
+    muscle = Muscle.from_paper_units(ki=300, kp=80, B=4, C=600, beta=25)
+    recs = [rig.response(muscle, rig.Load.from_paper_units(ke=ke), duration_s=2.0, seed=9 + i,
+                         noise_fraction=0.02, engine="lti").recording
+            for i, ke in enumerate((30.0, math.inf))]
+    analyses = [analyse(i, as_input(r), ("freq",), "auto", 500.0, 0) for i, r in enumerate(recs)]
+    trial = (muscle, None)
+    sh = 4e-5
+    phased = pb.Problem(analyses, [0.0, 0.0], nthread=1, delay_free=True)
+    moved = pb.Problem(analyses, [sh, sh], nthread=1)
+    r = []
+    for prob, shifts in ((phased, [sh, sh]), (moved, None)):
+        prob.set_defect(*trial)
+        g = prob.forces([trial], fine=False)[0]
+        r.append(prob.residual(g, shifts=shifts) / math.sqrt(prob.parts[0].mu0))
+    assert phased.n_shifts == 2 and moved.n_shifts == 0
+    # the residual moves by many noise units with the delay ...
+    still = pb.Problem(analyses, [0.0, 0.0], nthread=1)
+    still.set_defect(*trial)
+    r0 = still.residual(still.forces([trial])[0]) / math.sqrt(still.parts[0].mu0)
+    assert np.linalg.norm(r[1] - r0) > 3.0
+    # ... and the phase follows the simulation to within 15 % of that move: measured 9.6 %
+    # here, where the band runs to the 1 kHz samples' Nyquist and each stimulus's onset is a
+    # kink the samples do not resolve (0.7 % on the docs' act-max cell, band to 150 Hz)
+    assert np.linalg.norm(r[0] - r[1]) < 0.15 * np.linalg.norm(r[1] - r0)

@@ -232,7 +232,7 @@ def compare_models(inputs, variants, *, method: str = "freq", fix: dict | None =
                                False, float(alpha), res, {}, cost)
     if not levers:
         prob = Problem(res.analyses, [_delay(a, method, delay) for a in res.analyses],
-                       nthread=nthread)
+                       nthread=nthread, delay_free=delay == "auto")
     n = prob.n_real
     fits, stage1 = {}, {}
     t = time.perf_counter()
@@ -252,7 +252,8 @@ def compare_models(inputs, variants, *, method: str = "freq", fix: dict | None =
         t = time.perf_counter()
         v = f1.variant
         fits[name] = fit_model(prob, v, f1.muscle, fixed, unit=f1.unit,
-                               z0=None if v is None else float(f1.x[-1]), passes=1)
+                               z0=None if v is None else float(f1.x[-1]), passes=1,
+                               shifts=True)
         cost[name] = {"refit_s": time.perf_counter() - t,
                       "evaluations": f1.evaluations + fits[name].evaluations}
     cost["noise_measured_on"] = best

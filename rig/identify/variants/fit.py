@@ -14,6 +14,14 @@ under :data:`STOP_X` (or on scipy's own tolerances); then the defect correction 
 refreshed at the estimate and the fit repeated until the estimate moves by
 less than :data:`PASS_TOL` standard errors (at most :data:`MAX_PASSES`).
 
+Where identify fitted the delays (``delay="auto"``), the refit after the noise
+is measured again (:func:`rig.identify.variants.compare_models`) fits each
+recording's delay offset from identify's estimate too (``shifts``; applied as a
+phase, :func:`.problem.shifted_dft`): held at identify's estimate, the delay's
+own error (tens of microseconds) moved the linear parameters by up to six of
+their standard errors (docs/nonlinear-variants.md), and now it is in their
+intervals.
+
 Intervals: Wald, ``theta +- 1.96 se`` with ``cov = (J^T J)^-1`` of the unit-
 variance residual (a strength the residual does not feel, act-max at its null,
 gets an infinite variance and the others the inverse without it) (the Jacobian and the measured noise, as identify's);
@@ -38,6 +46,7 @@ from rig.identify.adequacy.rule import Verdict, adequacy
 from rig.identify.fixed import NAMES
 from rig.model.nonlinearity import LINEAR, Nonlinearity
 from rig.model.params import Muscle
+from rig.identify.variants.problem import shifted
 
 __all__ = ["MAX_PASSES", "ModelFit", "PASS_TOL", "STOP_SE", "STOP_X", "Z95", "fit_model"]
 
@@ -59,6 +68,9 @@ MAX_PASSES = 2
 FD_LOG, FD_Z = 1e-5, 1e-4
 #: Evaluations (not counting the Jacobian's) of one least-squares pass.
 MAX_NFEV = 30
+#: Forward-difference step of a delay offset, s, and the offsets' bound either way (a
+#: delay a millisecond from identify's is no offset but another fit).
+FD_SHIFT_S, MAX_SHIFT_S = 1e-6, 1e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,6 +105,10 @@ class ModelFit:
         The free linear parameters (NAMES order).
     evaluations : int
         Model evaluations (each one simulation per recording).
+    forces : list of numpy.ndarray
+        The estimate's sampled force per recording (defect and delay offset included), N.
+    shifts_s : tuple of float
+        Each recording's fitted delay offset from identify's, s (empty: held).
     """
 
     variant: object
@@ -109,6 +125,7 @@ class ModelFit:
     free: tuple
     evaluations: int
     forces: list = field(default_factory=list, repr=False)
+    shifts_s: tuple = ()
 
     @property
     def n_params(self) -> int:
@@ -167,7 +184,8 @@ def _trial(x, free, fixed, variant, unit):
 
 
 def fit_model(problem, variant, start: Muscle, fixed: dict, unit: float = 1.0,
-              z0: float | None = None, passes: int = MAX_PASSES) -> ModelFit:
+              z0: float | None = None, passes: int = MAX_PASSES,
+              shifts: bool = False) -> ModelFit:
     """Fit the linear model (``variant`` None) or one variant to the problem's recordings.
 
     Parameters
@@ -187,6 +205,9 @@ def fit_model(problem, variant, start: Muscle, fixed: dict, unit: float = 1.0,
     passes : int
         Most refreshes of the defect correction (1: a refit from a converged
         start, after :meth:`.problem.Problem.remeasure_noise`).
+    shifts : bool
+        Fit each recording's delay offset too, where the problem has them
+        (``problem.n_shifts``; the delays identify fitted), from 0.
 
     Returns
     -------
@@ -197,6 +218,11 @@ def fit_model(problem, variant, start: Muscle, fixed: dict, unit: float = 1.0,
     lo = np.full(x.size, -np.inf)
     hi = np.full(x.size, np.inf)
     steps = [FD_LOG] * x.size
+    # each recording's delay offset, where identify fitted the delays (module doc)
+    n_lin, n_sh = x.size, int(getattr(problem, "n_shifts", 0)) if shifts else 0
+    x = np.append(x, np.zeros(n_sh))
+    lo, hi = np.append(lo, np.full(n_sh, -MAX_SHIFT_S)), np.append(hi, np.full(n_sh, MAX_SHIFT_S))
+    steps += [FD_SHIFT_S] * n_sh
     if variant is not None:
         zlo, zhi = variant.z_bounds
         if z0 is None:
@@ -211,12 +237,17 @@ def fit_model(problem, variant, start: Muscle, fixed: dict, unit: float = 1.0,
     def forces(xs):
         return problem.forces([_trial(v, free, fixed, variant, unit) for v in xs])
 
+    def res(g, v):
+        if not n_sh:
+            return problem.residual(g) / sqrt_mu0
+        return problem.residual(g, shifts=v[n_lin:n_lin + n_sh]) / sqrt_mu0
+
     def fun(v):
         try:
             g = forces([v])[0]
         except (DivergenceError, ParameterError):
             return np.full(sqrt_mu0.size, 1e6)         # out of the model's range: far off
-        return problem.residual(g) / sqrt_mu0
+        return res(g, v)
 
     last = {}
 
@@ -233,7 +264,7 @@ def fit_model(problem, variant, start: Muscle, fixed: dict, unit: float = 1.0,
             gs = None
         J = np.empty((r0.size, len(steps)))
         for j, w in enumerate(pts):
-            rj = problem.residual(gs[j]) / sqrt_mu0 if gs is not None else fun(w)
+            rj = res(gs[j], w) if gs is not None else fun(w)
             J[:, j] = (rj - r0) / (w[j] - v[j])
         last["x"], last["J"] = v.copy(), J
         return J
@@ -290,13 +321,18 @@ def fit_model(problem, variant, start: Muscle, fixed: dict, unit: float = 1.0,
     X_parts = tuple((float(pr @ pr) / p.mu0, int(p.n_real - p.n_lin))
                     for pr, p in zip(parts, problem.parts))
     muscle, nl = _trial(x, free, fixed, variant, unit)
+    shifts = tuple(float(v) for v in x[n_lin:n_lin + n_sh])
     try:
         g = forces([x])[0]
         shown = [gi + (p.delta if p.delta is not None else 0.0)
                  for gi, p in zip(g, problem.parts)]
+        if shifts:
+            shown = [shifted(gi, p.rec.sample_interval_s, sh)
+                     for gi, p, sh in zip(shown, problem.parts, shifts)]
     except (DivergenceError, ParameterError):
         shown = []
     return ModelFit(variant=variant, x=x, cov=cov, muscle=muscle, nonlinearity=nl, unit=unit,
                     X=float(r @ r), dof=int(problem.n_real - problem.n_lin - x.size),
                     X_parts=X_parts, converged=converged, message=message, free=free,
-                    evaluations=problem.evaluations - start_evals, forces=shown)
+                    evaluations=problem.evaluations - start_evals, forces=shown,
+                    shifts_s=shifts)

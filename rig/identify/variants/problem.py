@@ -65,7 +65,7 @@ from rig.model.stimulus import StimulusTrain
 from rig.theory.sampled import stimulus_dft
 
 __all__ = ["CACHE_FINE", "CACHE_TRIALS", "COARSE_DT_S", "FINE_DT_S", "NULL_DRAWS", "Part",
-           "Parts", "Problem"]
+           "Parts", "Problem", "shifted", "shifted_dft"]
 
 #: Largest step of the fit's coarse evaluations, s.
 COARSE_DT_S = 5e-4
@@ -112,6 +112,48 @@ class Part:
         return 2 * int(self.bins.size)
 
 
+def _phase(bins, n: int, interval_s: float, shift_s: float) -> np.ndarray:
+    """``exp(-2j pi f_k s)`` at DFT ``bins`` of an ``n``-sample record: a delay of ``s``."""
+    return np.exp(-2j * np.pi * np.asarray(bins, dtype=float) / (n * interval_s) * shift_s)
+
+
+def _chord(y: np.ndarray) -> np.ndarray:
+    """The line through the record's first and last samples."""
+    return y[0] + (y[-1] - y[0]) * np.arange(y.size) / max(1, y.size - 1)
+
+
+def shifted_dft(y: np.ndarray, bins, interval_s: float, shift_s: float) -> np.ndarray:
+    """The DFT at ``bins`` (>= 1) of ``y`` (samples ``interval_s`` apart) delayed by ``shift_s``.
+
+    The chord through the record's ends is taken off, the rest delayed as the
+    phase ``exp(-2j pi f_k s)`` of its DFT (a periodic shift, whose extension
+    is now continuous, so the ends do not jump), and the chord put back
+    delayed, which is itself less a constant (no bin >= 1). It is the
+    band-limited shift of the samples, not of the continuous force: against a
+    simulation with the stimuli moved by 40 us, the residual's move differs by
+    0.7 % on three 4 s recordings with the band to 150 Hz and by 9.6 % where
+    it runs to 497 Hz, next to the Nyquist frequency of 1 kHz samples (each stimulus's
+    onset is a kink the samples do not resolve;
+    tests/identify/test_variants_compare.py). An offset of one standard error
+    of identify's delay thus carries about a tenth of a noise unit of model
+    error or less.
+    """
+    line = _chord(y)
+    rest = np.fft.rfft(y - line)[bins] * _phase(bins, y.size, interval_s, shift_s)
+    return rest + np.fft.rfft(line)[bins]
+
+
+def shifted(g: np.ndarray, interval_s: float, shift_s: float) -> np.ndarray:
+    """``g`` (samples ``interval_s`` apart) delayed by ``shift_s`` (:func:`shifted_dft`'s way)."""
+    if shift_s == 0.0:
+        return g
+    line = _chord(g)
+    G = np.fft.rfft(g - line)
+    slope = (g[-1] - g[0]) / max(1, g.size - 1) / interval_s
+    return (np.fft.irfft(G * _phase(np.arange(G.size), g.size, interval_s, shift_s), n=g.size)
+            + line - slope * shift_s)
+
+
 def _steps(interval: float, dt_max: float) -> tuple[int, float]:
     k = max(1, int(math.ceil(interval / dt_max - 1e-9)))
     return k, interval / k
@@ -121,6 +163,8 @@ class Parts:
     """What every problem of :func:`rig.identify.variants.fit.fit_model` counts over its ``parts``."""
 
     parts: list
+    #: Delay offsets the fit takes with the model's parameters (one per recording, or none).
+    n_shifts: int = 0
 
     @property
     def n_real(self) -> int:
@@ -149,11 +193,17 @@ class Problem(Parts):
         Per recording, the pure delay to apply to its stimuli, s.
     nthread : int, optional
         Threads of the simulations.
+    delay_free : bool
+        The delays were fitted by identify (``delay="auto"``): each model then
+        fits each recording's offset from ``delays_s`` too (:meth:`residual`'s
+        ``shifts``), so that the delay's own error is in the intervals.
     """
 
-    def __init__(self, analyses, delays_s, nthread: int | None = None):
+    def __init__(self, analyses, delays_s, nthread: int | None = None,
+                 delay_free: bool = False):
         self.parts = []
         self.nthread = nthread
+        self.n_shifts = len(list(analyses)) if delay_free else 0
         for a, d in zip(analyses, delays_s):
             pr = a.lof_prep
             drift = pr.drift * pr.scale[:, None]
@@ -251,14 +301,21 @@ class Problem(Parts):
 
     # ------------------------------------------------------------------ residual
 
-    def residual(self, forces) -> np.ndarray:
-        """The weighted residual of one trial's forces (defect correction added), drift out."""
+    def residual(self, forces, shifts=None) -> np.ndarray:
+        """The weighted residual of one trial's forces (defect correction added), drift out.
+
+        ``shifts``: per recording, a delay (s) added to the simulated one as
+        the phase ``exp(-2j pi f_k s)`` of the force's DFT (:func:`shifted_dft`).
+        """
         out = []
-        for p, g in zip(self.parts, forces):
+        for i, (p, g) in enumerate(zip(self.parts, forces)):
             if p.delta is not None:
                 g = g + p.delta
             y = g[p.skip:]
-            Yhat = np.fft.rfft(y - y.mean())[p.bins]
+            if shifts is not None and shifts[i] != 0.0:
+                Yhat = shifted_dft(y, p.bins, p.rec.sample_interval_s, shifts[i])
+            else:
+                Yhat = np.fft.rfft(y - y.mean())[p.bins]
             e = (p.Y - Yhat) * p.scale
             r = np.concatenate([e.real, e.imag])
             if p.n_lin:
