@@ -104,7 +104,7 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--json", default=str(ROOT / "docs" / "data" / "lever_variant_coverage.json"))
     args = ap.parse_args(argv)
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0 = time.perf_counter()
     jobs = [(case, s) for case in CASES for s in range(args.seeds)]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(one, jobs))
