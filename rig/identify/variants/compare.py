@@ -15,9 +15,9 @@ reference ODE (:mod:`rig.theory.reference`, independent but integrated
 between every stimulus at rtol 1e-10) for speed: one variant fit on three
 8 s recordings at 1 kHz took 20-66 s of two shared cores (100-250 model
 evaluations, each a simulation of every recording; the linear fit 11-20 s;
-docs/nonlinear-variants.md, "Which model?"). Known: the variant models'
-intervals of the five linear parameters are too narrow after the noise is
-measured again (same section); the picks and the strengths are not.
+docs/nonlinear-variants.md, "Which model?"). Where identify fitted the
+delays, the refit against the measured noise fits each recording's delay
+offset too (:mod:`.fit`): held, its error was in no interval.
 
 The comparison. Each variant contains the linear model (``z = 0``; vmax or
 act_max at infinity), so the likelihood ratio ``LR = X_linear - X_variant``

@@ -17,6 +17,11 @@ constant shared by every model of the same recordings.
 No transient is projected out: the simulation starts at rest, as a
 recording of a train does, and carries its own state into the band.
 
+The delay. Each recording's stimuli are moved by identify's fitted delay
+before they are simulated; where identify fitted it (``delay_free``), a fit
+may add an offset to it, applied to the simulated force as a phase
+(:func:`shifted_dft`) so that no simulation is repeated for it.
+
 The step. A fit evaluates the model many times, at a coarse step
 (:data:`COARSE_DT_S` at most); the fine model is the recording's own step
 (a rig recording carries it: its engine's step error is then the model's)
