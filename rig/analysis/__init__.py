@@ -7,6 +7,7 @@ Plain functions on arrays (SI units); nothing here simulates.
 * :mod:`.spectra` - frequency responses (Welch H1, full record);
 * :mod:`.lpm` - the local polynomial method (records not at rest; rig identify's);
 * :mod:`.lpm_null` - the spread of a lack-of-fit statistic against its noise estimate;
+* :mod:`.lpm_null_table` - that spread drawn once on every band size callers use;
 * :mod:`.decimation` - block means and the anti-alias filter;
 * :mod:`.eq8` - the Eq. (8) form, its linear start and its rates (one order);
 * :mod:`.fitting` - Eq. (8) second-order fits;

@@ -45,8 +45,10 @@ import functools
 import numpy as np
 
 from rig.analysis.lpm import LPM_HALF_WIDTH, NOISE_HALF_WIDTH, local_design, moving_mean
+from rig.analysis.lpm_null_table import NULL_SPREAD
 
-__all__ = ["NULL_SPREAD_MAX_BINS", "NULL_SPREAD_SIZE", "null_spread", "spread_bins"]
+__all__ = ["NULL_SPREAD_MAX_BINS", "NULL_SPREAD_SIZE", "draw_null_spread", "null_spread",
+           "spread_bins"]
 
 #: Bins drawn in all by one :func:`null_spread` (draws x band size); its value then varies
 #: by about 0.01 (1-2 %) from seed to seed.
@@ -78,6 +80,13 @@ def null_spread(n_bins: int = NULL_SPREAD_MAX_BINS, half_width: int = LPM_HALF_W
                 seed: int = 0) -> float:
     """The variance factor ``v`` of the module doc (dimensionless; seeded, so fixed).
 
+    For the estimator's default windows, seed 0 and a band on the grid of
+    :func:`spread_bins` (every caller's), the value is read from
+    :data:`rig.analysis.lpm_null_table.NULL_SPREAD`, the draws of
+    :func:`draw_null_spread` made once (``python scripts/null_spread_table.py``)
+    and tested equal to them: each costs ~0.5-0.9 s, paid otherwise by every
+    process that fits a band of a new size. Other arguments are drawn.
+
     Parameters
     ----------
     n_bins : int
@@ -90,6 +99,16 @@ def null_spread(n_bins: int = NULL_SPREAD_MAX_BINS, half_width: int = LPM_HALF_W
     seed : int
         Seed of the draws (the input's DFT and the noise).
     """
+    if ((int(half_width), int(noise_half_width), bool(drift), int(seed))
+            == (LPM_HALF_WIDTH, NOISE_HALF_WIDTH, True, 0) and int(n_bins) in NULL_SPREAD):
+        return NULL_SPREAD[int(n_bins)]
+    return draw_null_spread(n_bins, half_width, noise_half_width, drift, seed)
+
+
+def draw_null_spread(n_bins: int = NULL_SPREAD_MAX_BINS, half_width: int = LPM_HALF_WIDTH,
+                     noise_half_width: int = NOISE_HALF_WIDTH, drift: bool = True,
+                     seed: int = 0) -> float:
+    """:func:`null_spread` drawn, never read from the table (same arguments)."""
     rng = np.random.default_rng(seed)
     K = max(int(n_bins), 16)
     draws = max(8, -(-NULL_SPREAD_SIZE // K))
