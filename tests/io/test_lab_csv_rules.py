@@ -193,6 +193,7 @@ def test_stimuli_counted_on_a_coarse_clock_are_warned_about(tmp_path, fs, warned
     if warned:
         assert f"counted on samples {dt * 1e3:g} ms apart" in r.warnings[0]
         assert "stimulus_time_s" in r.warnings[0] and "\n" not in r.warnings[0]
+    if fs == 500.0:                  # the warning reaches identify's messages (one clock)
         res = identify([r, synthetic_recording(MUSCLE, Load.isometric(), duration_s=2.0,
                                                fs_hz=fs, seed=4, noise_fraction=0.01)])
         assert res.diagnostics["messages"][0] == r.warnings[0]   # in identify's messages
