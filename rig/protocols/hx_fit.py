@@ -131,8 +131,9 @@ def fit_hx(f_hz, H, sd, step_floor: float) -> HxFit:
     col = np.linalg.norm(J, axis=0)
     lost = col <= UNDETERMINED * np.max(col)            # the data do not hold this parameter
     p = np.exp(q)
-    iv = {k: ((0.0, math.inf) if lost[i] else
-              (float(np.exp(q[i] - half[i])), float(np.exp(q[i] + half[i]))))
-          for i, k in enumerate(("ki", "kp", "B"))}
+    with np.errstate(over="ignore", under="ignore"):   # an interval beyond e**709 is [0, inf)
+        iv = {k: ((0.0, math.inf) if lost[i] else
+                  (float(np.exp(q[i] - half[i])), float(np.exp(q[i] + half[i]))))
+              for i, k in enumerate(("ki", "kp", "B"))}
     return HxFit(ki=float(p[0]), kp=float(p[1]), B=float(p[2]), intervals=iv, chi2_reduced=chi2,
                  step_floor=float(step_floor))

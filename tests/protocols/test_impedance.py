@@ -142,3 +142,15 @@ def test_a_polynomial_past_its_sign_names_the_rms(monkeypatch):
     with pytest.raises(ParameterError, match="rms_m = 0.001 m.*loses its sign") as info:
         impedance(PLANTARIS, **(QUICK | dict(rms_m=1e-3, nonlinearity=Nonlinearity(kp3=kp3))))
     assert "rms_m" in info.value.arguments and "kp3" in info.value.arguments
+
+
+def test_an_interval_past_the_floats_is_unbounded_without_a_warning():
+    # kp seen over 30-100 Hz only (far above (kp + ki)/B) with a 1e4 error floor: its log
+    # interval runs past e**709, which is [.., inf), not an overflow warning
+    import warnings
+    f = np.arange(30.0, 101.0)
+    H = _hx(TABLE1, f)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fit = fit_hx(f, H, np.full(f.size, 1e4 * np.abs(H).max()), 0.0)
+    assert any(hi == math.inf for _, hi in fit.intervals.values())
