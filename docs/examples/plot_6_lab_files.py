@@ -7,7 +7,8 @@ The whole chain a lab runs, on files the rig writes in the lab's own format
 the classic analysis (``rig.analyze``: workloopR's cycles and work per cycle),
 then ``rig.identify`` on a lever trial: the length perturbation answers the
 passive part (ki against kp and B), the stimuli the active state (C, beta),
-so one preparation gives all five parameters (Hx, Hu with x imposed; Eq. 1).
+so one preparation gives all five parameters (Hx, Hu with x imposed; Eq. 1);
+last, the same trial against a nonlinear variant (the model comparison).
 
 The muscle is not the plantaris preset: ki 500, kp 200 g/mm, B 9 g*s/mm,
 C 1000 g, beta 40 1/s. The identification trial is a 6 s multisine length
@@ -20,6 +21,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 
 import rig
+from rig.identify.variants import compare_models
 from rig.protocols import impedance, workloop
 
 truth = rig.Muscle.from_paper_units(ki=500, kp=200, B=9, C=1000, beta=40)
@@ -48,4 +50,19 @@ for name, true in truth.to_paper_units().items():
 fig, axes = plt.subplots(2, 2, figsize=(11, 7), layout="constrained")
 analysis.plot(ax=axes[:, 0])          # the work loop's kept cycles and their work
 res.plot(ax=axes[:, 1], figure=0)     # the identified model over the trial's force
+plt.show()
+
+# %%
+# Is the muscle linear? A trial against a nonlinear variant (``rig identify FILE
+# --variants fv-vmax``): each model, its force-velocity law's vmax fitted with the five
+# linear parameters, runs on the rig's lever with the trial's own length and stimuli,
+# about a hundred times a fit, so this trial is a short one (1 s, a 0.1 ms step, a
+# larger 0.2 mm perturbation). This muscle is linear: the comparison should keep the
+# linear model.
+short = impedance(truth, rms_m=2e-4, band_hz=(2.0, 50.0), duration_s=1.0, seed=4,
+                  rate_hz=10.0, dt=1e-4, period_s=0.5)
+short_file = short.recording.with_noise(0.02, noise_seed=4).save(folder / "short.ddf")
+comparison = compare_models(rig.identify.load_inputs([short_file]), ["fv-vmax"])
+print(comparison.verdict)
+comparison.plot(seconds=1.0)          # each model's force over the trial's first second
 plt.show()
