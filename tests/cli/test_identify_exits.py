@@ -83,6 +83,7 @@ def test_a_wrongly_held_parameter_is_exit_1(pair, capsys, fix):
     assert d["methods"]["freq"]["diagnostics"]["misfit_interval_factor"] > 2.0
 
 
+@pytest.mark.slow
 def test_a_clipped_transducer_is_exit_1(tmp_path, capsys):
     recs = [synthetic_recording(PLANTARIS, ld, duration_s=16, seed=i, noise_fraction=0.05)
             for i, ld in enumerate([Load.from_paper_units(ke=20), Load.isometric()])]

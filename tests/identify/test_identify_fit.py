@@ -72,6 +72,7 @@ def check_intervals(d: dict, truth: dict, n_sigma: float = 4.0):
         assert abs(tv - e["value"]) <= n_sigma * half / 1.96, (key, e, tv)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("muscle", [STIFF_FAST, TABLE1], ids=["stiff-fast", "table1"])
 def test_exact_on_independent_noise_free_records(muscle):
     """Noise-free lab-like records (train runs on, delay, offset, an inverted transducer):

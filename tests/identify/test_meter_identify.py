@@ -24,6 +24,7 @@ def recordings(betas, seed=0, noise=0.05):
             for i, (ld, b) in enumerate(zip(LOADS, betas))]
 
 
+@pytest.mark.slow
 def test_shared_beta_rejects_when_beta_differs_between_loads():
     res = identify(recordings([1.0, 1.15, 1.3]))
     sb = res.to_dict()["diagnostics"]["shared_beta"]
@@ -35,6 +36,7 @@ def test_shared_beta_rejects_when_beta_differs_between_loads():
     assert betas[0] < betas[1] < betas[2]
 
 
+@pytest.mark.slow
 def test_shared_beta_accepts_one_beta_on_a_pinned_seed():
     sb = identify(recordings([1.0, 1.0, 1.0], seed=10)).to_dict()["diagnostics"]["shared_beta"]
     # one pinned seed: p is uniform under one beta (the benchmark checks that by KS over
@@ -46,6 +48,7 @@ def test_shared_beta_accepts_one_beta_on_a_pinned_seed():
     assert sb["dof"] == 2                          # three loads: two extra betas
 
 
+@pytest.mark.slow
 def test_shared_beta_not_tested_with_one_recording_or_beta_fixed():
     one = identify(recordings([1.0])[:1]).to_dict()["diagnostics"]["shared_beta"]
     assert one["p_value"] is None and "one recording" in one["verdict"]

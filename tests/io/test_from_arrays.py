@@ -114,6 +114,7 @@ def test_bad_arrays_say_what_the_same_bad_file_says(tmp_path):
         InputRecording.from_arrays(force, FS, [0.005], Load(ke=0.0))
 
 
+@pytest.mark.slow
 def test_identify_from_arrays_finds_the_muscle():
     """A notebook's path: arrays in, rig.identify, the muscle that made them out."""
     from rig import Muscle
@@ -136,6 +137,7 @@ def test_identify_from_arrays_finds_the_muscle():
     assert d["parameters"]["beta_per_s"]["value"] == pytest.approx(13.08, rel=1e-2)
 
 
+@pytest.mark.slow
 def test_average_steps_places_block_means_as_the_rigs_own_conversion_does():
     """Block means read as point samples shift the delay by (W - 1) dt / 2; average_steps not."""
     import rig
