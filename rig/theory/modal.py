@@ -63,8 +63,8 @@ def modal_response(A: np.ndarray, c: np.ndarray, interval_s: float, w: np.ndarra
     q_in = w @ Ti.T                                        # (N, n) modal injections
     out = np.asarray(c, dtype=float) @ T                  # (n,) output weights
     y = np.zeros(w.shape[0], dtype=complex)
-    n_idx = np.arange(w.shape[0])
     q0 = Ti @ np.asarray(x0, dtype=float) if x0 is not None else None
+    n_idx = np.arange(w.shape[0]) if q0 is not None else None
     for i in range(lam.size):
         # a complex pair's second mode is the first's conjugate: one filter gives both
         twice = lam[i].imag > 0.0

@@ -219,7 +219,7 @@ def fit_model(problem, variant, start: Muscle, fixed: dict, unit: float = 1.0,
     hi = np.full(x.size, np.inf)
     steps = [FD_LOG] * x.size
     # each recording's delay offset, where identify fitted the delays (module doc)
-    n_lin, n_sh = x.size, int(getattr(problem, "n_shifts", 0)) if shifts else 0
+    n_lin, n_sh = x.size, int(problem.n_shifts) if shifts else 0
     x = np.append(x, np.zeros(n_sh))
     lo, hi = np.append(lo, np.full(n_sh, -MAX_SHIFT_S)), np.append(hi, np.full(n_sh, MAX_SHIFT_S))
     steps += [FD_SHIFT_S] * n_sh

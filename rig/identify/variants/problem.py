@@ -127,6 +127,13 @@ def _chord(y: np.ndarray) -> np.ndarray:
     return y[0] + (y[-1] - y[0]) * np.arange(y.size) / max(1, y.size - 1)
 
 
+def _delayed_rest(y: np.ndarray, interval_s: float, shift_s: float):
+    """The DFT (every bin) of ``y`` less its chord, delayed by ``shift_s``; and the chord."""
+    line = _chord(y)
+    rest = np.fft.rfft(y - line)
+    return rest * _phase(np.arange(rest.size), y.size, interval_s, shift_s), line
+
+
 def shifted_dft(y: np.ndarray, bins, interval_s: float, shift_s: float) -> np.ndarray:
     """The DFT at ``bins`` (>= 1) of ``y`` (samples ``interval_s`` apart) delayed by ``shift_s``.
 
@@ -143,20 +150,17 @@ def shifted_dft(y: np.ndarray, bins, interval_s: float, shift_s: float) -> np.nd
     of identify's delay thus carries about a tenth of a noise unit of model
     error or less.
     """
-    line = _chord(y)
-    rest = np.fft.rfft(y - line)[bins] * _phase(bins, y.size, interval_s, shift_s)
-    return rest + np.fft.rfft(line)[bins]
+    rest, line = _delayed_rest(y, interval_s, shift_s)
+    return rest[bins] + np.fft.rfft(line)[bins]
 
 
 def shifted(g: np.ndarray, interval_s: float, shift_s: float) -> np.ndarray:
     """``g`` (samples ``interval_s`` apart) delayed by ``shift_s`` (:func:`shifted_dft`'s way)."""
     if shift_s == 0.0:
         return g
-    line = _chord(g)
-    G = np.fft.rfft(g - line)
+    rest, line = _delayed_rest(g, interval_s, shift_s)
     slope = (g[-1] - g[0]) / max(1, g.size - 1) / interval_s
-    return (np.fft.irfft(G * _phase(np.arange(G.size), g.size, interval_s, shift_s), n=g.size)
-            + line - slope * shift_s)
+    return np.fft.irfft(rest, n=g.size) + line - slope * shift_s
 
 
 def _steps(interval: float, dt_max: float) -> tuple[int, float]:
@@ -208,7 +212,6 @@ class Problem(Parts):
                  delay_free: bool = False):
         self.parts = []
         self.nthread = nthread
-        self.n_shifts = len(list(analyses)) if delay_free else 0
         for a, d in zip(analyses, delays_s):
             pr = a.lof_prep
             drift = pr.drift * pr.scale[:, None]
@@ -218,6 +221,7 @@ class Problem(Parts):
                 mu0=float(np.mean(a.null_ratio)), delay_s=float(d), sign=int(a.sign),
                 stimuli_s=np.asarray(a.rec.stimulus_times_s, dtype=float) + float(d),
                 y=a.sign * np.asarray(a.rec.g_N, dtype=float)[int(a.skipped_samples):]))
+        self.n_shifts = len(self.parts) if delay_free else 0
         self.evaluations = 0
         self._cache = OrderedDict()     # (muscle, nl, fine) -> forces, most recent last
 
